@@ -1,0 +1,57 @@
+#pragma once
+// The progress sink every algorithm takes: a stage name, a fraction in [0,1],
+// optional named figures, and a cancellation check.
+#include <map>
+#include <string>
+#include <string_view>
+
+#include "common/error.h"
+
+namespace varimesh {
+
+using Figures = std::map<std::string, double>;
+
+class Progress {
+ public:
+  virtual ~Progress() = default;
+
+  // Announces where the work is. Implementations must be cheap: algorithms call
+  // this from their inner loops (at most a few hundred times per second).
+  virtual void report(std::string_view stage, double fraction, const Figures& figures = {}) = 0;
+
+  // True once the caller wants the work to stop.
+  virtual bool cancel_requested() const = 0;
+
+  // Throws Cancelled when a stop was requested. Algorithms call this often
+  // enough that a cancel takes effect within a second on any input.
+  void check_cancelled() const {
+    if (cancel_requested()) throw Cancelled();
+  }
+};
+
+// A sink that ignores reports and never cancels: for tests and library use.
+class NullProgress final : public Progress {
+ public:
+  void report(std::string_view, double, const Figures&) override {}
+  bool cancel_requested() const override { return false; }
+};
+
+// Polls the sink only every `period` calls, so tight loops can call tick() freely.
+class CancelPoller {
+ public:
+  explicit CancelPoller(const Progress& progress, unsigned period = 4096)
+      : progress_(progress), period_(period) {}
+  void tick() {
+    if (++count_ >= period_) {
+      count_ = 0;
+      progress_.check_cancelled();
+    }
+  }
+
+ private:
+  const Progress& progress_;
+  unsigned period_;
+  unsigned count_ = 0;
+};
+
+}  // namespace varimesh

@@ -1,0 +1,18 @@
+#pragma once
+// Conversions between the plain geometry types.
+#include "mesh/types.h"
+
+namespace varimesh {
+
+// Fan-triangulates every face of degree > 3; face labels follow their polygon.
+TriangleMesh triangulate(const PolygonMesh& mesh);
+PolygonMesh to_polygon_mesh(const TriangleMesh& mesh);
+PointSet to_point_set(const PolygonMesh& mesh);
+PolygonMesh to_polygon_mesh(const PointSet& points);
+
+// Boundary facets of a tetrahedral mesh (its own boundary_facets if present,
+// otherwise the facets used by exactly one tetrahedron), as a surface whose
+// face labels are the facet tags.
+PolygonMesh boundary_surface(const TetMesh& mesh);
+
+}  // namespace varimesh

@@ -1,0 +1,1 @@
+add_library(varimesh_proto INTERFACE)

@@ -1,0 +1,23 @@
+include(GoogleTest)
+
+# Small generated fixtures (cube, torus, open cylinder, non-manifold fan, ...)
+add_library(varimesh_fixtures STATIC fixtures/shapes.cpp)
+target_include_directories(varimesh_fixtures PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(varimesh_fixtures PUBLIC varimesh_core)
+
+# Where the shared public models live (tests skip those cases when absent).
+get_filename_component(VARIMESH_SHARED_DATA "${PROJECT_SOURCE_DIR}/../shared/data" ABSOLUTE)
+
+# One executable per unit-test file.
+file(GLOB UNIT_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/unit/test_*.cpp)
+foreach(source ${UNIT_TESTS})
+  get_filename_component(name ${source} NAME_WE)
+  add_executable(${name} ${source})
+  target_link_libraries(${name} PRIVATE varimesh_fixtures varimesh_jobs GTest::gtest_main)
+  target_compile_definitions(${name} PRIVATE VARIMESH_SHARED_DATA="${VARIMESH_SHARED_DATA}")
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
+endforeach()
+
+if(TARGET varimeshd AND TARGET varimesh)
+  add_subdirectory(integration)
+endif()
