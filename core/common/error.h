@@ -30,6 +30,19 @@ class InputError : public std::runtime_error {
   Location where_;
 };
 
+// Shorthands for the common locations.
+inline InputError::Location at_field(std::string field) {
+  InputError::Location l;
+  l.field = std::move(field);
+  return l;
+}
+inline InputError::Location at_element(std::string kind, std::int64_t index) {
+  InputError::Location l;
+  l.element_kind = std::move(kind);
+  l.element = index;
+  return l;
+}
+
 // The caller asked to stop (cancel or time limit).
 class Cancelled : public std::runtime_error {
  public:

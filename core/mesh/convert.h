@@ -15,4 +15,13 @@ PolygonMesh to_polygon_mesh(const PointSet& points);
 // face labels are the facet tags.
 PolygonMesh boundary_surface(const TetMesh& mesh);
 
+// The triangles boundary_surface() returns, but indexing the tet mesh's own
+// vertices (boundary_surface keeps only the vertices its faces use). `tags` is
+// empty when the facets were computed rather than stored.
+struct TetBoundary {
+  std::vector<std::array<Index, 3>> facets;
+  std::vector<Index> tags;
+};
+TetBoundary boundary_facets(const TetMesh& mesh);
+
 }  // namespace varimesh

@@ -1,0 +1,215 @@
+#include "mesh/validate.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <string>
+
+#include "common/error.h"
+#include "mesh/mesh_topology.h"
+
+namespace varimesh {
+namespace {
+
+using topology::EdgeKind;
+using topology::EdgeTable;
+
+std::string str(std::size_t n) { return std::to_string(n); }
+
+std::string edge_name(const EdgeTable& table, std::size_t e) {
+  return "edge (" + str(std::size_t(table.ends[e][0])) + ", " + str(std::size_t(table.ends[e][1])) +
+         ")";
+}
+
+// Keeps the first `max` findings of one code, in element order.
+class FindingList {
+ public:
+  FindingList(std::string code, std::string kind, std::size_t max)
+      : code_(std::move(code)), kind_(std::move(kind)), max_(max) {}
+
+  bool wants_more() const { return findings_.size() < max_; }
+  void add(Index element, std::string message) {
+    if (wants_more()) findings_.push_back({code_, kind_, element, std::move(message)});
+  }
+  void append_to(std::vector<Finding>& out) const {
+    out.insert(out.end(), findings_.begin(), findings_.end());
+  }
+
+ private:
+  std::string code_, kind_;
+  std::size_t max_;
+  std::vector<Finding> findings_;
+};
+
+// The vertex used most often by a face, and how often (1 when none repeats).
+std::pair<Index, std::size_t> most_repeated_vertex(const PolygonMesh& mesh, std::size_t f,
+                                                   std::vector<Index>& scratch) {
+  scratch.assign(mesh.face(f), mesh.face(f) + mesh.degree(f));
+  std::sort(scratch.begin(), scratch.end());
+  std::pair<Index, std::size_t> best{-1, 1};
+  for (std::size_t i = 0, j = 0; i < scratch.size(); i = j) {
+    while (j < scratch.size() && scratch[j] == scratch[i]) ++j;
+    if (j - i > best.second) best = {scratch[i], j - i};
+  }
+  return best;
+}
+
+// Half the norm of the summed cross products of the fan triangles: exact for
+// planar polygons, and zero exactly when the cross products cancel or vanish.
+double polygon_area(const PolygonMesh& mesh, std::size_t f) {
+  using namespace topology;
+  const Index* v = mesh.face(f);
+  const Point3& p0 = mesh.positions[v[0]];
+  Vector3 sum{0, 0, 0};
+  for (std::size_t i = 1; i + 1 < mesh.degree(f); ++i) {
+    const Vector3 n = cross(sub(mesh.positions[v[i]], p0), sub(mesh.positions[v[i + 1]], p0));
+    for (int k = 0; k < 3; ++k) sum[k] += n[k];
+  }
+  return 0.5 * norm(sum);
+}
+
+std::string times(std::size_t n) { return n == 2 ? "twice" : str(n) + " times"; }
+
+std::string area_message(std::size_t f, std::size_t degree, double area) {
+  const std::string face = "face " + str(f);
+  if (degree < 3) return face + " has only " + str(degree) + " vertices";
+  if (area == 0) return face + " has zero area";
+  char text[64];
+  std::snprintf(text, sizeof text, "%.3g", area);
+  return face + " has area " + text + ", below 1e-14 times the squared bounding-box diagonal";
+}
+
+void check_faces(const PolygonMesh& mesh, const std::vector<bool>& used, ValidationReport& report,
+                 FindingList& repeated, FindingList& zero_area) {
+  const double min_area = 1e-14 * topology::bounding_box(mesh.positions, used).squared_diagonal();
+  std::vector<Index> scratch;
+  for (std::size_t f = 0; f < mesh.face_count(); ++f) {
+    const auto [vertex, count] = most_repeated_vertex(mesh, f, scratch);
+    if (count > 1) {
+      ++report.repeated_vertex_faces;
+      repeated.add(Index(f), "face " + str(f) + " uses vertex " + str(std::size_t(vertex)) + " " +
+                                 times(count));
+    }
+    const double area = mesh.degree(f) < 3 ? 0.0 : polygon_area(mesh, f);
+    if (area == 0 || area < min_area) {
+      ++report.zero_area_faces;
+      zero_area.add(Index(f), area_message(f, mesh.degree(f), area));
+    }
+  }
+}
+
+// Edges are listed by their first face, as Finding::element says.
+std::vector<std::size_t> edges_of_kind(const EdgeTable& table, EdgeKind kind) {
+  std::vector<std::size_t> edges;
+  for (std::size_t e = 0; e < table.edge_count(); ++e)
+    if (topology::edge_kind(table, e) == kind) edges.push_back(e);
+  std::stable_sort(edges.begin(), edges.end(), [&](std::size_t a, std::size_t b) {
+    return table.use(a, 0).face < table.use(b, 0).face;
+  });
+  return edges;
+}
+
+std::string face_list(const EdgeTable& table, std::size_t e) {
+  constexpr std::size_t kListed = 10;
+  std::string list;
+  for (std::size_t i = 0; i < std::min(table.use_count(e), kListed); ++i)
+    list += (i ? ", " : "") + str(std::size_t(table.use(e, i).face));
+  return table.use_count(e) > kListed ? list + ", ..." : list;
+}
+
+void check_edges(const EdgeTable& table, ValidationReport& report, FindingList& non_manifold,
+                 FindingList& orientation) {
+  const auto crowded = edges_of_kind(table, EdgeKind::non_manifold);
+  report.non_manifold_edges = crowded.size();
+  for (std::size_t e : crowded) {
+    if (!non_manifold.wants_more()) break;
+    non_manifold.add(table.use(e, 0).face, edge_name(table, e) + " is shared by " +
+                                               str(table.use_count(e)) + " faces (faces " +
+                                               face_list(table, e) + ")");
+  }
+  const auto flipped = edges_of_kind(table, EdgeKind::flipped);
+  report.orientation_conflicts = flipped.size();
+  for (std::size_t e : flipped) {
+    if (!orientation.wants_more()) break;
+    orientation.add(table.use(e, 0).face, "faces " + str(std::size_t(table.use(e, 0).face)) +
+                                              " and " + str(std::size_t(table.use(e, 1).face)) +
+                                              " disagree on orientation along " +
+                                              edge_name(table, e));
+  }
+}
+
+void check_vertices(const PolygonMesh& mesh, const EdgeTable& table, const std::vector<bool>& used,
+                    ValidationReport& report, FindingList& split, FindingList& unused) {
+  NullProgress no_progress;
+  CancelPoller poller(no_progress);
+  const auto split_vertices = topology::split_vertices(mesh, table, poller);
+  report.non_manifold_vertices = split_vertices.size();
+  for (const auto& s : split_vertices) {
+    if (!split.wants_more()) break;
+    split.add(s.vertex, "vertex " + str(std::size_t(s.vertex)) + " joins " +
+                            str(std::size_t(s.fans)) + " separate fans of faces");
+  }
+  for (std::size_t v = 0; v < used.size(); ++v) {
+    if (used[v]) continue;
+    ++report.unused_vertices;
+    unused.add(Index(v), "vertex " + str(v) + " is used by no face");
+  }
+}
+
+[[noreturn]] void throw_first(const ValidationReport& report, const std::vector<std::string>& codes,
+                              const std::string& error_code, const std::string& summary) {
+  for (const auto& finding : report.findings)
+    if (std::find(codes.begin(), codes.end(), finding.code) != codes.end())
+      throw InputError(error_code, finding.message,
+                       {.element = finding.element, .element_kind = finding.element_kind});
+  throw InputError(error_code, summary);  // the findings were not kept (max_findings = 0)
+}
+
+}  // namespace
+
+ValidationReport validate(const PolygonMesh& mesh, std::size_t max_findings) {
+  topology::check_indices(mesh);
+  NullProgress no_progress;
+  CancelPoller poller(no_progress);
+  ValidationReport report;
+  FindingList repeated("repeated_vertex", "face", max_findings);
+  FindingList zero_area("zero_area_face", "face", max_findings);
+  FindingList non_manifold_edge("non_manifold_edge", "edge", max_findings);
+  FindingList non_manifold_vertex("non_manifold_vertex", "vertex", max_findings);
+  FindingList orientation("inconsistent_orientation", "edge", max_findings);
+  FindingList unused("unused_vertex", "vertex", max_findings);
+
+  const auto used = topology::used_vertices(mesh);
+  check_faces(mesh, used, report, repeated, zero_area);
+  const auto table = topology::build_edge_table(mesh, poller);
+  check_edges(table, report, non_manifold_edge, orientation);
+  check_vertices(mesh, table, used, report, non_manifold_vertex, unused);
+
+  for (const FindingList* list :
+       {&repeated, &zero_area, &non_manifold_edge, &non_manifold_vertex, &orientation, &unused})
+    list->append_to(report.findings);
+  return report;
+}
+
+void require_no_degenerate_faces(const ValidationReport& report) {
+  const std::size_t count = report.repeated_vertex_faces + report.zero_area_faces;
+  if (count == 0) return;
+  throw_first(report, {"repeated_vertex", "zero_area_face"}, "degenerate_face",
+              "the mesh has " + str(count) + " degenerate faces");
+}
+
+void require_manifold(const ValidationReport& report) {
+  if (report.non_manifold_edges + report.non_manifold_vertices == 0) return;
+  throw_first(report, {"non_manifold_edge", "non_manifold_vertex"}, "non_manifold",
+              "the mesh has " + str(report.non_manifold_edges) + " non-manifold edges and " +
+                  str(report.non_manifold_vertices) + " non-manifold vertices");
+}
+
+void require_oriented(const ValidationReport& report) {
+  if (report.orientation_conflicts == 0) return;
+  throw_first(report, {"inconsistent_orientation"}, "inconsistent_orientation",
+              "the mesh has " + str(report.orientation_conflicts) +
+                  " edges used twice in the same direction");
+}
+
+}  // namespace varimesh

@@ -1,0 +1,410 @@
+// End-to-end tests of varimeshd through the varimesh CLI and raw HTTP.
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <chrono>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <regex>
+#include <set>
+#include <thread>
+
+#include "daemon.h"
+#include "fixtures/shapes.h"
+#include "mesh/io.h"
+
+namespace varimesh::testing {
+namespace {
+namespace fs = std::filesystem;
+using nlohmann::json;
+using Clock = std::chrono::steady_clock;
+
+std::string sphere_off(int resolution = 16) {
+  Geometry g;
+  g.surface = fixtures::uv_sphere(resolution, 2 * resolution);
+  return write_geometry(g, Format::Off);
+}
+
+void write_text(const fs::path& path, const std::string& text) {
+  std::ofstream out(path, std::ios::binary);
+  out << text;
+}
+
+std::string upload(client::HttpClient& c, const std::string& bytes) {
+  auto r = c.request("POST", "/v1/inputs", bytes, "application/octet-stream");
+  EXPECT_EQ(r.status, 201) << r.body;
+  return json::parse(r.body).value("id", "");
+}
+
+client::HttpResponse submit(client::HttpClient& c, const std::string& kind, const std::string& input,
+                            const json& params = json::object()) {
+  return c.request("POST", "/v1/jobs", json{{"kind", kind}, {"input", input}, {"params", params}}.dump(),
+                   "application/json");
+}
+
+std::string submit_ok(client::HttpClient& c, const std::string& kind, const std::string& input,
+                      const json& params = json::object()) {
+  auto r = submit(c, kind, input, params);
+  EXPECT_EQ(r.status, 202) << r.body;
+  EXPECT_FALSE(r.header("location").empty());
+  return json::parse(r.body).value("id", "");
+}
+
+json status(client::HttpClient& c, const std::string& id) {
+  auto r = c.request("GET", "/v1/jobs/" + id);
+  EXPECT_EQ(r.status, 200) << r.body;
+  return json::parse(r.body);
+}
+
+// Polls until the job is in one of `states` or `seconds` pass.
+json wait_state(client::HttpClient& c, const std::string& id, const std::set<std::string>& states, double seconds = 60) {
+  auto until = Clock::now() + std::chrono::milliseconds(int(seconds * 1000));
+  json job;
+  while (Clock::now() < until) {
+    job = status(c, id);
+    if (states.count(job.value("state", ""))) return job;
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  return job;
+}
+
+json problem_of(const client::HttpResponse& r) {
+  EXPECT_EQ(r.header("content-type"), "application/problem+json") << r.body;
+  json p = json::parse(r.body, nullptr, false);
+  EXPECT_TRUE(p.is_object()) << r.body;
+  EXPECT_EQ(p.value("status", 0), r.status);
+  return p;
+}
+
+class Service : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir = make_temp_dir(::testing::UnitTest::GetInstance()->current_test_info()->name());
+  }
+  void TearDown() override {
+    daemon.reset();
+    fs::remove_all(dir);
+  }
+  Daemon& start(std::vector<std::string> args = {"--workers", "2", "--test-kinds"}) {
+    daemon = std::make_unique<Daemon>(dir, args);
+    EXPECT_TRUE(daemon->start()) << daemon->log();
+    return *daemon;
+  }
+  std::vector<std::string> cli(std::vector<std::string> args) const {
+    args.insert(args.begin(), {"--server", daemon->url()});
+    return args;
+  }
+  fs::path dir;
+  std::unique_ptr<Daemon> daemon;
+};
+
+TEST_F(Service, InspectThroughTheCliFromSubmitToResult) {
+  start();
+  fs::path input = dir / "sphere.off", output = dir / "out.obj";
+  std::string off = sphere_off();
+  write_text(input, off);
+  auto r = run_cli(cli({"submit", "inspect", input.string(), "--wait", "-o", output.string()}));
+  ASSERT_EQ(r.exit_code, 0) << r.err << r.out;
+  json statistics = json::parse(r.out);
+  EXPECT_EQ(statistics["surface"]["closed"], true);
+  EXPECT_EQ(statistics["surface"]["genus"], 0);
+  EXPECT_EQ(statistics["surface"]["self_intersections"], 0);
+  EXPECT_NE(r.err.find("succeeded"), std::string::npos) << r.err;  // the progress lines
+
+  std::ifstream in(output);
+  std::string obj((std::istreambuf_iterator<char>(in)), {});
+  Geometry written = read_geometry(obj), original = read_geometry(off);
+  ASSERT_EQ(written.surface.vertex_count(), original.surface.vertex_count());
+  ASSERT_EQ(written.surface.face_count(), original.surface.face_count());
+}
+
+TEST_F(Service, DracoResultDecodesToTheInput) {
+  start();
+  auto c = daemon->client();
+  std::string off = sphere_off(24);
+  std::string job = submit_ok(c, "inspect", upload(c, off));
+  ASSERT_EQ(wait_state(c, job, {"succeeded", "failed"})["state"], "succeeded");
+  auto r = c.request("GET", "/v1/jobs/" + job + "/result");
+  ASSERT_EQ(r.status, 200);
+  EXPECT_EQ(r.header("transfer-encoding"), "chunked");
+  Geometry decoded = read_geometry(r.body), original = read_geometry(off);
+  EXPECT_EQ(decoded.source_format, Format::Draco);
+  ASSERT_EQ(decoded.surface.vertex_count(), original.surface.vertex_count());
+  ASSERT_EQ(decoded.surface.face_count(), original.surface.face_count());
+  // Default quantization is 14 bits over the bounding box (extent 2).
+  auto sorted = [](std::vector<Point3> p) { std::sort(p.begin(), p.end()); return p; };
+  auto a = sorted(decoded.surface.positions), b = sorted(original.surface.positions);
+  double worst = 0;
+  for (size_t i = 0; i < a.size(); ++i)
+    for (int k = 0; k < 3; ++k) worst = std::max(worst, std::abs(a[i][k] - b[i][k]));
+  EXPECT_LT(worst, 2.0 / (1 << 13));
+
+  for (const char* format : {"obj", "ply", "off", "stl"}) {
+    auto converted = c.request("GET", "/v1/jobs/" + job + "/result?format=" + format);
+    ASSERT_EQ(converted.status, 200) << format;
+    EXPECT_EQ(read_geometry(converted.body).surface.face_count(), original.surface.face_count()) << format;
+  }
+  auto bad = c.request("GET", "/v1/jobs/" + job + "/result?format=vtu");
+  EXPECT_EQ(bad.status, 422);
+  EXPECT_EQ(problem_of(bad)["field"], "format");
+}
+
+TEST_F(Service, ProgressStreamsAsServerSentEvents) {
+  start();
+  auto c = daemon->client();
+  std::string job = submit_ok(c, "_wait", upload(c, sphere_off(4)), {{"seconds", 1.0}});
+  int progress = 0;
+  std::vector<std::string> states;
+  json end;
+  std::string error;
+  int code = c.stream_events("/v1/jobs/" + job + "/events", [&](const std::string& event, const std::string& data) {
+    json j = json::parse(data);
+    if (event == "progress") {
+      ++progress;
+      EXPECT_GE(j["fraction"].get<double>(), 0.0);
+      EXPECT_LE(j["fraction"].get<double>(), 1.0);
+    }
+    if (event == "state") states.push_back(j["state"]);
+    if (event == "end") end = j;
+    return true;
+  }, error);
+  EXPECT_EQ(code, 200);
+  EXPECT_GE(progress, 3);
+  ASSERT_FALSE(states.empty());
+  EXPECT_EQ(states.back(), "succeeded");
+  EXPECT_EQ(end["state"], "succeeded");
+  EXPECT_TRUE(end["figures"].contains("tick"));
+  EXPECT_GE(end["history"]["tick"].size(), 3u);
+}
+
+TEST_F(Service, CancelStopsARunningJobWithinASecond) {
+  start();
+  auto c = daemon->client();
+  std::string job = submit_ok(c, "_wait", upload(c, sphere_off(4)), {{"seconds", 60.0}});
+  ASSERT_EQ(wait_state(c, job, {"running"})["state"], "running");
+  auto cancelled_at = Clock::now();
+  auto r = run_cli(cli({"cancel", job}));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  json final_job = wait_state(c, job, {"cancelled", "failed", "succeeded"}, 5);
+  EXPECT_EQ(final_job["state"], "cancelled");
+  EXPECT_LT(std::chrono::duration<double>(Clock::now() - cancelled_at).count(), 1.5);
+  EXPECT_EQ(c.request("GET", "/v1/jobs/" + job + "/result").status, 409);
+}
+
+TEST_F(Service, Kill9ThenRestartKeepsResultsAndFinishesQueuedJobs) {
+  start({"--workers", "1", "--test-kinds"});
+  auto c = daemon->client();
+  std::string input = upload(c, sphere_off(8));
+  std::string done = submit_ok(c, "inspect", input);
+  ASSERT_EQ(wait_state(c, done, {"succeeded"})["state"], "succeeded");
+  auto before = c.request("GET", "/v1/jobs/" + done + "/result?format=ply");
+  ASSERT_EQ(before.status, 200);
+
+  std::string running = submit_ok(c, "_wait", input, {{"seconds", 1.5}});
+  std::string queued = submit_ok(c, "inspect", input);
+  ASSERT_EQ(wait_state(c, running, {"running"})["state"], "running");
+  EXPECT_EQ(status(c, queued)["state"], "queued");
+  daemon->kill9();
+
+  ASSERT_TRUE(daemon->start()) << daemon->log();
+  auto c2 = daemon->client();
+  auto after = c2.request("GET", "/v1/jobs/" + done + "/result?format=ply");
+  ASSERT_EQ(after.status, 200);
+  EXPECT_EQ(after.body, before.body);
+  json r1 = wait_state(c2, running, {"succeeded", "failed"});
+  EXPECT_EQ(r1["state"], "succeeded");
+  EXPECT_EQ(r1["attempts"], 2);
+  EXPECT_EQ(wait_state(c2, queued, {"succeeded", "failed"})["state"], "succeeded");
+}
+
+TEST_F(Service, SigtermDrainsAndRequeuesInterruptedWork) {
+  start({"--workers", "1", "--test-kinds", "--drain-seconds", "0.2"});
+  auto c = daemon->client();
+  std::string input = upload(c, sphere_off(4));
+  std::string job = submit_ok(c, "_wait", input, {{"seconds", 1.0}});
+  ASSERT_EQ(wait_state(c, job, {"running"})["state"], "running");
+  EXPECT_EQ(daemon->terminate(), 0) << daemon->log();
+  ASSERT_TRUE(daemon->start()) << daemon->log();
+  auto c2 = daemon->client();
+  EXPECT_EQ(wait_state(c2, job, {"succeeded", "failed", "cancelled"})["state"], "succeeded");
+}
+
+TEST_F(Service, ErrorsAreProblemDetailsNamingTheField) {
+  start({"--workers", "1", "--test-kinds", "--max-upload-bytes", "100000", "--max-queue", "2"});
+  auto c = daemon->client();
+
+  auto malformed = c.request("POST", "/v1/jobs", "{not json", "application/json");
+  EXPECT_EQ(malformed.status, 400);
+  EXPECT_EQ(problem_of(malformed)["code"], "malformed_json");
+
+  EXPECT_EQ(problem_of(c.request("GET", "/v1/jobs/job_doesnotexist")).value("status", 0), 404);
+  EXPECT_EQ(c.request("GET", "/v1/nothing").status, 404);
+  EXPECT_EQ(c.request("PUT", "/v1/jobs").status, 405);
+
+  auto big = c.request("POST", "/v1/inputs", std::string(200000, ' '), "application/octet-stream");
+  EXPECT_EQ(big.status, 413);
+  EXPECT_EQ(problem_of(big)["code"], "too_large");
+
+  // A bad file is refused at upload with the line at fault.
+  auto nan = c.request("POST", "/v1/inputs", "OFF\n3 1 0\n0 0 0\n1 nan 0\n0 1 0\n3 0 1 2\n", "application/octet-stream");
+  EXPECT_EQ(nan.status, 422);
+  json p = problem_of(nan);
+  EXPECT_EQ(p["line"], 4) << nan.body;
+  auto range = c.request("POST", "/v1/inputs", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 7\n", "application/octet-stream");
+  EXPECT_EQ(range.status, 422);
+  EXPECT_EQ(problem_of(range)["code"], "index_out_of_range");
+
+  std::string input = upload(c, sphere_off(4));
+  auto bad_param = submit(c, "inspect", input, {{"max_findings", -3}});
+  EXPECT_EQ(bad_param.status, 422);
+  EXPECT_EQ(problem_of(bad_param)["field"], "params.max_findings");
+  auto unknown_param = submit(c, "inspect", input, {{"colour", "red"}});
+  EXPECT_EQ(problem_of(unknown_param)["field"], "params.colour");
+  auto bad_kind = submit(c, "transmogrify", input);
+  EXPECT_EQ(problem_of(bad_kind)["field"], "kind");
+  auto bad_input = submit(c, "inspect", "in_missing");
+  EXPECT_EQ(problem_of(bad_input)["field"], "input");
+
+  // The queue holds two; a third waiting job is refused with Retry-After.
+  std::vector<std::string> jobs;
+  jobs.push_back(submit_ok(c, "_wait", input, {{"seconds", 30.0}}));
+  ASSERT_EQ(wait_state(c, jobs[0], {"running"})["state"], "running");
+  jobs.push_back(submit_ok(c, "_wait", input, {{"seconds", 30.0}}));
+  jobs.push_back(submit_ok(c, "_wait", input, {{"seconds", 30.0}}));
+  auto full = submit(c, "_wait", input, {{"seconds", 30.0}});
+  EXPECT_EQ(full.status, 503);
+  EXPECT_FALSE(full.header("retry-after").empty());
+  EXPECT_EQ(problem_of(full)["code"], "queue_full");
+  for (const auto& j : jobs) EXPECT_EQ(c.request("DELETE", "/v1/jobs/" + j).status, 200);
+
+  // The CLI prints the problem detail and exits non-zero.
+  auto r = run_cli(cli({"status", "job_doesnotexist"}));
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.err.find("no job"), std::string::npos) << r.err;
+  auto cli_param = run_cli(cli({"submit", "inspect", "/dev/null", "--param", "max_findings=lots"}));
+  EXPECT_NE(cli_param.exit_code, 0);
+  EXPECT_NE(cli_param.err.find("max_findings"), std::string::npos) << cli_param.err;
+}
+
+TEST_F(Service, ThirtyTwoClientsSubmitTwoHundredJobsAndNoneIsLost) {
+  start({"--workers", "2", "--max-queue", "64"});
+  std::string mesh = sphere_off(6);
+  constexpr int clients = 32, jobs_per_client = 200 / clients + 1;  // 7 each, 224 jobs
+  std::vector<std::vector<std::string>> ids(clients);
+  std::atomic<int> failures{0};
+  std::vector<std::thread> threads;
+  for (int t = 0; t < clients; ++t)
+    threads.emplace_back([&, t] {
+      auto c = daemon->client();
+      auto up = c.request("POST", "/v1/inputs", mesh, "application/octet-stream");
+      if (up.status != 201) { ++failures; return; }
+      std::string input = json::parse(up.body)["id"];
+      for (int j = 0; j < jobs_per_client; ++j) {
+        for (int attempt = 0; attempt < 600; ++attempt) {
+          auto r = submit(c, "inspect", input, {{"self_intersections", j % 2 == 0}});
+          if (r.status == 202) { ids[t].push_back(json::parse(r.body)["id"]); break; }
+          if (r.status != 503) { ++failures; break; }
+          std::this_thread::sleep_for(std::chrono::milliseconds(100));
+        }
+      }
+    });
+  for (auto& t : threads) t.join();
+  ASSERT_EQ(failures, 0);
+  auto c = daemon->client();
+  std::set<std::string> all;
+  for (const auto& list : ids) all.insert(list.begin(), list.end());
+  ASSERT_EQ(all.size(), size_t(clients * jobs_per_client));
+  for (const auto& id : all) ASSERT_EQ(wait_state(c, id, {"succeeded", "failed"}, 120)["state"], "succeeded") << id;
+  // Paging through the list sees every job exactly once.
+  std::set<std::string> listed;
+  std::string target = "/v1/jobs?limit=50";
+  for (int page = 0; page < 20; ++page) {
+    json p = json::parse(c.request("GET", target).body);
+    for (const auto& j : p["jobs"]) EXPECT_TRUE(listed.insert(j["id"].get<std::string>()).second);
+    if (p["next"].is_null()) break;
+    target = "/v1/jobs?limit=50&before=" + p["next"].dump();
+  }
+  EXPECT_EQ(listed, all);
+  auto metrics = c.request("GET", "/metrics");
+  EXPECT_NE(metrics.body.find("varimesh_jobs{state=\"succeeded\"} " + std::to_string(all.size())), std::string::npos);
+  EXPECT_NE(metrics.body.find("varimesh_queue_depth 0"), std::string::npos);
+}
+
+TEST_F(Service, TokensSeparateOwnersAndAreRequired) {
+  fs::path tokens = dir / "tokens";
+  write_text(tokens, "# two users\nalpha-secret alice\nbeta-secret bob\n");
+  start({"--workers", "1", "--tokens-file", tokens.string()});
+  auto anonymous = daemon->client();
+  auto denied = anonymous.request("GET", "/v1/jobs");
+  EXPECT_EQ(denied.status, 401);
+  EXPECT_EQ(problem_of(denied)["code"], "unauthorized");
+  EXPECT_EQ(daemon->client("wrong").request("GET", "/v1/jobs").status, 401);
+  EXPECT_EQ(anonymous.request("GET", "/healthz").status, 200);
+
+  auto alice = daemon->client("alpha-secret"), bob = daemon->client("beta-secret");
+  std::string input = upload(alice, sphere_off(4));
+  std::string job = submit_ok(alice, "inspect", input);
+  EXPECT_EQ(bob.request("GET", "/v1/jobs/" + job).status, 404);
+  EXPECT_EQ(bob.request("GET", "/v1/inputs/" + input).status, 404);
+  EXPECT_EQ(submit(bob, "inspect", input).status, 422);
+  EXPECT_EQ(wait_state(alice, job, {"succeeded"})["state"], "succeeded");
+  EXPECT_EQ(bob.request("GET", "/v1/jobs/" + job + "/result").status, 404);
+  EXPECT_TRUE(json::parse(bob.request("GET", "/v1/jobs").body)["jobs"].empty());
+}
+
+TEST_F(Service, RefusesNonLoopbackWithoutTokens) {
+  daemon = std::make_unique<Daemon>(dir, std::vector<std::string>{"--bind", "0.0.0.0"});
+  EXPECT_FALSE(daemon->start());
+  EXPECT_NE(daemon->log().find("refusing"), std::string::npos) << daemon->log();
+}
+
+TEST_F(Service, HealthReadinessAndOpenApiAreServed) {
+  start();
+  auto c = daemon->client();
+  EXPECT_EQ(c.request("GET", "/healthz").status, 200);
+  EXPECT_EQ(c.request("GET", "/readyz").status, 200);
+  auto doc = c.request("GET", "/v1/openapi.yaml");
+  EXPECT_EQ(doc.status, 200);
+  EXPECT_EQ(doc.body.rfind("openapi: 3.1", 0), 0u);
+  auto kinds = json::parse(c.request("GET", "/v1/kinds").body);
+  bool has_inspect = false;
+  for (const auto& k : kinds["kinds"]) has_inspect = has_inspect || k["name"] == "inspect";
+  EXPECT_TRUE(has_inspect);
+  EXPECT_EQ(run_cli(cli({"health"})).exit_code, 0);
+}
+
+// Every flag the deployment files pass to varimeshd must exist.
+TEST(Deploy, EveryFlagUsedInDeploymentFilesExists) {
+  auto help = run_program(VARIMESHD_PATH, {"--help"});
+  ASSERT_EQ(help.exit_code, 0);
+  std::set<std::string> known;
+  std::regex flag_in_help(R"(--([a-z][a-z0-9-]*))");
+  for (std::sregex_iterator it(help.out.begin(), help.out.end(), flag_in_help), end; it != end; ++it)
+    known.insert((*it)[1]);
+  ASSERT_TRUE(known.count("data-dir"));
+  std::regex flag_in_file(R"(["' ]--([a-z][a-z0-9-]*))");
+  std::regex env_in_file(R"(VARIMESH_([A-Z_]+))");
+  int files = 0, flags = 0;
+  for (const auto& entry : fs::recursive_directory_iterator(fs::path(VARIMESH_SOURCE_DIR) / "deploy")) {
+    if (!entry.is_regular_file()) continue;
+    ++files;
+    std::ifstream in(entry.path());
+    std::string text((std::istreambuf_iterator<char>(in)), {});
+    for (std::sregex_iterator it(text.begin(), text.end(), flag_in_file), end; it != end; ++it) {
+      ++flags;
+      EXPECT_TRUE(known.count((*it)[1])) << entry.path() << " uses unknown flag --" << (*it)[1];
+    }
+    for (std::sregex_iterator it(text.begin(), text.end(), env_in_file), end; it != end; ++it) {
+      std::string name = (*it)[1];
+      std::string flag;
+      for (char ch : name) flag += ch == '_' ? '-' : char(std::tolower(static_cast<unsigned char>(ch)));
+      EXPECT_TRUE(known.count(flag) || name == "TOKENS" || name == "SERVER" || name == "TOKEN")
+          << entry.path() << " uses unknown variable VARIMESH_" << name;
+    }
+  }
+  EXPECT_GE(files, 3);
+  EXPECT_GT(flags, 0);
+}
+
+}  // namespace
+}  // namespace varimesh::testing
