@@ -64,9 +64,12 @@ HttpResponse HttpClient::request(const std::string& method, const std::string& t
     beast::error_code ec;
     c.stream.expires_never();
     http::write(c.stream, req, ec);
+    // Even when the server stopped reading early (413) its answer may be there.
+    bool write_failed = bool(ec);
     http::response_parser<http::string_body> parser;
     parser.body_limit(std::numeric_limits<std::uint64_t>::max());
-    if (!ec) http::read(c.stream, c.buffer, parser, ec);
+    http::read(c.stream, c.buffer, parser, ec);
+    if (!ec && write_failed) c.open = false;
     if (ec) {
       c.open = false;
       // A kept-alive connection the server closed meanwhile: retry once on a fresh one.

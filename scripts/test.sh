@@ -11,5 +11,4 @@ ctest --test-dir build/release --output-on-failure --timeout 600 -j 2
 sanitized=(test_mesh_io test_draco test_proto test_service varimeshd varimesh)
 scripts/build.sh sanitize "${sanitized[@]}"
 export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
-ctest --test-dir build/sanitize --output-on-failure --timeout 900 -j 2 \
-  -R '^(MeshIo|Draco|OpenApi|Schema|Config|Auth|Service|Deploy)'
+ctest --test-dir build/sanitize --output-on-failure --timeout 900 -j 2 -L sanitize

@@ -285,6 +285,7 @@ namespace {
 
 // ---- handlers --------------------------------------------------------------
 
+
 void handle_health(Exchange& x) { x.send_json(200, {{"status", "ok"}}); }
 
 void handle_ready(Exchange& x, JobManager& jobs) {
@@ -531,6 +532,25 @@ void handle_result(Exchange& x, JobManager& jobs, Store& store, const jobs::Regi
   x.end_chunked();
 }
 
+// After an early answer (413) the client may still be sending: stop writing,
+// then read and drop what arrives for a moment, so that closing does not reset
+// the connection before the client has read the answer.
+void linger_close(tcp::socket& socket) {
+  beast::error_code ec;
+  socket.shutdown(tcp::socket::shutdown_send, ec);
+  timeval timeout{1, 0};
+  ::setsockopt(socket.native_handle(), SOL_SOCKET, SO_RCVTIMEO, &timeout, sizeof timeout);
+  char sink[16384];
+  std::size_t drained = 0;
+  auto until = std::chrono::steady_clock::now() + std::chrono::seconds(2);
+  while (drained < (std::size_t(64) << 20) && std::chrono::steady_clock::now() < until) {
+    std::size_t n = socket.read_some(net::buffer(sink), ec);
+    if (ec) break;
+    drained += n;
+  }
+  socket.close(ec);
+}
+
 }  // namespace
 
 void HttpServer::serve_connection(tcp::socket socket) {
@@ -558,7 +578,7 @@ void HttpServer::serve_connection(tcp::socket socket) {
   while (!stopping_) {
     http::request_parser<http::string_body> parser;
     parser.header_limit(64 * 1024);
-    parser.body_limit(config_.max_upload_bytes);
+    parser.body_limit((std::numeric_limits<std::uint64_t>::max)());  // the real limit depends on the route
     beast::error_code ec;
     http::read_header(socket, buffer, parser, ec);
     if (ec) break;  // closed, timed out, or garbage before a header: nothing to answer
@@ -590,7 +610,8 @@ void HttpServer::serve_connection(tcp::socket socket) {
                                       " is " + std::to_string(limit),
                                   "body"));
       finish();
-      break;
+      linger_close(socket);
+      return;
     }
     if (header[http::field::expect] == "100-continue") {
       http::response<http::empty_body> go{http::status::continue_, header.version()};
@@ -602,7 +623,8 @@ void HttpServer::serve_connection(tcp::socket socket) {
       x.send_problem(make_problem(413, "too_large", "the body exceeds the limit of " + std::to_string(limit) +
                                                         " bytes for " + path, "body"));
       finish();
-      break;
+      linger_close(socket);
+      return;
     }
     if (ec) {
       x.keep_alive = false;

@@ -15,7 +15,13 @@ foreach(source ${UNIT_TESTS})
   add_executable(${name} ${source})
   target_link_libraries(${name} PRIVATE varimesh_fixtures varimesh_server GTest::gtest_main)
   target_compile_definitions(${name} PRIVATE VARIMESH_SHARED_DATA="${VARIMESH_SHARED_DATA}")
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
+  # I/O and wire-contract tests also run in the sanitizer build.
+  # One label each (gtest_discover_tests flattens lists); ctest -L matches by regex.
+  set(labels unit)
+  if(name MATCHES "^test_(mesh_io|draco|proto)$")
+    set(labels unit-sanitize)
+  endif()
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "${labels}")
 endforeach()
 
 if(TARGET varimeshd AND TARGET varimesh)

@@ -54,7 +54,10 @@ struct RenderOptions {
 
 class Registry {
  public:
-  void add(JobKind kind) { kinds_[kind.name] = std::make_shared<JobKind>(std::move(kind)); }
+  void add(JobKind kind) {
+    std::string name = kind.name;
+    kinds_[name] = std::make_shared<JobKind>(std::move(kind));
+  }
   const JobKind* find(const std::string& name) const {
     auto it = kinds_.find(name);
     return it == kinds_.end() ? nullptr : it->second.get();

@@ -5,6 +5,7 @@
 #include <draco/mesh/mesh.h>
 
 #include <algorithm>
+#include <cmath>
 #include <limits>
 #include <memory>
 #include <new>
@@ -23,12 +24,21 @@ constexpr const char* kVertexLabel = "vertex_label";
 
 // ---------------------------------------------------------------- encoding
 
-void check_range(int value, int low, int high, const char* field) {
-  if (value < low || value > high)
-    throw InputError("invalid_parameter",
-                     std::string(field) + " must be between " + std::to_string(low) + " and " +
-                         std::to_string(high) + ", not " + std::to_string(value),
-                     {.field = field});
+[[noreturn]] void invalid_option(const char* field, const std::string& allowed, int value) {
+  InputError::Location where;
+  where.field = field;
+  throw InputError("invalid_parameter",
+                   std::string(field) + " must be " + allowed + ", not " + std::to_string(value), where);
+}
+
+void check_options(const WriteOptions& o) {
+  if (o.position_quantization < 0 || o.position_quantization > 30)
+    invalid_option("position_quantization", "between 0 and 30", o.position_quantization);
+  // Octahedral normal coding needs at least 2 bits.
+  if (o.normal_quantization < 0 || o.normal_quantization == 1 || o.normal_quantization > 30)
+    invalid_option("normal_quantization", "0 or between 2 and 30", o.normal_quantization);
+  if (o.compression_level < 0 || o.compression_level > 10)
+    invalid_option("compression_level", "between 0 and 10", o.compression_level);
 }
 
 void check_sizes(const PolygonMesh& mesh) {
@@ -157,7 +167,7 @@ draco::Status encode_triangles(const PolygonMesh& mesh, draco::Encoder& encoder,
   const TriangleMesh triangles = triangulate(mesh);
   const bool labelled = !triangles.face_labels.empty();
   if (labelled && triangles.face_labels.size() != triangles.face_count())
-    throw std::logic_error("triangulate() returned one face label per triangle");
+    throw std::logic_error("triangulate() did not give one label per triangle");
   const PointLayout layout = labelled ? one_point_per_vertex_and_label(triangles)
                                       : one_point_per_vertex(mesh.vertex_count(), triangles);
   draco::Mesh draco_mesh;
@@ -191,8 +201,118 @@ draco::Status encode_triangles(const PolygonMesh& mesh, draco::Encoder& encoder,
   throw InputError("malformed_draco", "Draco data could not be decoded: " + message);
 }
 
-// Every point must map to a stored value, whatever the input claimed.
+// Draco sizes its buffers from counts near the start of the stream before it
+// reads the data they describe, and decodes metadata recursively with sizes it
+// does not check: a few hundred hostile bytes can make it allocate gigabytes
+// or overflow the stack. So the header, the metadata and the first counts are
+// read here (bitstream 1.x and 2.x layouts) and bounded by the input size.
+class StreamReader {
+ public:
+  explicit StreamReader(std::string_view bytes) : bytes_(bytes) {}
+
+  std::uint8_t u8() {
+    need(1);
+    return std::uint8_t(bytes_[pos_++]);
+  }
+  std::uint32_t u32() {  // little endian, like Draco's raw Decode()
+    std::uint32_t value = 0;
+    for (int i = 0; i < 4; ++i) value |= std::uint32_t(u8()) << (8 * i);
+    return value;
+  }
+  // Draco's DecodeVarint<uint32_t>: 7 bits per byte, low bits first, at most 6 bytes.
+  std::uint32_t varint() {
+    std::uint64_t value = 0;
+    for (int i = 0; i < 6; ++i) {
+      const std::uint8_t byte = u8();
+      value |= std::uint64_t(byte & 0x7f) << (7 * i);
+      if (!(byte & 0x80)) return std::uint32_t(value);
+    }
+    malformed("a variable-length integer is too long");
+  }
+  void skip(std::uint64_t n) {
+    need(n);
+    pos_ += std::size_t(n);
+  }
+
+ private:
+  void need(std::uint64_t n) const {
+    if (n > bytes_.size() - pos_) malformed("the data ends early");
+  }
+  std::string_view bytes_;
+  std::size_t pos_ = 0;
+};
+
+constexpr int kMaxMetadataDepth = 32;
+constexpr std::uint64_t kMaxElementsPerByte = 32;  // a flat regular grid reaches about 11
+constexpr std::uint64_t kElementSlack = 1 << 16;
+
+void skip_metadata(StreamReader& in, int depth) {
+  if (depth > kMaxMetadataDepth) malformed("metadata is nested too deeply");
+  for (std::uint32_t entries = in.varint(); entries > 0; --entries) {
+    in.skip(in.u8());      // name
+    in.skip(in.varint());  // value
+  }
+  for (std::uint32_t children = in.varint(); children > 0; --children) {
+    in.skip(in.u8());  // name
+    skip_metadata(in, depth + 1);
+  }
+}
+
+void skip_geometry_metadata(StreamReader& in) {
+  for (std::uint32_t attributes = in.varint(); attributes > 0; --attributes) {
+    in.varint();  // attribute unique id
+    skip_metadata(in, 0);
+  }
+  skip_metadata(in, 0);
+}
+
+// The most points, vertices or faces the stream declares; 0 for layouts this
+// reader does not know, which are left to Draco.
+std::uint64_t declared_elements(std::string_view bytes) {
+  if (bytes.substr(0, 5) != "DRACO") malformed("not Draco data");
+  StreamReader in(bytes);
+  in.skip(5);
+  const unsigned major = in.u8();
+  const unsigned minor = in.u8();
+  const unsigned version = major << 8 | minor;  // DRACO_BITSTREAM_VERSION
+  const std::uint8_t geometry = in.u8();
+  const std::uint8_t method = in.u8();
+  const unsigned flags_low = in.u8();
+  const unsigned flags = flags_low | unsigned(in.u8()) << 8;
+  if (version >= 0x0103 && (flags & 0x8000)) skip_geometry_metadata(in);
+  const auto count = [&] { return version < 0x0200 ? in.u32() : in.varint(); };
+
+  if (geometry == draco::POINT_CLOUD) return in.u32();
+  if (geometry != draco::TRIANGULAR_MESH) return 0;
+  if (method == draco::MESH_SEQUENTIAL_ENCODING) {
+    const std::uint64_t faces = version < 0x0202 ? in.u32() : in.varint();
+    const std::uint64_t points = version < 0x0202 ? in.u32() : in.varint();
+    return std::max(faces, points);
+  }
+  if (method != draco::MESH_EDGEBREAKER_ENCODING) return 0;
+  in.u8();                             // traversal decoder type
+  if (version < 0x0202) count();       // new vertices
+  const std::uint64_t vertices = count();
+  const std::uint64_t faces = count();
+  in.u8();                             // attribute data count
+  count();                             // symbols
+  const std::uint64_t split_vertices = count();
+  return std::max(vertices + split_vertices, faces);
+}
+
+void check_declared_sizes(std::string_view bytes) {
+  const std::uint64_t declared = declared_elements(bytes);
+  if (declared > kMaxElementsPerByte * bytes.size() + kElementSlack)
+    malformed("it declares " + std::to_string(declared) + " elements in only " +
+              std::to_string(bytes.size()) + " bytes");
+}
+
+// Every point must map to a stored value of a numeric type, whatever the input
+// claimed (reading a DT_BOOL value that is not 0 or 1 is undefined behaviour).
 void check_mapping(const draco::PointCloud& cloud, const draco::PointAttribute& attribute) {
+  const draco::DataType type = attribute.data_type();
+  if (type == draco::DT_INVALID || type == draco::DT_BOOL || type >= draco::DT_TYPES_COUNT)
+    malformed("an attribute has no numeric type");
   const std::uint32_t points = cloud.num_points();
   if (attribute.is_mapping_identity()) {
     if (attribute.size() < points) malformed("an attribute has fewer values than points");
@@ -215,6 +335,12 @@ std::array<T, N> value_at(const draco::PointAttribute& attribute, draco::PointIn
   if (!attribute.ConvertValue<T>(attribute.mapped_index(point), N, value.data()))
     malformed("an attribute value cannot be converted");
   return value;
+}
+
+void normalize(Vector3& n) {
+  const double length = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+  if (length > 0)
+    for (double& x : n) x /= length;
 }
 
 // Our vertices are the position values; other per-point values are gathered
@@ -265,8 +391,11 @@ Geometry to_geometry(const draco::PointCloud& cloud, const draco::Mesh* mesh) {
                                         out.positions[v].data()))
       malformed("positions cannot be converted");
 
-  if (const auto* normal = cloud.GetNamedAttribute(draco::GeometryAttribute::NORMAL))
+  if (const auto* normal = cloud.GetNamedAttribute(draco::GeometryAttribute::NORMAL)) {
     out.vertex_normals = per_vertex<double, 3>(cloud, *position, *normal);
+    // The kd-tree point cloud coder quantizes normals per component, off unit length.
+    for (Vector3& n : out.vertex_normals) normalize(n);
+  }
   if (const auto* label = named_generic(cloud, kVertexLabel))
     for (const auto& value : per_vertex<std::int32_t, 1>(cloud, *position, *label))
       out.vertex_labels.push_back(value[0]);
@@ -279,6 +408,7 @@ Geometry to_geometry(const draco::PointCloud& cloud, const draco::Mesh* mesh) {
 }
 
 Geometry decode(std::string_view bytes) {
+  check_declared_sizes(bytes);
   draco::DecoderBuffer buffer;
   buffer.Init(bytes.data(), bytes.size());
   const auto type = draco::Decoder::GetEncodedGeometryType(&buffer);
@@ -302,9 +432,7 @@ Geometry decode(std::string_view bytes) {
 }  // namespace
 
 std::string encode_draco(const PolygonMesh& mesh, const WriteOptions& options) {
-  check_range(options.position_quantization, 0, 30, "position_quantization");
-  check_range(options.normal_quantization, 0, 30, "normal_quantization");
-  check_range(options.compression_level, 0, 10, "compression_level");
+  check_options(options);
   topology::check_indices(mesh);
   check_sizes(mesh);
   draco::Encoder encoder;

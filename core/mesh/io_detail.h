@@ -51,7 +51,10 @@ struct Place {
 // "vertex 7"; just the kind when there is no index.
 inline std::string describe(Element element) {
   std::string out(element.kind);
-  if (element.index >= 0) out += " " + std::to_string(element.index);
+  if (element.index >= 0) {
+    out += ' ';
+    out += std::to_string(element.index);
+  }
   return out;
 }
 
@@ -137,11 +140,10 @@ inline Index checked_vertex_index(std::int64_t value, std::size_t vertex_count, 
   return Index(value);
 }
 
-inline void check_face_degree(std::uint64_t degree, std::int64_t face, Place place) {
+inline void check_face_degree(std::uint64_t degree, Element face, Place place) {
   if (degree < 3)
-    fail_at("bad_face", place, {"face", face},
-            "face " + std::to_string(face) + " has " + std::to_string(degree) +
-                " vertices; a face needs at least 3");
+    fail_at("bad_face", place, face,
+            describe(face) + " has " + std::to_string(degree) + " vertices; a face needs at least 3");
 }
 
 // Face corners are addressed by Index too (PolygonMesh::face_start).
@@ -149,6 +151,15 @@ inline void check_corner_total(std::size_t corners, Place place) {
   if (corners > kMaxIndexable)
     fail_at("too_large", place, {}, "the faces have more than " + std::to_string(kMaxIndexable) +
                                         " corners in total");
+}
+
+// Labels, tags and references are stored as Index.
+inline Index checked_label(std::int64_t value, Place place, Element element, std::string_view what) {
+  if (value < std::numeric_limits<Index>::min() || value > std::numeric_limits<Index>::max())
+    fail_at("malformed_number", place, element,
+            describe(element) + ": " + std::string(what) + " " + std::to_string(value) +
+                " does not fit a 32-bit integer");
+  return Index(value);
 }
 
 inline void require_vertices(std::size_t vertex_count, std::string_view format) {
@@ -162,7 +173,8 @@ enum class NumberStatus { ok, malformed, non_finite };
 // Whole-token parse. Accepts a leading '+'; rejects nan and inf, and treats a
 // value too large for a double as non-finite (a value too small becomes 0).
 inline NumberStatus parse_real(std::string_view token, double& value) {
-  if (!token.empty() && token[0] == '+') token.remove_prefix(1);
+  if (token.starts_with("+-")) return NumberStatus::malformed;
+  if (token.starts_with('+')) token.remove_prefix(1);
   const char* first = token.data();
   const char* last = first + token.size();
   auto [end, ec] = std::from_chars(first, last, value, std::chars_format::general);
@@ -179,7 +191,8 @@ inline NumberStatus parse_real(std::string_view token, double& value) {
 
 // Whole-token decimal integer with an optional sign.
 inline bool parse_integer(std::string_view token, std::int64_t& value) {
-  if (token.size() > 1 && token[0] == '+') token.remove_prefix(1);
+  if (token.starts_with("+-")) return false;
+  if (token.starts_with('+')) token.remove_prefix(1);
   const char* last = token.data() + token.size();
   auto [end, ec] = std::from_chars(token.data(), last, value);
   return ec == std::errc() && end == last;
@@ -218,8 +231,11 @@ inline bool is_space(char c) {
 // the 1-based number of the current line is known for error messages.
 class TextCursor {
  public:
-  explicit TextCursor(std::string_view text, char comment = '#', std::size_t start = 0)
-      : text_(text), comment_(comment), next_line_(start), pos_(start), line_end_(start) {}
+  // `start`/`lines_before`: resume after a header read by another cursor.
+  explicit TextCursor(std::string_view text, char comment = '#', std::size_t start = 0,
+                      std::int64_t lines_before = 0)
+      : text_(text), comment_(comment), next_line_(start), pos_(start), line_start_(start),
+        line_end_(start), line_(lines_before) {}
 
   // By default a record's values must be on one line; formats that are a plain
   // token stream (medit) let real()/integer()/count() read on following lines.
@@ -241,12 +257,12 @@ class TextCursor {
       }
       while (start < end && is_space(base[start])) ++start;
       if (start < end) {
-        pos_ = start;
+        pos_ = line_start_ = start;
         line_end_ = end;
         return true;
       }
     }
-    pos_ = line_end_ = text_.size();
+    pos_ = line_start_ = line_end_ = text_.size();
     return false;
   }
 
@@ -288,6 +304,8 @@ class TextCursor {
   }
 
   std::int64_t line() const { return line_; }
+  // The whole current line, comment removed.
+  std::string_view current_line() const { return text_.substr(line_start_, line_end_ - line_start_); }
   Place place() const { return Place::at_line(line_); }
   // Offset of the first byte after the current line.
   std::size_t next_line_offset() const { return next_line_; }
@@ -311,6 +329,13 @@ class TextCursor {
             describe(element) + ": " + std::string(what) + " " + quote(t) + " is not a number");
   }
 
+  // Three values, e.g. a position ("coordinate") or a normal ("normal component").
+  std::array<double, 3> triple(Element element, std::string_view what) {
+    std::array<double, 3> v;
+    for (double& c : v) c = real(element, what);
+    return v;
+  }
+
   std::int64_t integer(Element element, std::string_view what) {
     const std::string_view t = value_token();
     if (t.empty()) fail_missing(element, what);
@@ -332,12 +357,13 @@ class TextCursor {
     return std::uint64_t(value);
   }
 
-  // Throws extra_data when the current line still holds a token.
-  void expect_line_end(Element element, std::string_view expected) {
+  // Throws extra_data when the current line still holds a token. `layout` says
+  // what the record should hold, e.g. "the 3 columns of the first line".
+  void expect_line_end(Element element, std::string_view layout) {
     if (line_done()) return;
     fail_at("extra_data", place(), element,
-            describe(element) + " has more values than the " + std::string(expected) +
-                " expected, starting at " + quote(token()));
+            describe(element) + " has more values than " + std::string(layout) + ", starting at " +
+                quote(token()));
   }
 
   // A value is missing: the file was cut (last line) or the record is short.
@@ -372,9 +398,10 @@ class TextCursor {
   char comment_;
   bool span_lines_ = false;
   std::size_t next_line_;  // start of the line after the current one
-  std::size_t pos_;        // cursor inside the current line
-  std::size_t line_end_;   // end of the current line's content (comment removed)
-  std::int64_t line_ = 0;
+  std::size_t pos_;         // cursor inside the current line
+  std::size_t line_start_;  // first token of the current line
+  std::size_t line_end_;    // end of the current line's content (comment removed)
+  std::int64_t line_;
 };
 
 // ------------------------------------------------------------ binary
@@ -435,54 +462,7 @@ void append_le(std::string& out, T value) {
   out.append(reinterpret_cast<const char*>(raw), sizeof(T));
 }
 
-// ------------------------------------------------------------ geometry helpers
-
-// Welds vertices that have exactly the same position (STL has no index list).
-// -0.0 and 0.0 are the same position.
-class VertexWelder {
- public:
-  explicit VertexWelder(std::vector<Point3>& positions) : positions_(positions) {}
-  Index add(const Point3& p);
-
- private:
-  void grow();
-  std::vector<Point3>& positions_;
-  std::vector<Index> slots_;  // open addressing, -1 = empty
-};
-
-inline std::uint64_t hash_point(const Point3& p) {
-  std::uint64_t h = 0x9e3779b97f4a7c15ull;
-  for (double c : p) {
-    h ^= std::bit_cast<std::uint64_t>(c + 0.0);  // + 0.0 turns -0.0 into 0.0
-    h *= 0xff51afd7ed558ccdull;
-    h ^= h >> 32;
-  }
-  return h;
-}
-
-inline Index VertexWelder::add(const Point3& q) {
-  const Point3 p{q[0] + 0.0, q[1] + 0.0, q[2] + 0.0};
-  if ((positions_.size() + 1) * 2 > slots_.size()) grow();
-  const std::size_t mask = slots_.size() - 1;
-  for (std::size_t i = hash_point(p) & mask;; i = (i + 1) & mask) {
-    if (slots_[i] < 0) {
-      slots_[i] = Index(positions_.size());
-      positions_.push_back(p);
-      return slots_[i];
-    }
-    if (positions_[std::size_t(slots_[i])] == p) return slots_[i];
-  }
-}
-
-inline void VertexWelder::grow() {
-  slots_.assign(std::max<std::size_t>(64, slots_.size() * 2), -1);
-  const std::size_t mask = slots_.size() - 1;
-  for (std::size_t v = 0; v < positions_.size(); ++v) {
-    std::size_t i = hash_point(positions_[v]) & mask;
-    while (slots_[i] >= 0) i = (i + 1) & mask;
-    slots_[i] = Index(v);
-  }
-}
+// ------------------------------------------------------------ attributes
 
 // Per-vertex / per-face attributes count only when complete.
 inline bool has_vertex_normals(const PolygonMesh& m) {

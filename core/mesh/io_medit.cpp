@@ -89,10 +89,8 @@ class MeditReader {
     reserve_bounded(mesh_.positions, count, cursor_.bytes_left(), 8);
     for (std::uint64_t v = 0; v < count; ++v) {
       const Element element{"vertex", std::int64_t(v)};
-      Point3 p;
-      for (double& c : p) c = cursor_.real(element, "coordinate");
+      mesh_.positions.push_back(cursor_.triple(element, "coordinate"));
       cursor_.integer(element, "reference");  // vertex references are not kept
-      mesh_.positions.push_back(p);
     }
   }
 
@@ -107,7 +105,8 @@ class MeditReader {
       std::array<Index, N> cell;
       for (Index& v : cell) v = vertex_index(element);
       out.push_back(cell);
-      refs.push_back(reference(element));
+      refs.push_back(checked_label(cursor_.integer(element, "reference"), cursor_.place(), element,
+                                   "reference"));
     }
   }
 
@@ -123,14 +122,6 @@ class MeditReader {
               describe(element) + " refers to vertex 0; medit indices start at 1");
     if (std::uint64_t(value) > count) fail_index_out_of_range(element, value, count, cursor_.place());
     return Index(value - 1);
-  }
-
-  Index reference(Element element) {
-    const std::int64_t value = cursor_.integer(element, "reference");
-    if (value < std::numeric_limits<Index>::min() || value > std::numeric_limits<Index>::max())
-      fail_at("malformed_number", cursor_.place(), element,
-              describe(element) + ": reference " + std::to_string(value) + " does not fit a 32-bit integer");
-    return Index(value);
   }
 
   void skip(const SkippedSection& s) {

@@ -51,20 +51,15 @@ class ObjReader {
   void statement(std::string_view keyword) {
     if (keyword == "v") {
       check_count(mesh_.positions.size() + 1, options_.max_vertices, "vertices", cursor_.place());
-      mesh_.positions.push_back(triple("vertex", mesh_.positions.size(), "coordinate"));
+      const Element vertex{"vertex", std::int64_t(mesh_.positions.size())};
+      mesh_.positions.push_back(cursor_.triple(vertex, "coordinate"));  // "w" or colors ignored
     } else if (keyword == "vn") {
       check_count(normals_in_file_.size() + 1, options_.max_vertices, "normals", cursor_.place());
-      normals_in_file_.push_back(triple("normal", normals_in_file_.size(), "component"));
+      const Element normal{"normal", std::int64_t(normals_in_file_.size())};
+      normals_in_file_.push_back(cursor_.triple(normal, "component"));
     } else if (keyword == "f") {
       face();
     }
-  }
-
-  Point3 triple(std::string_view kind, std::size_t index, std::string_view what) {
-    const Element element{kind, std::int64_t(index)};
-    Point3 p;
-    for (double& c : p) c = cursor_.real(element, what);
-    return p;  // a "w" or vertex colors may follow; ignored
   }
 
   void face() {
@@ -78,7 +73,7 @@ class ObjReader {
       this->corner(corner, f);
       ++degree;
     }
-    check_face_degree(degree, f, cursor_.place());
+    check_face_degree(degree, {"face", f}, cursor_.place());
     mesh_.face_start.push_back(Index(mesh_.face_vertices.size()));
   }
 

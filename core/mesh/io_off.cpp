@@ -1,5 +1,7 @@
 // OFF (Geomview Object File Format), ASCII: "[C][N]OFF", counts, one vertex per
 // line, then one face per line as "n i0 .. in-1 [color]". Colors are ignored.
+#include <cmath>
+
 #include "mesh/io_detail.h"
 
 namespace varimesh::io_detail {
@@ -49,32 +51,36 @@ void read_vertices(TextCursor& cursor, const OffHeader& header, PolygonMesh& mes
   for (std::uint64_t v = 0; v < header.vertices; ++v) {
     if (!cursor.next_line()) cursor.fail_truncated(v, header.vertices, "vertices");
     const Element element{"vertex", std::int64_t(v)};
-    Point3 p;
-    for (double& c : p) c = cursor.real(element, "coordinate");
-    mesh.positions.push_back(p);
-    if (header.normals) {
-      Vector3 n;
-      for (double& c : n) c = cursor.real(element, "normal component");
-      mesh.vertex_normals.push_back(n);
-    }
+    mesh.positions.push_back(cursor.triple(element, "coordinate"));
+    if (header.normals) mesh.vertex_normals.push_back(cursor.triple(element, "normal component"));
     // Whatever follows (colors, texture coordinates) is ignored.
   }
 }
 
-// The leading "n" of a face line. A line of real numbers here means the file has
-// more vertex lines than its header declares.
-std::uint64_t face_degree(TextCursor& cursor, const OffHeader& header, std::int64_t face) {
-  const std::string_view token = cursor.token();
-  std::int64_t degree = 0;
-  if (parse_integer(token, degree) && degree >= 0) return std::uint64_t(degree);
-  double real = 0;
-  if (parse_real(token, real) != NumberStatus::malformed)
-    fail_at("extra_data", cursor.place(), {"face", face},
-            "expected face " + std::to_string(face) + " but found a line of coordinates; the file " +
-                "has more vertex lines than the " + std::to_string(header.vertices) + " declared");
-  fail_at("malformed_number", cursor.place(), {"face", face},
-          "face " + std::to_string(face) + ": vertex count " + quote(token) +
-              " is not a non-negative integer");
+// A line of real numbers, not all integers: a vertex, not a face.
+bool looks_like_vertex_line(std::string_view line) {
+  TextCursor cursor(line);
+  cursor.next_line();
+  bool fractional = false;
+  for (std::string_view t = cursor.token(); !t.empty(); t = cursor.token()) {
+    double value = 0;
+    if (parse_real(t, value) != NumberStatus::ok) return false;
+    fractional = fractional || value != std::floor(value);
+  }
+  return fractional;
+}
+
+void read_face(TextCursor& cursor, const OffHeader& header, std::int64_t f, PolygonMesh& mesh) {
+  const Element element{"face", f};
+  const std::uint64_t degree = cursor.count(element, "vertex count");
+  check_face_degree(degree, element, cursor.place());
+  for (std::uint64_t k = 0; k < degree; ++k) {  // a short line stops this loop
+    const std::int64_t value = cursor.integer(element, "vertex index");
+    mesh.face_vertices.push_back(checked_vertex_index(value, header.vertices, f, cursor.place()));
+  }
+  check_corner_total(mesh.face_vertices.size(), cursor.place());
+  mesh.face_start.push_back(Index(mesh.face_vertices.size()));
+  // Trailing values are a face color, ignored.
 }
 
 void read_faces(TextCursor& cursor, const OffHeader& header, PolygonMesh& mesh) {
@@ -82,17 +88,19 @@ void read_faces(TextCursor& cursor, const OffHeader& header, PolygonMesh& mesh) 
   reserve_bounded(mesh.face_vertices, header.faces, cursor.bytes_left(), 8, 3);
   for (std::uint64_t f = 0; f < header.faces; ++f) {
     if (!cursor.next_line()) cursor.fail_truncated(f, header.faces, "faces");
-    const Element element{"face", std::int64_t(f)};
-    const std::uint64_t degree = face_degree(cursor, header, element.index);
-    check_face_degree(degree, element.index, cursor.place());
-    check_corner_total(mesh.face_vertices.size() + degree, cursor.place());
-    for (std::uint64_t k = 0; k < degree; ++k) {
-      const std::int64_t value = cursor.integer(element, "vertex index");
-      mesh.face_vertices.push_back(
-          checked_vertex_index(value, header.vertices, element.index, cursor.place()));
+    if (f > 0) {
+      read_face(cursor, header, std::int64_t(f), mesh);
+      continue;
     }
-    mesh.face_start.push_back(Index(mesh.face_vertices.size()));
-    // Trailing values are a face color, ignored.
+    // A bad first face that reads like coordinates is more likely a surplus vertex line.
+    try {
+      read_face(cursor, header, 0, mesh);
+    } catch (const InputError&) {
+      if (!looks_like_vertex_line(cursor.current_line())) throw;
+      fail_at("extra_data", cursor.place(), {"face", 0},
+              "expected face 0 but found a line of coordinates; the file has more vertex lines "
+              "than the " + std::to_string(header.vertices) + " declared");
+    }
   }
 }
 

@@ -69,6 +69,7 @@ struct PlyHeader {
   PlyEncoding encoding = PlyEncoding::ascii;
   std::vector<PlyElement> elements;
   std::size_t body_offset = 0;
+  std::int64_t body_line = 0;  // lines before the body, for ascii line numbers
 };
 
 PlyType parse_type(TextCursor& cursor, std::string_view token) {
@@ -135,6 +136,7 @@ void read_property_line(TextCursor& cursor, PlyHeader& header) {
   if (property.name.empty())
     fail_at("malformed_header", cursor.place(), {}, "a property has no name");
   property.role = role_of(element.name, property);
+  if (element.has(property.role)) property.role = Role::skip;  // the first of duplicates wins
   if (property.role == Role::vertex_indices && is_float(property.type))
     fail_at("malformed_header", cursor.place(), {}, "face vertex indices must have an integer type");
   element.properties.push_back(std::move(property));
@@ -185,6 +187,7 @@ PlyHeader read_header(std::string_view bytes, const ReadOptions& options) {
   if (!has_format) fail_at("malformed_header", cursor.place(), {}, "the PLY header has no format line");
   check_elements(header, cursor.place());
   header.body_offset = cursor.next_line_offset();
+  header.body_line = cursor.line();
   return header;
 }
 
@@ -201,14 +204,15 @@ std::int64_t integral(double value, Place place, Element element, std::string_vi
 // Values from the ascii body: one record per line.
 class AsciiSource {
  public:
-  AsciiSource(std::string_view bytes, std::size_t offset) : cursor_(bytes, '\0', offset) {}
+  AsciiSource(std::string_view bytes, const PlyHeader& header)
+      : cursor_(bytes, '\0', header.body_offset, header.body_line) {}
 
   void check_room(const PlyElement&) {}  // each record needs a line; the loop ends at EOF
   void begin_record(const PlyElement& e, std::uint64_t index) {
     if (!cursor_.next_line()) cursor_.fail_truncated(index, e.count, quote(e.name) + " elements");
   }
   void end_record(Element element, const PlyElement& e) {
-    cursor_.expect_line_end(element, std::to_string(e.properties.size()) + " properties of the header");
+    cursor_.expect_line_end(element, "the header's " + std::to_string(e.properties.size()) + " properties");
   }
   double real(PlyType, Element element, std::string_view what) { return cursor_.real(element, what); }
   std::int64_t integer(PlyType type, Element element, std::string_view what) {
@@ -220,6 +224,7 @@ class AsciiSource {
     for (std::uint64_t i = 0; i < items; ++i)
       if (cursor_.token().empty()) cursor_.fail_missing(element, "value of " + p.name);
   }
+  void require_items(std::uint64_t, PlyType, Element) {}  // a short line ends the list
   void expect_end() { cursor_.expect_end_of_text("last PLY element"); }
   Place place() const { return cursor_.place(); }
   std::size_t bytes_left() const { return cursor_.bytes_left(); }
@@ -260,8 +265,15 @@ class BinarySource {
     return integral(value, place(), element, what);
   }
   void skip(const PlyProperty& p, Element element) {
-    const std::uint64_t items = p.list_count ? std::uint64_t(integer(*p.list_count, element, p.name)) : 1;
-    reader_.skip(items * type_size(p.type), element);  // items < 2^32: no overflow
+    const std::int64_t items = p.list_count ? integer(*p.list_count, element, p.name + " count") : 1;
+    if (items < 0)
+      fail_at("malformed_number", place(), element,
+              describe(element) + ": " + p.name + " count " + std::to_string(items) + " is negative");
+    reader_.skip(std::uint64_t(items) * type_size(p.type), element);  // items < 2^32: no overflow
+  }
+  // Before reading a list: a forged count fails here, as truncated.
+  void require_items(std::uint64_t items, PlyType type, Element element) {
+    reader_.require(items * type_size(type), element);
   }
   void expect_end() const { reader_.expect_end("last PLY element"); }
   Place place() const { return Place::at_byte(record_start_); }
@@ -288,13 +300,6 @@ class BinarySource {
 };
 
 // ---------------------------------------------------------------- body
-
-Index label_value(std::int64_t value, Place place, Element element) {
-  if (value < std::numeric_limits<Index>::min() || value > std::numeric_limits<Index>::max())
-    fail_at("malformed_number", place, element,
-            describe(element) + ": label " + std::to_string(value) + " does not fit a 32-bit integer");
-  return Index(value);
-}
 
 template <class Source>
 class PlyBody {
@@ -363,18 +368,19 @@ class PlyBody {
 
   void face_indices(const PlyProperty& prop, Element element) {
     const std::int64_t degree = source_.integer(*prop.list_count, element, "vertex count");
-    check_face_degree(std::uint64_t(std::max<std::int64_t>(degree, 0)), element.index, source_.place());
-    check_corner_total(mesh_.face_vertices.size() + std::size_t(degree), source_.place());
+    check_face_degree(std::uint64_t(std::max<std::int64_t>(degree, 0)), element, source_.place());
+    source_.require_items(std::uint64_t(degree), prop.type, element);
     for (std::int64_t k = 0; k < degree; ++k) {
       const std::int64_t value = source_.integer(prop.type, element, "vertex index");
       mesh_.face_vertices.push_back(
           checked_vertex_index(value, mesh_.vertex_count(), element.index, source_.place()));
     }
+    check_corner_total(mesh_.face_vertices.size(), source_.place());
     mesh_.face_start.push_back(Index(mesh_.face_vertices.size()));
   }
 
   Index label(const PlyProperty& prop, Element element) {
-    return label_value(source_.integer(prop.type, element, "label"), source_.place(), element);
+    return checked_label(source_.integer(prop.type, element, "label"), source_.place(), element, "label");
   }
 
   void skip_element(const PlyElement& e) {
@@ -466,7 +472,7 @@ Geometry read_ply(std::string_view bytes, const ReadOptions& options) {
   PolygonMesh& mesh = geometry.surface;
   switch (header.encoding) {
     case PlyEncoding::ascii:
-      read_body(AsciiSource(bytes, header.body_offset), header, mesh);
+      read_body(AsciiSource(bytes, header), header, mesh);
       break;
     case PlyEncoding::binary_little_endian:
       read_body(BinarySource(bytes, header.body_offset, false), header, mesh);

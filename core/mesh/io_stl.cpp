@@ -1,5 +1,6 @@
 // STL, ascii ("solid" ... "endsolid") and binary (80-byte header, facet count,
 // 50 bytes per facet). STL has no shared vertices: equal positions are welded.
+#include <bit>
 #include <cctype>
 #include <cmath>
 
@@ -28,6 +29,55 @@ bool looks_ascii(std::string_view bytes) {
   const std::string_view head = bytes.substr(0, kAsciiProbe);
   return head.find("facet") != std::string_view::npos || head.find("FACET") != std::string_view::npos ||
          head.find("endsolid") != std::string_view::npos || head.find("ENDSOLID") != std::string_view::npos;
+}
+
+// ---------------------------------------------------------------- welding
+
+// Welds vertices that have exactly the same position (STL has no index list).
+// -0.0 and 0.0 are the same position.
+class VertexWelder {
+ public:
+  explicit VertexWelder(std::vector<Point3>& positions) : positions_(positions) {}
+  Index add(const Point3& p);
+
+ private:
+  void grow();
+  std::vector<Point3>& positions_;
+  std::vector<Index> slots_;  // open addressing, -1 = empty
+};
+
+std::uint64_t hash_point(const Point3& p) {
+  std::uint64_t h = 0x9e3779b97f4a7c15ull;
+  for (double c : p) {
+    h ^= std::bit_cast<std::uint64_t>(c + 0.0);  // + 0.0 turns -0.0 into 0.0
+    h *= 0xff51afd7ed558ccdull;
+    h ^= h >> 32;
+  }
+  return h;
+}
+
+Index VertexWelder::add(const Point3& q) {
+  const Point3 p{q[0] + 0.0, q[1] + 0.0, q[2] + 0.0};
+  if ((positions_.size() + 1) * 2 > slots_.size()) grow();
+  const std::size_t mask = slots_.size() - 1;
+  for (std::size_t i = hash_point(p) & mask;; i = (i + 1) & mask) {
+    if (slots_[i] < 0) {
+      slots_[i] = Index(positions_.size());
+      positions_.push_back(p);
+      return slots_[i];
+    }
+    if (positions_[std::size_t(slots_[i])] == p) return slots_[i];
+  }
+}
+
+void VertexWelder::grow() {
+  slots_.assign(std::max<std::size_t>(64, slots_.size() * 2), -1);
+  const std::size_t mask = slots_.size() - 1;
+  for (std::size_t v = 0; v < positions_.size(); ++v) {
+    std::size_t i = hash_point(positions_[v]) & mask;
+    while (slots_[i] >= 0) i = (i + 1) & mask;
+    slots_[i] = Index(v);
+  }
 }
 
 // ---------------------------------------------------------------- ascii
@@ -72,14 +122,13 @@ class AsciiStlReader {
     std::size_t corners = 0;
     for (std::string_view t = cursor_.token_any_line(); !same_word(t, "endloop"); t = cursor_.token_any_line()) {
       if (!same_word(t, "vertex")) unexpected(t, "'vertex' or 'endloop'", element);
-      Point3 p;
-      for (double& c : p) c = cursor_.real(element, "coordinate");
+      const Point3 p = cursor_.triple(element, "coordinate");
       check_count(mesh_.positions.size() + 1, options_.max_vertices, "vertices", cursor_.place());
       check_corner_total(mesh_.face_vertices.size() + 1, cursor_.place());
       mesh_.face_vertices.push_back(welder_.add(p));
       ++corners;
     }
-    check_face_degree(corners, element.index, cursor_.place());
+    check_face_degree(corners, element, cursor_.place());
     mesh_.face_start.push_back(Index(mesh_.face_vertices.size()));
     expect("endfacet", element);
   }

@@ -32,21 +32,16 @@ Geometry read_xyz(std::string_view bytes, bool require_normals, const ReadOption
   const std::string_view format = require_normals ? "PWN" : "XYZ";
   if (!cursor.next_line()) require_vertices(0, format);
   const bool normals = first_line_has_normals(cursor, require_normals);
-  const std::string_view layout = normals ? "6 columns of the first line" : "3 columns of the first line";
+  const std::string_view layout =
+      normals ? "the 6 columns of the first line" : "the 3 columns of the first line";
 
   Geometry geometry;
   PolygonMesh& points = geometry.surface;
   do {
     check_count(points.positions.size() + 1, options.max_vertices, "points", cursor.place());
     const Element element{"point", std::int64_t(points.positions.size())};
-    Point3 p;
-    for (double& c : p) c = cursor.real(element, "coordinate");
-    points.positions.push_back(p);
-    if (normals) {
-      Vector3 n;
-      for (double& c : n) c = cursor.real(element, "normal component");
-      points.vertex_normals.push_back(n);
-    }
+    points.positions.push_back(cursor.triple(element, "coordinate"));
+    if (normals) points.vertex_normals.push_back(cursor.triple(element, "normal component"));
     cursor.expect_line_end(element, layout);
   } while (cursor.next_line());
   return geometry;

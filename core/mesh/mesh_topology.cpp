@@ -21,28 +21,22 @@ void for_each_half_edge(const PolygonMesh& mesh, CancelPoller& poller, Visit&& v
   }
 }
 
-struct HalfEdgeRecord {
-  Index high;
-  EdgeUse use;
-};
-
-bool record_less(const HalfEdgeRecord& a, const HalfEdgeRecord& b) {
-  return a.high != b.high ? a.high < b.high : a.use.corner < b.use.corner;
+bool use_less(const EdgeUse& a, const EdgeUse& b) {
+  return a.high() != b.high() ? a.high() < b.high() : a.corner < b.corner;
 }
 
-// Buckets are a handful of records on average: insertion sort beats std::sort there.
-void sort_bucket(HalfEdgeRecord* first, HalfEdgeRecord* last) {
+// Buckets hold a handful of uses on average: insertion sort beats std::sort there.
+void sort_bucket(EdgeUse* first, EdgeUse* last) {
   if (last - first > 32) {
-    std::sort(first, last, record_less);
+    std::sort(first, last, use_less);
     return;
   }
-  for (HalfEdgeRecord* i = first + 1; i < last; ++i)
-    for (HalfEdgeRecord* j = i; j > first && record_less(*j, *(j - 1)); --j) std::swap(*j, *(j - 1));
+  for (EdgeUse* i = first + 1; i < last; ++i)
+    for (EdgeUse* j = i; j > first && use_less(*j, *(j - 1)); --j) std::swap(*j, *(j - 1));
 }
 
 Index corner_of_vertex(const PolygonMesh& mesh, const EdgeUse& use, Index vertex) {
-  return mesh.face_vertices[use.corner] == vertex ? use.corner
-                                                  : next_corner(mesh, use.face, use.corner);
+  return use.from == vertex ? use.corner : next_corner(mesh, use.face, use.corner);
 }
 
 }  // namespace
@@ -60,13 +54,14 @@ void check_indices(const PolygonMesh& mesh) {
         throw InputError("index_out_of_range",
                          "face " + std::to_string(f) + " uses vertex " + std::to_string(v) +
                              ", but there are " + std::to_string(vertex_count) + " vertices",
-                         {.element = std::int64_t(f), .element_kind = "face"});
+                         at_element(std::int64_t(f), "face"));
     }
   }
 }
 
 // A counting sort of the half-edges by their lower vertex, then a sort of each
 // (small) bucket by the higher vertex: O(N) in practice, with no map per edge.
+// Memory is kept to one array of uses, as page faults dominate on large meshes.
 EdgeTable build_edge_table(const PolygonMesh& mesh, CancelPoller& poller) {
   std::vector<Index> bucket_start(mesh.vertex_count() + 1, 0);
   for_each_half_edge(mesh, poller, [&](Index, Index, Index from, Index to) {
@@ -74,28 +69,22 @@ EdgeTable build_edge_table(const PolygonMesh& mesh, CancelPoller& poller) {
   });
   std::partial_sum(bucket_start.begin(), bucket_start.end(), bucket_start.begin());
 
-  std::vector<HalfEdgeRecord> records(std::size_t(bucket_start.back()));
-  std::vector<Index> fill(bucket_start.begin(), bucket_start.end() - 1);
-  for_each_half_edge(mesh, poller, [&](Index face, Index corner, Index from, Index to) {
-    const Index low = std::min(from, to);
-    records[std::size_t(fill[low]++)] = {std::max(from, to), {face, corner, from < to}};
-  });
-
   EdgeTable table;
-  table.uses.reserve(records.size());
+  table.uses.resize(std::size_t(bucket_start.back()));
+  {
+    std::vector<Index> fill(bucket_start.begin(), bucket_start.end() - 1);
+    for_each_half_edge(mesh, poller, [&](Index face, Index corner, Index from, Index to) {
+      table.uses[std::size_t(fill[std::size_t(std::min(from, to))]++)] = {face, corner, from, to};
+    });
+  }
   for (std::size_t low = 0; low + 1 < bucket_start.size(); ++low) {
     poller.tick();
-    HalfEdgeRecord* first = records.data() + bucket_start[low];
-    HalfEdgeRecord* last = records.data() + bucket_start[low + 1];
+    EdgeUse* first = table.uses.data() + bucket_start[low];
+    EdgeUse* last = table.uses.data() + bucket_start[low + 1];
     sort_bucket(first, last);
-    for (HalfEdgeRecord* r = first; r < last; ++r) {
-      if (r == first || r->high != (r - 1)->high) {
-        if (r != first) table.start.push_back(Index(table.uses.size()));
-        table.ends.push_back({Index(low), r->high});
-      }
-      table.uses.push_back(r->use);
-    }
-    if (first != last) table.start.push_back(Index(table.uses.size()));
+    for (EdgeUse* u = first; u != last; ++u)
+      if (u + 1 == last || (u + 1)->high() != u->high())
+        table.start.push_back(Index(u + 1 - table.uses.data()));
   }
   return table;
 }
@@ -105,21 +94,18 @@ EdgeKind edge_kind(const EdgeTable& table, std::size_t e) {
     case 1:
       return EdgeKind::boundary;
     case 2:
-      return table.use(e, 0).forward != table.use(e, 1).forward ? EdgeKind::regular
+      return table.use(e, 0).forward() != table.use(e, 1).forward() ? EdgeKind::regular
                                                                  : EdgeKind::flipped;
     default:
       return EdgeKind::non_manifold;
   }
 }
 
-UnionFind::UnionFind(std::size_t n) : parent_(n), size_(n, 1) {
-  std::iota(parent_.begin(), parent_.end(), Index(0));
-}
-
 Index UnionFind::find(Index x) {
-  while (parent_[x] != x) {
-    parent_[x] = parent_[parent_[x]];
-    x = parent_[x];
+  while (parent_[x] >= 0) {
+    const Index up = parent_[x];
+    if (parent_[up] >= 0) parent_[x] = parent_[up];
+    x = up;
   }
   return x;
 }
@@ -128,9 +114,9 @@ void UnionFind::unite(Index a, Index b) {
   a = find(a);
   b = find(b);
   if (a == b) return;
-  if (size_[a] < size_[b]) std::swap(a, b);
+  if (parent_[a] > parent_[b]) std::swap(a, b);  // a has the larger set
+  parent_[a] += parent_[b];
   parent_[b] = a;
-  size_[a] += size_[b];
 }
 
 std::vector<bool> used_vertices(const PolygonMesh& mesh) {
@@ -168,9 +154,9 @@ std::vector<SplitVertex> split_vertices(const PolygonMesh& mesh, const EdgeTable
   for (std::size_t e = 0; e < table.edge_count(); ++e) {
     poller.tick();
     if (table.use_count(e) > 2) {
-      for (Index v : table.ends[e]) on_non_manifold_edge[std::size_t(v)] = true;
+      for (Index v : table.ends(e)) on_non_manifold_edge[std::size_t(v)] = true;
     } else if (table.use_count(e) == 2) {
-      for (Index v : table.ends[e])
+      for (Index v : table.ends(e))
         corners.unite(corner_of_vertex(mesh, table.use(e, 0), v),
                       corner_of_vertex(mesh, table.use(e, 1), v));
     }

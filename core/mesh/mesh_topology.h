@@ -6,12 +6,21 @@
 #include <array>
 #include <cmath>
 #include <cstddef>
+#include <string>
 #include <vector>
 
 #include "common/progress.h"
 #include "mesh/types.h"
 
 namespace varimesh::topology {
+
+// Where an error is: a face, an edge, a vertex, ...
+inline InputError::Location at_element(std::int64_t element, std::string kind) {
+  InputError::Location where;
+  where.element = element;
+  where.element_kind = std::move(kind);
+  return where;
+}
 
 // Throws InputError("index_out_of_range") when a face uses a vertex that does
 // not exist, so the functions below can index without checks.
@@ -22,25 +31,29 @@ inline Index next_corner(const PolygonMesh& mesh, Index face, Index corner) {
   return corner + 1 == mesh.face_start[face + 1] ? mesh.face_start[face] : corner + 1;
 }
 
-// One face's use of an undirected edge: the half-edge from the vertex at
-// `corner` (an index into face_vertices) to the vertex at the next corner.
+// One face's use of an undirected edge: the half-edge from vertex `from` at
+// `corner` (an index into face_vertices) to vertex `to` at the next corner.
 struct EdgeUse {
   Index face = 0;
   Index corner = 0;
-  bool forward = false;  // the half-edge runs from the lower to the higher vertex index
+  Index from = 0, to = 0;
+
+  bool forward() const { return from < to; }  // runs from the lower to the higher index
+  Index low() const { return std::min(from, to); }
+  Index high() const { return std::max(from, to); }
 };
 
 // Undirected edges sorted by (low, high) vertex index. The uses of edge e are
 // uses[start[e] .. start[e+1]), in face order. A half-edge from a vertex to
 // itself (a face repeating a vertex at consecutive corners) is no edge.
 struct EdgeTable {
-  std::vector<std::array<Index, 2>> ends;  // (low, high) per edge
-  std::vector<Index> start{0};
   std::vector<EdgeUse> uses;
+  std::vector<Index> start{0};
 
-  std::size_t edge_count() const { return ends.size(); }
+  std::size_t edge_count() const { return start.size() - 1; }
   std::size_t use_count(std::size_t e) const { return std::size_t(start[e + 1] - start[e]); }
   const EdgeUse& use(std::size_t e, std::size_t i) const { return uses[std::size_t(start[e]) + i]; }
+  std::array<Index, 2> ends(std::size_t e) const { return {use(e, 0).low(), use(e, 0).high()}; }
 };
 
 EdgeTable build_edge_table(const PolygonMesh& mesh, CancelPoller& poller);
@@ -53,16 +66,15 @@ enum class EdgeKind {
 };
 EdgeKind edge_kind(const EdgeTable& table, std::size_t e);
 
-// Disjoint sets over 0..n-1 with path halving and union by size.
+// Disjoint sets over 0..n-1 with path splitting and union by size.
 class UnionFind {
  public:
-  explicit UnionFind(std::size_t n);
+  explicit UnionFind(std::size_t n) : parent_(n, -1) {}
   Index find(Index x);
   void unite(Index a, Index b);
 
  private:
-  std::vector<Index> parent_;
-  std::vector<Index> size_;
+  std::vector<Index> parent_;  // a root holds minus its set's size, to save a second array
 };
 
 // One flag per vertex: used by at least one face.

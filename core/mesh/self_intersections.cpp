@@ -5,6 +5,7 @@
 #include <string>
 #include <vector>
 
+#include "mesh/mesh_topology.h"
 #include "mesh/statistics.h"
 
 namespace varimesh {
@@ -25,7 +26,7 @@ void check_indices(const TriangleMesh& mesh) {
         throw InputError("index_out_of_range",
                          "triangle " + std::to_string(f) + " uses vertex " + std::to_string(v) +
                              ", but there are " + std::to_string(vertex_count) + " vertices",
-                         {.element = std::int64_t(f), .element_kind = "face"});
+                         topology::at_element(std::int64_t(f), "face"));
 }
 
 // The same decisions as CGAL::Polygon_mesh_processing::self_intersections
@@ -110,6 +111,7 @@ class FacePairTest {
 
 std::size_t count_self_intersections(const TriangleMesh& mesh, Progress& progress) {
   check_indices(mesh);
+  progress.check_cancelled();
   progress.report("self-intersections", 0.0);
   const FacePairTest test(mesh);
   CancelPoller poller(progress, 1024);

@@ -69,15 +69,15 @@ BoundaryLoops boundary_loops(const PolygonMesh& mesh, const EdgeTable& table,
   std::vector<Index> degree(mesh.vertex_count(), 0);
   for (std::size_t e = 0; e < table.edge_count(); ++e) {
     if (table.use_count(e) != 1) continue;
-    chains.unite(table.ends[e][0], table.ends[e][1]);
-    for (Index v : table.ends[e]) ++degree[std::size_t(v)];
+    chains.unite(table.ends(e)[0], table.ends(e)[1]);
+    for (Index v : table.ends(e)) ++degree[std::size_t(v)];
   }
   BoundaryLoops loops;
   loops.per_component.assign(components.count, 0);
   std::vector<bool> counted(mesh.vertex_count(), false);
   for (std::size_t e = 0; e < table.edge_count(); ++e) {
     if (table.use_count(e) != 1) continue;
-    const auto root = std::size_t(chains.find(table.ends[e][0]));
+    const auto root = std::size_t(chains.find(table.ends(e)[0]));
     if (counted[root]) continue;
     counted[root] = true;
     ++loops.per_component[std::size_t(components.of_face[table.use(e, 0).face])];

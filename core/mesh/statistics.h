@@ -25,6 +25,9 @@ struct SurfaceStatistics {
   std::size_t boundary_loops = 0;
   long euler_characteristic = 0;
   std::optional<long> genus;       // set when the mesh is a manifold and oriented
+  // closed: no boundary edge. manifold: no edge with more than 2 faces and one
+  // fan of faces around every vertex. oriented: no edge used twice in the same
+  // direction (edges with more than 2 faces are not judged).
   bool closed = false, manifold = false, oriented = false;
   std::optional<std::size_t> self_intersections;  // pairs of intersecting faces, when computed
   Point3 bbox_min{0, 0, 0}, bbox_max{0, 0, 0};
@@ -33,6 +36,8 @@ struct SurfaceStatistics {
   std::optional<double> volume;    // signed volume, set when closed and oriented
   // Triangles (faces are fan-triangulated for these): smallest angle in degrees,
   // and aspect ratio = longest edge / (2 sqrt(3) inradius), 1 for equilateral.
+  // A triangle without area has min angle 0 and counts in the last aspect-ratio
+  // bin, but is left out of max/mean_aspect_ratio so that they stay finite.
   double min_angle = 0, max_angle = 0, mean_min_angle = 0;
   Histogram min_angle_histogram;    // [0, 60] degrees, 12 bins
   double max_aspect_ratio = 0, mean_aspect_ratio = 0;
@@ -58,8 +63,8 @@ struct TetStatistics {
   // radius ratio = 3 inradius / circumradius, 1 for the regular tetrahedron
   double min_radius_ratio = 0, mean_radius_ratio = 0;
   Histogram radius_ratio_histogram; // [0, 1], 10 bins
-  std::size_t inverted_tetrahedra = 0;
-  double volume = 0;
+  std::size_t inverted_tetrahedra = 0;  // negative signed volume
+  double volume = 0;                    // sum of the unsigned tetrahedron volumes
 };
 
 TetStatistics tet_statistics(const TetMesh& mesh, Progress& progress);

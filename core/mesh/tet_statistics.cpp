@@ -105,7 +105,7 @@ void check_indices(const TetMesh& mesh) {
         throw InputError("index_out_of_range",
                          "tetrahedron " + std::to_string(t) + " uses vertex " + std::to_string(v) +
                              ", but there are " + std::to_string(vertex_count) + " vertices",
-                         {.element = std::int64_t(t), .element_kind = "tetrahedron"});
+                         at_element(std::int64_t(t), "tetrahedron"));
 }
 
 // Blocks of tets are measured in parallel; between blocks the caller's thread

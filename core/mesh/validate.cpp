@@ -17,8 +17,8 @@ using topology::EdgeTable;
 std::string str(std::size_t n) { return std::to_string(n); }
 
 std::string edge_name(const EdgeTable& table, std::size_t e) {
-  return "edge (" + str(std::size_t(table.ends[e][0])) + ", " + str(std::size_t(table.ends[e][1])) +
-         ")";
+  const auto [low, high] = table.ends(e);
+  return "edge (" + str(std::size_t(low)) + ", " + str(std::size_t(high)) + ")";
 }
 
 // Keeps the first `max` findings of one code, in element order.
@@ -149,6 +149,7 @@ void check_vertices(const PolygonMesh& mesh, const EdgeTable& table, const std::
     split.add(s.vertex, "vertex " + str(std::size_t(s.vertex)) + " joins " +
                             str(std::size_t(s.fans)) + " separate fans of faces");
   }
+  if (mesh.face_count() == 0) return;  // a point set: its points are the data
   for (std::size_t v = 0; v < used.size(); ++v) {
     if (used[v]) continue;
     ++report.unused_vertices;
@@ -161,7 +162,7 @@ void check_vertices(const PolygonMesh& mesh, const EdgeTable& table, const std::
   for (const auto& finding : report.findings)
     if (std::find(codes.begin(), codes.end(), finding.code) != codes.end())
       throw InputError(error_code, finding.message,
-                       {.element = finding.element, .element_kind = finding.element_kind});
+                       topology::at_element(finding.element, finding.element_kind));
   throw InputError(error_code, summary);  // the findings were not kept (max_findings = 0)
 }
 

@@ -7,4 +7,4 @@ target_compile_definitions(test_service PRIVATE
   VARIMESH_CLI_PATH="$<TARGET_FILE:varimesh>"
   VARIMESH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(test_service varimeshd varimesh)
-gtest_discover_tests(test_service DISCOVERY_TIMEOUT 60 PROPERTIES LABELS integration TIMEOUT 300)
+gtest_discover_tests(test_service DISCOVERY_TIMEOUT 60 PROPERTIES LABELS integration-sanitize TIMEOUT 300)

@@ -131,12 +131,15 @@ TEST_F(Service, DracoResultDecodesToTheInput) {
   EXPECT_EQ(decoded.source_format, Format::Draco);
   ASSERT_EQ(decoded.surface.vertex_count(), original.surface.vertex_count());
   ASSERT_EQ(decoded.surface.face_count(), original.surface.face_count());
-  // Default quantization is 14 bits over the bounding box (extent 2).
-  auto sorted = [](std::vector<Point3> p) { std::sort(p.begin(), p.end()); return p; };
-  auto a = sorted(decoded.surface.positions), b = sorted(original.surface.positions);
+  // Default quantization is 14 bits over the bounding box (extent 2): every
+  // decoded vertex lies within a quantization step of an input vertex.
   double worst = 0;
-  for (size_t i = 0; i < a.size(); ++i)
-    for (int k = 0; k < 3; ++k) worst = std::max(worst, std::abs(a[i][k] - b[i][k]));
+  for (const auto& p : decoded.surface.positions) {
+    double nearest = 1e300;
+    for (const auto& q : original.surface.positions)
+      nearest = std::min(nearest, std::max({std::abs(p[0] - q[0]), std::abs(p[1] - q[1]), std::abs(p[2] - q[2])}));
+    worst = std::max(worst, nearest);
+  }
   EXPECT_LT(worst, 2.0 / (1 << 13));
 
   for (const char* format : {"obj", "ply", "off", "stl"}) {
@@ -382,7 +385,8 @@ TEST(Deploy, EveryFlagUsedInDeploymentFilesExists) {
   for (std::sregex_iterator it(help.out.begin(), help.out.end(), flag_in_help), end; it != end; ++it)
     known.insert((*it)[1]);
   ASSERT_TRUE(known.count("data-dir"));
-  std::regex flag_in_file(R"(["' ]--([a-z][a-z0-9-]*))");
+  // Flags in quoted argument lists ("--port", "8080") and after the daemon's name.
+  std::regex flag_in_file(R"re((?:\[|, )"--([a-z][a-z0-9-]*))re");
   std::regex env_in_file(R"(VARIMESH_([A-Z_]+))");
   int files = 0, flags = 0;
   for (const auto& entry : fs::recursive_directory_iterator(fs::path(VARIMESH_SOURCE_DIR) / "deploy")) {

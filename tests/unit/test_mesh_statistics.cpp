@@ -1,0 +1,504 @@
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <numbers>
+#include <sstream>
+
+#include "common/progress.h"
+#include "fixtures/shapes.h"
+#include "mesh/convert.h"
+#include "mesh/io.h"
+#include "mesh/statistics.h"
+#include "mesh/validate.h"
+
+namespace varimesh {
+namespace {
+
+SurfaceStatistics stats(const PolygonMesh& mesh, bool self_intersections = true) {
+  NullProgress progress;
+  return surface_statistics(mesh, {.self_intersections = self_intersections}, progress);
+}
+
+std::size_t self_intersections(const PolygonMesh& mesh) {
+  NullProgress progress;
+  return count_self_intersections(triangulate(mesh), progress);
+}
+
+std::size_t total(const Histogram& h) {
+  std::size_t sum = 0;
+  for (std::size_t c : h.counts) sum += c;
+  return sum;
+}
+
+// Answers cancel_requested() with false for the first `allowed` polls, then true.
+class CancelAfter final : public Progress {
+ public:
+  explicit CancelAfter(std::size_t allowed) : allowed_(allowed) {}
+  void report(std::string_view, double, const Figures&) override {}
+  bool cancel_requested() const override { return ++polls_ > allowed_; }
+  std::size_t polls() const { return polls_; }
+
+ private:
+  std::size_t allowed_;
+  mutable std::atomic<std::size_t> polls_{0};
+};
+
+TEST(SurfaceStatistics, UnitCube) {
+  const SurfaceStatistics s = stats(fixtures::unit_cube());
+  EXPECT_EQ(s.vertices, 8u);
+  EXPECT_EQ(s.unused_vertices, 0u);
+  EXPECT_EQ(s.faces, 12u);
+  EXPECT_EQ(s.edges, 18u);
+  EXPECT_EQ(s.triangles, 12u);
+  EXPECT_EQ(s.quads + s.other_polygons, 0u);
+  EXPECT_EQ(s.connected_components, 1u);
+  EXPECT_EQ(s.boundary_edges, 0u);
+  EXPECT_EQ(s.boundary_loops, 0u);
+  EXPECT_EQ(s.euler_characteristic, 2);
+  ASSERT_TRUE(s.genus.has_value());
+  EXPECT_EQ(*s.genus, 0);
+  EXPECT_TRUE(s.closed);
+  EXPECT_TRUE(s.manifold);
+  EXPECT_TRUE(s.oriented);
+  ASSERT_TRUE(s.self_intersections.has_value());
+  EXPECT_EQ(*s.self_intersections, 0u);
+  EXPECT_EQ(s.bbox_min, (Point3{0, 0, 0}));
+  EXPECT_EQ(s.bbox_max, (Point3{1, 1, 1}));
+  EXPECT_NEAR(s.bbox_diagonal, std::sqrt(3.0), 1e-12);
+  EXPECT_NEAR(s.area, 6.0, 1e-12);
+  ASSERT_TRUE(s.volume.has_value());
+  EXPECT_NEAR(*s.volume, 1.0, 1e-12);
+}
+
+TEST(SurfaceStatistics, RightIsoscelesTriangleQuality) {
+  const SurfaceStatistics s = stats(fixtures::unit_cube(), false);
+  EXPECT_FALSE(s.self_intersections.has_value());
+  EXPECT_NEAR(s.min_angle, 45.0, 1e-9);
+  EXPECT_NEAR(s.max_angle, 90.0, 1e-9);
+  EXPECT_NEAR(s.mean_min_angle, 45.0, 1e-9);
+  const double aspect = (std::sqrt(2.0) + 1) / std::sqrt(3.0);  // longest * perimeter / (4 sqrt3 area)
+  EXPECT_NEAR(s.max_aspect_ratio, aspect, 1e-9);
+  EXPECT_NEAR(s.mean_aspect_ratio, aspect, 1e-9);
+  EXPECT_EQ(s.min_angle_histogram.low, 0);
+  EXPECT_EQ(s.min_angle_histogram.high, 60);
+  ASSERT_EQ(s.min_angle_histogram.counts.size(), 12u);
+  EXPECT_EQ(s.min_angle_histogram.counts[9], 12u);  // [45, 50)
+  EXPECT_EQ(s.aspect_ratio_histogram.low, 1);
+  EXPECT_EQ(s.aspect_ratio_histogram.high, 10);
+  ASSERT_EQ(s.aspect_ratio_histogram.counts.size(), 9u);
+  EXPECT_EQ(s.aspect_ratio_histogram.counts[0], 12u);
+}
+
+TEST(SurfaceStatistics, EquilateralTriangleHasAspectRatioOne) {
+  PolygonMesh mesh;
+  mesh.positions = {{0, 0, 0}, {1, 0, 0}, {0.5, std::sqrt(3.0) / 2, 0}};
+  const Index face[3] = {0, 1, 2};
+  mesh.add_face(face, 3);
+  const SurfaceStatistics s = stats(mesh);
+  EXPECT_NEAR(s.min_angle, 60.0, 1e-9);
+  EXPECT_NEAR(s.max_aspect_ratio, 1.0, 1e-12);
+  EXPECT_EQ(s.min_angle_histogram.counts[11], 1u);  // 60 falls in the last bin
+  EXPECT_EQ(s.boundary_loops, 1u);
+  EXPECT_EQ(*s.genus, 0);
+}
+
+TEST(SurfaceStatistics, QuadCubeCountsPolygons) {
+  const SurfaceStatistics s = stats(fixtures::unit_cube_quads());
+  EXPECT_EQ(s.faces, 6u);
+  EXPECT_EQ(s.quads, 6u);
+  EXPECT_EQ(s.edges, 12u);
+  EXPECT_EQ(s.euler_characteristic, 2);
+  EXPECT_EQ(*s.genus, 0);
+  EXPECT_NEAR(s.area, 6.0, 1e-12);
+  EXPECT_NEAR(*s.volume, 1.0, 1e-12);
+  EXPECT_EQ(total(s.min_angle_histogram), 12u);  // quality is over fan triangles
+}
+
+TEST(SurfaceStatistics, SphereIsClosedGenusZero) {
+  const SurfaceStatistics s = stats(fixtures::uv_sphere(16, 24));
+  EXPECT_EQ(s.vertices, 2u + 15 * 24);
+  EXPECT_EQ(s.faces, 2u * 15 * 24);
+  EXPECT_EQ(s.euler_characteristic, 2);
+  EXPECT_EQ(*s.genus, 0);
+  EXPECT_TRUE(s.closed && s.manifold && s.oriented);
+  EXPECT_EQ(*s.self_intersections, 0u);
+  const double pi = std::numbers::pi;
+  EXPECT_LT(*s.volume, 4 * pi / 3);  // inscribed polyhedron
+  EXPECT_GT(*s.volume, 0.95 * 4 * pi / 3);
+  EXPECT_LT(s.area, 4 * pi);
+  EXPECT_GT(s.area, 0.97 * 4 * pi);
+}
+
+TEST(SurfaceStatistics, TorusHasGenusOne) {
+  const SurfaceStatistics s = stats(fixtures::torus(24, 12));
+  EXPECT_EQ(s.euler_characteristic, 0);
+  ASSERT_TRUE(s.genus.has_value());
+  EXPECT_EQ(*s.genus, 1);
+  EXPECT_TRUE(s.closed);
+  EXPECT_EQ(*s.self_intersections, 0u);
+  const double pi = std::numbers::pi;
+  EXPECT_NEAR(*s.volume, 2 * pi * pi * 2.0 * 0.25, 0.1 * 2 * pi * pi * 2.0 * 0.25);
+}
+
+TEST(SurfaceStatistics, DoubleTorusHasGenusTwo) {
+  const SurfaceStatistics s = stats(fixtures::double_torus());
+  EXPECT_EQ(s.euler_characteristic, -2);
+  EXPECT_EQ(*s.genus, 2);
+  EXPECT_TRUE(s.closed && s.manifold && s.oriented);
+  EXPECT_NEAR(*s.volume, 13.0, 1e-12);
+  EXPECT_EQ(*s.self_intersections, 0u);
+}
+
+TEST(SurfaceStatistics, CubeWithHoleHasOneBoundaryLoop) {
+  const SurfaceStatistics s = stats(fixtures::cube_with_hole());
+  EXPECT_FALSE(s.closed);
+  EXPECT_TRUE(s.manifold);
+  EXPECT_TRUE(s.oriented);
+  EXPECT_EQ(s.boundary_edges, 4u);
+  EXPECT_EQ(s.boundary_loops, 1u);
+  EXPECT_EQ(s.euler_characteristic, 1);
+  EXPECT_EQ(*s.genus, 0);
+  EXPECT_FALSE(s.volume.has_value());
+  EXPECT_NEAR(s.area, 5.0, 1e-12);
+}
+
+TEST(SurfaceStatistics, OpenCylinderHasTwoBoundaryLoops) {
+  const SurfaceStatistics s = stats(fixtures::open_cylinder(16, 3));
+  EXPECT_EQ(s.boundary_edges, 32u);
+  EXPECT_EQ(s.boundary_loops, 2u);
+  EXPECT_EQ(s.euler_characteristic, 0);
+  EXPECT_EQ(*s.genus, 0);
+}
+
+TEST(SurfaceStatistics, NonManifoldFan) {
+  const PolygonMesh mesh = fixtures::non_manifold_fan();
+  const SurfaceStatistics s = stats(mesh);
+  EXPECT_FALSE(s.manifold);
+  EXPECT_FALSE(s.closed);
+  EXPECT_FALSE(s.genus.has_value());
+  EXPECT_EQ(s.connected_components, 1u);
+  EXPECT_EQ(s.edges, 7u);
+  EXPECT_EQ(s.boundary_edges, 6u);
+  EXPECT_EQ(*s.self_intersections, 0u);
+
+  const ValidationReport report = validate(mesh);
+  ASSERT_FALSE(report.findings.empty());
+  EXPECT_EQ(report.findings[0].code, "non_manifold_edge");
+}
+
+TEST(SurfaceStatistics, CubesTouchingAtAVertex) {
+  const PolygonMesh mesh = fixtures::cubes_touching_at_vertex();
+  const SurfaceStatistics s = stats(mesh);
+  EXPECT_FALSE(s.manifold);
+  EXPECT_TRUE(s.closed);
+  EXPECT_TRUE(s.oriented);
+  EXPECT_FALSE(s.genus.has_value());
+  EXPECT_EQ(s.vertices, 15u);
+  EXPECT_EQ(s.connected_components, 2u);
+  EXPECT_EQ(s.euler_characteristic, 15 - 36 + 24);
+  EXPECT_NEAR(*s.volume, 2.0, 1e-12);
+  EXPECT_EQ(*s.self_intersections, 0u);
+
+  const ValidationReport report = validate(mesh);
+  ASSERT_EQ(report.findings.size(), 1u);
+  EXPECT_EQ(report.findings[0].code, "non_manifold_vertex");
+}
+
+TEST(SurfaceStatistics, FlippedFaceBreaksOrientation) {
+  const PolygonMesh mesh = fixtures::cube_with_flipped_face();
+  const SurfaceStatistics s = stats(mesh);
+  EXPECT_FALSE(s.oriented);
+  EXPECT_TRUE(s.manifold);
+  EXPECT_TRUE(s.closed);
+  EXPECT_FALSE(s.genus.has_value());
+  EXPECT_FALSE(s.volume.has_value());
+
+  const ValidationReport report = validate(mesh);
+  ASSERT_FALSE(report.findings.empty());
+  EXPECT_EQ(report.findings[0].code, "inconsistent_orientation");
+  EXPECT_EQ(report.findings[0].message.rfind("faces 0 and ", 0), 0u);
+}
+
+TEST(SurfaceStatistics, TwoComponentsSumTheirGenus) {
+  PolygonMesh mesh = fixtures::torus(12, 8);
+  const PolygonMesh sphere = fixtures::uv_sphere(6, 8, 0.5);
+  const auto base = Index(mesh.positions.size());
+  mesh.positions.insert(mesh.positions.end(), sphere.positions.begin(), sphere.positions.end());
+  for (std::size_t f = 0; f < sphere.face_count(); ++f) {
+    Index face[3];
+    for (int k = 0; k < 3; ++k) face[k] = sphere.face(f)[k] + base;
+    mesh.add_face(face, 3);
+  }
+  const SurfaceStatistics s = stats(mesh, false);
+  EXPECT_EQ(s.connected_components, 2u);
+  EXPECT_EQ(s.euler_characteristic, 2);
+  EXPECT_EQ(*s.genus, 1);  // 1 + 0, although chi = 2 would suggest genus 0 for one piece
+}
+
+TEST(SurfaceStatistics, UnusedVerticesStayOutOfCountsAndBox) {
+  PolygonMesh mesh = fixtures::unit_cube();
+  mesh.positions.push_back({10, 10, 10});
+  const SurfaceStatistics s = stats(mesh, false);
+  EXPECT_EQ(s.vertices, 8u);
+  EXPECT_EQ(s.unused_vertices, 1u);
+  EXPECT_EQ(s.bbox_max, (Point3{1, 1, 1}));
+  EXPECT_EQ(s.euler_characteristic, 2);
+}
+
+TEST(SurfaceStatistics, PointSetHasOnlyCountAndBox) {
+  PolygonMesh points;
+  points.positions = {{0, 0, 0}, {1, 2, 3}, {-1, 0, 1}};
+  const SurfaceStatistics s = stats(points);
+  EXPECT_EQ(s.vertices, 3u);
+  EXPECT_EQ(s.faces, 0u);
+  EXPECT_EQ(s.connected_components, 0u);
+  EXPECT_EQ(s.euler_characteristic, 0);
+  EXPECT_FALSE(s.genus.has_value());
+  EXPECT_FALSE(s.closed);
+  EXPECT_FALSE(s.self_intersections.has_value());
+  EXPECT_EQ(s.bbox_min, (Point3{-1, 0, 0}));
+  EXPECT_EQ(s.bbox_max, (Point3{1, 2, 3}));
+  EXPECT_NEAR(s.bbox_diagonal, std::sqrt(4.0 + 4 + 9), 1e-12);
+  EXPECT_EQ(s.area, 0);
+}
+
+TEST(SurfaceStatistics, DegenerateTriangleKeepsAspectRatioFinite) {
+  PolygonMesh mesh = fixtures::unit_cube();
+  mesh.positions.insert(mesh.positions.end(), {{2, 0, 0}, {3, 0, 0}, {4, 0, 0}});
+  const Index line[3] = {8, 9, 10};
+  mesh.add_face(line, 3);
+  const SurfaceStatistics s = stats(mesh, false);
+  EXPECT_EQ(s.min_angle, 0);
+  EXPECT_NEAR(s.max_angle, 180, 1e-9);
+  EXPECT_TRUE(std::isfinite(s.max_aspect_ratio));
+  EXPECT_EQ(s.aspect_ratio_histogram.counts.back(), 1u);
+  EXPECT_EQ(s.min_angle_histogram.counts[0], 1u);
+}
+
+// Reference counts from CGAL::Polygon_mesh_processing::self_intersections on
+// the same fixtures (a one-off program; the test does not compile PMP).
+TEST(SelfIntersections, MatchesCgalOnFixtures) {
+  EXPECT_EQ(self_intersections(fixtures::interpenetrating_cubes()), 15u);
+  EXPECT_EQ(self_intersections(fixtures::folded_sheet()), 1u);
+  EXPECT_EQ(self_intersections(fixtures::triangles_crossing_at_vertex()), 1u);
+  EXPECT_EQ(self_intersections(fixtures::uv_sphere(24, 32)), 0u);
+  EXPECT_EQ(self_intersections(fixtures::torus(32, 16)), 0u);
+  EXPECT_EQ(self_intersections(fixtures::cubes_touching_at_vertex()), 0u);
+}
+
+TEST(SelfIntersections, InterpenetratingCubesInStatistics) {
+  const SurfaceStatistics s = stats(fixtures::interpenetrating_cubes());
+  ASSERT_TRUE(s.self_intersections.has_value());
+  EXPECT_GT(*s.self_intersections, 0u);
+  EXPECT_EQ(s.connected_components, 2u);
+}
+
+TEST(SelfIntersections, DuplicateFaceAndDegenerateFace) {
+  PolygonMesh mesh = fixtures::unit_cube();
+  const Index copy[3] = {mesh.face(0)[0], mesh.face(0)[2], mesh.face(0)[1]};
+  mesh.add_face(copy, 3);  // the same triangle again, reversed: overlaps face 0
+  EXPECT_GE(self_intersections(mesh), 1u);
+
+  PolygonMesh flat = fixtures::unit_cube();
+  flat.positions.insert(flat.positions.end(), {{0.2, 0.2, 0}, {0.5, 0.5, 0}, {0.8, 0.8, 0}});
+  const Index sliver[3] = {8, 9, 10};  // collinear, inside the bottom face: skipped
+  flat.add_face(sliver, 3);
+  EXPECT_EQ(self_intersections(flat), 0u);
+}
+
+TEST(SelfIntersections, CancelledBeforeStart) {
+  CancelAfter progress(0);
+  EXPECT_THROW(count_self_intersections(triangulate(fixtures::unit_cube()), progress), Cancelled);
+}
+
+TEST(SelfIntersections, CancelledDuringTheSweep) {
+  const TriangleMesh sphere = triangulate(fixtures::uv_sphere(200, 200));
+  CancelAfter counting(std::size_t(-1) / 2);
+  EXPECT_EQ(count_self_intersections(sphere, counting), 0u);
+  // Without intersections the callback still runs for every pair of neighbours.
+  EXPECT_GT(counting.polls(), 50u);
+
+  CancelAfter progress(counting.polls() / 2);
+  EXPECT_THROW(count_self_intersections(sphere, progress), Cancelled);
+}
+
+TEST(SurfaceStatistics, CancelledStatistics) {
+  CancelAfter progress(0);
+  EXPECT_THROW(surface_statistics(fixtures::uv_sphere(200, 200), {}, progress), Cancelled);
+}
+
+
+// ---- tetrahedra
+
+TetStatistics tet_stats(const TetMesh& mesh) {
+  NullProgress progress;
+  return tet_statistics(mesh, progress);
+}
+
+const double kRegularDihedral = std::acos(1.0 / 3) * 180 / std::numbers::pi;  // 70.53
+
+TEST(TetStatistics, RegularTetrahedron) {
+  const TetStatistics s = tet_stats(fixtures::regular_tetrahedron());
+  EXPECT_EQ(s.vertices, 4u);
+  EXPECT_EQ(s.tetrahedra, 1u);
+  EXPECT_NEAR(s.min_dihedral, kRegularDihedral, 1e-9);
+  EXPECT_NEAR(s.max_dihedral, kRegularDihedral, 1e-9);
+  EXPECT_NEAR(s.mean_dihedral, kRegularDihedral, 1e-9);
+  ASSERT_EQ(s.dihedral_histogram.counts.size(), 18u);
+  EXPECT_EQ(s.dihedral_histogram.counts[7], 6u);  // [70, 80)
+  EXPECT_NEAR(s.min_radius_ratio, 1.0, 1e-12);
+  EXPECT_NEAR(s.mean_radius_ratio, 1.0, 1e-12);
+  ASSERT_EQ(s.radius_ratio_histogram.counts.size(), 10u);
+  EXPECT_EQ(s.radius_ratio_histogram.counts[9], 1u);
+  EXPECT_EQ(s.dihedral_below_15, 0u);
+  EXPECT_EQ(s.inverted_tetrahedra, 0u);
+  EXPECT_NEAR(s.volume, 8.0 / 3, 1e-12);  // edge 2 sqrt(2): a^3 / (6 sqrt(2))
+}
+
+TEST(TetStatistics, CubeInFiveTets) {
+  const TetStatistics s = tet_stats(fixtures::cube_tets());
+  EXPECT_EQ(s.tetrahedra, 5u);
+  EXPECT_NEAR(s.volume, 1.0, 1e-12);
+  EXPECT_EQ(s.inverted_tetrahedra, 0u);
+  // Corner tets: three right dihedrals and three of atan(sqrt 2) = 54.74 degrees.
+  EXPECT_NEAR(s.min_dihedral, std::atan(std::sqrt(2.0)) * 180 / std::numbers::pi, 1e-9);
+  EXPECT_NEAR(s.max_dihedral, 90.0, 1e-9);
+  EXPECT_EQ(s.dihedral_histogram.counts[9], 12u);  // the 90 degree ones, [90, 100)
+}
+
+TEST(TetStatistics, SliverHasTinyDihedralAndRadiusRatio) {
+  const TetStatistics s = tet_stats(fixtures::sliver_tet());
+  EXPECT_LT(s.min_dihedral, 5.0);
+  EXPECT_GT(s.max_dihedral, 170.0);
+  EXPECT_EQ(s.dihedral_below_5, 1u);
+  EXPECT_EQ(s.dihedral_below_10, 1u);
+  EXPECT_EQ(s.dihedral_below_15, 1u);
+  EXPECT_LT(s.min_radius_ratio, 0.1);
+  EXPECT_EQ(s.radius_ratio_histogram.counts[0], 1u);
+}
+
+TEST(TetStatistics, InvertedTetIsCounted) {
+  TetMesh mesh = fixtures::cube_tets();
+  std::swap(mesh.tets[0][0], mesh.tets[0][1]);
+  const TetStatistics s = tet_stats(mesh);
+  EXPECT_EQ(s.inverted_tetrahedra, 1u);
+  EXPECT_NEAR(s.volume, 1.0, 1e-12);  // the sum of unsigned volumes
+}
+
+TEST(TetStatistics, FlatTetHasRatioZeroAndNoNaN) {
+  TetMesh mesh;
+  mesh.positions = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {1, 1, 0}};
+  mesh.tets = {{0, 1, 2, 3}};
+  const TetStatistics s = tet_stats(mesh);
+  EXPECT_EQ(s.min_radius_ratio, 0);
+  EXPECT_FALSE(std::isnan(s.mean_dihedral));
+  EXPECT_EQ(s.volume, 0);
+}
+
+TEST(TetStatistics, EmptyMesh) {
+  const TetStatistics s = tet_stats(TetMesh{});
+  EXPECT_EQ(s.tetrahedra, 0u);
+  EXPECT_EQ(s.min_dihedral, 0);
+  EXPECT_EQ(s.dihedral_histogram.counts.size(), 18u);
+  EXPECT_EQ(s.radius_ratio_histogram.high, 1);
+}
+
+// Many blocks of work: totals and means must not depend on how TBB split them.
+TEST(TetStatistics, ManyTetsAreDeterministic) {
+  const TetMesh cube = fixtures::cube_tets();
+  TetMesh grid;
+  constexpr int n = 32;  // 32^3 cubes, 163840 tets: several blocks
+  for (int i = 0; i < n * n * n; ++i) {
+    const auto base = Index(grid.positions.size());
+    for (const Point3& p : cube.positions)
+      grid.positions.push_back({p[0] + i % n, p[1] + i / n % n, p[2] + i / (n * n)});
+    for (auto t : cube.tets) {
+      for (Index& v : t) v += base;
+      grid.tets.push_back(t);
+    }
+  }
+  const TetStatistics a = tet_stats(grid), b = tet_stats(grid);
+  EXPECT_EQ(a.tetrahedra, 5u * n * n * n);
+  EXPECT_NEAR(a.volume, double(n * n * n), 1e-6);
+  EXPECT_EQ(a.mean_dihedral, b.mean_dihedral);
+  EXPECT_EQ(a.volume, b.volume);
+  EXPECT_EQ(a.dihedral_histogram.counts[9], 12u * n * n * n);
+}
+
+TEST(TetStatistics, Cancelled) {
+  CancelAfter progress(0);
+  EXPECT_THROW(tet_statistics(fixtures::cube_tets(), progress), Cancelled);
+}
+
+// ---- shared public models (see ../shared/data/README.md)
+
+std::optional<Geometry> read_shared(const std::string& name) {
+  const std::filesystem::path path = std::filesystem::path(VARIMESH_SHARED_DATA) / "meshes" / name;
+  if (!std::filesystem::exists(path)) return std::nullopt;
+  std::ifstream in(path, std::ios::binary);
+  std::stringstream bytes;
+  bytes << in.rdbuf();
+  return read_geometry(bytes.str());
+}
+
+struct SharedCase {
+  const char* file;
+  long genus;
+  bool closed;
+};
+
+class SharedModels : public testing::TestWithParam<SharedCase> {};
+
+TEST_P(SharedModels, GenusAndClosedness) {
+  const auto geometry = read_shared(GetParam().file);
+  if (!geometry) GTEST_SKIP() << VARIMESH_SHARED_DATA << " has no " << GetParam().file;
+  const SurfaceStatistics s = stats(geometry->surface, false);
+  EXPECT_TRUE(s.manifold);
+  EXPECT_TRUE(s.oriented);
+  EXPECT_EQ(s.closed, GetParam().closed);
+  ASSERT_TRUE(s.genus.has_value());
+  EXPECT_EQ(*s.genus, GetParam().genus);
+  if (s.closed) {
+    EXPECT_EQ(s.euler_characteristic, 2 - 2 * GetParam().genus);
+    EXPECT_GT(*s.volume, 0);  // outward
+  }
+  EXPECT_TRUE(validate(geometry->surface).ok());
+}
+
+INSTANTIATE_TEST_SUITE_P(Readme, SharedModels,
+                         testing::Values(SharedCase{"elephant.off", 3, true},
+                                         SharedCase{"bunny.off", 0, true},
+                                         SharedCase{"rocker-arm.obj", 1, true},
+                                         SharedCase{"eight.off", 2, true},
+                                         SharedCase{"double-torus-example.off", 2, true},
+                                         SharedCase{"couplingdown.off", 9, true},
+                                         SharedCase{"bun_zipper.ply", 0, false}));
+
+TEST(SharedModels, ZipperBunnyHolesAndUnusedVertices) {
+  const auto geometry = read_shared("bun_zipper.ply");
+  if (!geometry) GTEST_SKIP() << "no bun_zipper.ply";
+  const SurfaceStatistics s = stats(geometry->surface, false);
+  EXPECT_EQ(s.boundary_loops, 5u);
+  EXPECT_EQ(s.boundary_edges, 223u);
+  EXPECT_EQ(s.unused_vertices, 1113u);
+  EXPECT_EQ(s.vertices + s.unused_vertices, 35947u);
+  EXPECT_EQ(s.faces, 69451u);
+}
+
+// Counts checked against CGAL PMP::self_intersections (bunny.off has two
+// intersecting pairs, which the README does not mention).
+TEST(SharedModels, SelfIntersectionsMatchCgal) {
+  for (const auto& [file, expected] : {std::pair{"elephant.off", 0u}, std::pair{"bunny.off", 2u},
+                                       std::pair{"eight.off", 0u}, std::pair{"fandisk.off", 0u}}) {
+    const auto geometry = read_shared(file);
+    if (!geometry) GTEST_SKIP() << "no " << file;
+    EXPECT_EQ(self_intersections(geometry->surface), expected) << file;
+  }
+}
+
+}  // namespace
+}  // namespace varimesh
