@@ -17,6 +17,9 @@ add_compile_options(-Wall -Wextra)
 if(VARIMESH_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
+  # GCC 12 reports false maybe-uninitialized warnings inside libstdc++ (std::regex,
+  # std::function) once ASan instruments it; the release build keeps the warning.
+  add_compile_options(-Wno-maybe-uninitialized)
 endif()
 
 find_package(Threads REQUIRED)

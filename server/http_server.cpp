@@ -407,6 +407,7 @@ void handle_submit(Exchange& x, Store& store, JobManager& jobs, const jobs::Regi
   job.kind = kind_name;
   job.input_id = input->id;
   job.params = params;
+  job.request_id = x.request_id;
   try {
     job = jobs.submit(std::move(job));
   } catch (const QueueFull&) {

@@ -271,7 +271,8 @@ void JobManager::run_one(const std::shared_ptr<LiveJob>& live) {
   }
   store_.update_job(record);
   changed_.notify_all();
-  log_info("job started", {{"job", record.id}, {"kind", record.kind}, {"attempt", record.attempts}});
+  log_info("job started", {{"request_id", record.request_id}, {"job", record.id}, {"kind", record.kind},
+                          {"attempt", record.attempts}});
 
   Sink sink(*this, *live);
   const jobs::JobKind* kind = registry_.find(record.kind);
@@ -348,7 +349,7 @@ void JobManager::finish(const std::shared_ptr<LiveJob>&, JobRecord record) {
     live_.erase(record.id);
   }
   changed_.notify_all();
-  json fields = {{"job", record.id}, {"state", record.state},
+  json fields = {{"request_id", record.request_id}, {"job", record.id}, {"state", record.state},
                  {"seconds", record.finished > 0 ? record.finished - record.started : 0.0}};
   if (!record.error.is_null()) fields["error"] = record.error.value("detail", "");
   log_info("job ended", fields);

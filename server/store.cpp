@@ -149,7 +149,7 @@ std::vector<ArtifactRecord> artifacts_from_json(const json& j) {
 
 constexpr const char* job_columns =
     "id, seq, owner, kind, input_id, params, state, stage, fraction, figures, history, stage_seconds, "
-    "statistics, error, artifacts, created, started, finished, attempts, cancel_requested";
+    "statistics, error, artifacts, created, started, finished, attempts, cancel_requested, request_id";
 
 JobRecord job_from_row(const Statement& s) {
   JobRecord j;
@@ -173,6 +173,7 @@ JobRecord job_from_row(const Statement& s) {
   j.finished = s.real(17);
   j.attempts = int(s.integer(18));
   j.cancel_requested = s.integer(19) != 0;
+  j.request_id = s.text(20);
   return j;
 }
 
@@ -195,7 +196,7 @@ Store::Store(const fs::path& data_dir) : blobs_(data_dir / "blobs") {
        "state TEXT NOT NULL, stage TEXT NOT NULL, fraction REAL NOT NULL, figures TEXT NOT NULL, "
        "history TEXT NOT NULL, stage_seconds TEXT NOT NULL, statistics TEXT NOT NULL, error TEXT NOT NULL, "
        "artifacts TEXT NOT NULL, created REAL NOT NULL, started REAL NOT NULL, finished REAL NOT NULL, "
-       "attempts INTEGER NOT NULL, cancel_requested INTEGER NOT NULL)");
+       "attempts INTEGER NOT NULL, cancel_requested INTEGER NOT NULL, request_id TEXT NOT NULL)");
   exec("CREATE INDEX IF NOT EXISTS jobs_by_owner ON jobs(owner, seq)");
   exec("CREATE INDEX IF NOT EXISTS jobs_by_state ON jobs(state, seq)");
 }
@@ -232,13 +233,14 @@ void Store::insert_job(JobRecord& j) {
   std::lock_guard lock(mutex_);
   Statement s(db_,
               "INSERT INTO jobs (id, owner, kind, input_id, params, state, stage, fraction, figures, history, "
-              "stage_seconds, statistics, error, artifacts, created, started, finished, attempts, cancel_requested) "
-              "VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)");
+              "stage_seconds, statistics, error, artifacts, created, started, finished, attempts, cancel_requested, "
+              "request_id) VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)");
   s.bind(1, j.id).bind(2, j.owner).bind(3, j.kind).bind(4, j.input_id).bind(5, j.params.dump())
       .bind(6, j.state).bind(7, j.stage).bind(8, j.fraction).bind(9, j.figures.dump()).bind(10, j.history.dump())
       .bind(11, j.stage_seconds.dump()).bind(12, j.statistics.dump()).bind(13, j.error.dump())
       .bind(14, artifacts_to_json(j.artifacts).dump()).bind(15, j.created).bind(16, j.started)
-      .bind(17, j.finished).bind(18, std::int64_t(j.attempts)).bind(19, std::int64_t(j.cancel_requested));
+      .bind(17, j.finished).bind(18, std::int64_t(j.attempts)).bind(19, std::int64_t(j.cancel_requested))
+      .bind(20, j.request_id);
   s.step();
   j.seq = sqlite3_last_insert_rowid(db_);
 }

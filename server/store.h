@@ -59,6 +59,7 @@ struct JobRecord {
   double created = 0, started = 0, finished = 0;
   int attempts = 0;
   bool cancel_requested = false;
+  std::string request_id;  // of the submission, carried on the job's log lines
 
   bool terminal() const { return state == "succeeded" || state == "failed" || state == "cancelled"; }
 };

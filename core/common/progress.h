@@ -36,6 +36,21 @@ class NullProgress final : public Progress {
   bool cancel_requested() const override { return false; }
 };
 
+// Maps a sub-task's fractions [0,1] onto [low, high] of a parent sink, so a
+// pipeline of stages reports one fraction that only grows.
+class ProgressRange final : public Progress {
+ public:
+  ProgressRange(Progress& parent, double low, double high) : parent_(parent), low_(low), high_(high) {}
+  void report(std::string_view stage, double fraction, const Figures& figures = {}) override {
+    parent_.report(stage, low_ + (high_ - low_) * fraction, figures);
+  }
+  bool cancel_requested() const override { return parent_.cancel_requested(); }
+
+ private:
+  Progress& parent_;
+  double low_, high_;
+};
+
 // Polls the sink only every `period` calls, so tight loops can call tick() freely.
 class CancelPoller {
  public:

@@ -8,16 +8,15 @@ InspectReport inspect(const Geometry& geometry, const InspectOptions& options, P
   report.validation = validate(geometry.surface, options.max_findings);
   progress.check_cancelled();
 
-  progress.report("statistics", 0.2);
   StatisticsOptions statistics_options;
-  // Self-intersection tests on a non-manifold soup are still well defined, but
-  // a point set has no faces to test.
   statistics_options.self_intersections = options.self_intersections && !geometry.is_point_set();
-  report.surface = surface_statistics(geometry.surface, statistics_options, progress);
+  double surface_end = geometry.volume ? 0.7 : 1.0;
+  ProgressRange surface_progress(progress, 0.1, surface_end);
+  report.surface = surface_statistics(geometry.surface, statistics_options, surface_progress);
 
   if (geometry.volume) {
-    progress.report("volume statistics", 0.9);
-    report.volume = tet_statistics(*geometry.volume, progress);
+    ProgressRange volume_progress(progress, surface_end, 1.0);
+    report.volume = tet_statistics(*geometry.volume, volume_progress);
   }
   progress.report("done", 1.0);
   return report;

@@ -248,11 +248,14 @@ SurfaceStatistics surface_statistics(const PolygonMesh& mesh, const StatisticsOp
   set_bounding_box(s, topology::bounding_box(mesh.positions, used));
   add_topology(mesh, topology::build_edge_table(mesh, poller), s, poller);
 
-  progress.report("quality", 0.0);
+  progress.report("quality", 0.3);
   add_measures(mesh, s, poller);
 
-  if (options.self_intersections)
-    s.self_intersections = count_self_intersections(triangulate(mesh), progress);
+  if (options.self_intersections) {
+    ProgressRange intersection_progress(progress, 0.4, 1.0);
+    s.self_intersections = count_self_intersections(triangulate(mesh), intersection_progress);
+  }
+  progress.report("quality", 1.0);
   return s;
 }
 

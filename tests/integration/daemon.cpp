@@ -6,6 +6,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <fstream>
 #include <random>
@@ -73,7 +74,9 @@ bool Daemon::start() {
   fs::path port_file = data_dir_ / "port";
   fs::remove(port_file);
   std::vector<std::string> args = {"--port", "0", "--port-file", port_file.string(), "--data-dir",
-                                   (data_dir_ / "data").string(), "--log-level", "warn"};
+                                   (data_dir_ / "data").string()};
+  if (std::find(extra_args_.begin(), extra_args_.end(), "--log-level") == extra_args_.end())
+    args.insert(args.end(), {"--log-level", "warn"});
   args.insert(args.end(), extra_args_.begin(), extra_args_.end());
   pid_ = spawn(VARIMESHD_PATH, args, data_dir_ / "daemon.out", data_dir_ / "daemon.err", starts_++ > 0);
   if (pid_ < 0) return false;

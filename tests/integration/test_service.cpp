@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 #include <regex>
 #include <set>
+#include <sstream>
 #include <thread>
 
 #include "daemon.h"
@@ -192,6 +193,27 @@ TEST_F(Service, CancelStopsARunningJobWithinASecond) {
   EXPECT_EQ(final_job["state"], "cancelled");
   EXPECT_LT(std::chrono::duration<double>(Clock::now() - cancelled_at).count(), 1.5);
   EXPECT_EQ(c.request("GET", "/v1/jobs/" + job + "/result").status, 409);
+}
+
+TEST_F(Service, AJobPastTheTimeLimitFails) {
+  start({"--workers", "1", "--test-kinds", "--job-time-limit", "0.5", "--log-level", "info"});
+  auto c = daemon->client();
+  std::string job = submit_ok(c, "_wait", upload(c, sphere_off(4)), {{"seconds", 30.0}});
+  json final_job = wait_state(c, job, {"failed", "succeeded", "cancelled"}, 10);
+  EXPECT_EQ(final_job["state"], "failed");
+  EXPECT_EQ(final_job["error"]["code"], "time_limit");
+  // The job's log lines carry the request id of its submission.
+  std::istringstream log(daemon->log());
+  std::string submit_id;
+  std::set<std::string> job_line_ids;
+  for (std::string line; std::getline(log, line);) {
+    json entry = json::parse(line);
+    if (entry["msg"] == "request" && entry["method"] == "POST" && entry["path"] == "/v1/jobs")
+      submit_id = entry["request_id"];
+    if (entry.value("job", "") == job) job_line_ids.insert(entry.value("request_id", ""));
+  }
+  ASSERT_FALSE(submit_id.empty());
+  EXPECT_EQ(job_line_ids, std::set<std::string>{submit_id});
 }
 
 TEST_F(Service, Kill9ThenRestartKeepsResultsAndFinishesQueuedJobs) {
