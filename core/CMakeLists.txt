@@ -2,7 +2,8 @@
 file(GLOB VARIMESH_CORE_SOURCES CONFIGURE_DEPENDS
   ${CMAKE_CURRENT_SOURCE_DIR}/common/*.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/mesh/*.cpp
-  ${CMAKE_CURRENT_SOURCE_DIR}/inspect/*.cpp)
+  ${CMAKE_CURRENT_SOURCE_DIR}/inspect/*.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/approximate/*.cpp)
 add_library(varimesh_core STATIC ${VARIMESH_CORE_SOURCES})
 target_include_directories(varimesh_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_include_directories(varimesh_core SYSTEM PRIVATE ${DRACO_INCLUDE_DIRS})

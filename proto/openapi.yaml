@@ -196,6 +196,7 @@ components:
       # The parameters of each job kind, by kind name:
       x-kinds:
         inspect: {$ref: './schemas/inspect.params.json'}
+        approximate: {$ref: './schemas/approximate.params.json'}
     Job:
       type: object
       required: [id, kind, state]

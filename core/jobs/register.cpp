@@ -4,6 +4,7 @@
 #include "common/error.h"
 #include "inspect/inspect.h"
 #include "jobs/artifacts.h"
+#include "jobs/kinds.h"
 #include "jobs/registry.h"
 #include "jobs/statistics_json.h"
 
@@ -21,6 +22,8 @@ InputDescription describe_input(std::string_view bytes, const std::string& forma
   d.faces = geometry.is_volume() ? geometry.volume->tets.size() : geometry.surface.face_count();
   return d;
 }
+
+}  // namespace
 
 JobKind inspect_kind() {
   JobKind kind;
@@ -75,13 +78,12 @@ JobKind wait_kind() {
   return kind;
 }
 
-}  // namespace
-
 void register_all(Registry& registry) {
   registry.describe_input = describe_input;
   registry.render = render;
   registry.formats_for = formats_for;
   registry.add(inspect_kind());
+  registry.add(approximate_kind());
 }
 
 void register_test_kinds(Registry& registry) { registry.add(wait_kind()); }

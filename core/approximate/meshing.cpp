@@ -1,0 +1,493 @@
+#include "approximate/meshing.h"
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <numeric>
+#include <queue>
+#include <set>
+
+namespace varimesh::approximate {
+namespace {
+
+constexpr Index kBorder = -1;  // the "region" beyond a mesh boundary
+
+Vector3 sub(const Point3& a, const Point3& b) { return {a[0] - b[0], a[1] - b[1], a[2] - b[2]}; }
+double dot(const Vector3& a, const Vector3& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+Vector3 cross(const Vector3& a, const Vector3& b) {
+  return {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]};
+}
+double norm(const Vector3& v) { return std::sqrt(dot(v, v)); }
+
+double distance_to_segment(const Point3& p, const Point3& a, const Point3& b) {
+  Vector3 ab = sub(b, a), ap = sub(p, a);
+  double t = dot(ab, ab) > 0 ? std::clamp(dot(ap, ab) / dot(ab, ab), 0.0, 1.0) : 0.0;
+  Vector3 d = {ap[0] - t * ab[0], ap[1] - t * ab[1], ap[2] - t * ab[2]};
+  return norm(d);
+}
+
+double bounding_box_diagonal(const TriangleMesh& mesh) {
+  if (mesh.positions.empty()) return 0;
+  Point3 lo = mesh.positions[0], hi = lo;
+  for (const auto& p : mesh.positions)
+    for (int k = 0; k < 3; ++k) lo[k] = std::min(lo[k], p[k]), hi[k] = std::max(hi[k], p[k]);
+  return norm(sub(hi, lo));
+}
+
+// A half-edge (face, side) runs from triangles[face][side] to triangles[face][side+1].
+struct HalfEdge {
+  Index face, side;
+};
+
+// The mesh with its partition, and the queries meshing needs.
+struct Context {
+  const TriangleMesh& mesh;
+  const TriangleAdjacency& adjacency;
+  const std::vector<Index>& label;
+
+  Index from(HalfEdge h) const { return mesh.triangles[h.face][h.side]; }
+  Index to(HalfEdge h) const { return mesh.triangles[h.face][(h.side + 1) % 3]; }
+  Index other_side(HalfEdge h) const {
+    Index g = adjacency.neighbor[h.face][h.side];
+    return g < 0 ? kBorder : label[g];
+  }
+  bool is_boundary(HalfEdge h) const { return other_side(h) != label[h.face]; }
+
+  // The next boundary half-edge of the same region after h, turning around its end vertex.
+  HalfEdge next_boundary(HalfEdge h) const {
+    HalfEdge c{h.face, Index((h.side + 1) % 3)};
+    for (std::size_t guard = 0; guard < 1024 && !is_boundary(c); ++guard) {
+      Index g = adjacency.neighbor[c.face][c.side];
+      Index w = from(c);
+      // In g, the half-edge that ends at w is the twin of c; the one leaving w follows it.
+      Index j = 0;
+      while (j < 3 && mesh.triangles[g][j] != w) ++j;
+      c = {g, j};
+      // c now leaves w inside g; if it is not a region boundary either, keep turning.
+    }
+    return c;
+  }
+};
+
+// Counts the distinct regions (and the border) around each vertex.
+std::vector<bool> find_anchors(const Context& c) {
+  const std::size_t n = c.mesh.positions.size();
+  std::vector<bool> anchor(n, false);
+  std::vector<Index> seen;
+  for (std::size_t v = 0; v < n; ++v) {
+    seen.clear();
+    for (Index k = c.adjacency.vertex_start[v]; k < c.adjacency.vertex_start[v + 1]; ++k) {
+      Index f = c.adjacency.vertex_faces[k];
+      seen.push_back(c.label[f]);
+      for (Index side = 0; side < 3; ++side)
+        if (c.adjacency.neighbor[f][side] < 0 &&
+            (c.mesh.triangles[f][side] == Index(v) || c.mesh.triangles[f][(side + 1) % 3] == Index(v)))
+          seen.push_back(kBorder);
+    }
+    std::sort(seen.begin(), seen.end());
+    anchor[v] = std::unique(seen.begin(), seen.end()) - seen.begin() >= 3;
+  }
+  return anchor;
+}
+
+// Closed loops of boundary half-edges of every region.
+std::vector<std::vector<HalfEdge>> boundary_loops(const Context& c) {
+  const std::size_t face_count = c.mesh.triangles.size();
+  std::vector<std::array<bool, 3>> visited(face_count, {false, false, false});
+  std::vector<std::vector<HalfEdge>> loops;
+  for (std::size_t f = 0; f < face_count; ++f)
+    for (Index side = 0; side < 3; ++side) {
+      HalfEdge start{Index(f), side};
+      if (visited[f][side] || !c.is_boundary(start)) continue;
+      std::vector<HalfEdge> loop;
+      HalfEdge h = start;
+      do {
+        visited[h.face][h.side] = true;
+        loop.push_back(h);
+        h = c.next_boundary(h);
+      } while (!visited[h.face][h.side] && loop.size() <= 3 * face_count);
+      loops.push_back(std::move(loop));
+    }
+  return loops;
+}
+
+// Loops with fewer than three anchors get more, spread along the loop, so every
+// region boundary becomes a polygon.
+void complete_loop_anchors(const Context& c, const std::vector<std::vector<HalfEdge>>& loops, std::vector<bool>& anchor) {
+  for (const auto& loop : loops) {
+    std::vector<std::size_t> at;
+    for (std::size_t i = 0; i < loop.size(); ++i)
+      if (anchor[c.from(loop[i])]) at.push_back(i);
+    if (at.size() >= 3 || loop.size() < 3) continue;
+    std::size_t offset = at.empty() ? 0 : at[0];
+    for (std::size_t k = 0; k < 3; ++k) anchor[c.from(loop[(offset + k * loop.size() / 3) % loop.size()])] = true;
+  }
+}
+
+// An arc: the vertices between two anchors along a region boundary, with the
+// regions on its two sides.
+struct Arc {
+  std::vector<Index> vertices;  // first and last are anchors
+  Index left = 0, right = 0;    // region on each side (right may be kBorder)
+};
+
+std::vector<Arc> split_into_arcs(const Context& c, const std::vector<std::vector<HalfEdge>>& loops,
+                                 const std::vector<bool>& anchor) {
+  std::vector<Arc> arcs;
+  for (const auto& loop : loops) {
+    std::size_t first = 0;
+    while (first < loop.size() && !anchor[c.from(loop[first])]) ++first;
+    if (first == loop.size()) continue;
+    Arc arc;
+    for (std::size_t k = 0; k < loop.size(); ++k) {
+      const HalfEdge& h = loop[(first + k) % loop.size()];
+      if (arc.vertices.empty()) {
+        arc.vertices.push_back(c.from(h));
+        arc.left = c.label[h.face];
+        arc.right = c.other_side(h);
+      }
+      arc.vertices.push_back(c.to(h));
+      if (anchor[c.to(h)]) {
+        arcs.push_back(std::move(arc));
+        arc = Arc{};
+      }
+    }
+  }
+  return arcs;
+}
+
+// Recursive chord subdivision: anchors at the farthest vertex of an arc while
+// it deviates from its chord by more than the tolerance (a distance, so arcs
+// are split where the error is, not by their length). Arcs whose two ends
+// coincide or that duplicate another arc's ends are always split once, so no
+// two output edges join the same pair of anchors.
+void subdivide_chords(const Context& c, const std::vector<Arc>& arcs, double tolerance, std::vector<bool>& anchor) {
+  // tolerance is absolute here: the caller scales it by the bounding-box diagonal.
+  std::map<std::pair<Index, Index>, int> ends;
+  for (const Arc& a : arcs) {
+    if (a.right != kBorder && a.left > a.right) continue;  // each shared arc is listed twice
+    auto key = std::minmax(a.vertices.front(), a.vertices.back());
+    ++ends[{key.first, key.second}];
+  }
+  std::vector<std::pair<std::size_t, std::size_t>> stack;
+  for (const Arc& a : arcs) {
+    if (a.right != kBorder && a.left > a.right) continue;
+    const auto& v = a.vertices;
+    auto key = std::minmax(v.front(), v.back());
+    bool must_split = v.front() == v.back() || ends[{key.first, key.second}] > 1;
+    stack.assign(1, {0, v.size() - 1});
+    while (!stack.empty()) {
+      auto [i, j] = stack.back();
+      stack.pop_back();
+      if (j <= i + 1) continue;
+      const Point3& a0 = c.mesh.positions[v[i]];
+      const Point3& a1 = c.mesh.positions[v[j]];
+      std::size_t worst = i + 1;
+      double worst_distance = -1;
+      for (std::size_t k = i + 1; k < j; ++k) {
+        double d = distance_to_segment(c.mesh.positions[v[k]], a0, a1);
+        if (d > worst_distance) {
+          worst_distance = d;
+          worst = k;
+        }
+      }
+      bool split = worst_distance > tolerance || (must_split && i == 0 && j == v.size() - 1);
+      if (!split) continue;
+      if (must_split && i == 0 && j == v.size() - 1 && v.front() == v.back()) worst = (i + j) / 2;
+      anchor[v[worst]] = true;
+      stack.push_back({i, worst});
+      stack.push_back({worst, j});
+    }
+  }
+}
+
+// The point closest to the planes of the incident proxies, pulled slightly
+// towards the input vertex so that near-parallel planes stay well posed.
+Point3 anchor_position(const Context& c, const Partition& p, const FaceGeometry& faces, Index v, double diagonal) {
+  std::vector<Index> regions;
+  for (Index k = c.adjacency.vertex_start[v]; k < c.adjacency.vertex_start[v + 1]; ++k)
+    regions.push_back(c.label[c.adjacency.vertex_faces[k]]);
+  std::sort(regions.begin(), regions.end());
+  regions.erase(std::unique(regions.begin(), regions.end()), regions.end());
+  const Point3& x0 = c.mesh.positions[v];
+  Eigen::Vector3d x(x0[0] - faces.origin[0], x0[1] - faces.origin[1], x0[2] - faces.origin[2]);
+  constexpr double pull = 0.05;
+  Eigen::Matrix3d a = pull * Eigen::Matrix3d::Identity();
+  Eigen::Vector3d b = pull * x;
+  Eigen::Vector3d average = Eigen::Vector3d::Zero();
+  for (Index r : regions) {
+    const Proxy& proxy = p.proxies[r];
+    Eigen::Vector3d n(proxy.normal[0], proxy.normal[1], proxy.normal[2]);
+    Eigen::Vector3d q(proxy.point[0], proxy.point[1], proxy.point[2]);
+    a += n * n.transpose();
+    b += n * n.dot(q);
+    average += x - n * n.dot(x - q);
+  }
+  average /= double(regions.size());
+  Eigen::Vector3d best = a.ldlt().solve(b);
+  // Fall back to the reference's average of projections if the planes put the
+  // corner far away (nearly parallel proxies seen at a grazing angle).
+  if (!best.allFinite() || (best - x).norm() > 0.02 * diagonal) best = average;
+  return {best[0] + faces.origin[0], best[1] + faces.origin[1], best[2] + faces.origin[2]};
+}
+
+// Discrete constrained Delaunay triangulation by flooding: boundary vertices
+// first (along the arcs, from their anchors), then region interiors.
+std::vector<Index> color_vertices(const Context& c, const std::vector<Arc>& arcs, const std::vector<bool>& anchor,
+                                  CancelPoller& poller) {
+  const std::size_t n = c.mesh.positions.size();
+  std::vector<Index> color(n, -1);
+  std::vector<double> distance(n, INFINITY);
+  std::vector<bool> on_boundary(n, false);
+  for (const Arc& a : arcs)
+    for (Index v : a.vertices) on_boundary[v] = true;
+
+  // Boundary: each arc vertex takes the nearer of its arc's two anchors by arc length
+  // (the arcs between consecutive anchors after subdivision).
+  for (const Arc& arc : arcs) {
+    const auto& v = arc.vertices;
+    std::size_t i = 0;
+    while (i + 1 < v.size()) {
+      std::size_t j = i + 1;
+      while (j < v.size() - 1 && !anchor[v[j]]) ++j;
+      std::vector<double> along(j - i + 1, 0.0);
+      for (std::size_t k = i + 1; k <= j; ++k)
+        along[k - i] = along[k - i - 1] + norm(sub(c.mesh.positions[v[k]], c.mesh.positions[v[k - 1]]));
+      for (std::size_t k = i; k <= j; ++k) {
+        double to_start = along[k - i], to_end = along[j - i] - along[k - i];
+        Index source = to_start <= to_end ? v[i] : v[j];
+        double d = std::min(to_start, to_end);
+        if (d < distance[v[k]]) {
+          distance[v[k]] = d;
+          color[v[k]] = source;
+        }
+      }
+      i = j;
+    }
+  }
+
+  // Interior: multi-source Dijkstra from the coloured boundary into the regions.
+  using Item = std::pair<double, Index>;
+  std::priority_queue<Item, std::vector<Item>, std::greater<>> queue;
+  for (std::size_t v = 0; v < n; ++v)
+    if (color[v] >= 0) queue.push({distance[v], Index(v)});
+  while (!queue.empty()) {
+    poller.tick();
+    auto [d, u] = queue.top();
+    queue.pop();
+    if (d > distance[u]) continue;
+    for (Index k = c.adjacency.vertex_start[u]; k < c.adjacency.vertex_start[u + 1]; ++k) {
+      const auto& t = c.mesh.triangles[c.adjacency.vertex_faces[k]];
+      for (Index w : t) {
+        if (w == u || on_boundary[w]) continue;
+        double dw = d + norm(sub(c.mesh.positions[w], c.mesh.positions[u]));
+        if (dw < distance[w]) {
+          distance[w] = dw;
+          color[w] = color[u];
+          queue.push({dw, w});
+        }
+      }
+    }
+  }
+  return color;
+}
+
+struct RegionPolygon {
+  std::vector<std::vector<Index>> loops;  // anchor cycles (input vertex ids), counter-clockwise seen from outside
+};
+
+// Ear clipping of a single anchor loop projected onto the proxy plane.
+std::vector<std::array<Index, 3>> ear_clip(const TriangleMesh& mesh, const std::vector<Index>& loop, const Vector3& normal) {
+  std::vector<std::array<Index, 3>> out;
+  Vector3 u = std::abs(normal[0]) < 0.9 ? Vector3{1, 0, 0} : Vector3{0, 1, 0};
+  Vector3 e1 = cross(normal, u);
+  double l = norm(e1);
+  e1 = {e1[0] / l, e1[1] / l, e1[2] / l};
+  Vector3 e2 = cross(normal, e1);
+  std::vector<std::array<double, 2>> p;
+  for (Index v : loop) p.push_back({dot(mesh.positions[v], e1), dot(mesh.positions[v], e2)});
+  std::vector<std::size_t> idx(loop.size());
+  std::iota(idx.begin(), idx.end(), 0);
+  auto area2 = [&](std::size_t a, std::size_t b, std::size_t cc) {
+    return (p[b][0] - p[a][0]) * (p[cc][1] - p[a][1]) - (p[b][1] - p[a][1]) * (p[cc][0] - p[a][0]);
+  };
+  std::size_t guard = 0;
+  while (idx.size() > 3 && guard++ < 10 * loop.size() * loop.size()) {
+    bool clipped = false;
+    for (std::size_t i = 0; i < idx.size() && !clipped; ++i) {
+      std::size_t a = idx[(i + idx.size() - 1) % idx.size()], b = idx[i], cc = idx[(i + 1) % idx.size()];
+      if (area2(a, b, cc) <= 0) continue;
+      bool contains = false;
+      for (std::size_t q : idx) {
+        if (q == a || q == b || q == cc) continue;
+        if (area2(a, b, q) >= 0 && area2(b, cc, q) >= 0 && area2(cc, a, q) >= 0) contains = true;
+      }
+      if (contains) continue;
+      out.push_back({loop[a], loop[b], loop[cc]});
+      idx.erase(idx.begin() + std::ptrdiff_t(i));
+      clipped = true;
+    }
+    if (!clipped) break;  // not simple in projection: fan the rest
+  }
+  for (std::size_t i = 1; i + 1 < idx.size(); ++i) out.push_back({loop[idx[0]], loop[idx[i]], loop[idx[i + 1]]});
+  return out;
+}
+
+// Every edge of the region's anchor loops must be used once, in its direction,
+// and every other edge twice in opposite directions: otherwise the flooding
+// left a hole or a fold.
+bool closes_polygon(const std::vector<std::array<Index, 3>>& triangles, const RegionPolygon& polygon) {
+  std::map<std::pair<Index, Index>, int> directed;
+  for (const auto& t : triangles)
+    for (int i = 0; i < 3; ++i) ++directed[{t[i], t[(i + 1) % 3]}];
+  std::set<std::pair<Index, Index>> loop_edges;
+  for (const auto& loop : polygon.loops)
+    for (std::size_t i = 0; i < loop.size(); ++i) loop_edges.insert({loop[i], loop[(i + 1) % loop.size()]});
+  for (const auto& [edge, count] : directed) {
+    if (count != 1) return false;
+    bool twin = directed.count({edge.second, edge.first}) > 0;
+    if (!twin && !loop_edges.count(edge)) return false;
+    if (twin && loop_edges.count(edge)) return false;
+  }
+  for (const auto& e : loop_edges)
+    if (!directed.count(e)) return false;
+  return true;
+}
+
+// Greedy removal of edges between two triangles of one region: best quads first
+// (corner angles closest to 90°), only when the quad is convex and does not fold.
+PolygonMesh merge_into_polygons(const PolygonMesh& triangles) {
+  const std::size_t n = triangles.face_count();
+  std::map<std::pair<Index, Index>, std::vector<std::pair<Index, int>>> edge_faces;
+  for (std::size_t f = 0; f < n; ++f)
+    for (int i = 0; i < 3; ++i) {
+      Index a = triangles.face(f)[i], b = triangles.face(f)[(i + 1) % 3];
+      edge_faces[std::minmax(a, b)].push_back({Index(f), i});
+    }
+  struct Candidate {
+    double score;
+    Index f, g;
+    std::array<Index, 4> quad;
+  };
+  std::vector<Candidate> candidates;
+  auto corner_cos = [&](Index a, Index b, Index c) {
+    Vector3 u = sub(triangles.positions[a], triangles.positions[b]), v = sub(triangles.positions[c], triangles.positions[b]);
+    double lu = norm(u), lv = norm(v);
+    return lu > 0 && lv > 0 ? dot(u, v) / (lu * lv) : 1.0;
+  };
+  for (const auto& [edge, uses] : edge_faces) {
+    if (uses.size() != 2) continue;
+    auto [f, i] = uses[0];
+    auto [g, j] = uses[1];
+    if (triangles.face_labels[f] != triangles.face_labels[g]) continue;
+    const Index* tf = triangles.face(f);
+    const Index* tg = triangles.face(g);
+    // Quad: tf[i+2], tf[i], tg[j+2], tf[i+1] where tf[i]→tf[i+1] is the shared edge.
+    std::array<Index, 4> quad = {tf[(i + 2) % 3], tf[i], tg[(j + 2) % 3], tf[(i + 1) % 3]};
+    Vector3 nf = cross(sub(triangles.positions[tf[1]], triangles.positions[tf[0]]),
+                       sub(triangles.positions[tf[2]], triangles.positions[tf[0]]));
+    bool convex = true;
+    double worst = 0;
+    for (int k = 0; k < 4; ++k) {
+      Index a = quad[(k + 3) % 4], b = quad[k], c = quad[(k + 1) % 4];
+      Vector3 turn = cross(sub(triangles.positions[b], triangles.positions[a]), sub(triangles.positions[c], triangles.positions[b]));
+      if (dot(turn, nf) <= 0) convex = false;
+      worst = std::max(worst, std::abs(corner_cos(a, b, c)));
+    }
+    if (convex) candidates.push_back({worst, f, g, quad});
+  }
+  std::sort(candidates.begin(), candidates.end(), [](const Candidate& a, const Candidate& b) {
+    return a.score < b.score || (a.score == b.score && a.f < b.f);
+  });
+  std::vector<bool> used(n, false);
+  PolygonMesh out;
+  out.positions = triangles.positions;
+  for (const auto& c : candidates) {
+    if (used[c.f] || used[c.g]) continue;
+    used[c.f] = used[c.g] = true;
+    out.add_face(c.quad.data(), 4);
+    out.face_labels.push_back(triangles.face_labels[c.f]);
+  }
+  for (std::size_t f = 0; f < n; ++f)
+    if (!used[f]) {
+      out.add_face(triangles.face(f), 3);
+      out.face_labels.push_back(triangles.face_labels[f]);
+    }
+  return out;
+}
+
+}  // namespace
+
+Meshing mesh_proxies(const TriangleMesh& mesh, const TriangleAdjacency& adjacency, const FaceGeometry& faces,
+                     const Partition& partition, const MeshingOptions& options, Progress& progress) {
+  CancelPoller poller(progress);
+  Context c{mesh, adjacency, partition.face_label};
+  progress.report("anchors", 0.0);
+  std::vector<bool> anchor = find_anchors(c);
+  auto loops = boundary_loops(c);
+  complete_loop_anchors(c, loops, anchor);
+  const double diagonal = bounding_box_diagonal(mesh);
+  subdivide_chords(c, split_into_arcs(c, loops, anchor), options.chord_tolerance * diagonal, anchor);
+  std::vector<Arc> arcs = split_into_arcs(c, loops, anchor);
+  progress.check_cancelled();
+
+  // Region polygons: their anchor loops, in the regions' own orientation.
+  std::vector<RegionPolygon> polygons(partition.proxies.size());
+  for (const auto& loop : loops) {
+    std::vector<Index> anchors;
+    for (const HalfEdge& h : loop)
+      if (anchor[c.from(h)]) anchors.push_back(c.from(h));
+    if (anchors.size() >= 3) polygons[c.label[loop[0].face]].loops.push_back(std::move(anchors));
+  }
+
+  progress.report("flooding", 0.3);
+  std::vector<Index> color = color_vertices(c, arcs, anchor, poller);
+
+  progress.report("triangles", 0.6);
+  std::vector<std::vector<std::array<Index, 3>>> region_triangles(partition.proxies.size());
+  std::set<std::array<Index, 4>> emitted;
+  for (std::size_t f = 0; f < mesh.triangles.size(); ++f) {
+    const auto& t = mesh.triangles[f];
+    Index a = color[t[0]], b = color[t[1]], cc = color[t[2]];
+    if (a < 0 || b < 0 || cc < 0 || a == b || b == cc || a == cc) continue;
+    std::array<Index, 3> tri = {a, b, cc};
+    std::array<Index, 3> sorted = tri;
+    std::sort(sorted.begin(), sorted.end());
+    if (!emitted.insert({partition.face_label[f], sorted[0], sorted[1], sorted[2]}).second) continue;
+    region_triangles[partition.face_label[f]].push_back(tri);
+  }
+
+  Meshing result;
+  for (std::size_t r = 0; r < polygons.size(); ++r) {
+    if (polygons[r].loops.size() == 1 && !closes_polygon(region_triangles[r], polygons[r])) {
+      region_triangles[r] = ear_clip(mesh, polygons[r].loops[0], partition.proxies[r].normal);
+      ++result.regions_fallback;
+    }
+  }
+
+  // Output vertices: the anchors, at their optimal positions.
+  std::vector<Index> output_index(mesh.positions.size(), -1);
+  PolygonMesh triangles;
+  for (std::size_t r = 0; r < region_triangles.size(); ++r)
+    for (const auto& t : region_triangles[r]) {
+      Index ids[3];
+      for (int i = 0; i < 3; ++i) {
+        Index v = t[i];
+        if (output_index[v] < 0) {
+          output_index[v] = Index(triangles.positions.size());
+          triangles.positions.push_back(anchor_position(c, partition, faces, v, diagonal));
+          result.anchor_vertex.push_back(v);
+        }
+        ids[i] = output_index[v];
+      }
+      triangles.add_face(ids, 3);
+      triangles.face_labels.push_back(Index(r));
+    }
+  progress.report("polygons", 0.9);
+  result.mesh = options.polygons ? merge_into_polygons(triangles) : std::move(triangles);
+  progress.report("meshing done", 1.0);
+  return result;
+}
+
+}  // namespace varimesh::approximate

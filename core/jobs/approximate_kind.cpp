@@ -1,0 +1,127 @@
+// Job kind `approximate`: parameters in, Variational Shape Approximation, statistics and artifacts out.
+#include "approximate/approximate.h"
+#include "common/error.h"
+#include "jobs/artifacts.h"
+#include "jobs/kinds.h"
+#include "jobs/statistics_json.h"
+#include "mesh/convert.h"
+#include "mesh/distance.h"
+#include "mesh/statistics.h"
+
+namespace varimesh::jobs {
+using nlohmann::json;
+namespace va = varimesh::approximate;
+
+namespace {
+
+constexpr std::size_t default_proxies = 200;
+
+TriangleMesh read_surface(std::string_view input) {
+  Geometry geometry = read_input(input);
+  if (geometry.is_volume() || geometry.is_point_set())
+    throw InputError("wrong_geometry", "approximate needs a triangle or polygon surface mesh, got " +
+                                           geometry_kind(geometry), at_field("input"));
+  return triangulate(geometry.surface);
+}
+
+va::ApproximateOptions options_from(const json& params, std::size_t face_count) {
+  va::ApproximateOptions o;
+  o.partition.metric = params.value("metric", "l21") == "l2" ? va::Metric::L2 : va::Metric::L21;
+  if (params.contains("k")) o.partition.proxies = params["k"].get<std::size_t>();
+  else if (params.contains("tolerance")) o.partition.tolerance = params["tolerance"].get<double>();
+  else o.partition.proxies = std::min(default_proxies, face_count);
+  o.partition.max_iterations = params.value("iterations", 30);
+  o.partition.convergence = params.value("convergence", 1e-4);
+  o.partition.teleportation = params.value("teleportation", true);
+  o.partition.teleport_interval = params.value("teleport_interval", 5);
+  o.meshing.chord_tolerance = params.value("chord_tolerance", 0.01);
+  std::string output = params.value("output", "triangles");
+  o.meshing.polygons = output == "polygons";
+  o.build_mesh = output == "triangles" || output == "polygons";
+  return o;
+}
+
+Geometry as_geometry(PolygonMesh mesh) {
+  Geometry g;
+  g.surface = std::move(mesh);
+  return g;
+}
+
+}  // namespace
+
+JobKind approximate_kind() {
+  JobKind kind;
+  kind.name = "approximate";
+  kind.summary = "Variational Shape Approximation: k planar proxies (L2 or L2,1), meshed into a concise triangle or polygon mesh";
+  kind.admit = [](std::string_view input, const json& params) {
+    TriangleMesh mesh = read_surface(input);
+    va::ApproximateOptions o = options_from(params, mesh.triangles.size());
+    if (o.partition.proxies && *o.partition.proxies > mesh.triangles.size())
+      throw InputError("invalid_parameter",
+                       "k = " + std::to_string(*o.partition.proxies) + " is larger than the " +
+                           std::to_string(mesh.triangles.size()) + " faces of the mesh",
+                       at_field("params.k"));
+  };
+  kind.run = [](std::string_view input, const json& params, Progress& progress) {
+    progress.report("read", 0.0);
+    TriangleMesh mesh = read_surface(input);
+    va::ApproximateOptions options = options_from(params, mesh.triangles.size());
+    ProgressRange algorithm_progress(progress, 0.0, 0.85);
+    va::Approximation result = va::approximate(mesh, options, algorithm_progress);
+    const va::Partition& partition = result.partition;
+
+    Outcome outcome;
+    json& s = outcome.statistics;
+    s["metric"] = params.value("metric", "l21");
+    s["proxies"] = partition.proxies.size();
+    s["components"] = result.components;
+    s["energy"] = partition.energy;
+    s["normalized_energy"] = partition.normalized_energy;
+    s["energy_per_iteration"] = partition.energy_per_iteration;
+    s["iterations"] = partition.iterations;
+    s["teleports"] = partition.teleports;
+    s["input"] = {{"vertices", mesh.positions.size()}, {"faces", mesh.triangles.size()}};
+
+    TriangleMesh labelled = mesh;
+    labelled.face_labels = partition.face_label;
+    outcome.artifacts.push_back(store_geometry("labels", as_geometry(to_polygon_mesh(labelled))));
+    PointSet proxies;
+    for (const auto& p : partition.proxies) {
+      proxies.positions.push_back(p.point);
+      proxies.normals.push_back(p.normal);
+    }
+    outcome.artifacts.push_back(store_geometry("proxies", as_geometry(to_polygon_mesh(proxies))));
+
+    if (result.meshing) {
+      const PolygonMesh& output = result.meshing->mesh;
+      s["regions_ear_clipped"] = result.meshing->regions_fallback;
+      ProgressRange statistics_progress(progress, 0.85, 0.9);
+      s["output"] = to_json(surface_statistics(output, {}, statistics_progress));
+      if (params.value("distances", true)) {
+        ProgressRange distance_progress(progress, 0.9, 1.0);
+        SurfaceDistance d = surface_distance(triangulate(output), mesh, distance_progress);
+        double diagonal = s["output"]["bbox"]["diagonal"].get<double>();
+        SurfaceStatistics input_statistics = surface_statistics(to_polygon_mesh(mesh), {.self_intersections = false},
+                                                                statistics_progress);
+        diagonal = input_statistics.bbox_diagonal > 0 ? input_statistics.bbox_diagonal : diagonal;
+        s["distance"] = {{"hausdorff", d.hausdorff() / diagonal}, {"mean", d.mean() / diagonal},
+                         {"output_to_input", d.a_to_b.max / diagonal}, {"input_to_output", d.b_to_a.max / diagonal},
+                         {"relative_to", "input bounding-box diagonal"}};
+      }
+      outcome.artifacts.insert(outcome.artifacts.begin(), store_geometry("mesh", as_geometry(output)));
+    } else if (params.value("output", "") == "proxies") {
+      Artifact a = outcome.artifacts.back();
+      a.name = "mesh";
+      outcome.artifacts.insert(outcome.artifacts.begin(), a);
+    } else {
+      Artifact a = outcome.artifacts.front();
+      a.name = "mesh";
+      outcome.artifacts.insert(outcome.artifacts.begin(), a);
+    }
+    progress.report("done", 1.0);
+    return outcome;
+  };
+  return kind;
+}
+
+}  // namespace varimesh::jobs

@@ -1,0 +1,11 @@
+#pragma once
+// The job kinds varimesh registers, one file each.
+#include "jobs/registry.h"
+
+namespace varimesh::jobs {
+
+JobKind inspect_kind();
+JobKind approximate_kind();
+JobKind wait_kind();
+
+}  // namespace varimesh::jobs

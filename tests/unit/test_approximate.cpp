@@ -1,0 +1,206 @@
+// Variational Shape Approximation: known answers on generated shapes.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+#include <set>
+
+#include "approximate/approximate.h"
+#include "common/error.h"
+#include "fixtures/shapes.h"
+#include "mesh/convert.h"
+#include "mesh/statistics.h"
+
+namespace varimesh::approximate {
+namespace {
+
+TriangleMesh cube_3x3() {
+  std::vector<std::array<int, 3>> cells;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j)
+      for (int k = 0; k < 3; ++k) cells.push_back({i, j, k});
+  return triangulate(fixtures::voxel_surface(cells));
+}
+
+Approximation run(const TriangleMesh& mesh, std::size_t k, Metric metric = Metric::L21, bool teleportation = true,
+                  bool polygons = false) {
+  ApproximateOptions o;
+  o.partition.proxies = k;
+  o.partition.metric = metric;
+  o.partition.teleportation = teleportation;
+  o.meshing.polygons = polygons;
+  NullProgress progress;
+  return approximate(mesh, o, progress);
+}
+
+void expect_labels_cover_every_face_once(const Approximation& a, std::size_t faces) {
+  ASSERT_EQ(a.partition.face_label.size(), faces);
+  std::vector<int> size(a.partition.proxies.size(), 0);
+  for (Index l : a.partition.face_label) {
+    ASSERT_GE(l, 0);
+    ASSERT_LT(std::size_t(l), a.partition.proxies.size());
+    ++size[l];
+  }
+  for (int s : size) EXPECT_GT(s, 0);
+}
+
+TEST(Approximate, CubeConvergesToItsSixFacesWithZeroEnergy) {
+  TriangleMesh cube = cube_3x3();
+  Approximation a = run(cube, 6);
+  expect_labels_cover_every_face_once(a, cube.triangles.size());
+  EXPECT_EQ(a.partition.proxies.size(), 6u);
+  EXPECT_NEAR(a.partition.energy, 0.0, 1e-9);
+  std::set<std::array<long, 3>> normals;
+  for (const auto& p : a.partition.proxies) normals.insert({std::lround(p.normal[0]), std::lround(p.normal[1]), std::lround(p.normal[2])});
+  EXPECT_EQ(normals.size(), 6u);
+  EXPECT_NEAR(partition_energy(cube, a.partition.face_label, Metric::L21), 0.0, 1e-9);
+}
+
+TEST(Approximate, MeshingAConvergedCubeGivesEightVerticesAndTwelveTriangles) {
+  TriangleMesh cube = cube_3x3();
+  Approximation a = run(cube, 6);
+  ASSERT_TRUE(a.meshing);
+  const PolygonMesh& m = a.meshing->mesh;
+  EXPECT_EQ(m.vertex_count(), 8u);
+  EXPECT_EQ(m.face_count(), 12u);
+  NullProgress progress;
+  SurfaceStatistics s = surface_statistics(m, {}, progress);
+  EXPECT_TRUE(s.closed);
+  EXPECT_TRUE(s.manifold);
+  EXPECT_TRUE(s.oriented);
+  EXPECT_NEAR(*s.volume, 27.0, 1e-6);  // corners land exactly on the proxy planes
+  EXPECT_EQ(*s.self_intersections, 0u);
+
+  Approximation quads = run(cube, 6, Metric::L21, true, true);
+  EXPECT_EQ(quads.meshing->mesh.face_count(), 6u);
+  for (std::size_t f = 0; f < 6; ++f) EXPECT_EQ(quads.meshing->mesh.degree(f), 4u);
+}
+
+TEST(Approximate, L2AlsoFindsTheCubeFaces) {
+  TriangleMesh cube = cube_3x3();
+  Approximation a = run(cube, 6, Metric::L2);
+  EXPECT_NEAR(a.partition.energy, 0.0, 1e-9);
+  EXPECT_EQ(a.meshing->mesh.vertex_count(), 8u);
+}
+
+TEST(Approximate, NoisyPlaneKeepsNormalsUp) {
+  TriangleMesh plane;
+  const int n = 30;
+  std::mt19937 random(7);
+  std::uniform_real_distribution<double> noise(-0.002, 0.002);
+  for (int i = 0; i <= n; ++i)
+    for (int j = 0; j <= n; ++j) plane.positions.push_back({i / double(n), j / double(n), noise(random)});
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j) {
+      Index a = i * (n + 1) + j, b = a + 1, c = a + n + 1, d = c + 1;
+      plane.triangles.push_back({a, c, d});
+      plane.triangles.push_back({a, d, b});
+    }
+  for (Metric metric : {Metric::L21, Metric::L2}) {
+    Approximation a = run(plane, 4, metric);
+    expect_labels_cover_every_face_once(a, plane.triangles.size());
+    for (const auto& p : a.partition.proxies) EXPECT_GT(std::abs(p.normal[2]), 0.99);
+    ASSERT_TRUE(a.meshing);
+    NullProgress progress;
+    SurfaceStatistics s = surface_statistics(a.meshing->mesh, {}, progress);
+    EXPECT_TRUE(s.manifold);
+    EXPECT_EQ(s.boundary_loops, 1u);
+    EXPECT_NEAR(s.area, 1.0, 0.01);
+  }
+}
+
+TEST(Approximate, CylinderRegionsAlignWithTheAxisUnderL21) {
+  TriangleMesh cylinder = triangulate(fixtures::open_cylinder(48, 24));
+  Approximation a = run(cylinder, 8);
+  expect_labels_cover_every_face_once(a, cylinder.triangles.size());
+  for (const auto& p : a.partition.proxies) EXPECT_LT(std::abs(p.normal[2]), 0.05);
+  // Each region is a strip along the axis: it spans the full height.
+  std::vector<double> low(8, 1e9), high(8, -1e9);
+  for (std::size_t f = 0; f < cylinder.triangles.size(); ++f)
+    for (Index v : cylinder.triangles[f]) {
+      Index r = a.partition.face_label[f];
+      low[r] = std::min(low[r], cylinder.positions[v][2]);
+      high[r] = std::max(high[r], cylinder.positions[v][2]);
+    }
+  for (int r = 0; r < 8; ++r) EXPECT_NEAR(high[r] - low[r], 1.0, 1e-9) << r;
+}
+
+TEST(Approximate, EnergyNeverIncreasesWithoutTeleportation) {
+  for (const TriangleMesh& mesh : {triangulate(fixtures::torus(40, 20)), triangulate(fixtures::uv_sphere(30, 40))}) {
+    Approximation a = run(mesh, 24, Metric::L21, false);
+    const auto& e = a.partition.energy_per_iteration;
+    ASSERT_GE(e.size(), 2u);
+    for (std::size_t i = 1; i < e.size(); ++i) EXPECT_LE(e[i], e[i - 1] * (1 + 1e-12)) << i;
+    EXPECT_LE(a.partition.energy, e.front());
+    expect_labels_cover_every_face_once(a, mesh.triangles.size());
+  }
+}
+
+TEST(Approximate, ToleranceAddsProxiesUntilReached) {
+  TriangleMesh sphere = triangulate(fixtures::uv_sphere(30, 40));
+  ApproximateOptions o;
+  o.partition.tolerance = 0.01;
+  NullProgress progress;
+  Approximation a = approximate(sphere, o, progress);
+  EXPECT_LE(a.partition.normalized_energy, 0.01);
+  EXPECT_GT(a.partition.proxies.size(), 10u);
+}
+
+TEST(Approximate, EveryComponentGetsAProxy) {
+  PolygonMesh two = fixtures::unit_cube();
+  PolygonMesh shifted = fixtures::unit_cube();
+  Index offset = Index(two.positions.size());
+  for (auto p : shifted.positions) two.positions.push_back({p[0] + 3, p[1], p[2]});
+  for (std::size_t f = 0; f < shifted.face_count(); ++f) {
+    std::array<Index, 3> t{shifted.face(f)[0] + offset, shifted.face(f)[1] + offset, shifted.face(f)[2] + offset};
+    two.add_face(t.data(), 3);
+  }
+  TriangleMesh mesh = triangulate(two);
+  Approximation a = run(mesh, 12);
+  EXPECT_EQ(a.components, 2u);
+  std::set<Index> first, second;
+  for (std::size_t f = 0; f < mesh.triangles.size(); ++f) (f < 12 ? first : second).insert(a.partition.face_label[f]);
+  EXPECT_EQ(first.size(), 6u);
+  EXPECT_EQ(second.size(), 6u);
+  EXPECT_EQ(a.meshing->mesh.vertex_count(), 16u);
+
+  try {
+    run(mesh, 1);
+    FAIL() << "k below the component count must be refused";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.where().field, "params.k");
+    EXPECT_NE(std::string(e.what()).find("2 connected components"), std::string::npos);
+  }
+}
+
+TEST(Approximate, RefusesBadInputs) {
+  try {
+    run(triangulate(fixtures::non_manifold_fan()), 1);
+    FAIL() << "non-manifold input must be refused";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.code(), "non_manifold");
+    EXPECT_EQ(e.where().element_kind, "edge");
+  }
+  try {
+    run(cube_3x3(), 100000);
+    FAIL() << "k above the face count must be refused";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.where().field, "params.k");
+  }
+  EXPECT_THROW(run(TriangleMesh{}, 1), InputError);
+}
+
+TEST(Approximate, TorusMeshIsClosedAndManifold) {
+  TriangleMesh torus = triangulate(fixtures::torus(60, 30));
+  for (std::size_t k : {20, 60}) {
+    Approximation a = run(torus, k);
+    NullProgress progress;
+    SurfaceStatistics s = surface_statistics(a.meshing->mesh, {}, progress);
+    EXPECT_TRUE(s.closed) << k;
+    EXPECT_TRUE(s.manifold) << k;
+    EXPECT_EQ(s.genus.value_or(-1), 1) << k;
+  }
+}
+
+}  // namespace
+}  // namespace varimesh::approximate
