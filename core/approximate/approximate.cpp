@@ -29,27 +29,33 @@ double bbox_diagonal(const TriangleMesh& mesh) {
 
 }  // namespace
 
-Approximation approximate(const TriangleMesh& mesh, const ApproximateOptions& options, Progress& progress) {
+std::size_t check_input(const TriangleMesh& mesh, const PartitionOptions& options) {
   if (mesh.triangles.empty()) throw InputError("empty", "the mesh has no faces", at_field("input"));
-  progress.report("validate", 0.0);
   require_manifold_input(mesh);
-
-  TriangleAdjacency adjacency = build_adjacency(mesh);
   std::vector<Index> component;
-  Approximation result;
-  result.components = face_components(adjacency, component);
-  if (const auto& k = options.partition.proxies) {
+  std::size_t components = face_components(build_adjacency(mesh), component);
+  if (const auto& k = options.proxies) {
     if (*k > mesh.triangles.size())
       throw InputError("invalid_parameter",
                        "k = " + std::to_string(*k) + " is larger than the " + std::to_string(mesh.triangles.size()) +
                            " faces of the mesh",
                        at_field("params.k"));
-    if (*k < result.components)
+    if (*k < components)
       throw InputError("invalid_parameter",
-                       "k = " + std::to_string(*k) + " is below the " + std::to_string(result.components) +
+                       "k = " + std::to_string(*k) + " is below the " + std::to_string(components) +
                            " connected components of the mesh (each needs a proxy)",
                        at_field("params.k"));
   }
+  return components;
+}
+
+Approximation approximate(const TriangleMesh& mesh, const ApproximateOptions& options, Progress& progress) {
+  progress.report("validate", 0.0);
+  check_input(mesh, options.partition);
+  TriangleAdjacency adjacency = build_adjacency(mesh);
+  std::vector<Index> component;
+  Approximation result;
+  result.components = face_components(adjacency, component);
   FaceGeometry faces = face_geometry(mesh);
   double diagonal = bbox_diagonal(mesh);
 

@@ -24,8 +24,12 @@ struct Approximation {
   std::size_t components = 0;
 };
 
-// Throws InputError for non-manifold input (naming the first element), and for
-// k above the face count or below the number of connected components.
+// Throws InputError for an empty or non-manifold input (naming the first bad
+// element), and for k above the face count or below the number of connected
+// components. Returns the number of components.
+std::size_t check_input(const TriangleMesh& mesh, const PartitionOptions& options);
+
+// Runs check_input, then the pipeline.
 Approximation approximate(const TriangleMesh& mesh, const ApproximateOptions& options, Progress& progress);
 
 // L2,1 (or L2) energy of a face labelling with proxies fitted to it: the same

@@ -55,12 +55,7 @@ JobKind approximate_kind() {
   kind.summary = "Variational Shape Approximation: k planar proxies (L2 or L2,1), meshed into a concise triangle or polygon mesh";
   kind.admit = [](std::string_view input, const json& params) {
     TriangleMesh mesh = read_surface(input);
-    va::ApproximateOptions o = options_from(params, mesh.triangles.size());
-    if (o.partition.proxies && *o.partition.proxies > mesh.triangles.size())
-      throw InputError("invalid_parameter",
-                       "k = " + std::to_string(*o.partition.proxies) + " is larger than the " +
-                           std::to_string(mesh.triangles.size()) + " faces of the mesh",
-                       at_field("params.k"));
+    va::check_input(mesh, options_from(params, mesh.triangles.size()).partition);
   };
   kind.run = [](std::string_view input, const json& params, Progress& progress) {
     progress.report("read", 0.0);

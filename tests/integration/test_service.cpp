@@ -153,6 +153,47 @@ TEST_F(Service, DracoResultDecodesToTheInput) {
   EXPECT_EQ(problem_of(bad)["field"], "format");
 }
 
+TEST_F(Service, ApproximateJobGivesADracoMeshWithPartitionLabels) {
+  start();
+  auto c = daemon->client();
+  Geometry torus;
+  torus.surface = fixtures::torus(48, 24);
+  std::string input = upload(c, write_geometry(torus, Format::Off));
+  std::string job = submit_ok(c, "approximate", input, {{"k", 40}, {"metric", "l21"}});
+  json done = wait_state(c, job, {"succeeded", "failed"});
+  ASSERT_EQ(done["state"], "succeeded") << done.dump();
+  const json& s = done["statistics"];
+  EXPECT_EQ(s["proxies"], 40);
+  EXPECT_TRUE(s["output"]["closed"].get<bool>());
+  EXPECT_TRUE(s["output"]["manifold"].get<bool>());
+  EXPECT_EQ(s["output"]["genus"], 1);
+  EXPECT_LT(s["distance"]["hausdorff"].get<double>(), 0.1);
+  EXPECT_TRUE(done["history"].contains("energy"));
+
+  auto mesh = c.request("GET", "/v1/jobs/" + job + "/result");
+  ASSERT_EQ(mesh.status, 200);
+  Geometry decoded = read_geometry(mesh.body);
+  EXPECT_EQ(decoded.surface.face_count(), s["output"]["faces"].get<std::size_t>());
+  auto labels = c.request("GET", "/v1/jobs/" + job + "/result?artifact=labels&quantization=0");
+  ASSERT_EQ(labels.status, 200);
+  Geometry labelled = read_geometry(labels.body);
+  ASSERT_EQ(labelled.surface.face_labels.size(), torus.surface.face_count());
+  std::set<Index> regions(labelled.surface.face_labels.begin(), labelled.surface.face_labels.end());
+  EXPECT_EQ(regions.size(), 40u);
+
+  // Bad requests are refused at submission, naming the field.
+  auto both = submit(c, "approximate", input, {{"k", 10}, {"tolerance", 0.1}});
+  EXPECT_EQ(both.status, 422);
+  EXPECT_EQ(problem_of(both)["field"], "params");
+  auto too_many = submit(c, "approximate", input, {{"k", 100000}});
+  EXPECT_EQ(problem_of(too_many)["field"], "params.k");
+  Geometry fan;
+  fan.surface = fixtures::non_manifold_fan();
+  auto non_manifold = submit(c, "approximate", upload(c, write_geometry(fan, Format::Off)), {{"k", 1}});
+  EXPECT_EQ(non_manifold.status, 422);
+  EXPECT_EQ(problem_of(non_manifold)["code"], "non_manifold");
+}
+
 TEST_F(Service, ProgressStreamsAsServerSentEvents) {
   start();
   auto c = daemon->client();

@@ -1,0 +1,6 @@
+# Benchmarks against peer tools. Off by default (-DVARIMESH_BENCH=ON): the peer
+# code (CGAL's VSA, its edge-collapse simplification) is heavy to compile.
+add_executable(bench_approximate approximate.cpp bench_common.cpp)
+target_link_libraries(bench_approximate PRIVATE varimesh_core CGAL::CGAL Eigen3::Eigen TBB::tbb)
+target_compile_definitions(bench_approximate PRIVATE CGAL_EIGEN3_ENABLED)
+target_compile_definitions(bench_approximate PRIVATE VARIMESH_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data")

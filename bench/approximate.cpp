@@ -1,0 +1,191 @@
+// bench/approximate: this project's VSA against CGAL's
+// Surface_mesh_approximation::approximate_triangle_mesh (same k, L2,1, same
+// iteration count) and against Garland-Heckbert edge collapse to the same
+// vertex count. Each measurement runs in its own child process so its peak
+// memory is its own; energies and distances are measured by the same code.
+//
+// usage: bench_approximate [--iterations N] [--subdivide LEVELS] [--k K ...] model.off ...
+//        (no models: bunny, fandisk, elephant and armadillo from ../shared/data/meshes,
+//         then the CAD parts anchor, joint, rotor, couplingdown)
+#include <CGAL/Simple_cartesian.h>
+#include <CGAL/Surface_mesh.h>
+#include <CGAL/Surface_mesh_approximation/approximate_triangle_mesh.h>
+#include <CGAL/Surface_mesh_simplification/Policies/Edge_collapse/Count_stop_predicate.h>
+#include <CGAL/Surface_mesh_simplification/Policies/Edge_collapse/GarlandHeckbert_plane_policies.h>
+#include <CGAL/Surface_mesh_simplification/edge_collapse.h>
+
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+
+#include "approximate/approximate.h"
+#include "bench_common.h"
+#include "mesh/convert.h"
+#include "mesh/distance.h"
+#include "mesh/statistics.h"
+
+using namespace varimesh;
+using namespace varimesh::bench;
+namespace va = varimesh::approximate;
+namespace VSA = CGAL::Surface_mesh_approximation;
+namespace SMS = CGAL::Surface_mesh_simplification;
+
+using Kernel = CGAL::Simple_cartesian<double>;
+using SurfaceMesh = CGAL::Surface_mesh<Kernel::Point_3>;
+
+namespace {
+
+SurfaceMesh to_cgal(const TriangleMesh& m) {
+  SurfaceMesh sm;
+  for (const auto& p : m.positions) sm.add_vertex(Kernel::Point_3(p[0], p[1], p[2]));
+  for (const auto& t : m.triangles)
+    sm.add_face(SurfaceMesh::Vertex_index(t[0]), SurfaceMesh::Vertex_index(t[1]), SurfaceMesh::Vertex_index(t[2]));
+  return sm;
+}
+
+TriangleMesh from_cgal(const SurfaceMesh& sm) {
+  TriangleMesh m;
+  std::vector<Index> index(sm.number_of_vertices() + sm.number_of_removed_vertices(), -1);
+  for (auto v : sm.vertices()) {
+    index[v.idx()] = Index(m.positions.size());
+    const auto& p = sm.point(v);
+    m.positions.push_back({p.x(), p.y(), p.z()});
+  }
+  for (auto f : sm.faces()) {
+    std::array<Index, 3> t{};
+    int i = 0;
+    for (auto v : CGAL::vertices_around_face(sm.halfedge(f), sm)) t[std::min(i++, 2)] = index[v.idx()];
+    m.triangles.push_back(t);
+  }
+  return m;
+}
+
+// Quality figures of an output surface, against the input.
+void measure_output(const TriangleMesh& output, const TriangleMesh& input, double diagonal, Row& row) {
+  NullProgress progress;
+  SurfaceStatistics s = surface_statistics(to_polygon_mesh(output), {.self_intersections = false}, progress);
+  SurfaceDistance d = surface_distance(output, input, progress);
+  row["vertices"] = double(s.vertices);
+  row["faces"] = double(s.faces);
+  row["hausdorff"] = d.hausdorff() / diagonal;
+  row["mean_distance"] = d.mean() / diagonal;
+  row["closed"] = s.closed;
+  row["manifold"] = s.manifold;
+}
+
+Row run_ours(const TriangleMesh& mesh, std::size_t k, int iterations, double diagonal) {
+  va::ApproximateOptions o;
+  o.partition.proxies = k;
+  o.partition.max_iterations = iterations;
+  o.partition.convergence = 0;
+  NullProgress progress;
+  double start = now();
+  va::Approximation a = va::approximate(mesh, o, progress);
+  Row row{{"seconds", seconds_since(start)}, {"iterations", double(a.partition.iterations)}};
+  row["energy"] = va::partition_energy(mesh, a.partition.face_label, va::Metric::L21);
+  measure_output(triangulate(a.meshing->mesh), mesh, diagonal, row);
+  return row;
+}
+
+Row run_cgal_vsa(const TriangleMesh& mesh, std::size_t k, int iterations, double diagonal) {
+  SurfaceMesh sm = to_cgal(mesh);
+  auto proxy_map = sm.add_property_map<SurfaceMesh::Face_index, std::size_t>("f:proxy", 0).first;
+  std::vector<Kernel::Point_3> anchors;
+  std::vector<std::array<std::size_t, 3>> triangles;
+  double start = now();
+  VSA::approximate_triangle_mesh(sm, CGAL::parameters::verbose_level(VSA::SILENT)
+                                         .max_number_of_proxies(k)
+                                         .number_of_iterations(std::size_t(iterations))
+                                         .face_proxy_map(proxy_map)
+                                         .anchors(std::back_inserter(anchors))
+                                         .triangles(std::back_inserter(triangles)));
+  Row row{{"seconds", seconds_since(start)}};
+  std::vector<Index> labels;
+  for (auto f : sm.faces()) labels.push_back(Index(proxy_map[f]));
+  row["energy"] = va::partition_energy(mesh, labels, va::Metric::L21);
+  TriangleMesh out;
+  for (const auto& p : anchors) out.positions.push_back({p.x(), p.y(), p.z()});
+  for (const auto& t : triangles) out.triangles.push_back({Index(t[0]), Index(t[1]), Index(t[2])});
+  measure_output(out, mesh, diagonal, row);
+  return row;
+}
+
+Row run_qem(const TriangleMesh& mesh, double target_vertices, double diagonal) {
+  SurfaceMesh sm = to_cgal(mesh);
+  long euler = long(sm.number_of_vertices()) - long(sm.number_of_edges()) + long(sm.number_of_faces());
+  // A closed triangle mesh has E = 3 (V - χ).
+  auto target_edges = std::size_t(std::max(6.0, 3.0 * (target_vertices - double(euler))));
+  SMS::Count_stop_predicate<SurfaceMesh> stop(target_edges);
+  SMS::GarlandHeckbert_plane_policies<SurfaceMesh, Kernel> policies(sm);
+  double start = now();
+  SMS::edge_collapse(sm, stop, CGAL::parameters::get_cost(policies.get_cost()).get_placement(policies.get_placement()));
+  Row row{{"seconds", seconds_since(start)}};
+  sm.collect_garbage();
+  measure_output(from_cgal(sm), mesh, diagonal, row);
+  return row;
+}
+
+double diagonal_of(const TriangleMesh& m) {
+  NullProgress progress;
+  return surface_statistics(to_polygon_mesh(m), {.self_intersections = false}, progress).bbox_diagonal;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  int iterations = 20, subdivisions = 0;
+  std::vector<std::size_t> ks;
+  std::vector<std::string> models;
+  for (int i = 1; i < argc; ++i) {
+    if (!std::strcmp(argv[i], "--iterations") && i + 1 < argc) iterations = std::atoi(argv[++i]);
+    else if (!std::strcmp(argv[i], "--subdivide") && i + 1 < argc) subdivisions = std::atoi(argv[++i]);
+    else if (!std::strcmp(argv[i], "--k") && i + 1 < argc) ks.push_back(std::size_t(std::atol(argv[++i])));
+    else models.push_back(argv[i]);
+  }
+  if (ks.empty()) ks = {50, 200, 1000};
+  if (models.empty())
+    for (const char* name : {"bunny.off", "fandisk.off", "elephant.off", "armadillo.off", "anchor_dense.off",
+                             "joint.off", "rotor.off", "couplingdown.off"})
+      models.push_back(std::string(VARIMESH_SHARED_DATA) + "/meshes/" + name);
+
+  std::vector<std::vector<std::string>> table;
+  for (const auto& path : models) {
+    TriangleMesh mesh = read_triangle_mesh(path);
+    for (int s = 0; s < subdivisions; ++s) mesh = subdivide(mesh);
+    const double diagonal = diagonal_of(mesh);
+    std::string name = std::filesystem::path(path).stem().string();
+    for (std::size_t k : ks) {
+      if (k * 3 > mesh.triangles.size()) continue;
+      Row ours = in_child([&] { return run_ours(mesh, k, iterations, diagonal); });
+      Row cgal = in_child([&] { return run_cgal_vsa(mesh, k, iterations, diagonal); });
+      Row qem = in_child([&] { return run_qem(mesh, ours["vertices"], diagonal); });
+      auto cell = [](const Row& r, const char* key, int decimals) {
+        return r.count("failed") ? std::string("fail") : fixed(r.at(key), decimals);
+      };
+      auto ratio = [](const Row& a, const Row& b, const char* key) {
+        return a.count("failed") || b.count("failed") || !(b.at(key) > 0) ? std::string("-")
+                                                                          : fixed(a.at(key) / b.at(key), 2);
+      };
+      auto flags = [](const Row& r) {
+        if (r.count("failed")) return std::string("fail");
+        return std::string(r.at("closed") > 0 ? "C" : "-") + (r.at("manifold") > 0 ? "M" : "-");
+      };
+      table.push_back({name, std::to_string(mesh.triangles.size()), std::to_string(k),
+                       cell(ours, "seconds", 3), cell(cgal, "seconds", 3), ratio(cgal, ours, "seconds"),
+                       cell(ours, "peak_mib", 0), cell(cgal, "peak_mib", 0),
+                       cell(ours, "energy", 4), cell(cgal, "energy", 4), ratio(ours, cgal, "energy"),
+                       cell(ours, "hausdorff", 4), cell(cgal, "hausdorff", 4), ratio(ours, cgal, "hausdorff"),
+                       cell(ours, "vertices", 0), cell(qem, "vertices", 0), cell(qem, "hausdorff", 4),
+                       ratio(ours, qem, "hausdorff"), flags(ours), flags(cgal)});
+      std::fprintf(stderr, "done %s k=%zu\n", name.c_str(), k);
+    }
+  }
+  std::printf("VSA, L2,1, %d iterations. Times in seconds, memory in MiB (peak RSS of the measuring process),\n"
+              "Hausdorff = symmetric, sampled, relative to the input bbox diagonal. Flags: C closed, M manifold.\n\n",
+              iterations);
+  print_table({"model", "faces", "k", "ours s", "CGAL s", "CGAL/ours", "ours MiB", "CGAL MiB", "ours E", "CGAL E",
+               "E ours/CGAL", "ours H", "CGAL H", "H ours/CGAL", "ours V", "QEM V", "QEM H", "H ours/QEM",
+               "ours", "CGAL"},
+              table);
+  return 0;
+}
