@@ -68,36 +68,53 @@ std::vector<Index> best_seeds(const State& s) {
   return seed;
 }
 
-// Adds up to `count` proxies, each at the worst face of one of the worst
-// regions (farthest-point insertion, batched so seeding takes log k floodings).
+// Adds up to `count` proxies at the worst faces of the worst regions
+// (farthest-point insertion). A batch is shared among regions in proportion to
+// their error, so flat regions get none and seeding takes log k floodings.
 // Returns the seeds of all regions for the next flooding.
 std::vector<Index> insert_proxies(State& s, std::size_t count) {
   std::vector<Index> seeds = best_seeds(s);
-  std::vector<Index> worst_face(s.proxies.size(), -1);
-  std::vector<double> worst_error(s.proxies.size(), -1);
+  const std::size_t k = s.proxies.size();
+  double total = std::accumulate(s.region_error.begin(), s.region_error.end(), 0.0);
+  if (!(total > 0) || count == 0) return seeds;
+
+  // Largest-remainder apportionment of `count` insertions.
+  std::vector<std::size_t> quota(k, 0);
+  std::vector<std::pair<double, Index>> remainder;
+  std::size_t given = 0;
+  for (std::size_t r = 0; r < k; ++r) {
+    double exact = double(count) * s.region_error[r] / total;
+    quota[r] = std::size_t(exact);
+    given += quota[r];
+    remainder.push_back({exact - double(quota[r]), Index(r)});
+  }
+  std::sort(remainder.begin(), remainder.end(), [](const auto& a, const auto& b) { return a.first > b.first || (a.first == b.first && a.second < b.second); });
+  for (std::size_t i = 0; given < count && i < remainder.size(); ++i)
+    if (s.region_error[remainder[i].second] > 0) {
+      ++quota[remainder[i].second];
+      ++given;
+    }
+
+  // The worst faces of each region, excluding its seed.
+  std::vector<std::vector<std::pair<double, Index>>> candidates(k);
   for (std::size_t f = 0; f < s.face_count(); ++f) {
     Index r = s.label[f];
-    if (s.face_error_cache[f] > worst_error[r] && Index(f) != seeds[r]) {
-      worst_error[r] = s.face_error_cache[f];
-      worst_face[r] = Index(f);
+    if (quota[r] == 0 || Index(f) == seeds[r] || !(s.face_error_cache[f] > 0)) continue;
+    auto& c = candidates[r];
+    c.push_back({s.face_error_cache[f], Index(f)});
+    if (c.size() > 4 * quota[r]) {  // keep the list short: only the worst matter
+      std::nth_element(c.begin(), c.begin() + std::ptrdiff_t(quota[r]), c.end(), std::greater<>());
+      c.resize(quota[r]);
     }
   }
-  std::vector<Index> order(s.proxies.size());
-  std::iota(order.begin(), order.end(), 0);
-  std::sort(order.begin(), order.end(), [&](Index a, Index b) {
-    return s.region_error[a] > s.region_error[b] || (s.region_error[a] == s.region_error[b] && a < b);
-  });
-  std::size_t added = 0;
-  for (Index r : order) {
-    if (added == count) break;
-    Index f = worst_face[r];
-    if (f < 0) continue;  // single-face region
-    Proxy p;
-    p.point = s.faces.centroid[f];
-    p.normal = s.faces.normal[f];
-    s.proxies.push_back(p);
-    seeds.push_back(f);
-    ++added;
+  for (std::size_t r = 0; r < k; ++r) {
+    auto& c = candidates[r];
+    std::sort(c.begin(), c.end(), std::greater<>());
+    for (std::size_t i = 0; i < std::min(quota[r], c.size()); ++i) {
+      Index f = c[i].second;
+      s.proxies.push_back({s.faces.centroid[f], s.faces.normal[f]});
+      seeds.push_back(f);
+    }
   }
   return seeds;
 }
@@ -222,7 +239,7 @@ Partition partition_mesh(const FaceGeometry& faces, const TriangleAdjacency& adj
   reflood(s, seeds, poller);
 
   // Seeding: insert proxies at the worst faces, doubling the count each round,
-  // with one Lloyd step (reflood from the best seeds) after each round.
+  // with a few Lloyd relaxations after each round.
   auto target_reached = [&] {
     if (options.proxies) return s.proxies.size() >= *options.proxies;
     return normalized() <= options.tolerance.value_or(0) || s.proxies.size() >= face_count;
@@ -234,7 +251,11 @@ Partition partition_mesh(const FaceGeometry& faces, const TriangleAdjacency& adj
     std::size_t before = s.proxies.size();
     reflood(s, insert_proxies(s, batch), poller);
     if (s.proxies.size() == before) break;  // nothing left to split
-    reflood(s, best_seeds(s), poller);
+    for (int relaxation = 0; relaxation < options.seeding_relaxations; ++relaxation) {
+      double previous = s.energy;
+      reflood(s, best_seeds(s), poller);
+      if (!(s.energy < previous * (1 - 1e-3))) break;
+    }
     progress.report("seeding", 0.3 * std::min(1.0, double(s.proxies.size()) / double(options.proxies.value_or(2 * s.proxies.size()))),
                     {{"proxies", double(s.proxies.size())}, {"energy", s.energy}});
   }

@@ -19,6 +19,7 @@ struct PartitionOptions {
   double convergence = 1e-4;           // stop when the relative energy change is below this
   bool teleportation = true;
   int teleport_interval = 5;           // iterations between teleportation attempts
+  int seeding_relaxations = 3;         // Lloyd steps after each round of proxy insertion
 };
 
 struct Partition {
