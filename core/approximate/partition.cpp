@@ -12,13 +12,12 @@
 namespace varimesh::approximate {
 namespace {
 
+// 12 bytes: the queue holds up to three entries per face.
 struct QueueEntry {
-  double error;
+  float error;
   Index face;
   Index proxy;
-  bool operator>(const QueueEntry& o) const {
-    return error > o.error || (error == o.error && (face > o.face || (face == o.face && proxy > o.proxy)));
-  }
+  bool operator>(const QueueEntry& o) const { return error > o.error; }
 };
 
 // The working state of the optimisation.
@@ -203,9 +202,17 @@ std::vector<Index> flood(const FaceGeometry& faces, const TriangleAdjacency& adj
   std::vector<QueueEntry> storage;
   storage.reserve(adjacency.neighbor.size() * 2);
   std::priority_queue<QueueEntry, std::vector<QueueEntry>, std::greater<>> queue(std::greater<>{}, std::move(storage));
+  // An entry that cannot beat one already queued for the same face would only
+  // be popped and dropped: skip it (the queue then holds about one entry a face).
+  std::vector<float> best_queued(adjacency.neighbor.size(), INFINITY);
   auto push_neighbours = [&](Index f, Index proxy) {
-    for (Index g : adjacency.neighbor[f])
-      if (g >= 0 && label[g] < 0) queue.push({face_error(faces, g, proxies[proxy], metric), g, proxy});
+    for (Index g : adjacency.neighbor[f]) {
+      if (g < 0 || label[g] >= 0) continue;
+      float error = float(face_error(faces, g, proxies[proxy], metric));
+      if (error >= best_queued[g]) continue;
+      best_queued[g] = error;
+      queue.push({error, g, proxy});
+    }
   };
   for (std::size_t r = 0; r < seeds.size(); ++r)
     if (seeds[r] >= 0 && label[seeds[r]] < 0) label[seeds[r]] = Index(r);

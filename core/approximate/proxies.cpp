@@ -69,16 +69,6 @@ FaceGeometry face_geometry(const TriangleMesh& mesh) {
   return g;
 }
 
-void ProxyMoments::add(const FaceGeometry& faces, Index f) {
-  const double a = faces.area[f];
-  area += a;
-  for (int k = 0; k < 3; ++k) {
-    weighted_normal[k] += a * faces.normal[f][k];
-    weighted_centroid[k] += a * faces.centroid[f][k];
-  }
-  for (int k = 0; k < 6; ++k) second_moment[k] += faces.second_moment[f][k];
-}
-
 void ProxyMoments::add(const ProxyMoments& o) {
   area += o.area;
   for (int k = 0; k < 3; ++k) {
@@ -103,18 +93,6 @@ Proxy fit_proxy(const ProxyMoments& m, Metric metric) {
   // The sign does not matter to L2; agreeing with the faces keeps meshing simple.
   if (dot(p.normal, m.weighted_normal) < 0) p.normal = {-p.normal[0], -p.normal[1], -p.normal[2]};
   return p;
-}
-
-double face_error(const FaceGeometry& faces, Index f, const Proxy& proxy, Metric metric) {
-  if (metric == Metric::L21) {
-    Vector3 d = sub(faces.normal[f], proxy.normal);
-    return faces.area[f] * dot(d, d);
-  }
-  const auto& v = faces.corners[f];
-  double d0 = dot(sub(v[0], proxy.point), proxy.normal);
-  double d1 = dot(sub(v[1], proxy.point), proxy.normal);
-  double d2 = dot(sub(v[2], proxy.point), proxy.normal);
-  return faces.area[f] / 6.0 * (d0 * d0 + d1 * d1 + d2 * d2 + d0 * d1 + d1 * d2 + d2 * d0);
 }
 
 double fitted_error(const ProxyMoments& m, Metric metric) {

@@ -36,7 +36,15 @@ struct ProxyMoments {
   Vector3 weighted_centroid{0, 0, 0};
   std::array<double, 6> second_moment{0, 0, 0, 0, 0, 0};
 
-  void add(const FaceGeometry& faces, Index f);
+  void add(const FaceGeometry& faces, Index f) {
+    const double a = faces.area[f];
+    area += a;
+    for (int k = 0; k < 3; ++k) {
+      weighted_normal[k] += a * faces.normal[f][k];
+      weighted_centroid[k] += a * faces.centroid[f][k];
+    }
+    for (int k = 0; k < 6; ++k) second_moment[k] += faces.second_moment[f][k];
+  }
   void add(const ProxyMoments& other);
 };
 
@@ -46,7 +54,21 @@ struct ProxyMoments {
 Proxy fit_proxy(const ProxyMoments& moments, Metric metric);
 
 // E(T, P) in closed form: L2,1 = area |n - N|^2; L2 = ∫_T d(x, plane)^2 dA.
-double face_error(const FaceGeometry& faces, Index f, const Proxy& proxy, Metric metric);
+// Inline: flooding evaluates it for every queue push.
+inline double face_error(const FaceGeometry& faces, Index f, const Proxy& proxy, Metric metric) {
+  if (metric == Metric::L21) {
+    const Vector3& n = faces.normal[f];
+    double dx = n[0] - proxy.normal[0], dy = n[1] - proxy.normal[1], dz = n[2] - proxy.normal[2];
+    return faces.area[f] * (dx * dx + dy * dy + dz * dz);
+  }
+  const auto& v = faces.corners[f];
+  auto distance = [&](const Point3& p) {
+    return (p[0] - proxy.point[0]) * proxy.normal[0] + (p[1] - proxy.point[1]) * proxy.normal[1] +
+           (p[2] - proxy.point[2]) * proxy.normal[2];
+  };
+  double d0 = distance(v[0]), d1 = distance(v[1]), d2 = distance(v[2]);
+  return faces.area[f] / 6.0 * (d0 * d0 + d1 * d1 + d2 * d2 + d0 * d1 + d1 * d2 + d2 * d0);
+}
 
 // Distortion of the region described by `moments` against its own best proxy,
 // in closed form (no face visits): used to rank simulated merges.
