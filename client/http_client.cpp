@@ -52,6 +52,7 @@ HttpClient::Connection& HttpClient::connection() {
 HttpResponse HttpClient::request(const std::string& method, const std::string& target, const std::string& body,
                                  const std::string& content_type) {
   for (int attempt = 0;; ++attempt) {
+    bool reused = connection_ && connection_->open;
     Connection& c = connection();
     http::request<http::string_body> req{http::string_to_verb(method), target, 11};
     req.set(http::field::host, host_);
@@ -72,10 +73,12 @@ HttpResponse HttpClient::request(const std::string& method, const std::string& t
     if (!ec && write_failed) c.open = false;
     if (ec) {
       c.open = false;
-      // A kept-alive connection the server closed meanwhile: retry once on a fresh one.
-      if (attempt == 0 && (ec == http::error::end_of_stream || ec == net::error::connection_reset ||
-                           ec == net::error::broken_pipe))
-        continue;
+      // A kept-alive connection that the server had closed while idle: nothing of
+      // the request was processed, so it is sent again once on a fresh connection.
+      // (Not after a failed write on a fresh connection: the server answered early.)
+      bool idle_close = reused && !write_failed && ec == http::error::end_of_stream && !parser.got_some();
+      bool dead_on_write = reused && write_failed;
+      if (attempt == 0 && (idle_close || dead_on_write)) continue;
       throw std::runtime_error("cannot talk to " + host_ + ":" + port_ + ": " + ec.message());
     }
     auto& res = parser.get();

@@ -141,14 +141,16 @@ json build_params(const std::string& kind, const std::vector<std::string>& assig
 class Progress {
  public:
   void update(const json& e) {
-    std::string state = e.value("state", ""), stage = e.value("stage", "");
-    double fraction = e.value("fraction", 0.0);
+    auto text = [&](const char* key) { return e.contains(key) && e[key].is_string() ? e[key].get<std::string>() : ""; };
+    std::string state = text("state"), stage = text("stage");
+    double fraction = e.contains("fraction") && e["fraction"].is_number() ? e["fraction"].get<double>() : 0.0;
     if (tty_) {
       int filled = int(fraction * 30 + 0.5);
       std::string bar = std::string(size_t(filled), '#') + std::string(size_t(30 - filled), '-');
       std::string figures;
       if (e.contains("figures"))
         for (const auto& [k, v] : e["figures"].items()) {
+          if (!v.is_number()) continue;
           char buf[64];
           std::snprintf(buf, sizeof buf, " %s=%.4g", k.c_str(), v.get<double>());
           figures += buf;
@@ -171,30 +173,53 @@ class Progress {
   std::string last_state_, last_stage_;
 };
 
-// Follows the job's event stream; returns the final job.
+bool is_terminal(const json& job) {
+  std::string state = job.contains("state") && job["state"].is_string() ? job["state"].get<std::string>() : "";
+  return state == "succeeded" || state == "failed" || state == "cancelled";
+}
+
+// Follows the job's event stream until the job ends, reconnecting when the
+// stream breaks off (a daemon restart, a drain); returns the final job.
 json follow(HttpClient& client, const std::string& id, bool quiet) {
   Progress bar;
   json final_job;
-  std::string error_body;
-  int status = client.stream_events("/v1/jobs/" + id + "/events", [&](const std::string& event, const std::string& data) {
-    json j = json::parse(data, nullptr, false);
-    if (j.is_discarded()) return true;
-    if (event == "end") {
-      final_job = j;
-      if (!quiet) bar.update(j);
-      return false;
+  for (int attempt = 0; attempt < 120; ++attempt) {
+    std::string error_body;
+    int status = 0;
+    try {
+      status = client.stream_events("/v1/jobs/" + id + "/events", [&](const std::string& event, const std::string& data) {
+        json j = json::parse(data, nullptr, false);
+        if (j.is_discarded()) return true;
+        if (!quiet) bar.update(j);
+        if (event == "end") {
+          final_job = j;
+          return false;
+        }
+        return true;
+      }, error_body);
+    } catch (const std::exception&) {
+      status = 0;  // cannot connect right now: retry below
     }
-    if (!quiet) bar.update(j);
-    return true;
-  }, error_body);
-  if (!quiet) bar.done();
-  if (status != 200) fail_with_problem({status, {}, error_body});
-  if (final_job.is_null()) {
-    // The stream broke off: ask for the status instead.
-    auto r = client.request("GET", "/v1/jobs/" + id);
-    if (r.status != 200) fail_with_problem(r);
-    final_job = json::parse(r.body);
+    if (!final_job.is_null()) break;
+    if (status != 200 && status != 0 && status != 503) {
+      if (!quiet) bar.done();
+      fail_with_problem({status, {}, error_body});
+    }
+    try {
+      auto r = client.request("GET", "/v1/jobs/" + id);
+      if (r.status == 200 && is_terminal(json::parse(r.body, nullptr, false))) {
+        final_job = json::parse(r.body);
+        break;
+      }
+      if (r.status != 200 && r.status != 503) fail_with_problem(r);
+    } catch (const Failure&) {
+      throw;
+    } catch (const std::exception&) {
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(500 * std::min(attempt + 1, 10)));
   }
+  if (!quiet) bar.done();
+  if (final_job.is_null()) fail("lost track of job " + id + ": the daemon did not answer");
   return final_job;
 }
 
@@ -206,14 +231,19 @@ void download(HttpClient& client, const json& job, const std::string& out, std::
     if (ext.empty()) fail("cannot tell the format of " + out + " from its extension; pass --format", 2);
     if (!varimesh::format_from_name(ext)) fail("unknown output format '" + ext + "'", 2);
     // Surfaces and points travel as Draco and are decoded here; volumes in their own format.
+    // Polygon meshes come in their own format: Draco carries triangles only.
     std::string geometry;
+    bool polygons = false;
     for (const auto& a : job.value("artifacts", json::array()))
-      if (a.value("name", "") == artifact) geometry = a.value("geometry", "");
-    decode_here = client_side.count(ext) && geometry != "volume";
+      if (a.value("name", "") == artifact) {
+        geometry = a.value("geometry", "");
+        polygons = a.value("polygons", false);
+      }
+    decode_here = client_side.count(ext) && geometry != "volume" && !polygons;
     format = decode_here ? "drc" : ext;
   }
   std::string target = "/v1/jobs/" + job["id"].get<std::string>() + "/result?format=" + format + "&artifact=" + artifact;
-  if (decode_here) target += "&quantization=0";  // lossless transport when converting locally
+  if (decode_here) target += "&quantization=0&normal_quantization=0";  // lossless transport when converting locally
   auto r = client.request("GET", target);
   if (r.status != 200) fail_with_problem(r);
   if (!decode_here) {

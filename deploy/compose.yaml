@@ -1,4 +1,7 @@
 # docker compose -f deploy/compose.yaml up
+# First create deploy/tokens.txt ("token name" per line) readable by the image's
+# user (uid 10001), e.g. chmod 0644: the daemon listens beyond loopback here and
+# refuses to start without tokens.
 services:
   varimesh:
     build:

@@ -99,9 +99,10 @@ paths:
           content: {application/json: {schema: {$ref: '#/components/schemas/Job'}}}
         '400': {$ref: '#/components/responses/Problem'}
         '401': {$ref: '#/components/responses/Problem'}
-        '404': {$ref: '#/components/responses/Problem'}
         '413': {$ref: '#/components/responses/Problem'}
-        '422': {$ref: '#/components/responses/Problem'}
+        '422':
+          description: Invalid kind, parameters (field params.<name>), unknown input (field input), or an input the kind cannot process (with line/element)
+          content: {application/problem+json: {schema: {$ref: '#/components/schemas/Problem'}}}
         '503':
           description: The queue is full; retry after the number of seconds in Retry-After
           headers: {Retry-After: {schema: {type: integer}}}
@@ -152,10 +153,17 @@ paths:
       - {name: artifact, in: query, description: which result of the job (see Job.artifacts), schema: {type: string, default: mesh}}
       - {name: quantization, in: query, description: Draco position quantization bits (0 = lossless), schema: {type: integer, minimum: 0, maximum: 30, default: 14}}
       - {name: compression_level, in: query, schema: {type: integer, minimum: 0, maximum: 10, default: 7}}
+      - {name: normal_quantization, in: query, description: Draco normal quantization bits (0 = lossless), schema: {type: integer, minimum: 0, maximum: 30, default: 10}}
     get:
       summary: Download a result, streamed with chunked transfer encoding
       responses:
-        '200': {description: The result, content: {application/octet-stream: {schema: {type: string, format: binary}}}}
+        '200':
+          description: The result (drc, ply binary as application/octet-stream; obj, off, xyz, pwn, mesh, msh as text/plain; stl as model/stl; vtu as application/xml)
+          content:
+            application/octet-stream: {schema: {type: string, format: binary}}
+            text/plain: {schema: {type: string}}
+            model/stl: {schema: {type: string, format: binary}}
+            application/xml: {schema: {type: string}}
         '400': {$ref: '#/components/responses/Problem'}
         '404': {$ref: '#/components/responses/Problem'}
         '409': {$ref: '#/components/responses/Problem'}
@@ -213,5 +221,5 @@ components:
         attempts: {type: integer}
         timings: {type: object, properties: {created: {type: string}, started: {type: string}, finished: {type: string}, queued_seconds: {type: number}, run_seconds: {type: number}, stages: {type: object}}}
         statistics: {type: object, description: quality statistics of the kind}
-        artifacts: {type: array, items: {type: object, properties: {name: {type: string}, size: {type: integer}, geometry: {type: string}, formats: {type: array, items: {type: string}}}}}
+        artifacts: {type: array, items: {type: object, properties: {name: {type: string}, size: {type: integer}, geometry: {type: string}, polygons: {type: boolean, description: faces of degree > 3 (Draco downloads triangulate them)}, formats: {type: array, items: {type: string}}}}}
         error: {$ref: '#/components/schemas/Problem'}

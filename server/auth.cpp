@@ -3,6 +3,9 @@
 #include <openssl/crypto.h>
 #include <openssl/evp.h>
 
+#include <cctype>
+#include <stdexcept>
+
 #include "store.h"
 
 namespace varimesh::server {
@@ -26,14 +29,19 @@ Auth::Auth(const std::vector<std::string>& entries) {
     }
     if (token.empty()) continue;
     if (name.empty()) name = "token-" + sha256_hex(token).substr(0, 12);
+    // Owners are names: two tokens with one name would share their jobs.
+    for (const auto& t : tokens_)
+      if (t.owner == name) throw std::invalid_argument("two access tokens share the name '" + name + "'");
     tokens_.push_back({raw_sha256(token), name});
   }
 }
 
 std::optional<std::string> Auth::owner_for(std::string_view authorization) const {
   if (!enabled()) return std::string("local");
-  constexpr std::string_view scheme = "Bearer ";
-  if (authorization.size() <= scheme.size() || authorization.substr(0, scheme.size()) != scheme) return std::nullopt;
+  constexpr std::string_view scheme = "bearer ";
+  if (authorization.size() <= scheme.size()) return std::nullopt;
+  for (std::size_t i = 0; i < scheme.size(); ++i)  // the scheme is case-insensitive (RFC 9110)
+    if (std::tolower(static_cast<unsigned char>(authorization[i])) != scheme[i]) return std::nullopt;
   std::string digest = raw_sha256(authorization.substr(scheme.size()));
   // Visit every token whatever matches, so timing tells nothing about which.
   const Token* match = nullptr;

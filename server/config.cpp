@@ -27,6 +27,7 @@ po::options_description describe(Config& c) {
       ("max-request-bytes", po::value(&c.max_request_bytes)->default_value(c.max_request_bytes), "largest JSON request body")
       ("job-time-limit", po::value(&c.job_time_limit)->default_value(c.job_time_limit), "seconds a job may run")
       ("max-connections", po::value(&c.max_connections)->default_value(c.max_connections), "concurrent HTTP connections")
+      ("idle-timeout", po::value(&c.idle_timeout)->default_value(c.idle_timeout), "seconds a connection may sit without reading or writing")
       ("drain-seconds", po::value(&c.drain_seconds)->default_value(c.drain_seconds), "on SIGTERM, how long running jobs may finish")
       ("tokens-file", po::value(&c.tokens_file), "file of bearer tokens, one per line ('token [name]'; # comments)")
       ("log-level", po::value(&c.log_level)->default_value(c.log_level), "debug, info, warn or error")
@@ -105,7 +106,13 @@ ConfigResult parse_config(int argc, const char* const* argv) {
             "varimeshd: refusing to listen on non-loopback address " + c.bind +
                 " without access tokens (set --tokens-file or VARIMESH_TOKENS)\n"};
   if (c.max_queue == 0) return {std::nullopt, 2, "varimeshd: --max-queue must be at least 1\n"};
-  if (c.job_time_limit <= 0) return {std::nullopt, 2, "varimeshd: --job-time-limit must be positive\n"};
+  if (!(c.job_time_limit > 0 && c.job_time_limit <= 1e7))
+    return {std::nullopt, 2, "varimeshd: --job-time-limit must be in (0, 1e7] seconds\n"};
+  if (c.workers > 1024) return {std::nullopt, 2, "varimeshd: --workers must be at most 1024\n"};
+  if (!(c.idle_timeout >= 0.1 && c.idle_timeout <= 86400))
+    return {std::nullopt, 2, "varimeshd: --idle-timeout must be in [0.1, 86400] seconds\n"};
+  if (!(c.drain_seconds >= 0 && c.drain_seconds <= 86400))
+    return {std::nullopt, 2, "varimeshd: --drain-seconds must be in [0, 86400]\n"};
   if (c.max_connections == 0) return {std::nullopt, 2, "varimeshd: --max-connections must be at least 1\n"};
   return {c, 0, ""};
 }

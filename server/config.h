@@ -19,6 +19,7 @@ struct Config {
   std::size_t max_request_bytes = std::size_t(1) << 20; // JSON bodies
   double job_time_limit = 3600;
   unsigned max_connections = 256;
+  double idle_timeout = 60;  // seconds without a read or write before a connection is closed
   double drain_seconds = 30;
   std::string tokens_file;
   std::vector<std::string> tokens;  // from VARIMESH_TOKENS (comma separated) and the file

@@ -1,5 +1,6 @@
 #include "http_server.h"
 
+#include <openssl/rand.h>
 #include <sys/socket.h>
 
 #include <boost/asio/write.hpp>
@@ -28,12 +29,17 @@ using Response = http::response<http::string_body>;
 
 namespace {
 
+// 64 random bits from the system's CSPRNG: ids are neither guessable nor
+// likely to collide across threads.
 std::string random_id(const char* prefix) {
-  static thread_local std::mt19937_64 engine{std::random_device{}()};
+  unsigned char bytes[8];
+  if (RAND_bytes(bytes, sizeof bytes) != 1) throw std::runtime_error("no randomness for ids");
   static const char* hex = "0123456789abcdef";
   std::string out = prefix;
-  std::uint64_t a = engine(), b = engine();
-  for (int i = 0; i < 16; ++i) out += hex[(i < 8 ? a >> (4 * i) : b >> (4 * (i - 8))) & 15];
+  for (unsigned char b : bytes) {
+    out += hex[b >> 4];
+    out += hex[b & 15];
+  }
   return out;
 }
 
@@ -106,7 +112,59 @@ bool valid_request_id(std::string_view id) {
   return true;
 }
 
+// Known methods keep the metrics' label set bounded.
+std::string method_label(std::string_view method) {
+  for (const char* known : {"GET", "POST", "PUT", "DELETE", "PATCH", "HEAD", "OPTIONS"})
+    if (method == known) return known;
+  return "OTHER";
+}
+
 }  // namespace
+
+// A blocking socket whose reads and writes mark the connection active, so the
+// idle reaper can close connections whose peer stalls (Asio's blocking calls
+// ignore SO_RCVTIMEO).
+class TimedSocket {
+ public:
+  TimedSocket(tcp::socket& socket, std::atomic<std::int64_t>& last_activity)
+      : socket_(socket), last_activity_(last_activity) {}
+  using executor_type = tcp::socket::executor_type;
+  executor_type get_executor() { return socket_.get_executor(); }
+
+  template <class Buffers>
+  std::size_t read_some(const Buffers& b) {
+    Touch t(*this);
+    return socket_.read_some(b);
+  }
+  template <class Buffers>
+  std::size_t read_some(const Buffers& b, beast::error_code& ec) {
+    Touch t(*this);
+    return socket_.read_some(b, ec);
+  }
+  template <class Buffers>
+  std::size_t write_some(const Buffers& b) {
+    Touch t(*this);
+    return socket_.write_some(b);
+  }
+  template <class Buffers>
+  std::size_t write_some(const Buffers& b, beast::error_code& ec) {
+    Touch t(*this);
+    return socket_.write_some(b, ec);
+  }
+  tcp::socket& raw() { return socket_; }
+
+ private:
+  struct Touch {
+    TimedSocket& s;
+    explicit Touch(TimedSocket& s) : s(s) { s.touch(); }
+    ~Touch() { s.touch(); }
+  };
+  void touch() {
+    last_activity_ = std::chrono::steady_clock::now().time_since_epoch().count();
+  }
+  tcp::socket& socket_;
+  std::atomic<std::int64_t>& last_activity_;
+};
 
 std::vector<Route> routes() {
   return {{"GET", "/healthz"},
@@ -127,7 +185,7 @@ std::vector<Route> routes() {
 // One request and the means to answer it.
 struct HttpServer::Exchange {
   HttpServer& server;
-  tcp::socket& socket;
+  TimedSocket& socket;
   Request& request;
   std::string request_id;
   std::string route = "unmatched";
@@ -137,6 +195,8 @@ struct HttpServer::Exchange {
   std::string owner;
   int status = 0;
   bool keep_alive = true;
+  bool streaming = false;  // a chunked response has begun: no other answer can follow
+  std::string allow;       // for 405 answers
 
   void send(Response response) {
     status = response.result_int();
@@ -164,6 +224,7 @@ struct HttpServer::Exchange {
     r.set(http::field::content_type, "application/problem+json");
     if (retry_after > 0) r.set(http::field::retry_after, std::to_string(retry_after));
     if (problem["status"] == 401) r.set(http::field::www_authenticate, "Bearer");
+    if (!allow.empty()) r.set(http::field::allow, allow);
     r.body() = problem.dump(-1, ' ', false, json::error_handler_t::replace);
     send(std::move(r));
   }
@@ -178,6 +239,7 @@ struct HttpServer::Exchange {
     r.chunked(true);
     r.keep_alive(keep_alive && request.keep_alive());
     status = 200;
+    streaming = true;
     http::response_serializer<http::empty_body> serializer{r};
     beast::error_code ec;
     http::write_header(socket, serializer, ec);
@@ -206,7 +268,7 @@ using Exchange = HttpServer::Exchange;
 json job_view(const JobRecord& j, const jobs::Registry& registry) {
   json artifacts = json::array();
   for (const auto& a : j.artifacts)
-    artifacts.push_back({{"name", a.name}, {"size", a.size}, {"geometry", a.geometry},
+    artifacts.push_back({{"name", a.name}, {"size", a.size}, {"geometry", a.geometry}, {"polygons", a.polygons},
                          {"formats", registry.formats_for ? registry.formats_for(a.geometry) : std::vector<std::string>{}}});
   json timings = {{"created", iso_time(j.created)}, {"stages", j.stage_seconds}};
   if (j.started > 0) {
@@ -254,31 +316,65 @@ std::uint16_t HttpServer::listen() {
 }
 
 void HttpServer::run() {
+  std::thread reaper([this] { reap_idle_connections(); });
   while (!stopping_) {
     beast::error_code ec;
     tcp::socket socket{io_};
     acceptor_.accept(socket, ec);
     if (ec) {
       if (stopping_) break;
-      log_warn("accept failed", {{"error", ec.message()}});
+      log_warn("accept failed", {{"request_id", "-"}, {"error", ec.message()}});
       std::this_thread::sleep_for(std::chrono::milliseconds(50));
       continue;
     }
-    std::thread([this, s = std::move(socket)]() mutable { serve_connection(std::move(s)); }).detach();
+    if (connections_ >= config_.max_connections) {
+      // Over capacity: answer without spending a thread on the connection.
+      static const std::string busy =
+          "HTTP/1.1 503 Service Unavailable\r\nContent-Type: application/problem+json\r\nRetry-After: 1\r\n"
+          "Connection: close\r\nContent-Length: 131\r\n\r\n"
+          "{\"type\":\"/v1/problems/too_many_connections\",\"title\":\"Service Unavailable\",\"status\":503,"
+          "\"code\":\"too_many_connections\"}   ";
+      net::write(socket, net::buffer(busy), ec);
+      socket.shutdown(tcp::socket::shutdown_both, ec);
+      continue;
+    }
+    try {
+      ++connections_;
+      std::thread([this, s = std::move(socket)]() mutable {
+        serve_connection(std::move(s));
+        --connections_;
+      }).detach();
+    } catch (const std::system_error& e) {
+      --connections_;
+      log_error("cannot start a connection thread", {{"request_id", "-"}, {"error", e.what()}});
+    }
+  }
+  acceptor_.close();
+  reaper.join();
+}
+
+void HttpServer::reap_idle_connections() {
+  const auto idle = std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+      std::chrono::duration<double>(config_.idle_timeout));
+  while (!stopping_) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(250));
+    auto now = std::chrono::steady_clock::now().time_since_epoch().count();
+    std::lock_guard lock(sockets_mutex_);
+    for (const auto& [fd, last] : open_sockets_)
+      if (now - last->load() > idle.count()) ::shutdown(fd, SHUT_RDWR);
   }
 }
 
 void HttpServer::stop() {
   if (stopping_.exchange(true)) return;
-  beast::error_code ec;
+  // Only shut the sockets down here: run() closes the acceptor on its own thread.
   ::shutdown(acceptor_.native_handle(), SHUT_RDWR);
-  acceptor_.close(ec);
   {
     std::lock_guard lock(sockets_mutex_);
-    for (int fd : open_sockets_) ::shutdown(fd, SHUT_RDWR);
+    for (const auto& [fd, last] : open_sockets_) ::shutdown(fd, SHUT_RDWR);
   }
-  // Give connection threads a moment to notice and leave.
-  for (int i = 0; i < 100 && connections_ > 0; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  // Connection threads use the store and the job manager: wait until they left.
+  for (int i = 0; i < 1500 && connections_ > 0; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(20));
 }
 
 namespace {
@@ -361,7 +457,18 @@ void handle_get_input(Exchange& x, Store& store) {
 }
 
 void handle_submit(Exchange& x, Store& store, JobManager& jobs, const jobs::Registry& registry) {
-  json body = json::parse(x.request.body(), nullptr, false);
+  // Deeply nested values would later be copied and printed recursively: refuse them here.
+  constexpr int max_depth = 32;
+  bool too_deep = false;
+  json body = json::parse(
+      x.request.body(),
+      [&](int depth, json::parse_event_t, json&) {
+        if (depth > max_depth) too_deep = true;
+        return !too_deep;
+      },
+      false);
+  if (too_deep)
+    throw HttpProblem(400, "malformed_json", "the request body nests deeper than " + std::to_string(max_depth) + " levels", "body");
   if (body.is_discarded())
     throw HttpProblem(400, "malformed_json", "the request body is not valid JSON", "body");
   if (!body.is_object()) throw HttpProblem(400, "malformed_json", "the request body must be a JSON object", "body");
@@ -394,7 +501,7 @@ void handle_submit(Exchange& x, Store& store, JobManager& jobs, const jobs::Regi
     auto bytes = store.blobs().get(input->sha256);
     if (!bytes) throw HttpProblem(500, "storage_error", "the input's data is missing from the store");
     try {
-      kind->admit(*bytes, params);
+      kind->admit(jobs::Input{*bytes, input->format}, params);
     } catch (const InputError& e) {
       x.send_problem(make_problem(e, 422));
       return;
@@ -468,8 +575,11 @@ void handle_events(Exchange& x, JobManager& jobs, const jobs::Registry& registry
   std::uint64_t version = 0;
   std::string last_state;
   auto last_sent = std::chrono::steady_clock::now() - std::chrono::seconds(1);
+  bool pending = false;  // a change arrived during the throttle pause: send it without waiting
   while (!stopping) {
-    auto job = jobs.wait_for_change(x.segments[2], x.owner, version, std::chrono::seconds(15));
+    auto job = jobs.wait_for_change(x.segments[2], x.owner, version,
+                                    pending ? std::chrono::milliseconds(0) : std::chrono::milliseconds(15000));
+    pending = false;
     if (!job) break;
     std::string events;
     if (job->state != last_state) {
@@ -485,6 +595,7 @@ void handle_events(Exchange& x, JobManager& jobs, const jobs::Registry& registry
     if (events.empty() && now - last_sent < std::chrono::milliseconds(100)) {
       // Throttle: at most ten progress events a second per stream.
       std::this_thread::sleep_for(std::chrono::milliseconds(100) - (now - last_sent));
+      pending = true;
       continue;
     }
     events += sse_event("progress", {{"id", job->id}, {"state", job->state}, {"stage", job->stage},
@@ -511,9 +622,10 @@ void handle_result(Exchange& x, JobManager& jobs, Store& store, const jobs::Regi
   jobs::RenderOptions options;
   options.position_quantization = int(parse_int_param(x.query, "quantization", 14, 0, 30));
   options.compression_level = int(parse_int_param(x.query, "compression_level", 7, 0, 10));
+  options.normal_quantization = int(parse_int_param(x.query, "normal_quantization", 10, 0, 30));
   auto bytes = store.blobs().get(it->sha256);
   if (!bytes) throw HttpProblem(500, "storage_error", "the result's data is missing from the store");
-  jobs::Artifact artifact{it->name, it->geometry, it->storage_format, std::move(*bytes)};
+  jobs::Artifact artifact{it->name, it->geometry, it->storage_format, std::move(*bytes), it->polygons};
   std::string rendered;
   try {
     rendered = registry.render(artifact, format, options);
@@ -539,138 +651,142 @@ void handle_result(Exchange& x, JobManager& jobs, Store& store, const jobs::Regi
 void linger_close(tcp::socket& socket) {
   beast::error_code ec;
   socket.shutdown(tcp::socket::shutdown_send, ec);
+  // Plain recv with a timeout (Asio would wait forever on EAGAIN).
   timeval timeout{1, 0};
   ::setsockopt(socket.native_handle(), SOL_SOCKET, SO_RCVTIMEO, &timeout, sizeof timeout);
   char sink[16384];
   std::size_t drained = 0;
   auto until = std::chrono::steady_clock::now() + std::chrono::seconds(2);
   while (drained < (std::size_t(64) << 20) && std::chrono::steady_clock::now() < until) {
-    std::size_t n = socket.read_some(net::buffer(sink), ec);
-    if (ec) break;
-    drained += n;
+    ssize_t n = ::recv(socket.native_handle(), sink, sizeof sink, 0);
+    if (n <= 0) break;
+    drained += std::size_t(n);
   }
   socket.close(ec);
 }
 
 }  // namespace
 
-void HttpServer::serve_connection(tcp::socket socket) {
-  struct Count {
+void HttpServer::serve_connection(tcp::socket raw_socket) {
+  std::atomic<std::int64_t> last_activity{std::chrono::steady_clock::now().time_since_epoch().count()};
+  const int fd = raw_socket.native_handle();
+  {
+    std::lock_guard lock(sockets_mutex_);
+    open_sockets_[fd] = &last_activity;
+  }
+  struct Unregister {
     HttpServer& s;
     int fd;
-    Count(HttpServer& s, int fd) : s(s), fd(fd) {
-      ++s.connections_;
-      std::lock_guard lock(s.sockets_mutex_);
-      s.open_sockets_.insert(fd);
-    }
-    ~Count() {
+    ~Unregister() {
       std::lock_guard lock(s.sockets_mutex_);
       s.open_sockets_.erase(fd);
-      --s.connections_;
     }
-  } count(*this, socket.native_handle());
+  } unregister{*this, fd};
 
-  timeval timeout{60, 0};
-  ::setsockopt(socket.native_handle(), SOL_SOCKET, SO_RCVTIMEO, &timeout, sizeof timeout);
-  ::setsockopt(socket.native_handle(), SOL_SOCKET, SO_SNDTIMEO, &timeout, sizeof timeout);
+  TimedSocket socket(raw_socket, last_activity);
   beast::flat_buffer buffer;
-  bool over_capacity = connections_ > config_.max_connections;
-
   while (!stopping_) {
     http::request_parser<http::string_body> parser;
     parser.header_limit(64 * 1024);
     parser.body_limit((std::numeric_limits<std::uint64_t>::max)());  // the real limit depends on the route
     beast::error_code ec;
     http::read_header(socket, buffer, parser, ec);
-    if (ec) break;  // closed, timed out, or garbage before a header: nothing to answer
     auto started = std::chrono::steady_clock::now();
     Request& header = parser.get();
     std::string target(header.target());
     auto qmark = target.find('?');
     std::string path = target.substr(0, qmark);
-    bool is_upload = header.method() == http::verb::post && path == "/v1/inputs";
-    std::size_t limit = is_upload ? config_.max_upload_bytes : config_.max_request_bytes;
-    parser.body_limit(limit);
-
     std::string request_id = valid_request_id(std::string(header["X-Request-Id"])) ? std::string(header["X-Request-Id"])
-                                                                      : random_id("req_");
-    Exchange x{*this, socket, parser.get(), request_id, "unmatched", path, {}, {}, {}, 0, true};
+                                                                                    : random_id("req_");
+    Exchange x{*this, socket, parser.get(), request_id, "unmatched", path, {}, {}, {}, 0, true, false, {}};
+    std::string method = method_label(std::string(header.method_string()));
     auto finish = [&] {
       double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
-      metrics_.observe_request(std::string(header.method_string()), x.route, x.status, seconds);
+      metrics_.observe_request(method, x.route, x.status, seconds);
       log(LogLevel::Info, "request",
-          {{"request_id", request_id}, {"method", std::string(header.method_string())}, {"path", path},
-           {"status", x.status}, {"seconds", seconds}});
+          {{"request_id", request_id}, {"method", method}, {"path", path}, {"status", x.status}, {"seconds", seconds}});
+    };
+    // Answers before the body is read, then closes without resetting the peer.
+    auto refuse = [&](const json& problem, int retry_after = 0) {
+      x.keep_alive = false;
+      x.send_problem(problem, retry_after);
+      finish();
+      linger_close(raw_socket);
     };
 
-    auto content_length = parser.content_length();
-    if (content_length && *content_length > limit) {
-      x.keep_alive = false;
-      x.send_problem(make_problem(413, "too_large",
-                                  "the body has " + std::to_string(*content_length) + " bytes; the limit for " + path +
-                                      " is " + std::to_string(limit),
-                                  "body"));
-      finish();
-      linger_close(socket);
+    if (ec) {
+      // A clean close or a stalled peer gets no answer; a broken header gets one.
+      if (ec == http::error::end_of_stream || ec == net::error::eof || ec == net::error::connection_reset ||
+          ec == net::error::broken_pipe || ec == net::error::shut_down || ec == net::error::bad_descriptor ||
+          buffer.size() == 0)
+        break;
+      int status = ec == http::error::header_limit ? 431 : 400;
+      refuse(make_problem(status, status == 431 ? "header_too_large" : "malformed_request",
+                          "cannot read the request header: " + ec.message()));
       return;
     }
+
+    // Route and access are settled from the header alone, before any body is read.
+    const std::vector<std::string> segments = split_path(path);
+    std::string allowed;
+    for (const auto& r : routes()) {
+      auto parts = split_path(r.path);
+      if (parts.size() != segments.size()) continue;
+      bool ok = true;
+      for (size_t i = 0; i < parts.size() && ok; ++i) ok = parts[i] == segments[i] || parts[i] == "{id}";
+      if (!ok) continue;
+      allowed += (allowed.empty() ? "" : ", ") + r.method;
+      if (r.method == method) x.route = r.path;
+    }
+    if (x.route == "unmatched") {
+      if (!allowed.empty()) {
+        x.allow = allowed;
+        refuse(make_problem(405, "method_not_allowed", method + " is not allowed on " + path + " (allowed: " + allowed + ")"));
+      } else {
+        refuse(make_problem(404, "not_found", "no endpoint " + path));
+      }
+      return;
+    }
+    bool public_route = x.route == "/healthz" || x.route == "/readyz" || x.route == "/metrics" ||
+                        x.route == "/v1/openapi.yaml";
+    if (!public_route) {
+      auto owner = auth_.owner_for(std::string(header[http::field::authorization]));
+      if (!owner) {
+        refuse(make_problem(401, "unauthorized", "a valid bearer token is required (Authorization: Bearer <token>)"));
+        return;
+      }
+      x.owner = *owner;
+    }
+
+    bool is_upload = x.route == "/v1/inputs" && method == "POST";
+    std::size_t limit = is_upload ? config_.max_upload_bytes : config_.max_request_bytes;
+    auto content_length = parser.content_length();
+    if (content_length && *content_length > limit) {
+      refuse(make_problem(413, "too_large",
+                          "the body has " + std::to_string(*content_length) + " bytes; the limit for " + path + " is " +
+                              std::to_string(limit),
+                          "body"));
+      return;
+    }
+    parser.body_limit(limit);
     if (header[http::field::expect] == "100-continue") {
       http::response<http::empty_body> go{http::status::continue_, header.version()};
       http::write(socket, go, ec);
     }
     http::read(socket, buffer, parser, ec);
     if (ec == http::error::body_limit) {
-      x.keep_alive = false;
-      x.send_problem(make_problem(413, "too_large", "the body exceeds the limit of " + std::to_string(limit) +
-                                                        " bytes for " + path, "body"));
-      finish();
-      linger_close(socket);
+      refuse(make_problem(413, "too_large", "the body exceeds the limit of " + std::to_string(limit) + " bytes for " + path,
+                          "body"));
       return;
     }
     if (ec) {
-      x.keep_alive = false;
-      x.send_problem(make_problem(400, "malformed_request", "cannot read the request: " + ec.message()));
-      finish();
-      break;
+      refuse(make_problem(400, "malformed_request", "cannot read the request body: " + ec.message()));
+      return;
     }
     if (qmark != std::string::npos) x.query = parse_query(std::string_view(target).substr(qmark + 1));
-    x.segments = split_path(path);
+    x.segments = segments;
 
     try {
-      if (over_capacity) {
-        x.keep_alive = false;
-        HttpProblem p(503, "too_many_connections", "the daemon has too many open connections; retry later");
-        p.retry_after = 1;
-        throw p;
-      }
-      // Match the route.
-      const auto& s = x.segments;
-      std::string method(header.method_string());
-      std::string matched;
-      for (const auto& r : routes()) {
-        auto parts = split_path(r.path);
-        if (parts.size() != s.size()) continue;
-        bool ok = true;
-        for (size_t i = 0; i < parts.size() && ok; ++i) ok = parts[i] == s[i] || parts[i] == "{id}";
-        if (!ok) continue;
-        matched = r.path;
-        if (r.method == method) {
-          x.route = r.path;
-          break;
-        }
-      }
-      if (x.route == "unmatched") {
-        if (!matched.empty()) throw HttpProblem(405, "method_not_allowed", method + " is not allowed on " + matched);
-        throw HttpProblem(404, "not_found", "no endpoint " + path);
-      }
-      bool public_route = x.route == "/healthz" || x.route == "/readyz" || x.route == "/metrics" ||
-                          x.route == "/v1/openapi.yaml";
-      if (!public_route) {
-        auto owner = auth_.owner_for(std::string(header[http::field::authorization]));
-        if (!owner) throw HttpProblem(401, "unauthorized", "a valid bearer token is required (Authorization: Bearer <token>)");
-        x.owner = *owner;
-      }
-
       const std::string& route = x.route;
       if (route == "/healthz") handle_health(x);
       else if (route == "/readyz") handle_ready(x, jobs_);
@@ -686,18 +802,22 @@ void HttpServer::serve_connection(tcp::socket socket) {
       else if (route == "/v1/jobs/{id}/events") handle_events(x, jobs_, registry_, stopping_);
       else if (route == "/v1/jobs/{id}/result") handle_result(x, jobs_, store_, registry_);
     } catch (const HttpProblem& p) {
-      x.send_problem(make_problem(p.status, p.code, p.what(), p.field), p.retry_after);
+      if (x.streaming) x.keep_alive = false;
+      else x.send_problem(make_problem(p.status, p.code, p.what(), p.field), p.retry_after);
     } catch (const InputError& e) {
-      x.send_problem(make_problem(e, 422));
+      if (x.streaming) x.keep_alive = false;
+      else x.send_problem(make_problem(e, 422));
     } catch (const std::exception& e) {
       log_error("request failed", {{"request_id", request_id}, {"error", e.what()}});
-      x.send_problem(make_problem(500, "internal_error", e.what()));
+      // Internal details stay in the log; a response already streaming can only be cut.
+      if (x.streaming) x.keep_alive = false;
+      else x.send_problem(make_problem(500, "internal_error", "internal error; the log has the details under request id " + request_id));
     }
     finish();
     if (!x.keep_alive || !header.keep_alive()) break;
   }
   beast::error_code ec;
-  socket.shutdown(tcp::socket::shutdown_both, ec);
+  raw_socket.shutdown(tcp::socket::shutdown_both, ec);
 }
 
 }  // namespace varimesh::server

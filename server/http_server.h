@@ -5,7 +5,7 @@
 #include <boost/asio/ip/tcp.hpp>
 #include <memory>
 #include <mutex>
-#include <set>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -40,6 +40,7 @@ class HttpServer {
   void stop();
 
   struct Exchange;
+  friend class TimedSocket;
 
  private:
   void serve_connection(boost::asio::ip::tcp::socket socket);
@@ -54,8 +55,10 @@ class HttpServer {
   boost::asio::ip::tcp::acceptor acceptor_;
   std::atomic<bool> stopping_{false};
   std::atomic<unsigned> connections_{0};
+  // Open connections: socket fd -> last read/write (steady clock ticks).
   std::mutex sockets_mutex_;
-  std::set<int> open_sockets_;
+  std::map<int, std::atomic<std::int64_t>*> open_sockets_;
+  void reap_idle_connections();
 };
 
 }  // namespace varimesh::server

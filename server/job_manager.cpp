@@ -1,5 +1,7 @@
 #include "job_manager.h"
 
+#include <cmath>
+
 #include "log.h"
 #include "problem.h"
 
@@ -13,6 +15,7 @@ constexpr std::size_t max_history_points = 10000;
 
 struct JobManager::LiveJob {
   mutable std::mutex mutex;
+  std::mutex write_mutex;  // orders the store writes of this job
   JobRecord record;
   std::uint64_t version = 1;
   std::atomic<bool> cancel{false};
@@ -34,8 +37,9 @@ class JobManager::Sink final : public Progress {
         close_stage(now);
         r.stage = std::string(stage);
       }
-      r.fraction = std::clamp(fraction, 0.0, 1.0);
+      if (std::isfinite(fraction)) r.fraction = std::clamp(fraction, 0.0, 1.0);
       for (const auto& [name, value] : figures) {
+        if (!std::isfinite(value)) continue;
         r.figures[name] = value;
         json& series = r.history[name];
         if (!series.is_array()) series = json::array();
@@ -117,7 +121,12 @@ void JobManager::start() {
 }
 
 void JobManager::drain(std::chrono::milliseconds grace) {
-  draining_ = true;
+  {
+    std::lock_guard lock(mutex_);
+    draining_ = true;  // workers take no new job from here on
+  }
+  work_available_.notify_all();
+  changed_.notify_all();
   auto until = Clock::now() + grace;
   {
     std::unique_lock lock(mutex_);
@@ -134,15 +143,23 @@ void JobManager::drain(std::chrono::milliseconds grace) {
 JobRecord JobManager::submit(JobRecord job) {
   {
     std::lock_guard lock(mutex_);
-    if (draining_ || queue_.size() >= options_.max_queue) throw QueueFull();
+    if (draining_ || queue_.size() + reserved_ >= options_.max_queue) throw QueueFull();
+    ++reserved_;
   }
   job.state = "queued";
   job.created = now_seconds();
-  store_.insert_job(job);
+  try {
+    store_.insert_job(job);
+  } catch (...) {
+    std::lock_guard lock(mutex_);
+    --reserved_;
+    throw;
+  }
   auto live = std::make_shared<LiveJob>();
   live->record = job;
   {
     std::lock_guard lock(mutex_);
+    --reserved_;
     live_[job.id] = live;
     queue_.push_back(job.id);
   }
@@ -176,6 +193,7 @@ std::optional<JobRecord> JobManager::cancel(const std::string& id, const std::st
   {
     std::lock_guard lock(live->mutex);
     if (live->record.owner != owner) return std::nullopt;
+    if (live->record.terminal()) return live->record;
     live->cancel = true;
     live->record.cancel_requested = true;
     if (live->record.state == "queued") {
@@ -186,7 +204,7 @@ std::optional<JobRecord> JobManager::cancel(const std::string& id, const std::st
     ++live->version;
     snapshot = live->record;
   }
-  store_.update_job(snapshot);
+  persist(*live);
   if (snapshot.terminal()) {
     std::lock_guard lock(mutex_);
     live_.erase(id);
@@ -211,7 +229,7 @@ std::optional<JobRecord> JobManager::wait_for_change(const std::string& id, cons
     {
       std::lock_guard lock(live->mutex);
       if (live->record.owner != owner) return std::nullopt;
-      if (live->version != version || Clock::now() >= until) {
+      if (live->version != version || Clock::now() >= until || interrupt_ || draining_) {
         version = live->version;
         return live->record;
       }
@@ -236,8 +254,8 @@ void JobManager::worker_loop() {
     std::shared_ptr<LiveJob> live;
     {
       std::unique_lock lock(mutex_);
-      work_available_.wait(lock, [&] { return stopping_ || !queue_.empty(); });
-      if (stopping_) return;
+      work_available_.wait(lock, [&] { return stopping_ || draining_ || !queue_.empty(); });
+      if (stopping_ || draining_) return;
       std::string id = queue_.front();
       queue_.pop_front();
       auto it = live_.find(id);
@@ -245,7 +263,16 @@ void JobManager::worker_loop() {
       live = it->second;
       ++running_;
     }
-    run_one(live);
+    try {
+      run_one(live);
+    } catch (const std::exception& e) {
+      // The store failed (disk full, I/O error): the job stays as it was in the
+      // store and runs again after a restart. The worker lives on.
+      log_error("cannot record a job's state", {{"request_id", live->record.request_id}, {"job", live->record.id},
+                                                {"error", e.what()}});
+    } catch (...) {
+      log_error("unknown failure in a worker", {{"request_id", live->record.request_id}, {"job", live->record.id}});
+    }
     {
       std::lock_guard lock(mutex_);
       --running_;
@@ -269,7 +296,7 @@ void JobManager::run_one(const std::shared_ptr<LiveJob>& live) {
     ++live->version;
     record = live->record;
   }
-  store_.update_job(record);
+  persist(*live);
   changed_.notify_all();
   log_info("job started", {{"request_id", record.request_id}, {"job", record.id}, {"kind", record.kind},
                           {"attempt", record.attempts}});
@@ -284,7 +311,7 @@ void JobManager::run_one(const std::shared_ptr<LiveJob>& live) {
     auto input = store_.find_input(record.input_id);
     auto bytes = input ? store_.blobs().get(input->sha256) : std::nullopt;
     if (!bytes) throw std::runtime_error("input " + record.input_id + " is missing from the store");
-    outcome = kind->run(*bytes, record.params, sink);
+    outcome = kind->run(jobs::Input{*bytes, input->format}, record.params, sink);
   } catch (const Cancelled&) {
     if (live->cancel) {
       state = "cancelled";
@@ -304,6 +331,9 @@ void JobManager::run_one(const std::shared_ptr<LiveJob>& live) {
   } catch (const std::exception& e) {
     state = "failed";
     error = make_problem(500, "internal_error", e.what());
+  } catch (...) {
+    state = "failed";
+    error = make_problem(500, "internal_error", "the job failed with an unknown error");
   }
 
   std::vector<ArtifactRecord> artifacts;
@@ -311,7 +341,7 @@ void JobManager::run_one(const std::shared_ptr<LiveJob>& live) {
     try {
       for (const auto& a : outcome.artifacts) {
         std::string sha = store_.blobs().put(a.bytes);
-        artifacts.push_back({a.name, a.geometry, a.storage_format, sha, std::int64_t(a.bytes.size())});
+        artifacts.push_back({a.name, a.geometry, a.storage_format, sha, std::int64_t(a.bytes.size()), a.polygons});
       }
     } catch (const std::exception& e) {
       state = "failed";
@@ -326,8 +356,10 @@ void JobManager::run_one(const std::shared_ptr<LiveJob>& live) {
     r.state = state;
     r.error = error;
     if (state == "queued") {
+      // Interrupted by a shutdown, not by a crash: this run does not count.
       r.stage.clear();
       r.fraction = 0;
+      r.attempts -= 1;
     } else {
       r.finished = now_seconds();
       if (state == "succeeded") {
@@ -337,13 +369,27 @@ void JobManager::run_one(const std::shared_ptr<LiveJob>& live) {
       }
     }
     ++live->version;
-    record = r;
   }
-  finish(live, record);
+  finish(live);
 }
 
-void JobManager::finish(const std::shared_ptr<LiveJob>&, JobRecord record) {
-  store_.update_job(record);
+void JobManager::persist(LiveJob& live) {
+  std::lock_guard order(live.write_mutex);
+  JobRecord snapshot;
+  {
+    std::lock_guard lock(live.mutex);
+    snapshot = live.record;
+  }
+  store_.update_job(snapshot);
+}
+
+void JobManager::finish(const std::shared_ptr<LiveJob>& live) {
+  persist(*live);
+  JobRecord record;
+  {
+    std::lock_guard lock(live->mutex);
+    record = live->record;
+  }
   if (record.terminal()) {
     std::lock_guard lock(mutex_);
     live_.erase(record.id);

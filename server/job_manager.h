@@ -63,7 +63,10 @@ class JobManager {
 
   void worker_loop();
   void run_one(const std::shared_ptr<LiveJob>& live);
-  void finish(const std::shared_ptr<LiveJob>& live, JobRecord record);
+  void finish(const std::shared_ptr<LiveJob>& live);
+  // Writes the job's newest state: serialised per job, so an older snapshot
+  // can never land after a newer one.
+  void persist(LiveJob& live);
   std::shared_ptr<LiveJob> live_job(const std::string& id) const;
 
   Store& store_;
@@ -76,6 +79,7 @@ class JobManager {
   std::deque<std::string> queue_;
   std::map<std::string, std::shared_ptr<LiveJob>> live_;
   std::size_t running_ = 0;
+  std::size_t reserved_ = 0;  // queue places taken by submissions being stored
   std::atomic<bool> draining_{false};
   std::atomic<bool> interrupt_{false};
   bool stopping_ = false;

@@ -52,6 +52,7 @@ void log(LogLevel level, const std::string& message, const nlohmann::json& field
   if (int(level) < current_level) return;
   nlohmann::json line = {{"ts", iso_time(now_seconds())}, {"level", level_name(level)}, {"msg", message}};
   for (const auto& [k, v] : fields.items()) line[k] = v;
+  if (!line.contains("request_id")) line["request_id"] = "-";  // daemon events outside any request
   std::string text = line.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) + "\n";
   std::lock_guard lock(output_mutex);
   std::fwrite(text.data(), 1, text.size(), stderr);

@@ -1,6 +1,7 @@
 #include "store.h"
 
 #include <fcntl.h>
+#include <sys/file.h>
 #include <openssl/evp.h>
 #include <unistd.h>
 
@@ -43,7 +44,9 @@ void write_all_and_sync(const fs::path& path, std::string_view bytes) {
     }
     done += size_t(n);
   }
-  if (::fsync(fd) != 0 || ::close(fd) != 0) throw std::runtime_error("cannot sync " + path.string());
+  int synced = ::fsync(fd);
+  int closed = ::close(fd);
+  if (synced != 0 || closed != 0) throw std::runtime_error("cannot sync " + path.string());
 }
 
 void sync_directory(const fs::path& dir) {
@@ -74,10 +77,16 @@ std::string BlobStore::put(std::string_view bytes) { return put(bytes, sha256_he
 std::string BlobStore::put(std::string_view bytes, const std::string& sha) {
   fs::path target = path_of(sha);
   if (fs::exists(target)) return sha;
-  fs::create_directories(target.parent_path());
+  if (fs::create_directories(target.parent_path())) sync_directory(root_);  // the new shard must survive too
   fs::path temp = root_ / "tmp" / (sha + "." + unique_suffix());
-  write_all_and_sync(temp, bytes);
-  fs::rename(temp, target);
+  try {
+    write_all_and_sync(temp, bytes);
+    fs::rename(temp, target);
+  } catch (...) {
+    std::error_code ignored;
+    fs::remove(temp, ignored);
+    throw;
+  }
   sync_directory(target.parent_path());
   return sha;
 }
@@ -136,14 +145,15 @@ json artifacts_to_json(const std::vector<ArtifactRecord>& artifacts) {
   json out = json::array();
   for (const auto& a : artifacts)
     out.push_back({{"name", a.name}, {"geometry", a.geometry}, {"storage_format", a.storage_format},
-                   {"sha256", a.sha256}, {"size", a.size}});
+                   {"sha256", a.sha256}, {"size", a.size}, {"polygons", a.polygons}});
   return out;
 }
 
 std::vector<ArtifactRecord> artifacts_from_json(const json& j) {
   std::vector<ArtifactRecord> out;
   for (const auto& a : j)
-    out.push_back({a.at("name"), a.at("geometry"), a.at("storage_format"), a.at("sha256"), a.at("size")});
+    out.push_back({a.at("name"), a.at("geometry"), a.at("storage_format"), a.at("sha256"), a.at("size"),
+                   a.value("polygons", false)});
   return out;
 }
 
@@ -179,8 +189,23 @@ JobRecord job_from_row(const Statement& s) {
 
 }  // namespace
 
-Store::Store(const fs::path& data_dir) : blobs_(data_dir / "blobs") {
+namespace {
+// Held for the daemon's lifetime: a second daemon on the same directory would
+// delete the first one's temporary files and re-run its jobs.
+int lock_data_dir(const fs::path& data_dir) {
   fs::create_directories(data_dir);
+  fs::path path = data_dir / "lock";
+  int fd = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+  if (fd < 0) throw std::runtime_error("cannot open " + path.string());
+  if (::flock(fd, LOCK_EX | LOCK_NB) != 0) {
+    ::close(fd);
+    throw std::runtime_error("the data directory " + data_dir.string() + " is in use by another varimeshd");
+  }
+  return fd;
+}
+}  // namespace
+
+Store::Store(const fs::path& data_dir) : lock_fd_(lock_data_dir(data_dir)), blobs_(data_dir / "blobs") {
   fs::path db_path = data_dir / "varimesh.sqlite";
   if (sqlite3_open_v2(db_path.c_str(), &db_, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE | SQLITE_OPEN_FULLMUTEX,
                       nullptr) != SQLITE_OK)
@@ -201,7 +226,10 @@ Store::Store(const fs::path& data_dir) : blobs_(data_dir / "blobs") {
   exec("CREATE INDEX IF NOT EXISTS jobs_by_state ON jobs(state, seq)");
 }
 
-Store::~Store() { sqlite3_close(db_); }
+Store::~Store() {
+  sqlite3_close(db_);
+  ::close(lock_fd_);
+}
 
 void Store::exec(const char* sql) const {
   char* error = nullptr;
@@ -235,10 +263,10 @@ void Store::insert_job(JobRecord& j) {
               "INSERT INTO jobs (id, owner, kind, input_id, params, state, stage, fraction, figures, history, "
               "stage_seconds, statistics, error, artifacts, created, started, finished, attempts, cancel_requested, "
               "request_id) VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)");
-  s.bind(1, j.id).bind(2, j.owner).bind(3, j.kind).bind(4, j.input_id).bind(5, j.params.dump())
-      .bind(6, j.state).bind(7, j.stage).bind(8, j.fraction).bind(9, j.figures.dump()).bind(10, j.history.dump())
-      .bind(11, j.stage_seconds.dump()).bind(12, j.statistics.dump()).bind(13, j.error.dump())
-      .bind(14, artifacts_to_json(j.artifacts).dump()).bind(15, j.created).bind(16, j.started)
+  s.bind(1, j.id).bind(2, j.owner).bind(3, j.kind).bind(4, j.input_id).bind(5, j.params.dump(-1, ' ', false, json::error_handler_t::replace))
+      .bind(6, j.state).bind(7, j.stage).bind(8, j.fraction).bind(9, j.figures.dump(-1, ' ', false, json::error_handler_t::replace)).bind(10, j.history.dump(-1, ' ', false, json::error_handler_t::replace))
+      .bind(11, j.stage_seconds.dump(-1, ' ', false, json::error_handler_t::replace)).bind(12, j.statistics.dump(-1, ' ', false, json::error_handler_t::replace)).bind(13, j.error.dump(-1, ' ', false, json::error_handler_t::replace))
+      .bind(14, artifacts_to_json(j.artifacts).dump(-1, ' ', false, json::error_handler_t::replace)).bind(15, j.created).bind(16, j.started)
       .bind(17, j.finished).bind(18, std::int64_t(j.attempts)).bind(19, std::int64_t(j.cancel_requested))
       .bind(20, j.request_id);
   s.step();
@@ -250,9 +278,9 @@ void Store::update_job(const JobRecord& j) {
   Statement s(db_,
               "UPDATE jobs SET state=?, stage=?, fraction=?, figures=?, history=?, stage_seconds=?, statistics=?, "
               "error=?, artifacts=?, started=?, finished=?, attempts=?, cancel_requested=? WHERE id=?");
-  s.bind(1, j.state).bind(2, j.stage).bind(3, j.fraction).bind(4, j.figures.dump()).bind(5, j.history.dump())
-      .bind(6, j.stage_seconds.dump()).bind(7, j.statistics.dump()).bind(8, j.error.dump())
-      .bind(9, artifacts_to_json(j.artifacts).dump()).bind(10, j.started).bind(11, j.finished)
+  s.bind(1, j.state).bind(2, j.stage).bind(3, j.fraction).bind(4, j.figures.dump(-1, ' ', false, json::error_handler_t::replace)).bind(5, j.history.dump(-1, ' ', false, json::error_handler_t::replace))
+      .bind(6, j.stage_seconds.dump(-1, ' ', false, json::error_handler_t::replace)).bind(7, j.statistics.dump(-1, ' ', false, json::error_handler_t::replace)).bind(8, j.error.dump(-1, ' ', false, json::error_handler_t::replace))
+      .bind(9, artifacts_to_json(j.artifacts).dump(-1, ' ', false, json::error_handler_t::replace)).bind(10, j.started).bind(11, j.finished)
       .bind(12, std::int64_t(j.attempts)).bind(13, std::int64_t(j.cancel_requested)).bind(14, j.id);
   s.step();
 }

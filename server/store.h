@@ -40,6 +40,7 @@ struct InputRecord {
 struct ArtifactRecord {
   std::string name, geometry, storage_format, sha256;
   std::int64_t size = 0;
+  bool polygons = false;
 };
 
 struct JobRecord {
@@ -94,6 +95,7 @@ class Store {
 
  private:
   void exec(const char* sql) const;
+  int lock_fd_ = -1;  // flock on <data_dir>/lock; initialised before the blob store cleans tmp/
   BlobStore blobs_;
   sqlite3* db_ = nullptr;
   mutable std::mutex mutex_;

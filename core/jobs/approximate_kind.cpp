@@ -16,8 +16,8 @@ namespace {
 
 constexpr std::size_t default_proxies = 200;
 
-TriangleMesh read_surface(std::string_view input) {
-  Geometry geometry = read_input(input);
+TriangleMesh read_surface(const Input& input) {
+  Geometry geometry = read_input(input.bytes, input.format);
   if (geometry.is_volume() || geometry.is_point_set())
     throw InputError("wrong_geometry", "approximate needs a triangle or polygon surface mesh, got " +
                                            geometry_kind(geometry), at_field("input"));
@@ -53,11 +53,11 @@ JobKind approximate_kind() {
   JobKind kind;
   kind.name = "approximate";
   kind.summary = "Variational Shape Approximation: k planar proxies (L2 or L2,1), meshed into a concise triangle or polygon mesh";
-  kind.admit = [](std::string_view input, const json& params) {
+  kind.admit = [](const Input& input, const json& params) {
     TriangleMesh mesh = read_surface(input);
     va::check_input(mesh, options_from(params, mesh.triangles.size()).partition);
   };
-  kind.run = [](std::string_view input, const json& params, Progress& progress) {
+  kind.run = [](const Input& input, const json& params, Progress& progress) {
     progress.report("read", 0.0);
     TriangleMesh mesh = read_surface(input);
     va::ApproximateOptions options = options_from(params, mesh.triangles.size());

@@ -16,6 +16,8 @@ Artifact store_geometry(std::string name, const Geometry& geometry) {
   Format storage = geometry.is_volume() ? Format::Medit : Format::Ply;
   artifact.storage_format = std::string(format_name(storage));
   artifact.bytes = write_geometry(geometry, storage);
+  for (std::size_t f = 0; f < geometry.surface.face_count() && !artifact.polygons; ++f)
+    artifact.polygons = geometry.surface.degree(f) > 3;
   return artifact;
 }
 
@@ -46,6 +48,7 @@ std::string render(const Artifact& artifact, const std::string& format, const Re
   WriteOptions write_options;
   write_options.position_quantization = options.position_quantization;
   write_options.compression_level = options.compression_level;
+  write_options.normal_quantization = options.normal_quantization;
   return write_geometry(load_geometry(artifact), *target, write_options);
 }
 

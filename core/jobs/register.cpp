@@ -29,10 +29,10 @@ JobKind inspect_kind() {
   JobKind kind;
   kind.name = "inspect";
   kind.summary = "Validation and quality statistics of a mesh, point set or tetrahedral mesh";
-  kind.admit = [](std::string_view, const json&) {};
-  kind.run = [](std::string_view input, const json& params, Progress& progress) {
+  kind.admit = [](const Input&, const json&) {};
+  kind.run = [](const Input& input, const json& params, Progress& progress) {
     progress.report("read", 0.0);
-    Geometry geometry = read_input(input);
+    Geometry geometry = read_input(input.bytes, input.format);
     progress.check_cancelled();
     InspectOptions options;
     options.self_intersections = params.value("self_intersections", true);
@@ -45,8 +45,9 @@ JobKind inspect_kind() {
                           {"surface", to_json(report.surface)},
                           {"validation", to_json(report.validation)}};
     if (report.volume) outcome.statistics["volume"] = to_json(*report.volume);
-    progress.report("store", 1.0);
+    progress.report("store", 0.99);
     outcome.artifacts.push_back(store_geometry("mesh", geometry));
+    progress.report("done", 1.0);
     return outcome;
   };
   return kind;
@@ -58,8 +59,8 @@ JobKind wait_kind() {
   JobKind kind;
   kind.name = "_wait";
   kind.summary = "Internal test kind: waits, polling cancellation";
-  kind.admit = [](std::string_view, const json&) {};
-  kind.run = [](std::string_view input, const json& params, Progress& progress) {
+  kind.admit = [](const Input&, const json&) {};
+  kind.run = [](const Input& input, const json& params, Progress& progress) {
     double seconds = params.value("seconds", 1.0);
     auto start = std::chrono::steady_clock::now();
     for (int tick = 0;; ++tick) {
@@ -70,7 +71,7 @@ JobKind wait_kind() {
       std::this_thread::sleep_for(std::chrono::milliseconds(100));
     }
     Outcome outcome;
-    Geometry geometry = read_input(input);
+    Geometry geometry = read_input(input.bytes, input.format);
     outcome.statistics = {{"waited_seconds", seconds}};
     outcome.artifacts.push_back(store_geometry("mesh", geometry));
     return outcome;

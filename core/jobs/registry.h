@@ -21,6 +21,7 @@ struct Artifact {
   std::string geometry;        // "points", "surface" or "volume"
   std::string storage_format;  // "ply" or "mesh"
   std::string bytes;
+  bool polygons = false;       // faces of degree > 3, which Draco (triangles only) cannot carry
 };
 
 struct Outcome {
@@ -28,15 +29,22 @@ struct Outcome {
   std::vector<Artifact> artifacts;
 };
 
+// An uploaded input: its bytes and the format it was stored as (sniffed at
+// upload, or named by the uploader), so a job reads it the same way.
+struct Input {
+  std::string_view bytes;
+  std::string format;
+};
+
 struct JobKind {
   std::string name;
   std::string summary;
   // Cheap checks at submission (params already validated against the schema
   // and defaults filled in). Throws InputError for a 422.
-  std::function<void(std::string_view input, const nlohmann::json& params)> admit;
+  std::function<void(const Input& input, const nlohmann::json& params)> admit;
   // The work. Throws InputError (the input cannot be processed), Cancelled, or
   // any std::exception (an internal failure).
-  std::function<Outcome(std::string_view input, const nlohmann::json& params, Progress& progress)> run;
+  std::function<Outcome(const Input& input, const nlohmann::json& params, Progress& progress)> run;
 };
 
 // What an uploaded file holds, reported back on upload.
@@ -49,6 +57,7 @@ struct InputDescription {
 
 struct RenderOptions {
   int position_quantization = 14;
+  int normal_quantization = 10;
   int compression_level = 7;
 };
 

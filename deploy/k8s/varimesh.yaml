@@ -31,7 +31,8 @@ spec:
         fsGroup: 10001
       containers:
         - name: varimeshd
-          image: varimesh:latest
+          image: varimesh:latest  # built with deploy/Dockerfile; push it to your registry
+          imagePullPolicy: IfNotPresent
           args: ["--bind", "0.0.0.0", "--port", "8080", "--data-dir", "/var/lib/varimesh",
                  "--tokens-file", "/etc/varimesh/tokens", "--drain-seconds", "30"]
           env:

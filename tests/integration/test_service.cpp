@@ -1,5 +1,11 @@
 // End-to-end tests of varimeshd through the varimesh CLI and raw HTTP.
+#include <arpa/inet.h>
 #include <gtest/gtest.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <cmath>
 
 #include <atomic>
 #include <chrono>
@@ -75,6 +81,28 @@ json problem_of(const client::HttpResponse& r) {
   EXPECT_TRUE(p.is_object()) << r.body;
   EXPECT_EQ(p.value("status", 0), r.status);
   return p;
+}
+
+// Sends raw bytes on a fresh connection and returns what comes back before the
+// server closes it or `seconds` pass (plain sockets: the test controls every byte).
+std::string raw_exchange(std::uint16_t port, const std::string& bytes, double seconds = 5) {
+  int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in address{};
+  address.sin_family = AF_INET;
+  address.sin_port = htons(port);
+  address.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  if (::connect(fd, reinterpret_cast<sockaddr*>(&address), sizeof address) != 0) {
+    ::close(fd);
+    return "";
+  }
+  timeval timeout{long(seconds), long((seconds - std::floor(seconds)) * 1e6)};
+  ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &timeout, sizeof timeout);
+  ::send(fd, bytes.data(), bytes.size(), MSG_NOSIGNAL);
+  std::string out;
+  char buffer[4096];
+  for (ssize_t n; (n = ::recv(fd, buffer, sizeof buffer, 0)) > 0;) out.append(buffer, std::size_t(n));
+  ::close(fd);
+  return out;
 }
 
 class Service : public ::testing::Test {
@@ -228,12 +256,21 @@ TEST_F(Service, CancelStopsARunningJobWithinASecond) {
   std::string job = submit_ok(c, "_wait", upload(c, sphere_off(4)), {{"seconds", 60.0}});
   ASSERT_EQ(wait_state(c, job, {"running"})["state"], "running");
   auto cancelled_at = Clock::now();
-  auto r = run_cli(cli({"cancel", job}));
-  ASSERT_EQ(r.exit_code, 0) << r.err;
+  ASSERT_EQ(c.request("DELETE", "/v1/jobs/" + job).status, 200);
   json final_job = wait_state(c, job, {"cancelled", "failed", "succeeded"}, 5);
   EXPECT_EQ(final_job["state"], "cancelled");
-  EXPECT_LT(std::chrono::duration<double>(Clock::now() - cancelled_at).count(), 1.5);
+  // Within a second of the request, plus polling slack for loaded (sanitizer) runs.
+  EXPECT_LT(std::chrono::duration<double>(Clock::now() - cancelled_at).count(), 2.0);
   EXPECT_EQ(c.request("GET", "/v1/jobs/" + job + "/result").status, 409);
+
+  // The CLI cancels a queued job at once.
+  std::string blocker = submit_ok(c, "_wait", upload(c, sphere_off(4)), {{"seconds", 60.0}});
+  std::string queued = submit_ok(c, "_wait", upload(c, sphere_off(4)), {{"seconds", 60.0}});
+  std::string third = submit_ok(c, "_wait", upload(c, sphere_off(4)), {{"seconds", 60.0}});
+  auto r = run_cli(cli({"cancel", third}));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_EQ(json::parse(r.out)["state"], "cancelled");
+  for (const auto& j : {blocker, queued}) c.request("DELETE", "/v1/jobs/" + j);
 }
 
 TEST_F(Service, AJobPastTheTimeLimitFails) {
@@ -248,7 +285,8 @@ TEST_F(Service, AJobPastTheTimeLimitFails) {
   std::string submit_id;
   std::set<std::string> job_line_ids;
   for (std::string line; std::getline(log, line);) {
-    json entry = json::parse(line);
+    json entry = json::parse(line, nullptr, false);
+    ASSERT_FALSE(entry.is_discarded()) << "not a JSON log line: " << line;
     if (entry["msg"] == "request" && entry["method"] == "POST" && entry["path"] == "/v1/jobs")
       submit_id = entry["request_id"];
     if (entry.value("job", "") == job) job_line_ids.insert(entry.value("request_id", ""));
@@ -288,11 +326,50 @@ TEST_F(Service, SigtermDrainsAndRequeuesInterruptedWork) {
   auto c = daemon->client();
   std::string input = upload(c, sphere_off(4));
   std::string job = submit_ok(c, "_wait", input, {{"seconds", 1.0}});
+  std::string queued = submit_ok(c, "inspect", input);
   ASSERT_EQ(wait_state(c, job, {"running"})["state"], "running");
+  auto terminated_at = Clock::now();
   EXPECT_EQ(daemon->terminate(), 0) << daemon->log();
+  EXPECT_LT(std::chrono::duration<double>(Clock::now() - terminated_at).count(), 3.0);  // grace is 0.2 s
   ASSERT_TRUE(daemon->start()) << daemon->log();
   auto c2 = daemon->client();
-  EXPECT_EQ(wait_state(c2, job, {"succeeded", "failed", "cancelled"})["state"], "succeeded");
+  json resumed = wait_state(c2, job, {"succeeded", "failed", "cancelled"});
+  EXPECT_EQ(resumed["state"], "succeeded");
+  EXPECT_EQ(resumed["attempts"], 1);  // a graceful interruption is not a failed attempt
+  json second = wait_state(c2, queued, {"succeeded", "failed", "cancelled"});
+  EXPECT_EQ(second["state"], "succeeded");
+  EXPECT_EQ(second["attempts"], 1);  // it did not start while the first daemon drained
+}
+
+TEST_F(Service, ASecondDaemonCannotShareTheDataDirectory) {
+  start();
+  Daemon second(dir, {"--workers", "1"});
+  EXPECT_FALSE(second.start());
+  EXPECT_NE(second.log().find("in use by another varimeshd"), std::string::npos) << second.log();
+  EXPECT_EQ(daemon->client().request("GET", "/healthz").status, 200);
+}
+
+TEST_F(Service, HostileConnectionsGetAnswersOrAreClosed) {
+  start({"--workers", "1", "--max-upload-bytes", "1000", "--idle-timeout", "1"});
+  // A chunked upload past the limit: 413 without reading the rest.
+  std::string chunked = "POST /v1/inputs HTTP/1.1\r\nHost: x\r\nTransfer-Encoding: chunked\r\n\r\n";
+  for (int i = 0; i < 5; ++i) chunked += "3e8\r\n" + std::string(1000, 'a') + "\r\n";
+  EXPECT_NE(raw_exchange(daemon->port(), chunked).find("413"), std::string::npos);
+  // An oversized header: 431.
+  std::string huge = "GET /healthz HTTP/1.1\r\nHost: x\r\nX-Big: " + std::string(70000, 'b') + "\r\n\r\n";
+  EXPECT_NE(raw_exchange(daemon->port(), huge).find("431"), std::string::npos);
+  // Garbage: 400.
+  EXPECT_NE(raw_exchange(daemon->port(), "NOT HTTP AT ALL\r\n\r\n").find("400"), std::string::npos);
+  // A deeply nested JSON body: 400, and the daemon lives on.
+  std::string deep = std::string(20000, '[') + std::string(20000, ']');
+  auto c = daemon->client();
+  auto nested = c.request("POST", "/v1/jobs", R"({"kind":"inspect","input":"x","params":)" + deep + "}", "application/json");
+  EXPECT_EQ(nested.status, 400);
+  // Silent connections are closed after the idle timeout and take no slot for ever.
+  auto opened = Clock::now();
+  EXPECT_EQ(raw_exchange(daemon->port(), "", 10), "");
+  EXPECT_LT(std::chrono::duration<double>(Clock::now() - opened).count(), 5.0);
+  EXPECT_EQ(c.request("GET", "/healthz").status, 200);
 }
 
 TEST_F(Service, ErrorsAreProblemDetailsNamingTheField) {
@@ -415,6 +492,11 @@ TEST_F(Service, TokensSeparateOwnersAndAreRequired) {
   EXPECT_EQ(submit(bob, "inspect", input).status, 422);
   EXPECT_EQ(wait_state(alice, job, {"succeeded"})["state"], "succeeded");
   EXPECT_EQ(bob.request("GET", "/v1/jobs/" + job + "/result").status, 404);
+  EXPECT_EQ(bob.request("DELETE", "/v1/jobs/" + job).status, 404);
+  std::string error;
+  EXPECT_EQ(bob.stream_events("/v1/jobs/" + job + "/events", [](const std::string&, const std::string&) { return true; }, error), 404);
+  EXPECT_EQ(status(alice, job)["state"], "succeeded");
+  EXPECT_EQ(daemon->client("BEARER alpha-secret").request("GET", "/v1/jobs").status, 401);  // token, not a scheme
   EXPECT_TRUE(json::parse(bob.request("GET", "/v1/jobs").body)["jobs"].empty());
 }
 
@@ -448,8 +530,9 @@ TEST(Deploy, EveryFlagUsedInDeploymentFilesExists) {
   for (std::sregex_iterator it(help.out.begin(), help.out.end(), flag_in_help), end; it != end; ++it)
     known.insert((*it)[1]);
   ASSERT_TRUE(known.count("data-dir"));
-  // Flags in quoted argument lists ("--port", "8080") and after the daemon's name.
-  std::regex flag_in_file(R"re((?:\[|, )"--([a-z][a-z0-9-]*))re");
+  // The deployment files pass daemon flags as quoted list items ("--port", "8080");
+  // unquoted flags there belong to docker itself (COPY --from, HEALTHCHECK --interval).
+  std::regex flag_in_file(R"re("--([a-z][a-z0-9-]*)")re");
   std::regex env_in_file(R"(VARIMESH_([A-Z_]+))");
   int files = 0, flags = 0;
   for (const auto& entry : fs::recursive_directory_iterator(fs::path(VARIMESH_SOURCE_DIR) / "deploy")) {
