@@ -78,6 +78,8 @@ Row run_ours(const TriangleMesh& mesh, std::size_t k, int iterations, double dia
   o.partition.proxies = k;
   o.partition.max_iterations = iterations;
   o.partition.convergence = 0;
+  if (const char* placement = std::getenv("VARIMESH_ANCHORS"); placement && std::string(placement) == "vertex")
+    o.meshing.anchor_placement = va::MeshingOptions::AnchorPlacement::InputVertex;
   NullProgress progress;
   double start = now();
   va::Approximation a = va::approximate(mesh, o, progress);

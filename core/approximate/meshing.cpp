@@ -202,9 +202,11 @@ void subdivide_chords(const Context& c, const std::vector<Arc>& arcs, double tol
   }
 }
 
-// The point closest to the planes of the incident proxies, pulled slightly
-// towards the input vertex so that near-parallel planes stay well posed.
-Point3 anchor_position(const Context& c, const Partition& p, const FaceGeometry& faces, Index v, double diagonal) {
+// The point closest to the planes of the incident proxies (pulled slightly
+// towards the input vertex so that near-parallel planes stay well posed), or the
+// input vertex itself where the proxies meet smoothly or the point strays.
+Point3 anchor_position(const Context& c, const Partition& p, const FaceGeometry& faces, Index v, double diagonal,
+                       double feature_angle) {
   std::vector<Index> regions;
   for (Index k = c.adjacency.vertex_start[v]; k < c.adjacency.vertex_start[v + 1]; ++k)
     regions.push_back(c.label[c.adjacency.vertex_faces[k]]);
@@ -215,20 +217,28 @@ Point3 anchor_position(const Context& c, const Partition& p, const FaceGeometry&
   constexpr double pull = 0.05;
   Eigen::Matrix3d a = pull * Eigen::Matrix3d::Identity();
   Eigen::Vector3d b = pull * x;
-  Eigen::Vector3d average = Eigen::Vector3d::Zero();
   for (Index r : regions) {
     const Proxy& proxy = p.proxies[r];
     Eigen::Vector3d n(proxy.normal[0], proxy.normal[1], proxy.normal[2]);
     Eigen::Vector3d q(proxy.point[0], proxy.point[1], proxy.point[2]);
     a += n * n.transpose();
     b += n * n.dot(q);
-    average += x - n * n.dot(x - q);
   }
-  average /= double(regions.size());
+  // Where the incident proxies meet at a crease or corner, their planes' common
+  // point is the feature; where they are nearly parallel (a smooth part), the
+  // input vertex itself is the better sample of the surface.
+  double min_cos = 1;
+  for (std::size_t i = 0; i < regions.size(); ++i)
+    for (std::size_t j = i + 1; j < regions.size(); ++j) {
+      const Vector3 &ni = p.proxies[regions[i]].normal, &nj = p.proxies[regions[j]].normal;
+      min_cos = std::min(min_cos, dot(ni, nj));
+    }
+  if (min_cos > std::cos(feature_angle)) return x0;
   Eigen::Vector3d best = a.ldlt().solve(b);
-  // Fall back to the reference's average of projections if the planes put the
-  // corner far away (nearly parallel proxies seen at a grazing angle).
-  if (!best.allFinite() || (best - x).norm() > 0.02 * diagonal) best = average;
+  // The planes' point is kept only near the input: on a crease or corner of the
+  // input it lies on the feature; far from it (fitted planes of curved parts
+  // meeting at grazing angles) it would cost more distance than it gains.
+  if (!best.allFinite() || (best - x).norm() > 0.004 * diagonal) return x0;
   return {best[0] + faces.origin[0], best[1] + faces.origin[1], best[2] + faces.origin[2]};
 }
 
@@ -476,7 +486,9 @@ Meshing mesh_proxies(const TriangleMesh& mesh, const TriangleAdjacency& adjacenc
         Index v = t[i];
         if (output_index[v] < 0) {
           output_index[v] = Index(triangles.positions.size());
-          triangles.positions.push_back(anchor_position(c, partition, faces, v, diagonal));
+          triangles.positions.push_back(options.anchor_placement == MeshingOptions::AnchorPlacement::InputVertex
+                                            ? mesh.positions[v]
+                                            : anchor_position(c, partition, faces, v, diagonal, options.feature_angle_degrees * 3.14159265358979 / 180));
           result.anchor_vertex.push_back(v);
         }
         ids[i] = output_index[v];

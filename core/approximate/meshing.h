@@ -16,6 +16,13 @@ struct MeshingOptions {
   // from the chord than chord_tolerance × the bounding-box diagonal.
   double chord_tolerance = 0.01;
   bool polygons = false;  // merge triangles into quads, then convex polygons
+  // Anchor positions: the point nearest the incident proxy planes (sharp CAD
+  // corners), or the input vertex itself (stays on the surface).
+  enum class AnchorPlacement { ProxyPlanes, InputVertex };
+  AnchorPlacement anchor_placement = AnchorPlacement::ProxyPlanes;
+  // With ProxyPlanes: anchors whose incident proxies are all within this angle
+  // of each other stay at their input vertex.
+  double feature_angle_degrees = 20;
 };
 
 struct Meshing {
