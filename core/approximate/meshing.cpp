@@ -468,9 +468,18 @@ Meshing mesh_proxies(const TriangleMesh& mesh, const TriangleAdjacency& adjacenc
     region_triangles[partition.face_label[f]].push_back(tri);
   }
 
+  // A triangle facing away from its proxy is a fold of the flooding.
+  auto faces_proxy = [&](const std::vector<std::array<Index, 3>>& triangles, const Vector3& normal) {
+    for (const auto& t : triangles) {
+      Vector3 n = cross(sub(mesh.positions[t[1]], mesh.positions[t[0]]), sub(mesh.positions[t[2]], mesh.positions[t[0]]));
+      if (!(dot(n, normal) > 0)) return false;
+    }
+    return true;
+  };
   Meshing result;
   for (std::size_t r = 0; r < polygons.size(); ++r) {
-    if (polygons[r].loops.size() == 1 && !closes_polygon(region_triangles[r], polygons[r])) {
+    if (polygons[r].loops.size() == 1 && (!closes_polygon(region_triangles[r], polygons[r]) ||
+                                          !faces_proxy(region_triangles[r], partition.proxies[r].normal))) {
       region_triangles[r] = ear_clip(mesh, polygons[r].loops[0], partition.proxies[r].normal);
       ++result.regions_fallback;
     }

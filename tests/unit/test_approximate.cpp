@@ -106,6 +106,7 @@ TEST(Approximate, NoisyPlaneKeepsNormalsUp) {
     EXPECT_TRUE(s.manifold);
     EXPECT_EQ(s.boundary_loops, 1u);
     EXPECT_NEAR(s.area, 1.0, 0.01);
+    EXPECT_EQ(*s.self_intersections, 0u);
   }
 }
 
