@@ -367,7 +367,7 @@ bool closes_polygon(const std::vector<std::array<Index, 3>>& triangles, const Re
 
 // Greedy removal of edges between two triangles of one region: best quads first
 // (corner angles closest to 90°), only when the quad is convex and does not fold.
-PolygonMesh merge_into_polygons(const PolygonMesh& triangles) {
+PolygonMesh merge_into_quads(const PolygonMesh& triangles) {
   const std::size_t n = triangles.face_count();
   std::map<std::pair<Index, Index>, std::vector<std::pair<Index, int>>> edge_faces;
   for (std::size_t f = 0; f < n; ++f)
@@ -423,6 +423,81 @@ PolygonMesh merge_into_polygons(const PolygonMesh& triangles) {
     if (!used[f]) {
       out.add_face(triangles.face(f), 3);
       out.face_labels.push_back(triangles.face_labels[f]);
+    }
+  return out;
+}
+
+// The vertex loop of two faces glued along the single edge (u, v) that face a
+// runs u -> v and face b runs v -> u.
+std::vector<Index> glue(const std::vector<Index>& a, const std::vector<Index>& b, Index u, Index v) {
+  std::vector<Index> out;
+  std::size_t ia = std::size_t(std::find(a.begin(), a.end(), v) - a.begin());
+  for (std::size_t k = 0; k < a.size(); ++k) out.push_back(a[(ia + k) % a.size()]);  // v ... u
+  std::size_t ib = std::size_t(std::find(b.begin(), b.end(), u) - b.begin());
+  for (std::size_t k = 1; k + 1 < b.size(); ++k) out.push_back(b[(ib + k) % b.size()]);  // after u, up to before v
+  return out;
+}
+
+// True when the loop turns the same way as `normal` at every corner (straight
+// corners allowed): a convex polygon, so it cannot fold.
+bool convex(const PolygonMesh& m, const std::vector<Index>& loop, const Vector3& normal) {
+  const std::size_t n = loop.size();
+  for (std::size_t k = 0; k < n; ++k) {
+    const Point3 &a = m.positions[loop[(k + n - 1) % n]], &b = m.positions[loop[k]], &c = m.positions[loop[(k + 1) % n]];
+    Vector3 u = sub(b, a), w = sub(c, b);
+    double turn = dot(cross(u, w), normal);
+    if (turn < -1e-12 * norm(u) * norm(w)) return false;
+  }
+  return true;
+}
+
+// Second pass (2.3.2.8): merge faces of one region across their shared edge
+// while the union stays a convex polygon, flattest pairs first.
+PolygonMesh merge_into_convex_polygons(const PolygonMesh& quads, const Partition& partition) {
+  std::vector<std::vector<Index>> loops;
+  std::vector<Index> label;
+  for (std::size_t f = 0; f < quads.face_count(); ++f) {
+    loops.emplace_back(quads.face(f), quads.face(f) + quads.degree(f));
+    label.push_back(quads.face_labels[f]);
+  }
+  for (bool merged = true; merged;) {
+    merged = false;
+    std::map<std::pair<Index, Index>, std::vector<Index>> edge_faces;
+    for (std::size_t f = 0; f < loops.size(); ++f)
+      for (std::size_t k = 0; k < loops[f].size(); ++k)
+        edge_faces[std::minmax(loops[f][k], loops[f][(k + 1) % loops[f].size()])].push_back(Index(f));
+    std::vector<bool> touched(loops.size(), false);
+    for (const auto& [edge, faces] : edge_faces) {
+      if (faces.size() != 2) continue;
+      Index f = faces[0], g = faces[1];
+      if (touched[f] || touched[g] || label[f] != label[g] || loops[f].empty() || loops[g].empty()) continue;
+      // Exactly one shared edge, and f runs it u -> v.
+      int shared = 0;
+      for (std::size_t k = 0; k < loops[f].size(); ++k) {
+        auto e = std::minmax(loops[f][k], loops[f][(k + 1) % loops[f].size()]);
+        auto it = edge_faces.find({e.first, e.second});
+        if (it != edge_faces.end() && std::count(it->second.begin(), it->second.end(), g)) ++shared;
+      }
+      if (shared != 1) continue;
+      Index u = edge.first, v = edge.second;
+      auto at = std::find(loops[f].begin(), loops[f].end(), u);
+      if (loops[f][std::size_t(at - loops[f].begin() + 1) % loops[f].size()] != v) std::swap(u, v);
+      std::vector<Index> joined = glue(loops[f], loops[g], u, v);
+      std::set<Index> distinct(joined.begin(), joined.end());
+      if (distinct.size() != joined.size()) continue;
+      if (!convex(quads, joined, partition.proxies[label[f]].normal)) continue;
+      loops[f] = std::move(joined);
+      loops[g].clear();
+      touched[f] = touched[g] = true;
+      merged = true;
+    }
+  }
+  PolygonMesh out;
+  out.positions = quads.positions;
+  for (std::size_t f = 0; f < loops.size(); ++f)
+    if (!loops[f].empty()) {
+      out.add_face(loops[f].data(), loops[f].size());
+      out.face_labels.push_back(label[f]);
     }
   return out;
 }
@@ -506,7 +581,7 @@ Meshing mesh_proxies(const TriangleMesh& mesh, const TriangleAdjacency& adjacenc
       triangles.face_labels.push_back(Index(r));
     }
   progress.report("polygons", 0.9);
-  result.mesh = options.polygons ? merge_into_polygons(triangles) : std::move(triangles);
+  result.mesh = options.polygons ? merge_into_convex_polygons(merge_into_quads(triangles), partition) : std::move(triangles);
   progress.report("meshing done", 1.0);
   return result;
 }

@@ -110,6 +110,25 @@ TEST(Approximate, NoisyPlaneKeepsNormalsUp) {
   }
 }
 
+TEST(Approximate, PolygonModeMergesAFlatRegionIntoOneConvexPolygon) {
+  TriangleMesh plane;
+  const int n = 12;
+  for (int i = 0; i <= n; ++i)
+    for (int j = 0; j <= n; ++j) plane.positions.push_back({i / double(n), j / double(n), 0});
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j) {
+      Index a = i * (n + 1) + j, b = a + 1, c = a + n + 1, d = c + 1;
+      plane.triangles.push_back({a, c, d});
+      plane.triangles.push_back({a, d, b});
+    }
+  Approximation a = run(plane, 1, Metric::L21, true, true);
+  const PolygonMesh& m = a.meshing->mesh;
+  ASSERT_EQ(m.face_count(), 1u);
+  EXPECT_GE(m.degree(0), 4u);  // the square's corners are anchors
+  NullProgress progress;
+  EXPECT_NEAR(surface_statistics(m, {}, progress).area, 1.0, 1e-9);
+}
+
 TEST(Approximate, CylinderRegionsAlignWithTheAxisUnderL21) {
   TriangleMesh cylinder = triangulate(fixtures::open_cylinder(48, 24));
   Approximation a = run(cylinder, 8);
