@@ -5,6 +5,7 @@
 #include "common/error.h"
 #include "mesh/convert.h"
 #include "mesh/validate.h"
+#include "mesh/vector_math.h"
 
 namespace varimesh::approximate {
 namespace {
@@ -13,18 +14,6 @@ void require_manifold_input(const TriangleMesh& mesh) {
   ValidationReport report = validate(to_polygon_mesh(mesh), 1);
   require_manifold(report);
   require_no_degenerate_faces(report);
-}
-
-double bbox_diagonal(const TriangleMesh& mesh) {
-  if (mesh.positions.empty()) return 0;
-  Point3 lo = mesh.positions[0], hi = lo;
-  for (const auto& p : mesh.positions)
-    for (int k = 0; k < 3; ++k) {
-      lo[k] = std::min(lo[k], p[k]);
-      hi[k] = std::max(hi[k], p[k]);
-    }
-  return std::sqrt((hi[0] - lo[0]) * (hi[0] - lo[0]) + (hi[1] - lo[1]) * (hi[1] - lo[1]) +
-                   (hi[2] - lo[2]) * (hi[2] - lo[2]));
 }
 
 }  // namespace
@@ -57,7 +46,7 @@ Approximation approximate(const TriangleMesh& mesh, const ApproximateOptions& op
   Approximation result;
   result.components = face_components(adjacency, component);
   FaceGeometry faces = face_geometry(mesh);
-  double diagonal = bbox_diagonal(mesh);
+  double diagonal = bounding_box_diagonal(mesh.positions);
 
   ProgressRange partition_progress(progress, 0.05, options.build_mesh ? 0.8 : 1.0);
   result.partition = partition_mesh(faces, adjacency, component, result.components, diagonal, options.partition,

@@ -1,4 +1,5 @@
 #include "approximate/meshing.h"
+#include "mesh/vector_math.h"
 
 #include <Eigen/Dense>
 #include <algorithm>
@@ -13,26 +14,12 @@ namespace {
 
 constexpr Index kBorder = -1;  // the "region" beyond a mesh boundary
 
-Vector3 sub(const Point3& a, const Point3& b) { return {a[0] - b[0], a[1] - b[1], a[2] - b[2]}; }
-double dot(const Vector3& a, const Vector3& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
-Vector3 cross(const Vector3& a, const Vector3& b) {
-  return {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]};
-}
-double norm(const Vector3& v) { return std::sqrt(dot(v, v)); }
 
 double distance_to_segment(const Point3& p, const Point3& a, const Point3& b) {
   Vector3 ab = sub(b, a), ap = sub(p, a);
   double t = dot(ab, ab) > 0 ? std::clamp(dot(ap, ab) / dot(ab, ab), 0.0, 1.0) : 0.0;
   Vector3 d = {ap[0] - t * ab[0], ap[1] - t * ab[1], ap[2] - t * ab[2]};
   return norm(d);
-}
-
-double bounding_box_diagonal(const TriangleMesh& mesh) {
-  if (mesh.positions.empty()) return 0;
-  Point3 lo = mesh.positions[0], hi = lo;
-  for (const auto& p : mesh.positions)
-    for (int k = 0; k < 3; ++k) lo[k] = std::min(lo[k], p[k]), hi[k] = std::max(hi[k], p[k]);
-  return norm(sub(hi, lo));
 }
 
 // A half-edge (face, side) runs from triangles[face][side] to triangles[face][side+1].
@@ -512,7 +499,7 @@ Meshing mesh_proxies(const TriangleMesh& mesh, const TriangleAdjacency& adjacenc
   std::vector<bool> anchor = find_anchors(c);
   auto loops = boundary_loops(c);
   complete_loop_anchors(c, loops, anchor);
-  const double diagonal = bounding_box_diagonal(mesh);
+  const double diagonal = bounding_box_diagonal(mesh.positions);
   subdivide_chords(c, split_into_arcs(c, loops, anchor), options.chord_tolerance * diagonal, anchor);
   std::vector<Arc> arcs = split_into_arcs(c, loops, anchor);
   progress.check_cancelled();

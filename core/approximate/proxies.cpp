@@ -1,4 +1,5 @@
 #include "approximate/proxies.h"
+#include "mesh/vector_math.h"
 
 #include <Eigen/Eigenvalues>
 #include <cmath>
@@ -6,11 +7,6 @@
 namespace varimesh::approximate {
 namespace {
 
-Vector3 sub(const Point3& a, const Point3& b) { return {a[0] - b[0], a[1] - b[1], a[2] - b[2]}; }
-double dot(const Vector3& a, const Vector3& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
-Vector3 cross(const Vector3& a, const Vector3& b) {
-  return {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]};
-}
 
 Vector3 normalized(const Vector3& v, const Vector3& fallback) {
   double n = std::sqrt(dot(v, v));

@@ -11,6 +11,7 @@
 
 #include "common/progress.h"
 #include "mesh/types.h"
+#include "mesh/vector_math.h"
 
 namespace varimesh::topology {
 
@@ -100,12 +101,10 @@ std::vector<SplitVertex> split_vertices(const PolygonMesh& mesh, const EdgeTable
 
 // ---- small geometry helpers shared by the measuring code
 
-inline Vector3 sub(const Point3& a, const Point3& b) { return {a[0] - b[0], a[1] - b[1], a[2] - b[2]}; }
-inline Vector3 cross(const Vector3& a, const Vector3& b) {
-  return {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]};
-}
-inline double dot(const Vector3& a, const Vector3& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
-inline double norm(const Vector3& a) { return std::sqrt(dot(a, a)); }
+using varimesh::cross;
+using varimesh::dot;
+using varimesh::norm;
+using varimesh::sub;
 
 // Angle between two vectors in degrees, accurate near 0 and 180 as well.
 inline double angle_degrees(const Vector3& a, const Vector3& b) {
