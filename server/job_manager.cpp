@@ -311,6 +311,7 @@ void JobManager::run_one(const std::shared_ptr<LiveJob>& live) {
     auto input = store_.find_input(record.input_id);
     auto bytes = input ? store_.blobs().get(input->sha256) : std::nullopt;
     if (!bytes) throw std::runtime_error("input " + record.input_id + " is missing from the store");
+    CancellationScope readers_honour_cancel(sink);
     outcome = kind->run(jobs::Input{*bytes, input->format}, record.params, sink);
   } catch (const Cancelled&) {
     if (live->cancel) {

@@ -1,6 +1,7 @@
 #pragma once
 // The progress sink every algorithm takes: a stage name, a fraction in [0,1],
 // optional named figures, and a cancellation check.
+#include <cstdint>
 #include <map>
 #include <string>
 #include <string_view>
@@ -49,6 +50,26 @@ class ProgressRange final : public Progress {
  private:
   Progress& parent_;
   double low_, high_;
+};
+
+// Lets deep library code (the file readers) honour the cancellation of the job
+// running on this thread without a Progress in every signature: a job opens a
+// scope, and loops call CancellationScope::poll(i) as they go.
+class CancellationScope {
+ public:
+  explicit CancellationScope(const Progress& progress) : previous_(current_) { current_ = &progress; }
+  ~CancellationScope() { current_ = previous_; }
+  CancellationScope(const CancellationScope&) = delete;
+  CancellationScope& operator=(const CancellationScope&) = delete;
+
+  // Checks every 65536th call (i is the loop counter): throws Cancelled on request.
+  static void poll(std::uint64_t i) {
+    if ((i & 0xFFFF) == 0 && current_) current_->check_cancelled();
+  }
+
+ private:
+  static inline thread_local const Progress* current_ = nullptr;
+  const Progress* previous_;
 };
 
 // Polls the sink only every `period` calls, so tight loops can call tick() freely.

@@ -1,4 +1,5 @@
 #pragma once
+#include "common/progress.h"
 // Internal helpers shared by the geometry readers and writers (not part of the
 // public interface): error construction, a line/token cursor over text, a
 // bounds-checked byte reader, number parsing and formatting.
@@ -249,7 +250,7 @@ class TextCursor {
       const void* nl = std::memchr(base + start, '\n', text_.size() - start);
       const std::size_t eol = nl ? std::size_t(static_cast<const char*>(nl) - base) : text_.size();
       next_line_ = nl ? eol + 1 : text_.size();
-      ++line_;
+      CancellationScope::poll(++line_);
       std::size_t end = eol;
       if (comment_ != '\0') {
         if (const void* c = std::memchr(base + start, comment_, eol - start))

@@ -325,6 +325,7 @@ class PlyBody {
     if (normals) reserve(mesh_.vertex_normals, e);
     if (labels) reserve(mesh_.vertex_labels, e);
     for (std::uint64_t v = 0; v < e.count; ++v) {
+      CancellationScope::poll(v);
       const Element element{"vertex", std::int64_t(v)};
       source_.begin_record(e, v);
       Point3 p{0, 0, 0};
@@ -353,6 +354,7 @@ class PlyBody {
     reserve(mesh_.face_vertices, e, 3);
     if (labels) reserve(mesh_.face_labels, e);
     for (std::uint64_t f = 0; f < e.count; ++f) {
+      CancellationScope::poll(f);
       const Element element{"face", std::int64_t(f)};
       source_.begin_record(e, f);
       for (const PlyProperty& prop : e.properties) {
@@ -385,6 +387,7 @@ class PlyBody {
 
   void skip_element(const PlyElement& e) {
     for (std::uint64_t i = 0; i < e.count; ++i) {
+      CancellationScope::poll(i);
       const Element element{e.name, std::int64_t(i)};
       source_.begin_record(e, i);
       for (const PlyProperty& prop : e.properties) source_.skip(prop, element);

@@ -183,6 +183,7 @@ Geometry read_binary(std::string_view bytes, const ReadOptions& options) {
   VertexWelder welder(mesh.positions);
   ByteReader reader(bytes, kBinaryHeader, false);
   for (std::uint64_t f = 0; f < count; ++f) {
+    CancellationScope::poll(f);
     const Element element{"facet", std::int64_t(f)};
     reader.skip(12, element);  // the stored normal is recomputed from positions anyway
     for (int corner = 0; corner < 3; ++corner) {

@@ -15,6 +15,7 @@
 
 #include "common/error.h"
 #include "mesh/convert.h"
+#include "common/progress.h"
 #include "mesh/io.h"
 
 namespace varimesh {
@@ -636,6 +637,29 @@ TEST(Errors, HeaderAndFaceProblems) {
   read_error("solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nendloop\nendfacet\nendsolid\n",
              Format::Auto, {"bad_face", {"facet 0"}});
   read_error("solid x\nfacet normal 0 0 1\nouter lop\n", Format::Auto, {"malformed_syntax", {"line 3", "'lop'"}});
+}
+
+// A reader polls the job's cancellation as it goes, so a cancel does not wait
+// for a large file to be parsed.
+TEST(Cancellation, ReadersStopWhenTheJobIsCancelled) {
+  struct AlwaysCancelled final : varimesh::Progress {
+    void report(std::string_view, double, const varimesh::Figures&) override {}
+    bool cancel_requested() const override { return true; }
+  } cancelled;
+  PolygonMesh grid;
+  for (int i = 0; i < 300; ++i)
+    for (int j = 0; j < 300; ++j) grid.positions.push_back({double(i), double(j), 0});
+  for (int i = 0; i + 1 < 300; ++i)
+    for (int j = 0; j + 1 < 300; ++j) {
+      const Index a = i * 300 + j, t[3] = {a, a + 1, a + 300};
+      grid.add_face(t, 3);
+    }
+  for (Format format : {Format::Off, Format::Obj, Format::Ply, Format::Stl}) {
+    const std::string bytes = write_geometry(surface_geometry(grid), format);
+    EXPECT_NO_THROW(read_geometry(bytes)) << format_name(format);
+    varimesh::CancellationScope scope(cancelled);
+    EXPECT_THROW(read_geometry(bytes), varimesh::Cancelled) << format_name(format);
+  }
 }
 
 TEST(Errors, Empty) {
