@@ -489,6 +489,88 @@ PolygonMesh merge_into_convex_polygons(const PolygonMesh& quads, const Partition
   return out;
 }
 
+// The input vertex inside region r (all its faces in r) nearest the middle of u and v.
+Index interior_vertex_near(const TriangleMesh& mesh, const std::vector<Index>& label, Index r, Index u, Index v) {
+  Point3 middle;
+  for (int k = 0; k < 3; ++k) middle[k] = 0.5 * (mesh.positions[u][k] + mesh.positions[v][k]);
+  std::vector<char> outside(mesh.positions.size(), 0);
+  for (std::size_t f = 0; f < mesh.triangles.size(); ++f)
+    if (label[f] != r)
+      for (Index w : mesh.triangles[f]) outside[w] = 1;
+  Index best = -1;
+  double best_distance = INFINITY;
+  for (std::size_t f = 0; f < mesh.triangles.size(); ++f) {
+    if (label[f] != r) continue;
+    for (Index w : mesh.triangles[f]) {
+      if (outside[w]) continue;
+      double d = norm(sub(mesh.positions[w], middle));
+      if (d < best_distance) best_distance = d, best = w;
+    }
+  }
+  return best;
+}
+
+// Two regions may both triangulate with a diagonal between the same two anchors,
+// which makes that edge non-manifold. Such a diagonal is flipped inside one of
+// the regions when the flip folds nothing and creates no other shared edge, or
+// else split at an interior vertex of the region.
+std::size_t flip_shared_diagonals(const TriangleMesh& mesh, const Partition& partition,
+                                  std::vector<std::vector<std::array<Index, 3>>>& region_triangles) {
+  using Edge = std::pair<Index, Index>;
+  std::map<Edge, int> uses;
+  for (const auto& triangles : region_triangles)
+    for (const auto& t : triangles)
+      for (int i = 0; i < 3; ++i) ++uses[std::minmax(t[i], t[(i + 1) % 3])];
+  auto faces_up = [&](const std::array<Index, 3>& t, const Vector3& normal) {
+    return dot(cross(sub(mesh.positions[t[1]], mesh.positions[t[0]]), sub(mesh.positions[t[2]], mesh.positions[t[0]])),
+               normal) > 0;
+  };
+  std::size_t flips = 0;
+  for (std::size_t r = 0; r < region_triangles.size(); ++r) {
+    auto& triangles = region_triangles[r];
+    for (std::size_t i = 0; i < triangles.size(); ++i)
+      for (int side = 0; side < 3; ++side) {
+        Index u = triangles[i][side], v = triangles[i][(side + 1) % 3], a = triangles[i][(side + 2) % 3];
+        if (uses[std::minmax(u, v)] <= 2) continue;
+        // The region's other triangle on (u, v) runs v -> u.
+        for (std::size_t j = 0; j < triangles.size(); ++j) {
+          if (j == i) continue;
+          int k = 0;
+          while (k < 3 && !(triangles[j][k] == v && triangles[j][(k + 1) % 3] == u)) ++k;
+          if (k == 3) continue;
+          Index b = triangles[j][(k + 2) % 3];
+          std::array<Index, 3> first{a, u, b}, second{b, v, a};
+          const Vector3& normal = partition.proxies[r].normal;
+          if (a != b && uses[std::minmax(a, b)] == 0 && faces_up(first, normal) && faces_up(second, normal)) {
+            uses[std::minmax(u, v)] -= 2;
+            uses[std::minmax(a, b)] += 2;
+            triangles[i] = first;
+            triangles[j] = second;
+            ++flips;
+            break;
+          }
+          // No flip: split the diagonal at the region's input vertex nearest its middle.
+          Index m = interior_vertex_near(mesh, partition.face_label, Index(r), u, v);
+          if (m < 0 || m == a || m == b) break;
+          std::array<Index, 3> pieces[4] = {{u, m, a}, {m, v, a}, {v, m, b}, {m, u, b}};
+          bool fine = true;
+          for (const auto& t : pieces) fine = fine && faces_up(t, normal);
+          if (!fine) break;
+          uses[std::minmax(u, v)] -= 2;
+          for (const auto& t : pieces)
+            for (int e = 0; e < 3; ++e) ++uses[std::minmax(t[e], t[(e + 1) % 3])];
+          triangles[i] = pieces[0];
+          triangles[j] = pieces[2];
+          triangles.push_back(pieces[1]);
+          triangles.push_back(pieces[3]);
+          ++flips;
+          break;
+        }
+      }
+  }
+  return flips;
+}
+
 }  // namespace
 
 Meshing mesh_proxies(const TriangleMesh& mesh, const TriangleAdjacency& adjacency, const FaceGeometry& faces,
@@ -546,6 +628,8 @@ Meshing mesh_proxies(const TriangleMesh& mesh, const TriangleAdjacency& adjacenc
       ++result.regions_fallback;
     }
   }
+
+  flip_shared_diagonals(mesh, partition, region_triangles);
 
   // Output vertices: the anchors, at their optimal positions.
   std::vector<Index> output_index(mesh.positions.size(), -1);
