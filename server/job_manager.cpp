@@ -229,7 +229,7 @@ std::optional<JobRecord> JobManager::wait_for_change(const std::string& id, cons
     {
       std::lock_guard lock(live->mutex);
       if (live->record.owner != owner) return std::nullopt;
-      if (live->version != version || Clock::now() >= until || interrupt_ || draining_) {
+      if (live->version != version || Clock::now() >= until || interrupt_) {
         version = live->version;
         return live->record;
       }
