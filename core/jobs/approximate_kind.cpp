@@ -7,6 +7,7 @@
 #include "mesh/convert.h"
 #include "mesh/distance.h"
 #include "mesh/statistics.h"
+#include "mesh/vector_math.h"
 
 namespace varimesh::jobs {
 using nlohmann::json;
@@ -95,10 +96,8 @@ JobKind approximate_kind() {
       if (params.value("distances", true)) {
         ProgressRange distance_progress(progress, 0.9, 1.0);
         SurfaceDistance d = surface_distance(triangulate(output), mesh, distance_progress);
-        double diagonal = s["output"]["bbox"]["diagonal"].get<double>();
-        SurfaceStatistics input_statistics = surface_statistics(to_polygon_mesh(mesh), {.self_intersections = false},
-                                                                statistics_progress);
-        diagonal = input_statistics.bbox_diagonal > 0 ? input_statistics.bbox_diagonal : diagonal;
+        double diagonal = bounding_box_diagonal(mesh.positions);
+        if (!(diagonal > 0)) diagonal = 1;
         s["distance"] = {{"hausdorff", d.hausdorff() / diagonal}, {"mean", d.mean() / diagonal},
                          {"output_to_input", d.a_to_b.max / diagonal}, {"input_to_output", d.b_to_a.max / diagonal},
                          {"relative_to", "input bounding-box diagonal"}};
