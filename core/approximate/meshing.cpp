@@ -295,8 +295,8 @@ struct RegionPolygon {
 };
 
 // Ear clipping of a single anchor loop projected onto the proxy plane.
-std::vector<std::array<Index, 3>> ear_clip(const TriangleMesh& mesh, const std::vector<Index>& loop, const Vector3& normal) {
-  std::vector<std::array<Index, 3>> out;
+// Coordinates of the loop's vertices in a basis of the plane orthogonal to `normal`.
+std::vector<std::array<double, 2>> project(const TriangleMesh& mesh, const std::vector<Index>& loop, const Vector3& normal) {
   Vector3 u = std::abs(normal[0]) < 0.9 ? Vector3{1, 0, 0} : Vector3{0, 1, 0};
   Vector3 e1 = cross(normal, u);
   double l = norm(e1);
@@ -304,6 +304,23 @@ std::vector<std::array<Index, 3>> ear_clip(const TriangleMesh& mesh, const std::
   Vector3 e2 = cross(normal, e1);
   std::vector<std::array<double, 2>> p;
   for (Index v : loop) p.push_back({dot(mesh.positions[v], e1), dot(mesh.positions[v], e2)});
+  return p;
+}
+
+double signed_area(const std::vector<std::array<double, 2>>& p) {
+  double a = 0;
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    const auto &q = p[i], &r = p[(i + 1) % p.size()];
+    a += q[0] * r[1] - q[1] * r[0];
+  }
+  return 0.5 * a;
+}
+
+// Ear clipping of one anchor loop projected onto the proxy plane. The loop may
+// repeat vertices (the bridges to holes): copies of a corner do not block its ear.
+std::vector<std::array<Index, 3>> ear_clip(const TriangleMesh& mesh, const std::vector<Index>& loop, const Vector3& normal) {
+  std::vector<std::array<Index, 3>> out;
+  const std::vector<std::array<double, 2>> p = project(mesh, loop, normal);
   std::vector<std::size_t> idx(loop.size());
   std::iota(idx.begin(), idx.end(), 0);
   auto area2 = [&](std::size_t a, std::size_t b, std::size_t cc) {
@@ -317,7 +334,7 @@ std::vector<std::array<Index, 3>> ear_clip(const TriangleMesh& mesh, const std::
       if (area2(a, b, cc) <= 0) continue;
       bool contains = false;
       for (std::size_t q : idx) {
-        if (q == a || q == b || q == cc) continue;
+        if (loop[q] == loop[a] || loop[q] == loop[b] || loop[q] == loop[cc]) continue;
         if (area2(a, b, q) >= 0 && area2(b, cc, q) >= 0 && area2(cc, a, q) >= 0) contains = true;
       }
       if (contains) continue;
@@ -329,6 +346,47 @@ std::vector<std::array<Index, 3>> ear_clip(const TriangleMesh& mesh, const std::
   }
   for (std::size_t i = 1; i + 1 < idx.size(); ++i) out.push_back({loop[idx[0]], loop[idx[i]], loop[idx[i + 1]]});
   return out;
+}
+
+// One loop for a region with holes: each hole is joined to the outer loop by a
+// bridge from its rightmost vertex to the nearest outer vertex on its right
+// (in the proxy plane), walked both ways.
+std::vector<Index> bridge_holes(const TriangleMesh& mesh, const std::vector<std::vector<Index>>& loops, const Vector3& normal) {
+  std::size_t outer = 0;
+  double largest = -INFINITY;
+  for (std::size_t i = 0; i < loops.size(); ++i) {
+    double a = signed_area(project(mesh, loops[i], normal));
+    if (a > largest) largest = a, outer = i;
+  }
+  std::vector<Index> merged = loops[outer];
+  std::vector<std::pair<double, std::size_t>> holes;
+  for (std::size_t i = 0; i < loops.size(); ++i)
+    if (i != outer) {
+      auto p = project(mesh, loops[i], normal);
+      double right = -INFINITY;
+      for (const auto& q : p) right = std::max(right, q[0]);
+      holes.push_back({right, i});
+    }
+  std::sort(holes.begin(), holes.end(), std::greater<>());
+  for (const auto& [right, h] : holes) {
+    const auto& hole = loops[h];
+    auto hp = project(mesh, hole, normal);
+    std::size_t j = std::size_t(std::max_element(hp.begin(), hp.end(), [](const auto& a, const auto& b) { return a[0] < b[0]; }) - hp.begin());
+    auto mp = project(mesh, merged, normal);
+    std::size_t best = 0;
+    double best_distance = INFINITY;
+    for (int pass = 0; pass < 2 && !std::isfinite(best_distance); ++pass)
+      for (std::size_t i = 0; i < mp.size(); ++i) {
+        if (pass == 0 && mp[i][0] < hp[j][0]) continue;
+        double d = std::hypot(mp[i][0] - hp[j][0], mp[i][1] - hp[j][1]);
+        if (d < best_distance) best_distance = d, best = i;
+      }
+    std::vector<Index> next(merged.begin(), merged.begin() + std::ptrdiff_t(best) + 1);
+    for (std::size_t k = 0; k <= hole.size(); ++k) next.push_back(hole[(j + k) % hole.size()]);
+    next.insert(next.end(), merged.begin() + std::ptrdiff_t(best), merged.end());
+    merged = std::move(next);
+  }
+  return merged;
 }
 
 // Every edge of the region's anchor loops must be used once, in its direction,
@@ -622,9 +680,11 @@ Meshing mesh_proxies(const TriangleMesh& mesh, const TriangleAdjacency& adjacenc
   };
   Meshing result;
   for (std::size_t r = 0; r < polygons.size(); ++r) {
-    if (polygons[r].loops.size() == 1 && (!closes_polygon(region_triangles[r], polygons[r]) ||
-                                          !faces_proxy(region_triangles[r], partition.proxies[r].normal))) {
-      region_triangles[r] = ear_clip(mesh, polygons[r].loops[0], partition.proxies[r].normal);
+    const auto& loops = polygons[r].loops;
+    if (!loops.empty() && (!closes_polygon(region_triangles[r], polygons[r]) ||
+                           !faces_proxy(region_triangles[r], partition.proxies[r].normal))) {
+      const Vector3& normal = partition.proxies[r].normal;
+      region_triangles[r] = ear_clip(mesh, loops.size() == 1 ? loops[0] : bridge_holes(mesh, loops, normal), normal);
       ++result.regions_fallback;
     }
   }

@@ -2,6 +2,9 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
 #include <random>
 #include <set>
 
@@ -9,6 +12,7 @@
 #include "common/error.h"
 #include "fixtures/shapes.h"
 #include "mesh/convert.h"
+#include "mesh/io.h"
 #include "mesh/statistics.h"
 
 namespace varimesh::approximate {
@@ -129,6 +133,30 @@ TEST(Approximate, PolygonModeMergesAFlatRegionIntoOneConvexPolygon) {
   EXPECT_NEAR(surface_statistics(m, {}, progress).area, 1.0, 1e-9);
 }
 
+TEST(Approximate, ARegionWithAHoleIsMeshedWithItsHole) {
+  // A flat square frame: one proxy whose region is an annulus.
+  TriangleMesh frame;
+  const int n = 12;
+  for (int i = 0; i <= n; ++i)
+    for (int j = 0; j <= n; ++j) frame.positions.push_back({i / double(n), j / double(n), 0});
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j) {
+      if (i >= 4 && i < 8 && j >= 4 && j < 8) continue;  // the hole: [1/3, 2/3]^2
+      Index a = i * (n + 1) + j, b = a + 1, c = a + n + 1, d = c + 1;
+      frame.triangles.push_back({a, c, d});
+      frame.triangles.push_back({a, d, b});
+    }
+  for (bool polygons : {false, true}) {
+    Approximation a = run(frame, 1, Metric::L21, true, polygons);
+    NullProgress progress;
+    SurfaceStatistics s = surface_statistics(a.meshing->mesh, {}, progress);
+    EXPECT_TRUE(s.manifold);
+    EXPECT_EQ(s.boundary_loops, 2u);
+    EXPECT_NEAR(s.area, 1.0 - 1.0 / 9.0, 1e-9);
+    EXPECT_EQ(*s.self_intersections, 0u);
+  }
+}
+
 TEST(Approximate, CylinderRegionsAlignWithTheAxisUnderL21) {
   TriangleMesh cylinder = triangulate(fixtures::open_cylinder(48, 24));
   Approximation a = run(cylinder, 8);
@@ -219,6 +247,25 @@ TEST(Approximate, TorusMeshIsClosedAndManifold) {
     EXPECT_TRUE(s.closed) << k;
     EXPECT_TRUE(s.manifold) << k;
     EXPECT_EQ(s.genus.value_or(-1), 1) << k;
+  }
+}
+
+// Models whose regions include annuli that the flooding cannot triangulate:
+// the hole-bridging fallback keeps the output closed and manifold.
+TEST(Approximate, SharedCadModelsStayClosedAndManifold) {
+  const std::filesystem::path shared = VARIMESH_SHARED_DATA;
+  if (!std::filesystem::is_directory(shared)) GTEST_SKIP() << shared << " is absent";
+  for (auto [name, k] : {std::pair<const char*, std::size_t>{"couplingdown.off", 50}, {"anchor_dense.off", 1000}}) {
+    std::ifstream in(shared / "meshes" / name, std::ios::binary);
+    std::stringstream bytes;
+    bytes << in.rdbuf();
+    TriangleMesh mesh = triangulate(read_geometry(bytes.str()).surface);
+    Approximation a = run(mesh, k);
+    EXPECT_GT(a.meshing->regions_fallback, 0u) << name;
+    NullProgress progress;
+    SurfaceStatistics s = surface_statistics(a.meshing->mesh, {.self_intersections = false}, progress);
+    EXPECT_TRUE(s.closed) << name;
+    EXPECT_TRUE(s.manifold) << name;
   }
 }
 
