@@ -18,33 +18,47 @@ void require_manifold_input(const TriangleMesh& mesh) {
 
 }  // namespace
 
-std::size_t check_input(const TriangleMesh& mesh, const PartitionOptions& options) {
+namespace {
+
+// k must fit the face count and give every component a proxy.
+void check_proxy_count(const TriangleMesh& mesh, std::size_t components, const PartitionOptions& options) {
+  const auto& k = options.proxies;
+  if (!k) return;
+  if (*k > mesh.triangles.size())
+    throw InputError("invalid_parameter",
+                     "k = " + std::to_string(*k) + " is larger than the " + std::to_string(mesh.triangles.size()) +
+                         " faces of the mesh",
+                     at_field("params.k"));
+  if (*k < components)
+    throw InputError("invalid_parameter",
+                     "k = " + std::to_string(*k) + " is below the " + std::to_string(components) +
+                         " connected components of the mesh (each needs a proxy)",
+                     at_field("params.k"));
+}
+
+void check_mesh(const TriangleMesh& mesh) {
   if (mesh.triangles.empty()) throw InputError("empty", "the mesh has no faces", at_field("input"));
   require_manifold_input(mesh);
+}
+
+}  // namespace
+
+std::size_t check_input(const TriangleMesh& mesh, const PartitionOptions& options) {
+  check_mesh(mesh);
   std::vector<Index> component;
   std::size_t components = face_components(build_adjacency(mesh), component);
-  if (const auto& k = options.proxies) {
-    if (*k > mesh.triangles.size())
-      throw InputError("invalid_parameter",
-                       "k = " + std::to_string(*k) + " is larger than the " + std::to_string(mesh.triangles.size()) +
-                           " faces of the mesh",
-                       at_field("params.k"));
-    if (*k < components)
-      throw InputError("invalid_parameter",
-                       "k = " + std::to_string(*k) + " is below the " + std::to_string(components) +
-                           " connected components of the mesh (each needs a proxy)",
-                       at_field("params.k"));
-  }
+  check_proxy_count(mesh, components, options);
   return components;
 }
 
 Approximation approximate(const TriangleMesh& mesh, const ApproximateOptions& options, Progress& progress) {
   progress.report("validate", 0.0);
-  check_input(mesh, options.partition);
+  check_mesh(mesh);
   TriangleAdjacency adjacency = build_adjacency(mesh);
   std::vector<Index> component;
   Approximation result;
   result.components = face_components(adjacency, component);
+  check_proxy_count(mesh, result.components, options.partition);
   FaceGeometry faces = face_geometry(mesh);
   double diagonal = bounding_box_diagonal(mesh.positions);
 

@@ -26,6 +26,26 @@ TriangleMesh cube_3x3() {
   return triangulate(fixtures::voxel_surface(cells));
 }
 
+// The unit square as an n x n grid of split quads, heights from `height`;
+// cells for which `hole` is true are left out.
+template <class Height, class Hole>
+TriangleMesh grid(int n, Height height, Hole hole) {
+  TriangleMesh m;
+  for (int i = 0; i <= n; ++i)
+    for (int j = 0; j <= n; ++j) m.positions.push_back({i / double(n), j / double(n), height()});
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j) {
+      if (hole(i, j)) continue;
+      Index a = i * (n + 1) + j, b = a + 1, c = a + n + 1, d = c + 1;
+      m.triangles.push_back({a, c, d});
+      m.triangles.push_back({a, d, b});
+    }
+  return m;
+}
+TriangleMesh flat_grid(int n) {
+  return grid(n, [] { return 0.0; }, [](int, int) { return false; });
+}
+
 Approximation run(const TriangleMesh& mesh, std::size_t k, Metric metric = Metric::L21, bool teleportation = true,
                   bool polygons = false) {
   ApproximateOptions o;
@@ -88,18 +108,9 @@ TEST(Approximate, L2AlsoFindsTheCubeFaces) {
 }
 
 TEST(Approximate, NoisyPlaneKeepsNormalsUp) {
-  TriangleMesh plane;
-  const int n = 30;
   std::mt19937 random(7);
   std::uniform_real_distribution<double> noise(-0.002, 0.002);
-  for (int i = 0; i <= n; ++i)
-    for (int j = 0; j <= n; ++j) plane.positions.push_back({i / double(n), j / double(n), noise(random)});
-  for (int i = 0; i < n; ++i)
-    for (int j = 0; j < n; ++j) {
-      Index a = i * (n + 1) + j, b = a + 1, c = a + n + 1, d = c + 1;
-      plane.triangles.push_back({a, c, d});
-      plane.triangles.push_back({a, d, b});
-    }
+  TriangleMesh plane = grid(30, [&] { return noise(random); }, [](int, int) { return false; });
   for (Metric metric : {Metric::L21, Metric::L2}) {
     Approximation a = run(plane, 4, metric);
     expect_labels_cover_every_face_once(a, plane.triangles.size());
@@ -115,16 +126,7 @@ TEST(Approximate, NoisyPlaneKeepsNormalsUp) {
 }
 
 TEST(Approximate, PolygonModeMergesAFlatRegionIntoOneConvexPolygon) {
-  TriangleMesh plane;
-  const int n = 12;
-  for (int i = 0; i <= n; ++i)
-    for (int j = 0; j <= n; ++j) plane.positions.push_back({i / double(n), j / double(n), 0});
-  for (int i = 0; i < n; ++i)
-    for (int j = 0; j < n; ++j) {
-      Index a = i * (n + 1) + j, b = a + 1, c = a + n + 1, d = c + 1;
-      plane.triangles.push_back({a, c, d});
-      plane.triangles.push_back({a, d, b});
-    }
+  TriangleMesh plane = flat_grid(12);
   Approximation a = run(plane, 1, Metric::L21, true, true);
   const PolygonMesh& m = a.meshing->mesh;
   ASSERT_EQ(m.face_count(), 1u);
@@ -135,17 +137,7 @@ TEST(Approximate, PolygonModeMergesAFlatRegionIntoOneConvexPolygon) {
 
 TEST(Approximate, ARegionWithAHoleIsMeshedWithItsHole) {
   // A flat square frame: one proxy whose region is an annulus.
-  TriangleMesh frame;
-  const int n = 12;
-  for (int i = 0; i <= n; ++i)
-    for (int j = 0; j <= n; ++j) frame.positions.push_back({i / double(n), j / double(n), 0});
-  for (int i = 0; i < n; ++i)
-    for (int j = 0; j < n; ++j) {
-      if (i >= 4 && i < 8 && j >= 4 && j < 8) continue;  // the hole: [1/3, 2/3]^2
-      Index a = i * (n + 1) + j, b = a + 1, c = a + n + 1, d = c + 1;
-      frame.triangles.push_back({a, c, d});
-      frame.triangles.push_back({a, d, b});
-    }
+  TriangleMesh frame = grid(12, [] { return 0.0; }, [](int i, int j) { return i >= 4 && i < 8 && j >= 4 && j < 8; });
   for (bool polygons : {false, true}) {
     Approximation a = run(frame, 1, Metric::L21, true, polygons);
     NullProgress progress;
