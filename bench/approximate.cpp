@@ -164,9 +164,15 @@ int main(int argc, char** argv) {
       auto cell = [](const Row& r, const char* key, int decimals) {
         return r.count("failed") ? std::string("fail") : fixed(r.at(key), decimals);
       };
-      auto ratio = [](const Row& a, const Row& b, const char* key) {
+      auto significant = [](const Row& r, const char* key) {
+        if (r.count("failed")) return std::string("fail");
+        char text[32];
+        std::snprintf(text, sizeof text, "%.4g", r.at(key));
+        return std::string(text);
+      };
+      auto ratio = [](const Row& a, const Row& b, const char* key, int decimals = 2) {
         return a.count("failed") || b.count("failed") || !(b.at(key) > 0) ? std::string("-")
-                                                                          : fixed(a.at(key) / b.at(key), 2);
+                                                                          : fixed(a.at(key) / b.at(key), decimals);
       };
       auto flags = [](const Row& r) {
         if (r.count("failed")) return std::string("fail");
@@ -175,7 +181,7 @@ int main(int argc, char** argv) {
       table.push_back({name, std::to_string(mesh.triangles.size()), std::to_string(k),
                        cell(ours, "seconds", 3), cell(cgal, "seconds", 3), ratio(cgal, ours, "seconds"),
                        cell(ours, "peak_mib", 0), cell(cgal, "peak_mib", 0),
-                       cell(ours, "energy", 4), cell(cgal, "energy", 4), ratio(ours, cgal, "energy"),
+                       significant(ours, "energy"), significant(cgal, "energy"), ratio(ours, cgal, "energy", 3),
                        cell(ours, "hausdorff", 4), cell(cgal, "hausdorff", 4), ratio(ours, cgal, "hausdorff"),
                        cell(ours, "vertices", 0), cell(qem, "vertices", 0), cell(qem, "hausdorff", 4),
                        ratio(ours, qem, "hausdorff"), flags(ours), flags(cgal)});

@@ -631,6 +631,74 @@ std::size_t flip_shared_diagonals(const TriangleMesh& mesh, const Partition& par
 
 }  // namespace
 
+// Each region's anchor loops, in the region's own orientation.
+std::vector<RegionPolygon> region_polygons(const Context& c, const std::vector<std::vector<HalfEdge>>& loops,
+                                           const std::vector<bool>& anchor, std::size_t region_count) {
+  std::vector<RegionPolygon> polygons(region_count);
+  for (const auto& loop : loops) {
+    std::vector<Index> anchors;
+    for (const HalfEdge& h : loop)
+      if (anchor[c.from(h)]) anchors.push_back(c.from(h));
+    if (anchors.size() >= 3) polygons[c.label[loop[0].face]].loops.push_back(std::move(anchors));
+  }
+  return polygons;
+}
+
+// The triangles of the discrete constrained Delaunay triangulation: one per
+// input face whose corners have three different colours, once per region.
+// `source_face`: the input face each triangle came from.
+std::vector<std::vector<std::array<Index, 3>>> extract_triangles(const Context& c, const std::vector<Index>& color,
+                                                                 std::size_t region_count,
+                                                                 std::vector<std::vector<Index>>& source_face) {
+  std::vector<std::vector<std::array<Index, 3>>> region_triangles(region_count);
+  source_face.assign(region_count, {});
+  std::set<std::array<Index, 4>> emitted;
+  for (std::size_t f = 0; f < c.mesh.triangles.size(); ++f) {
+    const auto& t = c.mesh.triangles[f];
+    Index a = color[t[0]], b = color[t[1]], cc = color[t[2]];
+    if (a < 0 || b < 0 || cc < 0 || a == b || b == cc || a == cc) continue;
+    std::array<Index, 3> tri = {a, b, cc};
+    std::array<Index, 3> sorted = tri;
+    std::sort(sorted.begin(), sorted.end());
+    if (!emitted.insert({c.label[f], sorted[0], sorted[1], sorted[2]}).second) continue;
+    region_triangles[c.label[f]].push_back(tri);
+    source_face[c.label[f]].push_back(Index(f));
+  }
+  return region_triangles;
+}
+
+// Twice the area, relative to the squared diagonal, below which a triangle is degenerate.
+constexpr double kDegenerateArea = 1e-12;
+
+// A triangle facing away from the input face it was extracted from is a fold
+// of the flooding. (Comparing with the proxy normal instead would reject every
+// region that wraps around a curved part, such as a ring around a tube.)
+bool follows_input(const Context& c, const FaceGeometry& faces, const std::vector<std::array<Index, 3>>& triangles,
+                   const std::vector<Index>& source_face, double diagonal) {
+  for (std::size_t i = 0; i < triangles.size(); ++i) {
+    const auto& t = triangles[i];
+    Vector3 n = cross(sub(c.mesh.positions[t[1]], c.mesh.positions[t[0]]), sub(c.mesh.positions[t[2]], c.mesh.positions[t[0]]));
+    // n is twice the area: a sliver of three nearly collinear anchors fails too.
+    if (!(dot(n, faces.normal[source_face[i]]) > kDegenerateArea * diagonal * diagonal)) return false;
+  }
+  return true;
+}
+
+// Rounds of arc splitting around regions the flooding cannot triangulate.
+constexpr int kRefinementRounds = 4;
+// Deviations below this fraction of the diagonal count as straight (or flat).
+constexpr double kStraight = 1e-6;
+
+// The interior vertex of an arc farthest from its chord, and that distance.
+std::pair<Index, double> farthest_from_chord(const TriangleMesh& mesh, const std::vector<Index>& arc) {
+  std::pair<Index, double> worst{arc[1], -1.0};
+  for (std::size_t k = 1; k + 1 < arc.size(); ++k) {
+    double d = distance_to_segment(mesh.positions[arc[k]], mesh.positions[arc.front()], mesh.positions[arc.back()]);
+    if (d > worst.second) worst = {arc[k], d};
+  }
+  return worst;
+}
+
 Meshing mesh_proxies(const TriangleMesh& mesh, const TriangleAdjacency& adjacency, const FaceGeometry& faces,
                      const Partition& partition, const MeshingOptions& options, Progress& progress) {
   CancelPoller poller(progress);
@@ -641,52 +709,53 @@ Meshing mesh_proxies(const TriangleMesh& mesh, const TriangleAdjacency& adjacenc
   complete_loop_anchors(c, loops, anchor);
   const double diagonal = bounding_box_diagonal(mesh.positions);
   subdivide_chords(c, split_into_arcs(c, loops, anchor), options.chord_tolerance * diagonal, anchor);
-  std::vector<Arc> arcs = split_into_arcs(c, loops, anchor);
   progress.check_cancelled();
 
-  // Region polygons: their anchor loops, in the regions' own orientation.
-  std::vector<RegionPolygon> polygons(partition.proxies.size());
-  for (const auto& loop : loops) {
-    std::vector<Index> anchors;
-    for (const HalfEdge& h : loop)
-      if (anchor[c.from(h)]) anchors.push_back(c.from(h));
-    if (anchors.size() >= 3) polygons[c.label[loop[0].face]].loops.push_back(std::move(anchors));
-  }
-
-  progress.report("flooding", 0.3);
-  std::vector<Index> color = color_vertices(c, arcs, anchor, poller);
-
-  progress.report("triangles", 0.6);
-  std::vector<std::vector<std::array<Index, 3>>> region_triangles(partition.proxies.size());
-  std::set<std::array<Index, 4>> emitted;
-  for (std::size_t f = 0; f < mesh.triangles.size(); ++f) {
-    const auto& t = mesh.triangles[f];
-    Index a = color[t[0]], b = color[t[1]], cc = color[t[2]];
-    if (a < 0 || b < 0 || cc < 0 || a == b || b == cc || a == cc) continue;
-    std::array<Index, 3> tri = {a, b, cc};
-    std::array<Index, 3> sorted = tri;
-    std::sort(sorted.begin(), sorted.end());
-    if (!emitted.insert({partition.face_label[f], sorted[0], sorted[1], sorted[2]}).second) continue;
-    region_triangles[partition.face_label[f]].push_back(tri);
-  }
-
-  // A triangle facing away from its proxy is a fold of the flooding.
-  auto faces_proxy = [&](const std::vector<std::array<Index, 3>>& triangles, const Vector3& normal) {
-    for (const auto& t : triangles) {
-      Vector3 n = cross(sub(mesh.positions[t[1]], mesh.positions[t[0]]), sub(mesh.positions[t[2]], mesh.positions[t[0]]));
-      if (!(dot(n, normal) > 0)) return false;
-    }
-    return true;
-  };
+  // The flooding triangulates a region only when its anchors are dense enough
+  // for the region's shape. Where it fails, the arcs around the failing regions
+  // are split at their middle and the extraction repeats; regions still failing
+  // after a few rounds are ear-clipped.
   Meshing result;
-  for (std::size_t r = 0; r < polygons.size(); ++r) {
-    const auto& loops = polygons[r].loops;
-    if (!loops.empty() && (!closes_polygon(region_triangles[r], polygons[r]) ||
-                           !faces_proxy(region_triangles[r], partition.proxies[r].normal))) {
-      const Vector3& normal = partition.proxies[r].normal;
-      region_triangles[r] = ear_clip(mesh, loops.size() == 1 ? loops[0] : bridge_holes(mesh, loops, normal), normal);
-      ++result.regions_fallback;
-    }
+  std::vector<RegionPolygon> polygons;
+  std::vector<std::vector<std::array<Index, 3>>> region_triangles;
+  for (int round = 0;; ++round) {
+    std::vector<Arc> arcs = split_into_arcs(c, loops, anchor);
+    polygons = region_polygons(c, loops, anchor, partition.proxies.size());
+    progress.report("flooding", 0.3);
+    std::vector<Index> color = color_vertices(c, arcs, anchor, poller);
+    progress.report("triangles", 0.6);
+    std::vector<std::vector<Index>> source_face;
+    region_triangles = extract_triangles(c, color, partition.proxies.size(), source_face);
+    std::vector<bool> failing(polygons.size(), false);
+    bool any_failing = false;
+    for (std::size_t r = 0; r < polygons.size(); ++r)
+      if (!polygons[r].loops.empty() && (!closes_polygon(region_triangles[r], polygons[r]) ||
+                                         !follows_input(c, faces, region_triangles[r], source_face[r], diagonal))) {
+        failing[r] = true;
+        any_failing = true;
+      }
+    bool split_any = false;
+    if (any_failing && round < kRefinementRounds)
+      for (const Arc& arc : arcs)
+        if (arc.vertices.size() > 2 && (failing[arc.left] || (arc.right != kBorder && failing[arc.right]))) {
+          // At the vertex farthest from the chord; a straight arc is left alone,
+          // since splitting it would only make degenerate triangles.
+          auto [vertex, deviation] = farthest_from_chord(mesh, arc.vertices);
+          if (deviation <= kStraight * diagonal) continue;
+          anchor[vertex] = true;
+          split_any = true;
+          ++result.anchors_added;
+        }
+    if (split_any) continue;
+    for (std::size_t r = 0; r < polygons.size(); ++r)
+      if (failing[r]) {
+        const auto& region_loops = polygons[r].loops;
+        const Vector3& normal = partition.proxies[r].normal;
+        region_triangles[r] =
+            ear_clip(mesh, region_loops.size() == 1 ? region_loops[0] : bridge_holes(mesh, region_loops, normal), normal);
+        ++result.regions_fallback;
+      }
+    break;
   }
 
   flip_shared_diagonals(mesh, partition, region_triangles);

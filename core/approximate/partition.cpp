@@ -1,23 +1,79 @@
 #include "approximate/partition.h"
 
-#include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
-#include <tbb/parallel_reduce.h>
 
 #include <algorithm>
+#include <array>
+#include <bit>
+#include <cstdint>
 #include <cmath>
 #include <numeric>
-#include <queue>
 
 namespace varimesh::approximate {
 namespace {
 
-// 12 bytes: the queue holds up to three entries per face.
-struct QueueEntry {
-  float error;
-  Index face;
-  Index proxy;
-  bool operator>(const QueueEntry& o) const { return error > o.error; }
+// The flooding queue: entries bucketed by the top 17 bits of their error's
+// float bit pattern (non-negative floats order like their bits), i.e. errors
+// within 1/256 of each other share a bucket and leave it in LIFO order. Push and
+// pop are O(1) (a three-level bitmap finds the lowest non-empty bucket), which
+// makes flooding, the hot loop of VSA, several times cheaper than a binary heap.
+class BucketQueue {
+ public:
+  BucketQueue() { head_.assign(kBuckets, -1); }
+
+  // Popping the last entry leaves every bucket empty again; only the entry
+  // storage needs clearing, so one queue serves many floodings.
+  bool empty() const { return top_ == 0; }
+  void clear() {
+    while (!empty()) pop();
+    entries_.clear();
+  }
+
+  void push(float error, Index face, Index proxy) {
+    std::uint32_t b = bucket_of(error);
+    entries_.push_back({face, proxy, head_[b]});
+    if (head_[b] < 0) mark(b);
+    head_[b] = Index(entries_.size() - 1);
+  }
+
+  // Removes an entry of the lowest non-empty bucket; returns {face, proxy}.
+  std::pair<Index, Index> pop() {
+    std::uint32_t w1 = std::uint32_t(std::countr_zero(top_));
+    std::uint32_t w0 = w1 * 64 + std::uint32_t(std::countr_zero(middle_[w1]));
+    std::uint32_t b = w0 * 64 + std::uint32_t(std::countr_zero(low_[w0]));
+    const Entry& e = entries_[std::size_t(head_[b])];
+    head_[b] = e.next;
+    if (head_[b] < 0) unmark(b);
+    return {e.face, e.proxy};
+  }
+
+ private:
+  static constexpr std::uint32_t kBits = 16;  // sign bit excluded: 2^16 buckets
+  static constexpr std::uint32_t kBuckets = 1u << kBits;
+  struct Entry {
+    Index face, proxy, next;
+  };
+  static std::uint32_t bucket_of(float error) {
+    // Masking the sign maps -0 to 0 and keeps a (never expected) NaN in range.
+    return (std::bit_cast<std::uint32_t>(std::max(error, 0.0f)) & 0x7fffffffu) >> (31 - kBits);
+  }
+  void mark(std::uint32_t b) {
+    low_[b / 64] |= std::uint64_t(1) << (b % 64);
+    middle_[b / 4096] |= std::uint64_t(1) << (b / 64 % 64);
+    top_ |= std::uint64_t(1) << (b / 4096);
+  }
+  void unmark(std::uint32_t b) {
+    low_[b / 64] &= ~(std::uint64_t(1) << (b % 64));
+    if (low_[b / 64] == 0) {
+      middle_[b / 4096] &= ~(std::uint64_t(1) << (b / 64 % 64));
+      if (middle_[b / 4096] == 0) top_ &= ~(std::uint64_t(1) << (b / 4096));
+    }
+  }
+  std::vector<Entry> entries_;
+  std::vector<Index> head_;
+  std::array<std::uint64_t, kBuckets / 64> low_{};
+  std::array<std::uint64_t, kBuckets / 4096> middle_{};
+  std::uint64_t top_ = 0;
 };
 
 // The working state of the optimisation.
@@ -25,6 +81,7 @@ struct State {
   const FaceGeometry& faces;
   const TriangleAdjacency& adjacency;
   Metric metric;
+  int boundary_passes;
   std::vector<Index> label;
   std::vector<Proxy> proxies;
   std::vector<ProxyMoments> moments;
@@ -35,22 +92,67 @@ struct State {
   std::size_t face_count() const { return label.size(); }
 };
 
+// Runs body(chunk, begin, end) over a fixed split of the faces, in parallel.
+// The split does not depend on the thread count, so per-chunk sums combined in
+// chunk order give the same bits on every machine.
+template <typename Body>
+void for_each_face_chunk(std::size_t face_count, std::size_t chunks, Body&& body) {
+  auto run = [&](std::size_t c) { body(c, face_count * c / chunks, face_count * (c + 1) / chunks); };
+  if (chunks == 1) run(0);  // small meshes: not worth waking the thread pool
+  else tbb::parallel_for(std::size_t(0), chunks, run);
+}
+
+constexpr std::size_t kFacesPerChunk = 32768;
+
+std::size_t chunk_count(const State& s) { return std::clamp<std::size_t>(s.face_count() / kFacesPerChunk, 1, 8); }
+
+// The moments of every region, summed from its faces.
+void accumulate_moments(State& s) {
+  const std::size_t k = s.proxies.size(), n = s.face_count(), chunks = chunk_count(s);
+  const bool second_order = s.metric == Metric::L2;
+  std::vector<std::vector<ProxyMoments>> partial(chunks, std::vector<ProxyMoments>(k));
+  for_each_face_chunk(n, chunks, [&](std::size_t c, std::size_t begin, std::size_t end) {
+    for (std::size_t f = begin; f < end; ++f) partial[c][s.label[f]].add(s.faces, Index(f), second_order);
+  });
+  s.moments = std::move(partial[0]);
+  for (std::size_t c = 1; c < chunks; ++c)
+    for (std::size_t r = 0; r < k; ++r) s.moments[r].add(partial[c][r]);
+}
+
+void fit_proxies(State& s) {
+  auto fit = [&](std::size_t r) {
+    if (s.moments[r].area > 0) s.proxies[r] = fit_proxy(s.moments[r], s.metric);
+  };
+  if (chunk_count(s) == 1 || s.metric == Metric::L21) {  // an L2,1 fit is a normalisation: cheap
+    for (std::size_t r = 0; r < s.proxies.size(); ++r) fit(r);
+  } else {
+    tbb::parallel_for(std::size_t(0), s.proxies.size(), fit);
+  }
+}
+
+// Error of every face against its region's proxy, per region and in total.
+void measure(State& s) {
+  const std::size_t k = s.proxies.size(), n = s.face_count(), chunks = chunk_count(s);
+  s.face_error_cache.resize(n);
+  std::vector<std::vector<double>> partial(chunks, std::vector<double>(k, 0.0));
+  for_each_face_chunk(n, chunks, [&](std::size_t c, std::size_t begin, std::size_t end) {
+    for (std::size_t f = begin; f < end; ++f) {
+      double e = face_error(s.faces, Index(f), s.proxies[s.label[f]], s.metric);
+      s.face_error_cache[f] = e;
+      partial[c][s.label[f]] += e;
+    }
+  });
+  s.region_error = std::move(partial[0]);
+  for (std::size_t c = 1; c < chunks; ++c)
+    for (std::size_t r = 0; r < k; ++r) s.region_error[r] += partial[c][r];
+  s.energy = std::accumulate(s.region_error.begin(), s.region_error.end(), 0.0);
+}
+
 // Fits every region's proxy to its faces, then evaluates the energy.
 void fit_and_measure(State& s) {
-  const std::size_t k = s.proxies.size();
-  s.moments.assign(k, ProxyMoments{});
-  for (std::size_t f = 0; f < s.face_count(); ++f) s.moments[s.label[f]].add(s.faces, Index(f));
-  tbb::parallel_for(std::size_t(0), k, [&](std::size_t r) {
-    if (s.moments[r].area > 0) s.proxies[r] = fit_proxy(s.moments[r], s.metric);
-  });
-  s.face_error_cache.resize(s.face_count());
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, s.face_count(), 4096), [&](const auto& range) {
-    for (std::size_t f = range.begin(); f != range.end(); ++f)
-      s.face_error_cache[f] = face_error(s.faces, Index(f), s.proxies[s.label[f]], s.metric);
-  });
-  s.region_error.assign(k, 0.0);
-  for (std::size_t f = 0; f < s.face_count(); ++f) s.region_error[s.label[f]] += s.face_error_cache[f];
-  s.energy = std::accumulate(s.region_error.begin(), s.region_error.end(), 0.0);
+  accumulate_moments(s);
+  fit_proxies(s);
+  measure(s);
 }
 
 // For each region, the face that fits its proxy best: the next flooding's seeds.
@@ -118,9 +220,88 @@ std::vector<Index> insert_proxies(State& s, std::size_t count) {
   return seeds;
 }
 
+// True when every face around vertex v other than `f` lies in `region` and the
+// fan is closed: then f's two neighbours in the region stay connected without f.
+bool fan_keeps_region_connected(const State& s, Index v, Index f, Index region) {
+  for (Index i = s.adjacency.vertex_start[v]; i < s.adjacency.vertex_start[v + 1]; ++i) {
+    Index g = s.adjacency.vertex_faces[i];
+    if (g == f) continue;
+    if (s.label[g] != region) return false;
+    for (Index h : s.adjacency.neighbor[g])
+      if (h < 0) return false;
+  }
+  return true;
+}
+
+// Flooding is greedy: a face on a region boundary can end up in the region
+// that reached it first rather than the one whose proxy fits it best. With the
+// proxies fixed, move such faces across when the donor region stays connected;
+// every move lowers the energy.
+// `candidates`: the faces to try; empty means all faces, and is then filled
+// with the faces found on a region boundary (later passes only revisit those).
+// `update_moments`: keep s.moments in step with the moves.
+void refine_boundaries(State& s, std::vector<Index>& candidates, bool update_moments) {
+  const bool all_faces = candidates.empty();
+  for (std::size_t c = 0; c < (all_faces ? s.face_count() : candidates.size()); ++c) {
+    const std::size_t f = all_faces ? c : std::size_t(candidates[c]);
+    const Index own = s.label[f];
+    const auto& around = s.adjacency.neighbor[f];
+    auto inside = [&](Index g) { return g < 0 || s.label[g] == own; };
+    if (inside(around[0]) && inside(around[1]) && inside(around[2])) continue;  // not on a region boundary
+    if (all_faces) candidates.push_back(Index(f));
+    if (candidates.size() > 4 * s.face_count()) return;  // bounded work, even if moves keep cascading
+    int same = 0;
+    Index best = -1;
+    double best_error = face_error(s.faces, Index(f), s.proxies[own], s.metric);
+    const double own_error = best_error;
+    for (int i = 0; i < 3; ++i) {
+      Index g = s.adjacency.neighbor[f][i];
+      if (g < 0) continue;
+      if (s.label[g] == own) {
+        ++same;
+        continue;
+      }
+      double e = face_error(s.faces, Index(f), s.proxies[s.label[g]], s.metric);
+      if (e < best_error) {
+        best_error = e;
+        best = s.label[g];
+      }
+    }
+    if (best < 0 || same == 0 || !(best_error < own_error * (1 - 1e-6))) continue;
+    if (same == 2) {
+      // The two same-region neighbours share the corner opposite the other edge.
+      int lonely = 0;
+      for (int i = 0; i < 3; ++i) {
+        Index g = s.adjacency.neighbor[f][i];
+        if (g < 0 || s.label[g] != own) lonely = i;
+      }
+      Index corner = s.faces.vertices[f][(lonely + 2) % 3];
+      if (!fan_keeps_region_connected(s, corner, Index(f), own)) continue;
+    }
+    s.label[f] = best;
+    if (!all_faces)  // a move can put the neighbours on a boundary: try them later in this pass
+      for (Index g : around)
+        if (g >= 0) candidates.push_back(g);
+    if (update_moments) {
+      s.moments[own].remove(s.faces, Index(f), s.metric == Metric::L2);
+      s.moments[best].add(s.faces, Index(f), s.metric == Metric::L2);
+    }
+  }
+}
+
 void reflood(State& s, const std::vector<Index>& seeds, CancelPoller& poller) {
   s.label = flood(s.faces, s.adjacency, seeds, s.proxies, s.metric, poller);
-  fit_and_measure(s);
+  // The first pass uses the proxies the flooding grew from; later passes the
+  // proxies refitted to the moved faces.
+  std::vector<Index> boundary_faces;
+  if (s.boundary_passes > 0) refine_boundaries(s, boundary_faces, false);
+  accumulate_moments(s);
+  fit_proxies(s);
+  for (int pass = 1; pass < s.boundary_passes && !boundary_faces.empty(); ++pass) {
+    refine_boundaries(s, boundary_faces, true);
+    fit_proxies(s);
+  }
+  measure(s);
 }
 
 struct Merge {
@@ -199,9 +380,8 @@ Partition to_partition(const State& s) {
 std::vector<Index> flood(const FaceGeometry& faces, const TriangleAdjacency& adjacency, const std::vector<Index>& seeds,
                          const std::vector<Proxy>& proxies, Metric metric, CancelPoller& poller) {
   std::vector<Index> label(adjacency.neighbor.size(), -1);
-  std::vector<QueueEntry> storage;
-  storage.reserve(adjacency.neighbor.size() * 2);
-  std::priority_queue<QueueEntry, std::vector<QueueEntry>, std::greater<>> queue(std::greater<>{}, std::move(storage));
+  thread_local BucketQueue queue;  // reused: clearing 2^16 buckets would cost more than a small flooding
+  queue.clear();
   // An entry that cannot beat one already queued for the same face would only
   // be popped and dropped: skip it (the queue then holds about one entry a face).
   std::vector<float> best_queued(adjacency.neighbor.size(), INFINITY);
@@ -211,7 +391,7 @@ std::vector<Index> flood(const FaceGeometry& faces, const TriangleAdjacency& adj
       float error = float(face_error(faces, g, proxies[proxy], metric));
       if (error >= best_queued[g]) continue;
       best_queued[g] = error;
-      queue.push({error, g, proxy});
+      queue.push(error, g, proxy);
     }
   };
   for (std::size_t r = 0; r < seeds.size(); ++r)
@@ -220,11 +400,10 @@ std::vector<Index> flood(const FaceGeometry& faces, const TriangleAdjacency& adj
     if (seeds[r] >= 0 && label[seeds[r]] == Index(r)) push_neighbours(seeds[r], Index(r));
   while (!queue.empty()) {
     poller.tick();
-    QueueEntry e = queue.top();
-    queue.pop();
-    if (label[e.face] >= 0) continue;
-    label[e.face] = e.proxy;
-    push_neighbours(e.face, e.proxy);
+    auto [face, proxy] = queue.pop();
+    if (label[face] >= 0) continue;
+    label[face] = proxy;
+    push_neighbours(face, proxy);
   }
   return label;
 }
@@ -235,7 +414,7 @@ Partition partition_mesh(const FaceGeometry& faces, const TriangleAdjacency& adj
   CancelPoller poller(progress);
   const std::size_t face_count = faces.area.size();
   const double total_area = std::accumulate(faces.area.begin(), faces.area.end(), 0.0);
-  State s{faces, adjacency, options.metric, {}, {}, {}, {}, {}, 0};
+  State s{faces, adjacency, options.metric, options.boundary_refinement_passes, {}, {}, {}, {}, {}, 0};
   auto normalized = [&] { return normalize(s.energy, total_area, bbox_diagonal, options.metric); };
 
   // One proxy per connected component, seeded at its first face.

@@ -20,6 +20,7 @@ struct PartitionOptions {
   bool teleportation = true;
   int teleport_interval = 5;           // iterations between teleportation attempts
   int seeding_relaxations = 3;         // Lloyd steps after each round of proxy insertion
+  int boundary_refinement_passes = 3;  // after each flooding: move boundary faces to a better-fitting neighbour
 };
 
 struct Partition {

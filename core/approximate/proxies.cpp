@@ -44,6 +44,7 @@ FaceGeometry face_geometry(const TriangleMesh& mesh) {
   g.centroid.resize(n);
   g.second_moment.resize(n);
   g.corners.resize(n);
+  g.vertices = mesh.triangles;
   for (std::size_t f = 0; f < n; ++f) {
     std::array<Point3, 3> v;
     for (int i = 0; i < 3; ++i) v[i] = sub(mesh.positions[mesh.triangles[f][i]], g.origin);

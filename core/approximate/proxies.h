@@ -24,6 +24,7 @@ struct FaceGeometry {
   std::vector<Point3> centroid;   // relative to origin
   std::vector<std::array<double, 6>> second_moment;  // ∫ x xᵀ dA (xx, xy, xz, yy, yz, zz), relative to origin
   std::vector<std::array<Point3, 3>> corners;         // relative to origin
+  std::vector<std::array<Index, 3>> vertices;          // the mesh's vertex ids
 };
 
 FaceGeometry face_geometry(const TriangleMesh& mesh);
@@ -36,16 +37,22 @@ struct ProxyMoments {
   Vector3 weighted_centroid{0, 0, 0};
   std::array<double, 6> second_moment{0, 0, 0, 0, 0, 0};
 
-  void add(const FaceGeometry& faces, Index f) {
-    const double a = faces.area[f];
+  // `second_order`: also sum the second moments, which only L2 fitting needs.
+  void add(const FaceGeometry& faces, Index f, bool second_order = true) { accumulate(faces, f, 1.0, second_order); }
+  void remove(const FaceGeometry& faces, Index f, bool second_order = true) { accumulate(faces, f, -1.0, second_order); }
+  void add(const ProxyMoments& other);
+
+ private:
+  void accumulate(const FaceGeometry& faces, Index f, double sign, bool second_order) {
+    const double a = sign * faces.area[f];
     area += a;
     for (int k = 0; k < 3; ++k) {
       weighted_normal[k] += a * faces.normal[f][k];
       weighted_centroid[k] += a * faces.centroid[f][k];
     }
-    for (int k = 0; k < 6; ++k) second_moment[k] += faces.second_moment[f][k];
+    if (second_order)
+      for (int k = 0; k < 6; ++k) second_moment[k] += sign * faces.second_moment[f][k];
   }
-  void add(const ProxyMoments& other);
 };
 
 // The proxy minimising the region's distortion. Positions are relative to the

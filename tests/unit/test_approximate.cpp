@@ -14,6 +14,7 @@
 #include "mesh/convert.h"
 #include "mesh/io.h"
 #include "mesh/statistics.h"
+#include "mesh/validate.h"
 
 namespace varimesh::approximate {
 namespace {
@@ -247,18 +248,25 @@ TEST(Approximate, TorusMeshIsClosedAndManifold) {
 TEST(Approximate, SharedCadModelsStayClosedAndManifold) {
   const std::filesystem::path shared = VARIMESH_SHARED_DATA;
   if (!std::filesystem::is_directory(shared)) GTEST_SKIP() << shared << " is absent";
+  std::size_t anchors_added = 0, regions_fallback = 0;
   for (auto [name, k] : {std::pair<const char*, std::size_t>{"couplingdown.off", 50}, {"anchor_dense.off", 1000}}) {
     std::ifstream in(shared / "meshes" / name, std::ios::binary);
     std::stringstream bytes;
     bytes << in.rdbuf();
     TriangleMesh mesh = triangulate(read_geometry(bytes.str()).surface);
     Approximation a = run(mesh, k);
-    EXPECT_GT(a.meshing->regions_fallback, 0u) << name;
+    anchors_added += a.meshing->anchors_added;
+    regions_fallback += a.meshing->regions_fallback;
     NullProgress progress;
     SurfaceStatistics s = surface_statistics(a.meshing->mesh, {.self_intersections = false}, progress);
     EXPECT_TRUE(s.closed) << name;
     EXPECT_TRUE(s.manifold) << name;
+    EXPECT_TRUE(validate(a.meshing->mesh).ok()) << name << ": degenerate or inconsistent faces";
   }
+  // Both repairs ran: anchors added where the flooding failed, and ear
+  // clipping where that was not enough.
+  EXPECT_GT(anchors_added, 0u);
+  EXPECT_GT(regions_fallback, 0u);
 }
 
 }  // namespace
