@@ -22,6 +22,20 @@ double distance_to_segment(const Point3& p, const Point3& a, const Point3& b) {
   return norm(d);
 }
 
+// Distance from p to the triangle (a, b, c): the nearest of its interior
+// projection and its three edges.
+double distance_to_triangle(const Point3& p, const Point3& a, const Point3& b, const Point3& c) {
+  Vector3 ab = sub(b, a), ac = sub(c, a), ap = sub(p, a);
+  Vector3 n = cross(ab, ac);
+  double nn = dot(n, n);
+  if (nn > 0) {
+    // Barycentric coordinates of p's projection onto the triangle's plane.
+    double v = dot(cross(ap, ac), n) / nn, w = dot(cross(ab, ap), n) / nn;
+    if (v >= 0 && w >= 0 && v + w <= 1) return std::abs(dot(ap, n)) / std::sqrt(nn);
+  }
+  return std::min({distance_to_segment(p, a, b), distance_to_segment(p, b, c), distance_to_segment(p, c, a)});
+}
+
 // A half-edge (face, side) runs from triangles[face][side] to triangles[face][side+1].
 struct HalfEdge {
   Index face, side;
@@ -230,19 +244,50 @@ Point3 anchor_position(const Context& c, const Partition& p, const FaceGeometry&
 }
 
 // Discrete constrained Delaunay triangulation by flooding: boundary vertices
-// first (along the arcs, from their anchors), then region interiors.
-std::vector<Index> color_vertices(const Context& c, const std::vector<Arc>& arcs, const std::vector<bool>& anchor,
-                                  CancelPoller& poller) {
+// first (along the arcs, from their anchors), then region interiors. Each
+// vertex takes the colour of its nearest anchor. Regions do not interact (the
+// interior flooding stops at region boundaries), so later rounds recolour only
+// the `dirty` regions and keep the rest.
+struct Coloring {
+  std::vector<Index> color;      // the anchor each vertex is nearest to
+  std::vector<double> distance;  // its distance along edges
+};
+
+// interior_region[v]: the region of a vertex off every region boundary, else -1.
+std::vector<Index> interior_regions(const Context& c, const std::vector<std::vector<HalfEdge>>& loops) {
   const std::size_t n = c.mesh.positions.size();
-  std::vector<Index> color(n, -1);
-  std::vector<double> distance(n, INFINITY);
-  std::vector<bool> on_boundary(n, false);
-  for (const Arc& a : arcs)
-    for (Index v : a.vertices) on_boundary[v] = true;
+  std::vector<Index> region(n, -1);
+  for (std::size_t v = 0; v < n; ++v)
+    if (c.adjacency.vertex_start[v] < c.adjacency.vertex_start[v + 1])
+      region[v] = c.label[c.adjacency.vertex_faces[c.adjacency.vertex_start[v]]];
+  for (const auto& loop : loops)
+    for (const HalfEdge& h : loop) region[c.from(h)] = region[c.to(h)] = -1;
+  return region;
+}
+
+void color_vertices(const Context& c, const std::vector<Arc>& arcs, const std::vector<bool>& anchor,
+                    const std::vector<Index>& interior_region, const std::vector<bool>& dirty, Coloring& state,
+                    CancelPoller& poller) {
+  const std::size_t n = c.mesh.positions.size();
+  auto& color = state.color;
+  auto& distance = state.distance;
+  color.resize(n, -1);
+  distance.resize(n, INFINITY);
+  auto arc_is_dirty = [&](const Arc& a) { return dirty[a.left] || (a.right != kBorder && dirty[a.right]); };
+  for (const Arc& arc : arcs)
+    if (arc_is_dirty(arc))
+      for (Index v : arc.vertices) distance[v] = INFINITY;
+  for (std::size_t v = 0; v < n; ++v)
+    if (interior_region[v] >= 0 && dirty[interior_region[v]]) {
+      // Interior anchors are sources of their own colour.
+      distance[v] = anchor[v] ? 0.0 : INFINITY;
+      color[v] = anchor[v] ? Index(v) : -1;
+    }
 
   // Boundary: each arc vertex takes the nearer of its arc's two anchors by arc length
   // (the arcs between consecutive anchors after subdivision).
   for (const Arc& arc : arcs) {
+    if (!arc_is_dirty(arc)) continue;
     const auto& v = arc.vertices;
     std::size_t i = 0;
     while (i + 1 < v.size()) {
@@ -264,11 +309,14 @@ std::vector<Index> color_vertices(const Context& c, const std::vector<Arc>& arcs
     }
   }
 
-  // Interior: multi-source Dijkstra from the coloured boundary into the regions.
+  // Interior: multi-source Dijkstra from the coloured boundary into the dirty regions.
   using Item = std::pair<double, Index>;
   std::priority_queue<Item, std::vector<Item>, std::greater<>> queue;
+  for (const Arc& arc : arcs)
+    if (arc_is_dirty(arc))
+      for (Index v : arc.vertices) queue.push({distance[v], v});
   for (std::size_t v = 0; v < n; ++v)
-    if (color[v] >= 0) queue.push({distance[v], Index(v)});
+    if (interior_region[v] >= 0 && dirty[interior_region[v]] && anchor[v]) queue.push({0.0, Index(v)});
   while (!queue.empty()) {
     poller.tick();
     auto [d, u] = queue.top();
@@ -277,7 +325,7 @@ std::vector<Index> color_vertices(const Context& c, const std::vector<Arc>& arcs
     for (Index k = c.adjacency.vertex_start[u]; k < c.adjacency.vertex_start[u + 1]; ++k) {
       const auto& t = c.mesh.triangles[c.adjacency.vertex_faces[k]];
       for (Index w : t) {
-        if (w == u || on_boundary[w]) continue;
+        if (w == u || interior_region[w] < 0 || !dirty[interior_region[w]] || distance[w] == 0) continue;
         double dw = d + norm(sub(c.mesh.positions[w], c.mesh.positions[u]));
         if (dw < distance[w]) {
           distance[w] = dw;
@@ -287,7 +335,6 @@ std::vector<Index> color_vertices(const Context& c, const std::vector<Arc>& arcs
       }
     }
   }
-  return color;
 }
 
 struct RegionPolygon {
@@ -644,48 +691,140 @@ std::vector<RegionPolygon> region_polygons(const Context& c, const std::vector<s
   return polygons;
 }
 
-// The triangles of the discrete constrained Delaunay triangulation: one per
-// input face whose corners have three different colours, once per region.
+// The triangles of the discrete constrained Delaunay triangulation in one
+// region: one per input face whose corners have three different colours.
 // `source_face`: the input face each triangle came from.
-std::vector<std::vector<std::array<Index, 3>>> extract_triangles(const Context& c, const std::vector<Index>& color,
-                                                                 std::size_t region_count,
-                                                                 std::vector<std::vector<Index>>& source_face) {
-  std::vector<std::vector<std::array<Index, 3>>> region_triangles(region_count);
-  source_face.assign(region_count, {});
-  std::set<std::array<Index, 4>> emitted;
-  for (std::size_t f = 0; f < c.mesh.triangles.size(); ++f) {
+std::vector<std::array<Index, 3>> extract_triangles(const Context& c, const std::vector<Index>& color,
+                                                    const std::vector<Index>& region_faces,
+                                                    std::vector<Index>& source_face) {
+  std::vector<std::array<Index, 3>> triangles;
+  source_face.clear();
+  std::set<std::array<Index, 3>> emitted;
+  for (Index f : region_faces) {
     const auto& t = c.mesh.triangles[f];
     Index a = color[t[0]], b = color[t[1]], cc = color[t[2]];
     if (a < 0 || b < 0 || cc < 0 || a == b || b == cc || a == cc) continue;
     std::array<Index, 3> tri = {a, b, cc};
     std::array<Index, 3> sorted = tri;
     std::sort(sorted.begin(), sorted.end());
-    if (!emitted.insert({c.label[f], sorted[0], sorted[1], sorted[2]}).second) continue;
-    region_triangles[c.label[f]].push_back(tri);
-    source_face[c.label[f]].push_back(Index(f));
+    if (!emitted.insert(sorted).second) continue;
+    triangles.push_back(tri);
+    source_face.push_back(f);
   }
-  return region_triangles;
+  return triangles;
 }
 
 // Twice the area, relative to the squared diagonal, below which a triangle is degenerate.
 constexpr double kDegenerateArea = 1e-12;
 
-// A triangle facing away from the input face it was extracted from is a fold
-// of the flooding. (Comparing with the proxy normal instead would reject every
-// region that wraps around a curved part, such as a ring around a tube.)
-bool follows_input(const Context& c, const FaceGeometry& faces, const std::vector<std::array<Index, 3>>& triangles,
-                   const std::vector<Index>& source_face, double diagonal) {
-  for (std::size_t i = 0; i < triangles.size(); ++i) {
-    const auto& t = triangles[i];
-    Vector3 n = cross(sub(c.mesh.positions[t[1]], c.mesh.positions[t[0]]), sub(c.mesh.positions[t[2]], c.mesh.positions[t[0]]));
-    // n is twice the area: a sliver of three nearly collinear anchors fails too.
-    if (!(dot(n, faces.normal[source_face[i]]) > kDegenerateArea * diagonal * diagonal)) return false;
+// A triangle facing away from the surface it stands for is a fold of the
+// flooding. That surface's normal is taken as the area-weighted normal of the
+// region's input faces at the triangle's three corners plus the face it was
+// extracted from: one input face alone is too noisy on scanned models, and the
+// proxy normal would reject every region that wraps around a curved part (a
+// ring around a tube).
+// The surface normal a region's output triangle is compared with.
+Vector3 surface_normal(const Context& c, const FaceGeometry& faces, Index region, const std::array<Index, 3>& t,
+                       Index source_face) {
+  Vector3 reference = faces.normal[source_face];
+  for (Index v : t) {
+    Vector3 n{0, 0, 0};
+    for (Index k = c.adjacency.vertex_start[v]; k < c.adjacency.vertex_start[v + 1]; ++k) {
+      Index f = c.adjacency.vertex_faces[k];
+      if (c.label[f] != region) continue;
+      for (int i = 0; i < 3; ++i) n[i] += faces.area[f] * faces.normal[f][i];
+    }
+    reference = add(reference, normalized(n, {0, 0, 0}));
   }
-  return true;
+  return normalized(reference, {0, 0, 0});
+}
+
+bool folded(const Context& c, const FaceGeometry& faces, Index region, const std::array<Index, 3>& t,
+            Index source_face, double diagonal) {
+  const auto& p = c.mesh.positions;
+  Vector3 n = cross(sub(p[t[1]], p[t[0]]), sub(p[t[2]], p[t[0]]));
+  // n is twice the area: a sliver of three nearly collinear anchors fails too.
+  return !(dot(n, surface_normal(c, faces, region, t, source_face)) > kDegenerateArea * diagonal * diagonal);
+}
+
+// Flips interior edges of folded triangles while a flip unfolds both new
+// triangles and creates no duplicate edge. True when no fold is left;
+// otherwise `fold_face` is the input face a remaining fold came from.
+bool unfold_by_flips(const Context& c, const FaceGeometry& faces, Index region,
+                     std::vector<std::array<Index, 3>>& triangles, std::vector<Index>& source_face, double diagonal,
+                     Index& fold_face) {
+  fold_face = -1;
+  auto has_edge = [&](Index a, Index b) {
+    for (const auto& t : triangles)
+      for (int e = 0; e < 3; ++e)
+        if (std::minmax(t[e], t[(e + 1) % 3]) == std::minmax(a, b)) return true;
+    return false;
+  };
+  for (std::size_t attempt = 0; attempt < 2 * triangles.size() + 8; ++attempt) {
+    std::size_t i = 0;
+    while (i < triangles.size() && !folded(c, faces, region, triangles[i], source_face[i], diagonal)) ++i;
+    if (i == triangles.size()) return true;
+    bool flipped = false;
+    for (int side = 0; side < 3 && !flipped; ++side) {
+      Index u = triangles[i][side], v = triangles[i][(side + 1) % 3], a = triangles[i][(side + 2) % 3];
+      for (std::size_t j = 0; j < triangles.size() && !flipped; ++j) {
+        int k = 0;
+        while (k < 3 && !(triangles[j][k] == v && triangles[j][(k + 1) % 3] == u)) ++k;
+        if (j == i || k == 3) continue;
+        Index b = triangles[j][(k + 2) % 3];
+        std::array<Index, 3> first{a, u, b}, second{b, v, a};
+        if (a == b || has_edge(a, b) || folded(c, faces, region, first, source_face[i], diagonal) ||
+            folded(c, faces, region, second, source_face[j], diagonal))
+          continue;
+        triangles[i] = first;
+        triangles[j] = second;
+        flipped = true;
+      }
+    }
+    if (!flipped) {
+      fold_face = source_face[i];
+      return false;
+    }
+  }
+  return false;
+}
+
+// Interior anchors: in each anchor's cell (the vertices of its colour) of a
+// region, the input vertex farthest from the region's triangles becomes an
+// anchor when that distance exceeds the tolerance, so curved regions get
+// interior vertices where the flat triangulation strays from the surface.
+// Regions flagged in `skip` get none. Returns the vertices added in each region.
+std::vector<std::vector<Index>> add_interior_anchors(const Context& c, const std::vector<Index>& interior_region,
+                                                     const std::vector<Index>& color,
+                                                     const std::vector<std::vector<std::array<Index, 3>>>& region_triangles,
+                                                     const std::vector<bool>& skip, double tolerance,
+                                                     std::vector<bool>& anchor) {
+  const auto& p = c.mesh.positions;
+  std::map<std::pair<Index, Index>, std::pair<double, Index>> worst;  // (anchor, region) -> farthest vertex
+  for (std::size_t v = 0; v < p.size(); ++v) {
+    const Index r = interior_region[v];
+    if (r < 0 || skip[r] || anchor[v] || color[v] < 0) continue;
+    double d = INFINITY;
+    for (const auto& t : region_triangles[r]) {
+      d = std::min(d, distance_to_triangle(p[v], p[t[0]], p[t[1]], p[t[2]]));
+      if (d <= tolerance) break;  // only distances above the tolerance matter
+    }
+    auto& w = worst.try_emplace({color[v], r}, tolerance, Index(-1)).first->second;
+    if (d > w.first) w = {d, Index(v)};
+  }
+  std::vector<std::vector<Index>> added(region_triangles.size());
+  for (const auto& [cell, farthest] : worst)
+    if (farthest.second >= 0) {
+      anchor[farthest.second] = true;
+      added[cell.second].push_back(farthest.second);
+    }
+  return added;
 }
 
 // Rounds of arc splitting around regions the flooding cannot triangulate.
-constexpr int kRefinementRounds = 4;
+constexpr int kRefinementRounds = 6;
+// Rounds of interior anchor insertion (at most one anchor per anchor cell a round).
+constexpr int kInteriorRounds = 4;
 // Deviations below this fraction of the diagonal count as straight (or flat).
 constexpr double kStraight = 1e-6;
 
@@ -699,6 +838,177 @@ std::pair<Index, double> farthest_from_chord(const TriangleMesh& mesh, const std
   return worst;
 }
 
+// Ear clipping of a region's anchor loops (its holes bridged to the outer loop).
+std::vector<std::array<Index, 3>> clip_region(const TriangleMesh& mesh, const RegionPolygon& polygon, const Vector3& normal) {
+  const auto& loops = polygon.loops;
+  return ear_clip(mesh, loops.size() == 1 ? loops[0] : bridge_holes(mesh, loops, normal), normal);
+}
+
+// True when every triangle faces the same way as `normal` and is not degenerate.
+bool faces_plane(const TriangleMesh& mesh, const std::vector<std::array<Index, 3>>& triangles, const Vector3& normal,
+                 double diagonal) {
+  for (const auto& t : triangles) {
+    Vector3 n = cross(sub(mesh.positions[t[1]], mesh.positions[t[0]]), sub(mesh.positions[t[2]], mesh.positions[t[0]]));
+    if (!(dot(n, normal) > kDegenerateArea * diagonal * diagonal)) return false;
+  }
+  return true;
+}
+
+// The regions' triangles, by rounds of flooding. The flooding triangulates a
+// region only when its anchors are dense enough for the region's shape: where
+// it fails (a hole or a fold that edge flips cannot undo), the curved arcs
+// around the region and its deepest point get anchors and the region is
+// flooded again. Regions that triangulate get interior anchors where the
+// surface strays from their triangles by more than the tolerance. Each round
+// refloods only the regions that changed; regions still failing after the
+// refinement rounds are ear-clipped.
+std::vector<std::vector<std::array<Index, 3>>> triangulate_regions(
+    const Context& c, const FaceGeometry& faces, const Partition& partition,
+    const std::vector<std::vector<HalfEdge>>& loops, double tolerance, double diagonal, std::vector<bool>& anchor,
+    Meshing& result, Progress& progress) {
+  CancelPoller poller(progress);
+  const std::size_t regions = partition.proxies.size();
+  std::vector<std::vector<Index>> region_faces(regions);
+  for (std::size_t f = 0; f < c.label.size(); ++f) region_faces[c.label[f]].push_back(Index(f));
+  const std::vector<Index> interior_region = interior_regions(c, loops);
+  // Regions whose vertices all lie within the tolerance of their proxy plane.
+  std::vector<bool> flat(regions, true);
+  for (std::size_t r = 0; r < regions; ++r) {
+    const Proxy& proxy = partition.proxies[r];  // relative to faces.origin
+    for (Index f : region_faces[r])
+      for (const Point3& corner : faces.corners[f])
+        if (std::abs(dot(sub(corner, proxy.point), proxy.normal)) > tolerance) flat[r] = false;
+  }
+
+  std::vector<std::vector<std::array<Index, 3>>> region_triangles(regions);
+  std::vector<RegionPolygon> polygons;
+  Coloring coloring;
+  std::vector<bool> dirty(regions, true), failing(regions, false), clipped(regions, false);
+  std::vector<Index> fold_face(regions, -1);  // where a failing region's flooding folds
+  std::vector<std::vector<Index>> interior_added(regions);  // in the last round, per region
+  std::vector<bool> no_more_interior(regions, false);
+  std::vector<bool> interior_unchecked(regions, true);  // recoloured since its last interior check
+  int refinement_rounds = 0, interior_rounds = 0;
+  for (int round = 0;; ++round) {
+    std::vector<Arc> arcs = split_into_arcs(c, loops, anchor);
+    polygons = region_polygons(c, loops, anchor, regions);
+    progress.report("flooding", 0.3 + 0.6 * std::min(1.0, round / double(2 * (kRefinementRounds + kInteriorRounds))));
+    color_vertices(c, arcs, anchor, interior_region, dirty, coloring, poller);
+    bool any_failing = false;
+    for (std::size_t r = 0; r < regions; ++r) {
+      if (dirty[r]) {
+        interior_unchecked[r] = true;
+        std::vector<Index> source_face;
+        region_triangles[r] = extract_triangles(c, coloring.color, region_faces[r], source_face);
+        failing[r] = !polygons[r].loops.empty() &&
+                     (!closes_polygon(region_triangles[r], polygons[r]) ||
+                      !unfold_by_flips(c, faces, Index(r), region_triangles[r], source_face, diagonal, fold_face[r]));
+        clipped[r] = false;
+        if (failing[r] && flat[r]) {
+          // A flat region is ear-clipped as it is (no extra vertices) when that
+          // gives a valid polygon; curved ones get more anchors instead.
+          auto triangles = clip_region(c.mesh, polygons[r], partition.proxies[r].normal);
+          if (closes_polygon(triangles, polygons[r]) && faces_plane(c.mesh, triangles, partition.proxies[r].normal, diagonal)) {
+            region_triangles[r] = std::move(triangles);
+            failing[r] = false;
+            clipped[r] = true;
+          }
+        }
+      }
+      any_failing = any_failing || failing[r];
+    }
+    std::vector<bool> changed(regions, false);
+    bool any_change = false;
+    auto mark = [&](Index r) {
+      if (r == kBorder) return;
+      changed[r] = true;
+      any_change = true;
+    };
+
+    // An interior anchor that broke its region's triangulation is taken back,
+    // and that region gets no more.
+    for (std::size_t r = 0; r < regions; ++r) {
+      if (dirty[r] && failing[r] && !interior_added[r].empty()) {
+        for (Index v : interior_added[r]) anchor[v] = false;
+        result.interior_anchors -= interior_added[r].size();
+        no_more_interior[r] = true;
+        mark(Index(r));
+      }
+      interior_added[r].clear();
+    }
+    auto refine = [&](Index r) { return r != kBorder && failing[r]; };
+    if (!any_change && any_failing && refinement_rounds < kRefinementRounds) {
+      ++refinement_rounds;
+      for (const Arc& arc : arcs)
+        if (arc.vertices.size() > 2 && (refine(arc.left) || refine(arc.right))) {
+          // At the vertex farthest from the chord; a straight arc is left alone,
+          // since splitting it would only make degenerate triangles.
+          auto [vertex, deviation] = farthest_from_chord(c.mesh, arc.vertices);
+          if (deviation <= kStraight * diagonal || anchor[vertex]) continue;
+          anchor[vertex] = true;
+          ++result.anchors_added;
+          mark(arc.left);
+          mark(arc.right);
+        }
+      // ... and, where the flooding folds, the corner of the folding input
+      // face farthest from its anchor; elsewhere each failing region's point
+      // farthest from its anchors: more sites make the flooding's dual a
+      // valid triangulation.
+      for (std::size_t r = 0; r < regions; ++r) {
+        if (!refine(Index(r)) || fold_face[r] < 0) continue;
+        Index best = -1;
+        for (Index v : c.mesh.triangles[fold_face[r]])
+          if (!anchor[v] && (best < 0 || coloring.distance[v] > coloring.distance[best])) best = v;
+        if (best < 0) continue;
+        anchor[best] = true;
+        ++result.anchors_added;
+        if (interior_region[best] >= 0) {
+          mark(Index(r));
+        } else {
+          for (Index k = c.adjacency.vertex_start[best]; k < c.adjacency.vertex_start[best + 1]; ++k)
+            mark(c.label[c.adjacency.vertex_faces[k]]);
+        }
+      }
+      std::vector<std::pair<double, Index>> deepest(regions, {0.0, -1});
+      for (std::size_t v = 0; v < interior_region.size(); ++v) {
+        Index r = interior_region[v];
+        if (r >= 0 && refine(r) && !anchor[v] && coloring.distance[v] > deepest[r].first &&
+            std::isfinite(coloring.distance[v]))
+          deepest[r] = {coloring.distance[v], Index(v)};
+      }
+      for (std::size_t r = 0; r < regions; ++r)
+        if (deepest[r].second >= 0) {
+          anchor[deepest[r].second] = true;
+          ++result.anchors_added;
+          mark(Index(r));
+        }
+    }
+    if (!any_change && interior_rounds < kInteriorRounds) {
+      ++interior_rounds;
+      std::vector<bool> skip(regions);
+      for (std::size_t r = 0; r < regions; ++r) skip[r] = !interior_unchecked[r] || failing[r] || no_more_interior[r];
+      interior_added = add_interior_anchors(c, interior_region, coloring.color, region_triangles, skip, tolerance, anchor);
+      std::fill(interior_unchecked.begin(), interior_unchecked.end(), false);
+      for (std::size_t r = 0; r < regions; ++r)
+        if (!interior_added[r].empty()) {
+          result.interior_anchors += interior_added[r].size();
+          mark(Index(r));
+        }
+    }
+    if (any_change) {
+      dirty = std::move(changed);
+      continue;
+    }
+    break;
+  }
+
+  for (std::size_t r = 0; r < regions; ++r)
+    if (failing[r]) region_triangles[r] = clip_region(c.mesh, polygons[r], partition.proxies[r].normal);
+  result.regions_fallback = std::size_t(std::count(failing.begin(), failing.end(), true)) +
+                            std::size_t(std::count(clipped.begin(), clipped.end(), true));
+  return region_triangles;
+}
+
 Meshing mesh_proxies(const TriangleMesh& mesh, const TriangleAdjacency& adjacency, const FaceGeometry& faces,
                      const Partition& partition, const MeshingOptions& options, Progress& progress) {
   CancelPoller poller(progress);
@@ -708,55 +1018,13 @@ Meshing mesh_proxies(const TriangleMesh& mesh, const TriangleAdjacency& adjacenc
   auto loops = boundary_loops(c);
   complete_loop_anchors(c, loops, anchor);
   const double diagonal = bounding_box_diagonal(mesh.positions);
-  subdivide_chords(c, split_into_arcs(c, loops, anchor), options.chord_tolerance * diagonal, anchor);
+  const double tolerance = options.chord_tolerance * diagonal;
+  subdivide_chords(c, split_into_arcs(c, loops, anchor), tolerance, anchor);
   progress.check_cancelled();
 
-  // The flooding triangulates a region only when its anchors are dense enough
-  // for the region's shape. Where it fails, the arcs around the failing regions
-  // are split at their middle and the extraction repeats; regions still failing
-  // after a few rounds are ear-clipped.
   Meshing result;
-  std::vector<RegionPolygon> polygons;
-  std::vector<std::vector<std::array<Index, 3>>> region_triangles;
-  for (int round = 0;; ++round) {
-    std::vector<Arc> arcs = split_into_arcs(c, loops, anchor);
-    polygons = region_polygons(c, loops, anchor, partition.proxies.size());
-    progress.report("flooding", 0.3);
-    std::vector<Index> color = color_vertices(c, arcs, anchor, poller);
-    progress.report("triangles", 0.6);
-    std::vector<std::vector<Index>> source_face;
-    region_triangles = extract_triangles(c, color, partition.proxies.size(), source_face);
-    std::vector<bool> failing(polygons.size(), false);
-    bool any_failing = false;
-    for (std::size_t r = 0; r < polygons.size(); ++r)
-      if (!polygons[r].loops.empty() && (!closes_polygon(region_triangles[r], polygons[r]) ||
-                                         !follows_input(c, faces, region_triangles[r], source_face[r], diagonal))) {
-        failing[r] = true;
-        any_failing = true;
-      }
-    bool split_any = false;
-    if (any_failing && round < kRefinementRounds)
-      for (const Arc& arc : arcs)
-        if (arc.vertices.size() > 2 && (failing[arc.left] || (arc.right != kBorder && failing[arc.right]))) {
-          // At the vertex farthest from the chord; a straight arc is left alone,
-          // since splitting it would only make degenerate triangles.
-          auto [vertex, deviation] = farthest_from_chord(mesh, arc.vertices);
-          if (deviation <= kStraight * diagonal) continue;
-          anchor[vertex] = true;
-          split_any = true;
-          ++result.anchors_added;
-        }
-    if (split_any) continue;
-    for (std::size_t r = 0; r < polygons.size(); ++r)
-      if (failing[r]) {
-        const auto& region_loops = polygons[r].loops;
-        const Vector3& normal = partition.proxies[r].normal;
-        region_triangles[r] =
-            ear_clip(mesh, region_loops.size() == 1 ? region_loops[0] : bridge_holes(mesh, region_loops, normal), normal);
-        ++result.regions_fallback;
-      }
-    break;
-  }
+  std::vector<std::vector<std::array<Index, 3>>> region_triangles =
+      triangulate_regions(c, faces, partition, loops, tolerance, diagonal, anchor, result, progress);
 
   flip_shared_diagonals(mesh, partition, region_triangles);
 

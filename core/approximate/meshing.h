@@ -28,6 +28,7 @@ struct MeshingOptions {
 struct Meshing {
   PolygonMesh mesh;                     // face_labels: the region of each output face
   std::vector<Index> anchor_vertex;     // input vertex of each output vertex
+  std::size_t interior_anchors = 0;     // anchors inside regions, where the surface strays from the triangles
   std::size_t anchors_added = 0;        // anchors added on arcs around regions the flooding failed on
   std::size_t regions_fallback = 0;     // regions the flooding still could not triangulate, ear-clipped instead
 };

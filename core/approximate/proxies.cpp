@@ -7,13 +7,6 @@
 namespace varimesh::approximate {
 namespace {
 
-
-Vector3 normalized(const Vector3& v, const Vector3& fallback) {
-  double n = std::sqrt(dot(v, v));
-  if (!(n > 0)) return fallback;
-  return {v[0] / n, v[1] / n, v[2] / n};
-}
-
 // Covariance of the region about its barycentre, from the second moment.
 Eigen::Matrix3d covariance(const ProxyMoments& m) {
   const auto& s = m.second_moment;

@@ -9,11 +9,18 @@
 namespace varimesh {
 
 inline Vector3 sub(const Point3& a, const Point3& b) { return {a[0] - b[0], a[1] - b[1], a[2] - b[2]}; }
+inline Vector3 add(const Vector3& a, const Vector3& b) { return {a[0] + b[0], a[1] + b[1], a[2] + b[2]}; }
 inline Vector3 cross(const Vector3& a, const Vector3& b) {
   return {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]};
 }
 inline double dot(const Vector3& a, const Vector3& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
 inline double norm(const Vector3& a) { return std::sqrt(dot(a, a)); }
+// v / |v|, or `fallback` for a zero (or non-finite) vector.
+inline Vector3 normalized(const Vector3& v, const Vector3& fallback) {
+  double n = norm(v);
+  if (!(n > 0)) return fallback;
+  return {v[0] / n, v[1] / n, v[2] / n};
+}
 
 // Length of the diagonal of the points' axis-aligned bounding box (0 when empty).
 inline double bounding_box_diagonal(const std::vector<Point3>& points) {

@@ -12,6 +12,7 @@
 #include "common/error.h"
 #include "fixtures/shapes.h"
 #include "mesh/convert.h"
+#include "mesh/distance.h"
 #include "mesh/io.h"
 #include "mesh/statistics.h"
 #include "mesh/validate.h"
@@ -263,10 +264,33 @@ TEST(Approximate, SharedCadModelsStayClosedAndManifold) {
     EXPECT_TRUE(s.manifold) << name;
     EXPECT_TRUE(validate(a.meshing->mesh).ok()) << name << ": degenerate or inconsistent faces";
   }
-  // Both repairs ran: anchors added where the flooding failed, and ear
-  // clipping where that was not enough.
-  EXPECT_GT(anchors_added, 0u);
+  // The ear-clipping path ran (flat regions the flooding could not triangulate).
   EXPECT_GT(regions_fallback, 0u);
+  RecordProperty("anchors_added", int(anchors_added));
+}
+
+
+// A sphere cut into a few large proxies: each region is far from flat, so the
+// meshing must add interior anchors until the output is within a few times
+// the tolerance, and tighter tolerances must give closer outputs.
+TEST(Approximate, CurvedRegionsGetInteriorAnchorsUntilCloseToTheSurface) {
+  TriangleMesh sphere = triangulate(fixtures::uv_sphere(40, 80));
+  double previous = INFINITY;
+  for (double tolerance : {0.02, 0.005}) {
+    ApproximateOptions o;
+    o.partition.proxies = 8;
+    o.meshing.chord_tolerance = tolerance;
+    NullProgress progress;
+    Approximation a = approximate(sphere, o, progress);
+    EXPECT_GT(a.meshing->interior_anchors, 0u) << tolerance;
+    TriangleMesh out = triangulate(a.meshing->mesh);
+    double hausdorff = surface_distance(out, sphere, progress, 20'000).hausdorff() / (2 * std::sqrt(3.0));
+    EXPECT_LT(hausdorff, 3 * tolerance) << tolerance;
+    EXPECT_LT(hausdorff, previous) << tolerance;
+    previous = hausdorff;
+    SurfaceStatistics s = surface_statistics(a.meshing->mesh, {.self_intersections = false}, progress);
+    EXPECT_TRUE(s.closed && s.manifold) << tolerance;
+  }
 }
 
 }  // namespace
