@@ -73,8 +73,9 @@ void measure_output(const TriangleMesh& output, const TriangleMesh& input, doubl
   row["manifold"] = s.manifold;
 }
 
-Row run_ours(const TriangleMesh& mesh, std::size_t k, int iterations, double diagonal) {
+Row run_ours(const TriangleMesh& mesh, std::size_t k, int iterations, double diagonal, double tolerance) {
   va::ApproximateOptions o;
+  if (tolerance > 0) o.meshing.chord_tolerance = tolerance;
   o.partition.proxies = k;
   o.partition.max_iterations = iterations;
   o.partition.convergence = 0;
@@ -136,12 +137,14 @@ double diagonal_of(const TriangleMesh& m) {
 
 int main(int argc, char** argv) {
   int iterations = 20, subdivisions = 0;
+  double tolerance = 0;  // 0: the library's default
   std::vector<std::size_t> ks;
   std::vector<std::string> models;
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--iterations") && i + 1 < argc) iterations = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--subdivide") && i + 1 < argc) subdivisions = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--k") && i + 1 < argc) ks.push_back(std::size_t(std::atol(argv[++i])));
+    else if (!std::strcmp(argv[i], "--tolerance") && i + 1 < argc) tolerance = std::atof(argv[++i]);
     else models.push_back(argv[i]);
   }
   if (ks.empty()) ks = {50, 200, 1000};
@@ -158,7 +161,7 @@ int main(int argc, char** argv) {
     std::string name = std::filesystem::path(path).stem().string();
     for (std::size_t k : ks) {
       if (k * 3 > mesh.triangles.size()) continue;
-      Row ours = in_child([&] { return run_ours(mesh, k, iterations, diagonal); });
+      Row ours = in_child([&] { return run_ours(mesh, k, iterations, diagonal, tolerance); });
       Row cgal = in_child([&] { return run_cgal_vsa(mesh, k, iterations, diagonal); });
       Row qem = in_child([&] { return run_qem(mesh, ours["vertices"], diagonal); });
       auto cell = [](const Row& r, const char* key, int decimals) {

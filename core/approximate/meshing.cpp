@@ -2,12 +2,15 @@
 #include "mesh/vector_math.h"
 
 #include <Eigen/Dense>
+#include <tbb/parallel_for.h>
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <map>
 #include <numeric>
 #include <queue>
 #include <set>
+#include <unordered_map>
 
 namespace varimesh::approximate {
 namespace {
@@ -206,7 +209,7 @@ void subdivide_chords(const Context& c, const std::vector<Arc>& arcs, double tol
 // The point closest to the planes of the incident proxies (pulled slightly
 // towards the input vertex so that near-parallel planes stay well posed), or the
 // input vertex itself where the proxies meet smoothly or the point strays.
-Point3 anchor_position(const Context& c, const Partition& p, const FaceGeometry& faces, Index v, double diagonal,
+Point3 anchor_position(const Context& c, const Partition& p, const FaceGeometry& faces, Index v, double tolerance,
                        double feature_angle) {
   std::vector<Index> regions;
   for (Index k = c.adjacency.vertex_start[v]; k < c.adjacency.vertex_start[v + 1]; ++k)
@@ -238,8 +241,9 @@ Point3 anchor_position(const Context& c, const Partition& p, const FaceGeometry&
   Eigen::Vector3d best = a.ldlt().solve(b);
   // The planes' point is kept only near the input: on a crease or corner of the
   // input it lies on the feature; far from it (fitted planes of curved parts
-  // meeting at grazing angles) it would cost more distance than it gains.
-  if (!best.allFinite() || (best - x).norm() > 0.004 * diagonal) return x0;
+  // meeting at grazing angles) it would cost more distance than it gains. The
+  // bound is half the tolerance, since moving an anchor moves its chords too.
+  if (!best.allFinite() || (best - x).norm() > 0.5 * tolerance) return x0;
   return {best[0] + faces.origin[0], best[1] + faces.origin[1], best[2] + faces.origin[2]};
 }
 
@@ -265,9 +269,17 @@ std::vector<Index> interior_regions(const Context& c, const std::vector<std::vec
   return region;
 }
 
+// The vertices of each region off its boundary.
+std::vector<std::vector<Index>> interior_vertices(const std::vector<Index>& interior_region, std::size_t regions) {
+  std::vector<std::vector<Index>> vertices(regions);
+  for (std::size_t v = 0; v < interior_region.size(); ++v)
+    if (interior_region[v] >= 0) vertices[interior_region[v]].push_back(Index(v));
+  return vertices;
+}
+
 void color_vertices(const Context& c, const std::vector<Arc>& arcs, const std::vector<bool>& anchor,
-                    const std::vector<Index>& interior_region, const std::vector<bool>& dirty, Coloring& state,
-                    CancelPoller& poller) {
+                    const std::vector<Index>& interior_region, const std::vector<std::vector<Index>>& region_interior,
+                    const std::vector<char>& dirty, Coloring& state) {
   const std::size_t n = c.mesh.positions.size();
   auto& color = state.color;
   auto& distance = state.distance;
@@ -277,16 +289,12 @@ void color_vertices(const Context& c, const std::vector<Arc>& arcs, const std::v
   for (const Arc& arc : arcs)
     if (arc_is_dirty(arc))
       for (Index v : arc.vertices) distance[v] = INFINITY;
-  for (std::size_t v = 0; v < n; ++v)
-    if (interior_region[v] >= 0 && dirty[interior_region[v]]) {
-      // Interior anchors are sources of their own colour.
-      distance[v] = anchor[v] ? 0.0 : INFINITY;
-      color[v] = anchor[v] ? Index(v) : -1;
-    }
 
   // Boundary: each arc vertex takes the nearer of its arc's two anchors by arc length
   // (the arcs between consecutive anchors after subdivision).
+  std::vector<std::vector<const Arc*>> arcs_of(dirty.size());  // the arcs along each region's boundary
   for (const Arc& arc : arcs) {
+    arcs_of[arc.left].push_back(&arc);
     if (!arc_is_dirty(arc)) continue;
     const auto& v = arc.vertices;
     std::size_t i = 0;
@@ -309,32 +317,38 @@ void color_vertices(const Context& c, const std::vector<Arc>& arcs, const std::v
     }
   }
 
-  // Interior: multi-source Dijkstra from the coloured boundary into the dirty regions.
-  using Item = std::pair<double, Index>;
-  std::priority_queue<Item, std::vector<Item>, std::greater<>> queue;
-  for (const Arc& arc : arcs)
-    if (arc_is_dirty(arc))
-      for (Index v : arc.vertices) queue.push({distance[v], v});
-  for (std::size_t v = 0; v < n; ++v)
-    if (interior_region[v] >= 0 && dirty[interior_region[v]] && anchor[v]) queue.push({0.0, Index(v)});
-  while (!queue.empty()) {
-    poller.tick();
-    auto [d, u] = queue.top();
-    queue.pop();
-    if (d > distance[u]) continue;
-    for (Index k = c.adjacency.vertex_start[u]; k < c.adjacency.vertex_start[u + 1]; ++k) {
-      const auto& t = c.mesh.triangles[c.adjacency.vertex_faces[k]];
-      for (Index w : t) {
-        if (w == u || interior_region[w] < 0 || !dirty[interior_region[w]] || distance[w] == 0) continue;
-        double dw = d + norm(sub(c.mesh.positions[w], c.mesh.positions[u]));
-        if (dw < distance[w]) {
-          distance[w] = dw;
-          color[w] = color[u];
-          queue.push({dw, w});
+  // Interior: multi-source Dijkstra from each dirty region's coloured boundary
+  // and interior anchors (sources of their own colour). Regions write disjoint
+  // vertices, so they flood in parallel.
+  tbb::parallel_for(std::size_t(0), dirty.size(), [&](std::size_t r) {
+    if (!dirty[r]) return;
+    using Item = std::pair<double, Index>;
+    std::priority_queue<Item, std::vector<Item>, std::greater<>> queue;
+    for (Index v : region_interior[r]) {
+      distance[v] = anchor[v] ? 0.0 : INFINITY;
+      color[v] = anchor[v] ? v : -1;
+      if (anchor[v]) queue.push({0.0, v});
+    }
+    for (const Arc* arc : arcs_of[r])
+      for (Index v : arc->vertices) queue.push({distance[v], v});
+    while (!queue.empty()) {
+      auto [d, u] = queue.top();
+      queue.pop();
+      if (d > distance[u]) continue;
+      for (Index k = c.adjacency.vertex_start[u]; k < c.adjacency.vertex_start[u + 1]; ++k) {
+        const auto& t = c.mesh.triangles[c.adjacency.vertex_faces[k]];
+        for (Index w : t) {
+          if (w == u || interior_region[w] != Index(r) || distance[w] == 0) continue;
+          double dw = d + norm(sub(c.mesh.positions[w], c.mesh.positions[u]));
+          if (dw < distance[w]) {
+            distance[w] = dw;
+            color[w] = color[u];
+            queue.push({dw, w});
+          }
         }
       }
     }
-  }
+  });
 }
 
 struct RegionPolygon {
@@ -793,31 +807,48 @@ bool unfold_by_flips(const Context& c, const FaceGeometry& faces, Index region,
 // region, the input vertex farthest from the region's triangles becomes an
 // anchor when that distance exceeds the tolerance, so curved regions get
 // interior vertices where the flat triangulation strays from the surface.
-// Regions flagged in `skip` get none. Returns the vertices added in each region.
-std::vector<std::vector<Index>> add_interior_anchors(const Context& c, const std::vector<Index>& interior_region,
+// A vertex is measured against the triangles around the anchors of its own
+// and its neighbours' colours, which cover it. Regions flagged in `skip` get
+// none. Returns the vertices added in each region.
+std::vector<std::vector<Index>> add_interior_anchors(const Context& c, const std::vector<std::vector<Index>>& region_interior,
                                                      const std::vector<Index>& color,
                                                      const std::vector<std::vector<std::array<Index, 3>>>& region_triangles,
-                                                     const std::vector<bool>& skip, double tolerance,
+                                                     const std::vector<char>& skip, double tolerance,
                                                      std::vector<bool>& anchor) {
   const auto& p = c.mesh.positions;
-  std::map<std::pair<Index, Index>, std::pair<double, Index>> worst;  // (anchor, region) -> farthest vertex
-  for (std::size_t v = 0; v < p.size(); ++v) {
-    const Index r = interior_region[v];
-    if (r < 0 || skip[r] || anchor[v] || color[v] < 0) continue;
-    double d = INFINITY;
-    for (const auto& t : region_triangles[r]) {
-      d = std::min(d, distance_to_triangle(p[v], p[t[0]], p[t[1]], p[t[2]]));
-      if (d <= tolerance) break;  // only distances above the tolerance matter
-    }
-    auto& w = worst.try_emplace({color[v], r}, tolerance, Index(-1)).first->second;
-    if (d > w.first) w = {d, Index(v)};
-  }
   std::vector<std::vector<Index>> added(region_triangles.size());
-  for (const auto& [cell, farthest] : worst)
-    if (farthest.second >= 0) {
-      anchor[farthest.second] = true;
-      added[cell.second].push_back(farthest.second);
+  tbb::parallel_for(std::size_t(0), region_triangles.size(), [&](std::size_t r) {
+    if (skip[r]) return;
+    std::unordered_map<Index, std::vector<const std::array<Index, 3>*>> around;  // anchor -> its triangles
+    for (const auto& t : region_triangles[r])
+      for (Index v : t) around[v].push_back(&t);
+    std::map<Index, std::pair<double, Index>> worst;  // anchor -> farthest vertex of its cell
+    std::vector<Index> colours;
+    for (Index v : region_interior[r]) {
+      if (anchor[v] || color[v] < 0) continue;
+      colours.assign(1, color[v]);
+      for (Index k = c.adjacency.vertex_start[v]; k < c.adjacency.vertex_start[v + 1]; ++k)
+        for (Index u : c.mesh.triangles[c.adjacency.vertex_faces[k]])
+          if (color[u] >= 0 && std::find(colours.begin(), colours.end(), color[u]) == colours.end()) colours.push_back(color[u]);
+      double d = INFINITY;
+      for (Index a : colours) {
+        auto it = around.find(a);
+        if (it == around.end()) continue;
+        for (const auto* t : it->second) {
+          d = std::min(d, distance_to_triangle(p[v], p[(*t)[0]], p[(*t)[1]], p[(*t)[2]]));
+          if (d <= tolerance) break;  // only distances above the tolerance matter
+        }
+        if (d <= tolerance) break;
+      }
+      if (!(d > tolerance) || !std::isfinite(d)) continue;
+      auto& w = worst.try_emplace(color[v], tolerance, Index(-1)).first->second;
+      if (d > w.first) w = {d, v};
     }
+    for (const auto& [cell, farthest] : worst)
+      if (farthest.second >= 0) added[r].push_back(farthest.second);
+  });
+  for (const auto& vertices : added)
+    for (Index v : vertices) anchor[v] = true;
   return added;
 }
 
@@ -866,7 +897,6 @@ std::vector<std::vector<std::array<Index, 3>>> triangulate_regions(
     const Context& c, const FaceGeometry& faces, const Partition& partition,
     const std::vector<std::vector<HalfEdge>>& loops, double tolerance, double diagonal, std::vector<bool>& anchor,
     Meshing& result, Progress& progress) {
-  CancelPoller poller(progress);
   const std::size_t regions = partition.proxies.size();
   std::vector<std::vector<Index>> region_faces(regions);
   for (std::size_t f = 0; f < c.label.size(); ++f) region_faces[c.label[f]].push_back(Index(f));
@@ -882,46 +912,47 @@ std::vector<std::vector<std::array<Index, 3>>> triangulate_regions(
 
   std::vector<std::vector<std::array<Index, 3>>> region_triangles(regions);
   std::vector<RegionPolygon> polygons;
+  const std::vector<std::vector<Index>> region_interior = interior_vertices(interior_region, regions);
   Coloring coloring;
-  std::vector<bool> dirty(regions, true), failing(regions, false), clipped(regions, false);
+  // Flags per region, as char: regions are processed in parallel.
+  std::vector<char> dirty(regions, 1), failing(regions, 0), clipped(regions, 0);
   std::vector<Index> fold_face(regions, -1);  // where a failing region's flooding folds
   std::vector<std::vector<Index>> interior_added(regions);  // in the last round, per region
-  std::vector<bool> no_more_interior(regions, false);
-  std::vector<bool> interior_unchecked(regions, true);  // recoloured since its last interior check
+  std::vector<char> no_more_interior(regions, 0);
+  std::vector<char> interior_unchecked(regions, 1);  // recoloured since its last interior check
   int refinement_rounds = 0, interior_rounds = 0;
   for (int round = 0;; ++round) {
+    progress.check_cancelled();
     std::vector<Arc> arcs = split_into_arcs(c, loops, anchor);
     polygons = region_polygons(c, loops, anchor, regions);
     progress.report("flooding", 0.3 + 0.6 * std::min(1.0, round / double(2 * (kRefinementRounds + kInteriorRounds))));
-    color_vertices(c, arcs, anchor, interior_region, dirty, coloring, poller);
-    bool any_failing = false;
-    for (std::size_t r = 0; r < regions; ++r) {
-      if (dirty[r]) {
-        interior_unchecked[r] = true;
-        std::vector<Index> source_face;
-        region_triangles[r] = extract_triangles(c, coloring.color, region_faces[r], source_face);
-        failing[r] = !polygons[r].loops.empty() &&
-                     (!closes_polygon(region_triangles[r], polygons[r]) ||
-                      !unfold_by_flips(c, faces, Index(r), region_triangles[r], source_face, diagonal, fold_face[r]));
-        clipped[r] = false;
-        if (failing[r] && flat[r]) {
-          // A flat region is ear-clipped as it is (no extra vertices) when that
-          // gives a valid polygon; curved ones get more anchors instead.
-          auto triangles = clip_region(c.mesh, polygons[r], partition.proxies[r].normal);
-          if (closes_polygon(triangles, polygons[r]) && faces_plane(c.mesh, triangles, partition.proxies[r].normal, diagonal)) {
-            region_triangles[r] = std::move(triangles);
-            failing[r] = false;
-            clipped[r] = true;
-          }
+    color_vertices(c, arcs, anchor, interior_region, region_interior, dirty, coloring);
+    tbb::parallel_for(std::size_t(0), regions, [&](std::size_t r) {
+      if (!dirty[r]) return;
+      interior_unchecked[r] = 1;
+      std::vector<Index> source_face;
+      region_triangles[r] = extract_triangles(c, coloring.color, region_faces[r], source_face);
+      failing[r] = !polygons[r].loops.empty() &&
+                   (!closes_polygon(region_triangles[r], polygons[r]) ||
+                    !unfold_by_flips(c, faces, Index(r), region_triangles[r], source_face, diagonal, fold_face[r]));
+      clipped[r] = 0;
+      if (failing[r] && flat[r]) {
+        // A flat region is ear-clipped as it is (no extra vertices) when that
+        // gives a valid polygon; curved ones get more anchors instead.
+        auto triangles = clip_region(c.mesh, polygons[r], partition.proxies[r].normal);
+        if (closes_polygon(triangles, polygons[r]) && faces_plane(c.mesh, triangles, partition.proxies[r].normal, diagonal)) {
+          region_triangles[r] = std::move(triangles);
+          failing[r] = 0;
+          clipped[r] = 1;
         }
       }
-      any_failing = any_failing || failing[r];
-    }
-    std::vector<bool> changed(regions, false);
+    });
+    const bool any_failing = std::count(failing.begin(), failing.end(), 1) > 0;
+    std::vector<char> changed(regions, 0);
     bool any_change = false;
     auto mark = [&](Index r) {
       if (r == kBorder) return;
-      changed[r] = true;
+      changed[r] = 1;
       any_change = true;
     };
 
@@ -931,7 +962,7 @@ std::vector<std::vector<std::array<Index, 3>>> triangulate_regions(
       if (dirty[r] && failing[r] && !interior_added[r].empty()) {
         for (Index v : interior_added[r]) anchor[v] = false;
         result.interior_anchors -= interior_added[r].size();
-        no_more_interior[r] = true;
+        no_more_interior[r] = 1;
         mark(Index(r));
       }
       interior_added[r].clear();
@@ -985,10 +1016,10 @@ std::vector<std::vector<std::array<Index, 3>>> triangulate_regions(
     }
     if (!any_change && interior_rounds < kInteriorRounds) {
       ++interior_rounds;
-      std::vector<bool> skip(regions);
+      std::vector<char> skip(regions);
       for (std::size_t r = 0; r < regions; ++r) skip[r] = !interior_unchecked[r] || failing[r] || no_more_interior[r];
-      interior_added = add_interior_anchors(c, interior_region, coloring.color, region_triangles, skip, tolerance, anchor);
-      std::fill(interior_unchecked.begin(), interior_unchecked.end(), false);
+      interior_added = add_interior_anchors(c, region_interior, coloring.color, region_triangles, skip, tolerance, anchor);
+      std::fill(interior_unchecked.begin(), interior_unchecked.end(), 0);
       for (std::size_t r = 0; r < regions; ++r)
         if (!interior_added[r].empty()) {
           result.interior_anchors += interior_added[r].size();
@@ -1004,8 +1035,8 @@ std::vector<std::vector<std::array<Index, 3>>> triangulate_regions(
 
   for (std::size_t r = 0; r < regions; ++r)
     if (failing[r]) region_triangles[r] = clip_region(c.mesh, polygons[r], partition.proxies[r].normal);
-  result.regions_fallback = std::size_t(std::count(failing.begin(), failing.end(), true)) +
-                            std::size_t(std::count(clipped.begin(), clipped.end(), true));
+  result.regions_fallback = std::size_t(std::count(failing.begin(), failing.end(), 1)) +
+                            std::size_t(std::count(clipped.begin(), clipped.end(), 1));
   return region_triangles;
 }
 
@@ -1040,7 +1071,7 @@ Meshing mesh_proxies(const TriangleMesh& mesh, const TriangleAdjacency& adjacenc
           output_index[v] = Index(triangles.positions.size());
           triangles.positions.push_back(options.anchor_placement == MeshingOptions::AnchorPlacement::InputVertex
                                             ? mesh.positions[v]
-                                            : anchor_position(c, partition, faces, v, diagonal, options.feature_angle_degrees * 3.14159265358979 / 180));
+                                            : anchor_position(c, partition, faces, v, tolerance, options.feature_angle_degrees * 3.14159265358979 / 180));
           result.anchor_vertex.push_back(v);
         }
         ids[i] = output_index[v];
