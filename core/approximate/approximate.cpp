@@ -1,5 +1,6 @@
 #include "approximate/approximate.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include "common/error.h"
@@ -41,6 +42,51 @@ void check_mesh(const TriangleMesh& mesh) {
   require_manifold_input(mesh);
 }
 
+// A linear scan that accepts only meshes the full validation accepts (its
+// area threshold uses the bounding box of all vertices, which is no smaller
+// than that of the used ones). The full validation, with its precise error
+// for the first bad element, runs only when this scan finds something.
+bool passes_quick_checks(const TriangleMesh& mesh, const TriangleAdjacency& adjacency) {
+  if (adjacency.non_manifold_edges > 0) return false;
+  const double min_twice_area = 2e-14 * std::pow(bounding_box_diagonal(mesh.positions), 2);
+  for (const auto& t : mesh.triangles) {
+    if (t[0] == t[1] || t[1] == t[2] || t[0] == t[2]) return false;
+    const auto& p = mesh.positions;
+    if (!(norm(cross(sub(p[t[1]], p[t[0]]), sub(p[t[2]], p[t[0]]))) >= min_twice_area)) return false;
+  }
+  // Every vertex's faces form one fan: a walk across the edges at the vertex
+  // reaches them all.
+  std::vector<Index> fan, stack;
+  for (std::size_t v = 0; v + 1 < adjacency.vertex_start.size(); ++v) {
+    Index first = adjacency.vertex_start[v], last = adjacency.vertex_start[v + 1];
+    if (first == last) continue;
+    fan.assign(1, adjacency.vertex_faces[first]);
+    stack.assign(1, adjacency.vertex_faces[first]);
+    while (!stack.empty()) {
+      Index f = stack.back();
+      stack.pop_back();
+      for (int i = 0; i < 3; ++i) {
+        const auto& t = mesh.triangles[f];
+        if (t[i] != Index(v) && t[(i + 1) % 3] != Index(v)) continue;  // the edge opposite v
+        Index g = adjacency.neighbor[f][i];
+        if (g >= 0 && std::find(fan.begin(), fan.end(), g) == fan.end()) {
+          fan.push_back(g);
+          stack.push_back(g);
+        }
+      }
+    }
+    if (Index(fan.size()) != last - first) return false;
+  }
+  return true;
+}
+
+bool indices_in_range(const TriangleMesh& mesh) {
+  for (const auto& t : mesh.triangles)
+    for (Index v : t)
+      if (v < 0 || std::size_t(v) >= mesh.positions.size()) return false;
+  return true;
+}
+
 }  // namespace
 
 std::size_t check_input(const TriangleMesh& mesh, const PartitionOptions& options) {
@@ -53,8 +99,9 @@ std::size_t check_input(const TriangleMesh& mesh, const PartitionOptions& option
 
 Approximation approximate(const TriangleMesh& mesh, const ApproximateOptions& options, Progress& progress) {
   progress.report("validate", 0.0);
-  check_mesh(mesh);
+  if (mesh.triangles.empty() || !indices_in_range(mesh)) check_mesh(mesh);  // throws
   TriangleAdjacency adjacency = build_adjacency(mesh);
+  if (!passes_quick_checks(mesh, adjacency)) check_mesh(mesh);  // throws for the first bad element
   std::vector<Index> component;
   Approximation result;
   result.components = face_components(adjacency, component);

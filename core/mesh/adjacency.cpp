@@ -10,30 +10,42 @@ TriangleAdjacency build_adjacency(const TriangleMesh& mesh) {
   TriangleAdjacency a;
   a.neighbor.assign(face_count, {-1, -1, -1});
 
-  // Sort half-edges by undirected key; pairs of exactly two are neighbours.
+  // Half-edges bucketed by their smaller vertex (a counting sort, O(N)); within
+  // a bucket, the ones with the same larger vertex are one edge, and an edge of
+  // exactly two faces makes them neighbours.
   struct HalfEdge {
-    std::uint64_t key;
+    Index other;  // the larger vertex
     Index face;
     std::int8_t side;
   };
-  std::vector<HalfEdge> half_edges;
-  half_edges.reserve(face_count * 3);
-  for (std::size_t f = 0; f < face_count; ++f)
-    for (int i = 0; i < 3; ++i) {
-      auto u = std::uint32_t(mesh.triangles[f][i]), v = std::uint32_t(mesh.triangles[f][(i + 1) % 3]);
-      std::uint64_t key = (std::uint64_t(std::min(u, v)) << 32) | std::max(u, v);
-      half_edges.push_back({key, Index(f), std::int8_t(i)});
+  const std::size_t vertex_count = mesh.positions.size();
+  std::vector<Index> start(vertex_count + 1, 0);
+  for (const auto& t : mesh.triangles)
+    for (int i = 0; i < 3; ++i) ++start[std::min(t[i], t[(i + 1) % 3]) + 1];
+  for (std::size_t v = 0; v < vertex_count; ++v) start[v + 1] += start[v];
+  std::vector<HalfEdge> half_edges(face_count * 3);
+  {
+    std::vector<Index> fill(start.begin(), start.end() - 1);
+    for (std::size_t f = 0; f < face_count; ++f)
+      for (int i = 0; i < 3; ++i) {
+        Index u = mesh.triangles[f][i], v = mesh.triangles[f][(i + 1) % 3];
+        half_edges[fill[std::min(u, v)]++] = {std::max(u, v), Index(f), std::int8_t(i)};
+      }
+  }
+  for (std::size_t v = 0; v < vertex_count; ++v) {
+    auto first = half_edges.begin() + start[v], last = half_edges.begin() + start[v + 1];
+    std::sort(first, last, [](const HalfEdge& x, const HalfEdge& y) { return x.other < y.other; });
+    for (auto i = first; i != last;) {
+      auto j = i;
+      while (j != last && j->other == i->other) ++j;
+      if (j - i == 2) {
+        a.neighbor[i->face][i->side] = (i + 1)->face;
+        a.neighbor[(i + 1)->face][(i + 1)->side] = i->face;
+      } else if (j - i > 2) {
+        ++a.non_manifold_edges;
+      }
+      i = j;
     }
-  std::sort(half_edges.begin(), half_edges.end(),
-            [](const HalfEdge& x, const HalfEdge& y) { return x.key < y.key; });
-  for (std::size_t i = 0; i < half_edges.size();) {
-    std::size_t j = i;
-    while (j < half_edges.size() && half_edges[j].key == half_edges[i].key) ++j;
-    if (j - i == 2) {
-      a.neighbor[half_edges[i].face][half_edges[i].side] = half_edges[i + 1].face;
-      a.neighbor[half_edges[i + 1].face][half_edges[i + 1].side] = half_edges[i].face;
-    }
-    i = j;
   }
 
   a.vertex_start.assign(mesh.positions.size() + 1, 0);

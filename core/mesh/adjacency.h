@@ -14,6 +14,7 @@ struct TriangleAdjacency {
   // For each vertex, the faces using it: faces[vertex_start[v] .. vertex_start[v+1]).
   std::vector<Index> vertex_start;
   std::vector<Index> vertex_faces;
+  std::size_t non_manifold_edges = 0;  // edges of three or more faces
 };
 
 TriangleAdjacency build_adjacency(const TriangleMesh& mesh);
