@@ -1,8 +1,8 @@
 #include "approximate/meshing.h"
+#include "common/parallel.h"
 #include "mesh/vector_math.h"
 
 #include <Eigen/Dense>
-#include <tbb/parallel_for.h>
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -320,7 +320,7 @@ void color_vertices(const Context& c, const std::vector<Arc>& arcs, const std::v
   // Interior: multi-source Dijkstra from each dirty region's coloured boundary
   // and interior anchors (sources of their own colour). Regions write disjoint
   // vertices, so they flood in parallel.
-  tbb::parallel_for(std::size_t(0), dirty.size(), [&](std::size_t r) {
+  parallel_for_if(c.label.size() >= kParallelFaces, dirty.size(), [&](std::size_t r) {
     if (!dirty[r]) return;
     using Item = std::pair<double, Index>;
     std::priority_queue<Item, std::vector<Item>, std::greater<>> queue;
@@ -629,66 +629,6 @@ Index interior_vertex_near(const TriangleMesh& mesh, const std::vector<Index>& l
   return best;
 }
 
-// Two regions may both triangulate with a diagonal between the same two anchors,
-// which makes that edge non-manifold. Such a diagonal is flipped inside one of
-// the regions when the flip folds nothing and creates no other shared edge, or
-// else split at an interior vertex of the region.
-std::size_t flip_shared_diagonals(const TriangleMesh& mesh, const Partition& partition,
-                                  std::vector<std::vector<std::array<Index, 3>>>& region_triangles) {
-  using Edge = std::pair<Index, Index>;
-  std::map<Edge, int> uses;
-  for (const auto& triangles : region_triangles)
-    for (const auto& t : triangles)
-      for (int i = 0; i < 3; ++i) ++uses[std::minmax(t[i], t[(i + 1) % 3])];
-  auto faces_up = [&](const std::array<Index, 3>& t, const Vector3& normal) {
-    return dot(cross(sub(mesh.positions[t[1]], mesh.positions[t[0]]), sub(mesh.positions[t[2]], mesh.positions[t[0]])),
-               normal) > 0;
-  };
-  std::size_t flips = 0;
-  for (std::size_t r = 0; r < region_triangles.size(); ++r) {
-    auto& triangles = region_triangles[r];
-    for (std::size_t i = 0; i < triangles.size(); ++i)
-      for (int side = 0; side < 3; ++side) {
-        Index u = triangles[i][side], v = triangles[i][(side + 1) % 3], a = triangles[i][(side + 2) % 3];
-        if (uses[std::minmax(u, v)] <= 2) continue;
-        // The region's other triangle on (u, v) runs v -> u.
-        for (std::size_t j = 0; j < triangles.size(); ++j) {
-          if (j == i) continue;
-          int k = 0;
-          while (k < 3 && !(triangles[j][k] == v && triangles[j][(k + 1) % 3] == u)) ++k;
-          if (k == 3) continue;
-          Index b = triangles[j][(k + 2) % 3];
-          std::array<Index, 3> first{a, u, b}, second{b, v, a};
-          const Vector3& normal = partition.proxies[r].normal;
-          if (a != b && uses[std::minmax(a, b)] == 0 && faces_up(first, normal) && faces_up(second, normal)) {
-            uses[std::minmax(u, v)] -= 2;
-            uses[std::minmax(a, b)] += 2;
-            triangles[i] = first;
-            triangles[j] = second;
-            ++flips;
-            break;
-          }
-          // No flip: split the diagonal at the region's input vertex nearest its middle.
-          Index m = interior_vertex_near(mesh, partition.face_label, Index(r), u, v);
-          if (m < 0 || m == a || m == b) break;
-          std::array<Index, 3> pieces[4] = {{u, m, a}, {m, v, a}, {v, m, b}, {m, u, b}};
-          bool fine = true;
-          for (const auto& t : pieces) fine = fine && faces_up(t, normal);
-          if (!fine) break;
-          uses[std::minmax(u, v)] -= 2;
-          for (const auto& t : pieces)
-            for (int e = 0; e < 3; ++e) ++uses[std::minmax(t[e], t[(e + 1) % 3])];
-          triangles[i] = pieces[0];
-          triangles[j] = pieces[2];
-          triangles.push_back(pieces[1]);
-          triangles.push_back(pieces[3]);
-          ++flips;
-          break;
-        }
-      }
-  }
-  return flips;
-}
 
 }  // namespace
 
@@ -740,7 +680,7 @@ constexpr double kDegenerateArea = 1e-12;
 // The surface normal a region's output triangle is compared with.
 Vector3 surface_normal(const Context& c, const FaceGeometry& faces, Index region, const std::array<Index, 3>& t,
                        Index source_face) {
-  Vector3 reference = faces.normal[source_face];
+  Vector3 reference = source_face >= 0 ? faces.normal[source_face] : Vector3{0, 0, 0};
   for (Index v : t) {
     Vector3 n{0, 0, 0};
     for (Index k = c.adjacency.vertex_start[v]; k < c.adjacency.vertex_start[v + 1]; ++k) {
@@ -759,6 +699,64 @@ bool folded(const Context& c, const FaceGeometry& faces, Index region, const std
   Vector3 n = cross(sub(p[t[1]], p[t[0]]), sub(p[t[2]], p[t[0]]));
   // n is twice the area: a sliver of three nearly collinear anchors fails too.
   return !(dot(n, surface_normal(c, faces, region, t, source_face)) > kDegenerateArea * diagonal * diagonal);
+}
+
+// Two regions may both triangulate with a diagonal between the same two anchors,
+// which makes that edge non-manifold. Such a diagonal is flipped inside one of
+// the regions when the flip folds nothing and creates no other shared edge, or
+// else split at an interior vertex of the region.
+std::size_t flip_shared_diagonals(const Context& c, const FaceGeometry& faces, double diagonal,
+                                  std::vector<std::vector<std::array<Index, 3>>>& region_triangles) {
+  const TriangleMesh& mesh = c.mesh;
+  using Edge = std::pair<Index, Index>;
+  std::map<Edge, int> uses;
+  for (const auto& triangles : region_triangles)
+    for (const auto& t : triangles)
+      for (int i = 0; i < 3; ++i) ++uses[std::minmax(t[i], t[(i + 1) % 3])];
+  auto faces_up = [&](const std::array<Index, 3>& t, Index region) { return !folded(c, faces, region, t, -1, diagonal); };
+  std::size_t flips = 0;
+  for (std::size_t r = 0; r < region_triangles.size(); ++r) {
+    auto& triangles = region_triangles[r];
+    for (std::size_t i = 0; i < triangles.size(); ++i)
+      for (int side = 0; side < 3; ++side) {
+        Index u = triangles[i][side], v = triangles[i][(side + 1) % 3], a = triangles[i][(side + 2) % 3];
+        if (uses[std::minmax(u, v)] <= 2) continue;
+        // The region's other triangle on (u, v) runs v -> u.
+        for (std::size_t j = 0; j < triangles.size(); ++j) {
+          if (j == i) continue;
+          int k = 0;
+          while (k < 3 && !(triangles[j][k] == v && triangles[j][(k + 1) % 3] == u)) ++k;
+          if (k == 3) continue;
+          Index b = triangles[j][(k + 2) % 3];
+          std::array<Index, 3> first{a, u, b}, second{b, v, a};
+          if (a != b && uses[std::minmax(a, b)] == 0 && faces_up(first, Index(r)) && faces_up(second, Index(r))) {
+            uses[std::minmax(u, v)] -= 2;
+            uses[std::minmax(a, b)] += 2;
+            triangles[i] = first;
+            triangles[j] = second;
+            ++flips;
+            break;
+          }
+          // No flip: split the diagonal at the region's input vertex nearest its middle.
+          Index m = interior_vertex_near(mesh, c.label, Index(r), u, v);
+          if (m < 0 || m == a || m == b) break;
+          std::array<Index, 3> pieces[4] = {{u, m, a}, {m, v, a}, {v, m, b}, {m, u, b}};
+          bool fine = true;
+          for (const auto& t : pieces) fine = fine && faces_up(t, Index(r));
+          if (!fine) break;
+          uses[std::minmax(u, v)] -= 2;
+          for (const auto& t : pieces)
+            for (int e = 0; e < 3; ++e) ++uses[std::minmax(t[e], t[(e + 1) % 3])];
+          triangles[i] = pieces[0];
+          triangles[j] = pieces[2];
+          triangles.push_back(pieces[1]);
+          triangles.push_back(pieces[3]);
+          ++flips;
+          break;
+        }
+      }
+  }
+  return flips;
 }
 
 // Flips interior edges of folded triangles while a flip unfolds both new
@@ -817,7 +815,7 @@ std::vector<std::vector<Index>> add_interior_anchors(const Context& c, const std
                                                      std::vector<bool>& anchor) {
   const auto& p = c.mesh.positions;
   std::vector<std::vector<Index>> added(region_triangles.size());
-  tbb::parallel_for(std::size_t(0), region_triangles.size(), [&](std::size_t r) {
+  parallel_for_if(c.label.size() >= kParallelFaces, region_triangles.size(), [&](std::size_t r) {
     if (skip[r]) return;
     std::unordered_map<Index, std::vector<const std::array<Index, 3>*>> around;  // anchor -> its triangles
     for (const auto& t : region_triangles[r])
@@ -927,7 +925,7 @@ std::vector<std::vector<std::array<Index, 3>>> triangulate_regions(
     polygons = region_polygons(c, loops, anchor, regions);
     progress.report("flooding", 0.3 + 0.6 * std::min(1.0, round / double(2 * (kRefinementRounds + kInteriorRounds))));
     color_vertices(c, arcs, anchor, interior_region, region_interior, dirty, coloring);
-    tbb::parallel_for(std::size_t(0), regions, [&](std::size_t r) {
+    parallel_for_if(c.label.size() >= kParallelFaces, regions, [&](std::size_t r) {
       if (!dirty[r]) return;
       interior_unchecked[r] = 1;
       std::vector<Index> source_face;
@@ -1057,7 +1055,7 @@ Meshing mesh_proxies(const TriangleMesh& mesh, const TriangleAdjacency& adjacenc
   std::vector<std::vector<std::array<Index, 3>>> region_triangles =
       triangulate_regions(c, faces, partition, loops, tolerance, diagonal, anchor, result, progress);
 
-  flip_shared_diagonals(mesh, partition, region_triangles);
+  flip_shared_diagonals(c, faces, diagonal, region_triangles);
 
   // Output vertices: the anchors, at their optimal positions.
   std::vector<Index> output_index(mesh.positions.size(), -1);
