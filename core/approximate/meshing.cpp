@@ -883,6 +883,16 @@ bool faces_plane(const TriangleMesh& mesh, const std::vector<std::array<Index, 3
   return true;
 }
 
+// sqrt(∫ d(x, proxy plane)² dA / area) over the partition.
+double rms_distance_to_proxies(const FaceGeometry& faces, const Partition& partition) {
+  double error = 0, area = 0;
+  for (std::size_t f = 0; f < faces.area.size(); ++f) {
+    error += face_error(faces, Index(f), partition.proxies[partition.face_label[f]], Metric::L2);
+    area += faces.area[f];
+  }
+  return area > 0 ? std::sqrt(error / area) : 0.0;
+}
+
 // The regions' triangles, by rounds of flooding. The flooding triangulates a
 // region only when its anchors are dense enough for the region's shape: where
 // it fails (a hole or a fold that edge flips cannot undo), the curved arcs
@@ -1047,11 +1057,15 @@ Meshing mesh_proxies(const TriangleMesh& mesh, const TriangleAdjacency& adjacenc
   auto loops = boundary_loops(c);
   complete_loop_anchors(c, loops, anchor);
   const double diagonal = bounding_box_diagonal(mesh.positions);
-  const double tolerance = options.chord_tolerance * diagonal;
+  const double relative_tolerance =
+      options.chord_tolerance ? *options.chord_tolerance
+                              : std::clamp(0.5 * rms_distance_to_proxies(faces, partition) / diagonal, 1e-5, 0.01);
+  const double tolerance = relative_tolerance * diagonal;
   subdivide_chords(c, split_into_arcs(c, loops, anchor), tolerance, anchor);
   progress.check_cancelled();
 
   Meshing result;
+  result.tolerance = relative_tolerance;
   std::vector<std::vector<std::array<Index, 3>>> region_triangles =
       triangulate_regions(c, faces, partition, loops, tolerance, diagonal, anchor, result, progress);
 

@@ -3,6 +3,7 @@
 // regions (or a region and the border) meet, recursive chord subdivision of the
 // boundary arcs, a discrete constrained Delaunay triangulation by multi-source
 // Dijkstra flooding, and optional merging into quads and convex polygons.
+#include <optional>
 #include <vector>
 
 #include "approximate/partition.h"
@@ -12,9 +13,13 @@
 namespace varimesh::approximate {
 
 struct MeshingOptions {
-  // A boundary arc is split at its farthest vertex while that vertex is farther
-  // from the chord than chord_tolerance × the bounding-box diagonal.
-  double chord_tolerance = 0.01;
+  // The distance, as a fraction of the bounding-box diagonal, the output may
+  // stray from the input: boundary arcs are split at their farthest vertex
+  // while it is farther from the chord, and regions get interior anchors where
+  // the surface is farther from their triangles. Unset: the partition's own
+  // RMS distance to its proxy planes (so the meshing is as faithful as the
+  // proxies are), within [1e-5, 0.01].
+  std::optional<double> chord_tolerance;
   bool polygons = false;  // merge triangles into quads, then convex polygons
   // Anchor positions: the point nearest the incident proxy planes (sharp CAD
   // corners), or the input vertex itself (stays on the surface).
@@ -26,6 +31,7 @@ struct MeshingOptions {
 };
 
 struct Meshing {
+  double tolerance = 0;                 // the distance used, as a fraction of the diagonal
   PolygonMesh mesh;                     // face_labels: the region of each output face
   std::vector<Index> anchor_vertex;     // input vertex of each output vertex
   std::size_t interior_anchors = 0;     // anchors inside regions, where the surface strays from the triangles

@@ -35,7 +35,7 @@ va::ApproximateOptions options_from(const json& params, std::size_t face_count) 
   o.partition.convergence = params.value("convergence", 1e-4);
   o.partition.teleportation = params.value("teleportation", true);
   o.partition.teleport_interval = params.value("teleport_interval", 5);
-  o.meshing.chord_tolerance = params.value("chord_tolerance", 0.01);
+  if (params.contains("chord_tolerance")) o.meshing.chord_tolerance = params["chord_tolerance"].get<double>();
   std::string output = params.value("output", "triangles");
   o.meshing.polygons = output == "polygons";
   o.build_mesh = output == "triangles" || output == "polygons";
@@ -91,6 +91,8 @@ JobKind approximate_kind() {
     if (result.meshing) {
       const PolygonMesh& output = result.meshing->mesh;
       s["regions_ear_clipped"] = result.meshing->regions_fallback;
+      s["chord_tolerance"] = result.meshing->tolerance;
+      s["interior_anchors"] = result.meshing->interior_anchors;
       ProgressRange statistics_progress(progress, 0.85, 0.9);
       s["output"] = to_json(surface_statistics(output, {}, statistics_progress));
       if (params.value("distances", true)) {

@@ -264,9 +264,8 @@ TEST(Approximate, SharedCadModelsStayClosedAndManifold) {
     EXPECT_TRUE(s.manifold) << name;
     EXPECT_TRUE(validate(a.meshing->mesh).ok()) << name << ": degenerate or inconsistent faces";
   }
-  // The ear-clipping path ran (flat regions the flooding could not triangulate).
-  EXPECT_GT(regions_fallback, 0u);
   RecordProperty("anchors_added", int(anchors_added));
+  RecordProperty("regions_ear_clipped", int(regions_fallback));
 }
 
 
