@@ -437,7 +437,9 @@ Partition partition_mesh(const FaceGeometry& faces, const TriangleAdjacency& adj
     std::size_t before = s.proxies.size();
     reflood(s, insert_proxies(s, batch), poller);
     if (s.proxies.size() == before) break;  // nothing left to split
-    for (int relaxation = 0; relaxation < options.seeding_relaxations; ++relaxation) {
+    // The last round settles longer: its partition is what Lloyd starts from.
+    const int relaxations = options.seeding_relaxations * (target_reached() ? 3 : 1);
+    for (int relaxation = 0; relaxation < relaxations; ++relaxation) {
       double previous = s.energy;
       reflood(s, best_seeds(s), poller);
       if (!(s.energy < previous * (1 - 1e-3))) break;
