@@ -867,6 +867,58 @@ std::pair<Index, double> farthest_from_chord(const TriangleMesh& mesh, const std
   return worst;
 }
 
+// Anchors that help the failing regions' flooding: the farthest vertex of
+// each of their curved arcs, the corner of the input face where a region's
+// flooding folds that is farthest from its anchor, and each failing region's
+// deepest point. More sites make the flooding's dual a valid triangulation.
+// `mark(r)` flags the regions that must be flooded again.
+template <typename Mark>
+void add_refinement_anchors(const Context& c, const std::vector<Arc>& arcs, const std::vector<Index>& interior_region,
+                            const Coloring& coloring, const std::vector<char>& failing,
+                            const std::vector<Index>& fold_face, double diagonal, std::vector<bool>& anchor,
+                            Meshing& result, Mark&& mark) {
+  auto refine = [&](Index r) { return r != kBorder && failing[r]; };
+  auto add = [&](Index v) {
+    anchor[v] = true;
+    ++result.anchors_added;
+  };
+  for (const Arc& arc : arcs)
+    if (arc.vertices.size() > 2 && (refine(arc.left) || refine(arc.right))) {
+      // A straight arc is left alone: splitting it would only make degenerate triangles.
+      auto [vertex, deviation] = farthest_from_chord(c.mesh, arc.vertices);
+      if (deviation <= kStraight * diagonal || anchor[vertex]) continue;
+      add(vertex);
+      mark(arc.left);
+      mark(arc.right);
+    }
+  for (std::size_t r = 0; r < failing.size(); ++r) {
+    if (!refine(Index(r)) || fold_face[r] < 0) continue;
+    Index best = -1;
+    for (Index v : c.mesh.triangles[fold_face[r]])
+      if (!anchor[v] && (best < 0 || coloring.distance[v] > coloring.distance[best])) best = v;
+    if (best < 0) continue;
+    add(best);
+    if (interior_region[best] >= 0) {
+      mark(Index(r));
+    } else {  // on an arc: every region around it changes
+      for (Index k = c.adjacency.vertex_start[best]; k < c.adjacency.vertex_start[best + 1]; ++k)
+        mark(c.label[c.adjacency.vertex_faces[k]]);
+    }
+  }
+  std::vector<std::pair<double, Index>> deepest(failing.size(), {0.0, -1});
+  for (std::size_t v = 0; v < interior_region.size(); ++v) {
+    Index r = interior_region[v];
+    if (r >= 0 && refine(r) && !anchor[v] && std::isfinite(coloring.distance[v]) &&
+        coloring.distance[v] > deepest[r].first)
+      deepest[r] = {coloring.distance[v], Index(v)};
+  }
+  for (std::size_t r = 0; r < failing.size(); ++r)
+    if (deepest[r].second >= 0) {
+      add(deepest[r].second);
+      mark(Index(r));
+    }
+}
+
 // Ear clipping of a region's anchor loops (its holes bridged to the outer loop).
 std::vector<std::array<Index, 3>> clip_region(const TriangleMesh& mesh, const RegionPolygon& polygon, const Vector3& normal) {
   const auto& loops = polygon.loops;
@@ -975,52 +1027,9 @@ std::vector<std::vector<std::array<Index, 3>>> triangulate_regions(
       }
       interior_added[r].clear();
     }
-    auto refine = [&](Index r) { return r != kBorder && failing[r]; };
     if (!any_change && any_failing && refinement_rounds < kRefinementRounds) {
       ++refinement_rounds;
-      for (const Arc& arc : arcs)
-        if (arc.vertices.size() > 2 && (refine(arc.left) || refine(arc.right))) {
-          // At the vertex farthest from the chord; a straight arc is left alone,
-          // since splitting it would only make degenerate triangles.
-          auto [vertex, deviation] = farthest_from_chord(c.mesh, arc.vertices);
-          if (deviation <= kStraight * diagonal || anchor[vertex]) continue;
-          anchor[vertex] = true;
-          ++result.anchors_added;
-          mark(arc.left);
-          mark(arc.right);
-        }
-      // ... and, where the flooding folds, the corner of the folding input
-      // face farthest from its anchor; elsewhere each failing region's point
-      // farthest from its anchors: more sites make the flooding's dual a
-      // valid triangulation.
-      for (std::size_t r = 0; r < regions; ++r) {
-        if (!refine(Index(r)) || fold_face[r] < 0) continue;
-        Index best = -1;
-        for (Index v : c.mesh.triangles[fold_face[r]])
-          if (!anchor[v] && (best < 0 || coloring.distance[v] > coloring.distance[best])) best = v;
-        if (best < 0) continue;
-        anchor[best] = true;
-        ++result.anchors_added;
-        if (interior_region[best] >= 0) {
-          mark(Index(r));
-        } else {
-          for (Index k = c.adjacency.vertex_start[best]; k < c.adjacency.vertex_start[best + 1]; ++k)
-            mark(c.label[c.adjacency.vertex_faces[k]]);
-        }
-      }
-      std::vector<std::pair<double, Index>> deepest(regions, {0.0, -1});
-      for (std::size_t v = 0; v < interior_region.size(); ++v) {
-        Index r = interior_region[v];
-        if (r >= 0 && refine(r) && !anchor[v] && coloring.distance[v] > deepest[r].first &&
-            std::isfinite(coloring.distance[v]))
-          deepest[r] = {coloring.distance[v], Index(v)};
-      }
-      for (std::size_t r = 0; r < regions; ++r)
-        if (deepest[r].second >= 0) {
-          anchor[deepest[r].second] = true;
-          ++result.anchors_added;
-          mark(Index(r));
-        }
+      add_refinement_anchors(c, arcs, interior_region, coloring, failing, fold_face, diagonal, anchor, result, mark);
     }
     if (!any_change && interior_rounds < kInteriorRounds) {
       ++interior_rounds;
