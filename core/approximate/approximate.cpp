@@ -56,11 +56,13 @@ bool passes_quick_checks(const TriangleMesh& mesh, const TriangleAdjacency& adja
   }
   // Every vertex's faces form one fan: a walk across the edges at the vertex
   // reaches them all.
-  std::vector<Index> fan, stack;
+  std::vector<Index> stack;
+  std::vector<Index> reached_from(mesh.triangles.size(), -1);  // the vertex whose fan last reached each face
   for (std::size_t v = 0; v + 1 < adjacency.vertex_start.size(); ++v) {
     Index first = adjacency.vertex_start[v], last = adjacency.vertex_start[v + 1];
     if (first == last) continue;
-    fan.assign(1, adjacency.vertex_faces[first]);
+    Index reached = 1;
+    reached_from[adjacency.vertex_faces[first]] = Index(v);
     stack.assign(1, adjacency.vertex_faces[first]);
     while (!stack.empty()) {
       Index f = stack.back();
@@ -69,13 +71,14 @@ bool passes_quick_checks(const TriangleMesh& mesh, const TriangleAdjacency& adja
         const auto& t = mesh.triangles[f];
         if (t[i] != Index(v) && t[(i + 1) % 3] != Index(v)) continue;  // the edge opposite v
         Index g = adjacency.neighbor[f][i];
-        if (g >= 0 && std::find(fan.begin(), fan.end(), g) == fan.end()) {
-          fan.push_back(g);
+        if (g >= 0 && reached_from[g] != Index(v)) {
+          reached_from[g] = Index(v);
+          ++reached;
           stack.push_back(g);
         }
       }
     }
-    if (Index(fan.size()) != last - first) return false;
+    if (reached != last - first) return false;
   }
   return true;
 }

@@ -609,10 +609,14 @@ PolygonMesh merge_into_convex_polygons(const PolygonMesh& quads, const Partition
 }
 
 // The input vertex inside region r (all its faces in r) nearest the middle of u and v.
-Index interior_vertex_near(const TriangleMesh& mesh, const std::vector<Index>& label, Index r, Index u, Index v) {
+Index interior_vertex_near(const TriangleMesh& mesh, const std::vector<Index>& label, Index r, Index u, Index v,
+                           const std::vector<std::array<Index, 3>>& region_triangles) {
   Point3 middle;
   for (int k = 0; k < 3; ++k) middle[k] = 0.5 * (mesh.positions[u][k] + mesh.positions[v][k]);
   std::vector<char> outside(mesh.positions.size(), 0);
+  // A corner of the region's triangles already has triangles of its own: splitting there would overlap them.
+  for (const auto& t : region_triangles)
+    for (Index w : t) outside[w] = 1;
   for (std::size_t f = 0; f < mesh.triangles.size(); ++f)
     if (label[f] != r)
       for (Index w : mesh.triangles[f]) outside[w] = 1;
@@ -738,15 +742,15 @@ std::size_t flip_shared_diagonals(const Context& c, const FaceGeometry& faces, d
             break;
           }
           // No flip: split the diagonal at the region's input vertex nearest its middle.
-          Index m = interior_vertex_near(mesh, c.label, Index(r), u, v);
+          Index m = interior_vertex_near(mesh, c.label, Index(r), u, v, triangles);
           if (m < 0 || m == a || m == b) break;
           std::array<Index, 3> pieces[4] = {{u, m, a}, {m, v, a}, {v, m, b}, {m, u, b}};
           bool fine = true;
           for (const auto& t : pieces) fine = fine && faces_up(t, Index(r));
           if (!fine) break;
+          // The outer edges keep their counts; (u, v) gives way to four spokes at m.
           uses[std::minmax(u, v)] -= 2;
-          for (const auto& t : pieces)
-            for (int e = 0; e < 3; ++e) ++uses[std::minmax(t[e], t[(e + 1) % 3])];
+          for (Index x : {u, v, a, b}) uses[std::minmax(m, x)] += 2;
           triangles[i] = pieces[0];
           triangles[j] = pieces[2];
           triangles.push_back(pieces[1]);
@@ -1019,7 +1023,7 @@ std::vector<std::vector<std::array<Index, 3>>> triangulate_regions(
     // An interior anchor that broke its region's triangulation is taken back,
     // and that region gets no more.
     for (std::size_t r = 0; r < regions; ++r) {
-      if (dirty[r] && failing[r] && !interior_added[r].empty()) {
+      if (dirty[r] && (failing[r] || clipped[r]) && !interior_added[r].empty()) {
         for (Index v : interior_added[r]) anchor[v] = false;
         result.interior_anchors -= interior_added[r].size();
         no_more_interior[r] = 1;
@@ -1034,7 +1038,8 @@ std::vector<std::vector<std::array<Index, 3>>> triangulate_regions(
     if (!any_change && interior_rounds < kInteriorRounds) {
       ++interior_rounds;
       std::vector<char> skip(regions);
-      for (std::size_t r = 0; r < regions; ++r) skip[r] = !interior_unchecked[r] || failing[r] || no_more_interior[r];
+      for (std::size_t r = 0; r < regions; ++r)
+        skip[r] = !interior_unchecked[r] || failing[r] || clipped[r] || no_more_interior[r];
       interior_added = add_interior_anchors(c, region_interior, coloring.color, region_triangles, skip, tolerance, anchor);
       std::fill(interior_unchecked.begin(), interior_unchecked.end(), 0);
       for (std::size_t r = 0; r < regions; ++r)

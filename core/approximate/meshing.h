@@ -16,9 +16,9 @@ struct MeshingOptions {
   // The distance, as a fraction of the bounding-box diagonal, the output may
   // stray from the input: boundary arcs are split at their farthest vertex
   // while it is farther from the chord, and regions get interior anchors where
-  // the surface is farther from their triangles. Unset: the partition's own
-  // RMS distance to its proxy planes (so the meshing is as faithful as the
-  // proxies are), within [1e-5, 0.01].
+  // the surface is farther from their triangles. Unset: half the partition's
+  // RMS distance to its proxy planes (so the meshing is about as faithful as
+  // the proxies are), within [1e-5, 0.01].
   std::optional<double> chord_tolerance;
   bool polygons = false;  // merge triangles into quads, then convex polygons
   // Anchor positions: the point nearest the incident proxy planes (sharp CAD

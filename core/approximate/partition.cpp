@@ -28,6 +28,11 @@ class BucketQueue {
     while (!empty()) pop();
     entries_.clear();
   }
+  // Frees the entry storage when it grew past `max_entries`, so a worker
+  // thread does not keep the memory of its largest job.
+  void trim(std::size_t max_entries) {
+    if (entries_.capacity() > max_entries) std::vector<Entry>().swap(entries_);
+  }
 
   void push(float error, Index face, Index proxy) {
     std::uint32_t b = bucket_of(error);
@@ -104,7 +109,11 @@ void for_each_face_chunk(std::size_t face_count, std::size_t chunks, Body&& body
 
 constexpr std::size_t kFacesPerChunk = 32768;
 
-std::size_t chunk_count(const State& s) { return std::clamp<std::size_t>(s.face_count() / kFacesPerChunk, 1, 8); }
+// Each chunk keeps a sum per region: at most as many chunks as faces per region.
+std::size_t chunk_count(const State& s) {
+  const std::size_t per_region = s.face_count() / std::max<std::size_t>(1, s.proxies.size());
+  return std::clamp<std::size_t>(std::min(s.face_count() / kFacesPerChunk, per_region), 1, 8);
+}
 
 // The moments of every region, summed from its faces.
 void accumulate_moments(State& s) {
@@ -405,6 +414,7 @@ std::vector<Index> flood(const FaceGeometry& faces, const TriangleAdjacency& adj
     label[face] = proxy;
     push_neighbours(face, proxy);
   }
+  queue.trim(std::size_t(1) << 22);
   return label;
 }
 

@@ -18,7 +18,7 @@ inline double norm(const Vector3& a) { return std::sqrt(dot(a, a)); }
 // v / |v|, or `fallback` for a zero (or non-finite) vector.
 inline Vector3 normalized(const Vector3& v, const Vector3& fallback) {
   double n = norm(v);
-  if (!(n > 0)) return fallback;
+  if (!(n > 0) || !std::isfinite(n)) return fallback;
   return {v[0] / n, v[1] / n, v[2] / n};
 }
 

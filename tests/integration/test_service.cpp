@@ -196,6 +196,8 @@ TEST_F(Service, ApproximateJobGivesADracoMeshWithPartitionLabels) {
   EXPECT_TRUE(s["output"]["manifold"].get<bool>());
   EXPECT_EQ(s["output"]["genus"], 1);
   EXPECT_LT(s["distance"]["hausdorff"].get<double>(), 0.1);
+  EXPECT_GT(s["chord_tolerance"].get<double>(), 0.0);  // the default: from the partition's fit
+  EXPECT_LE(s["chord_tolerance"].get<double>(), 0.01);
   EXPECT_TRUE(done["history"].contains("energy"));
 
   auto mesh = c.request("GET", "/v1/jobs/" + job + "/result");

@@ -10,6 +10,7 @@
 
 #include "approximate/approximate.h"
 #include "common/error.h"
+#include "common/parallel.h"
 #include "fixtures/shapes.h"
 #include "mesh/convert.h"
 #include "mesh/distance.h"
@@ -290,6 +291,24 @@ TEST(Approximate, CurvedRegionsGetInteriorAnchorsUntilCloseToTheSurface) {
     SurfaceStatistics s = surface_statistics(a.meshing->mesh, {.self_intersections = false}, progress);
     EXPECT_TRUE(s.closed && s.manifold) << tolerance;
   }
+}
+
+// Above the parallel threshold the regions are flooded and checked in
+// parallel: the result must still be valid and identical from run to run.
+TEST(Approximate, ParallelMeshingIsValidAndReproducible) {
+  TriangleMesh sphere = triangulate(fixtures::uv_sphere(100, 200));
+  ASSERT_GE(sphere.triangles.size(), kParallelFaces);
+  Approximation first = run(sphere, 30), second = run(sphere, 30);
+  const PolygonMesh &a = first.meshing->mesh, &b = second.meshing->mesh;
+  EXPECT_EQ(a.positions, b.positions);
+  EXPECT_EQ(a.face_vertices, b.face_vertices);
+  EXPECT_EQ(first.partition.face_label, second.partition.face_label);
+  NullProgress progress;
+  SurfaceStatistics s = surface_statistics(a, {.self_intersections = false}, progress);
+  EXPECT_TRUE(s.closed && s.manifold);
+  EXPECT_TRUE(validate(a).ok());
+  EXPECT_GT(first.meshing->tolerance, 0.0);
+  EXPECT_LE(first.meshing->tolerance, 0.01);
 }
 
 }  // namespace
