@@ -10,6 +10,7 @@
 #include <numeric>
 #include <queue>
 #include <set>
+#include <tuple>
 #include <unordered_map>
 
 namespace varimesh::approximate {
@@ -454,20 +455,39 @@ std::vector<Index> bridge_holes(const TriangleMesh& mesh, const std::vector<std:
 // and every other edge twice in opposite directions: otherwise the flooding
 // left a hole or a fold.
 bool closes_polygon(const std::vector<std::array<Index, 3>>& triangles, const RegionPolygon& polygon) {
-  std::map<std::pair<Index, Index>, int> directed;
+  // Directed edges, flagged as loop edges (1) or triangle edges (0), sorted.
+  struct Edge {
+    Index from, to;
+    char loop;
+    bool operator<(const Edge& o) const { return std::tie(from, to, loop) < std::tie(o.from, o.to, o.loop); }
+  };
+  std::vector<Edge> edges;
+  edges.reserve(3 * triangles.size());
   for (const auto& t : triangles)
-    for (int i = 0; i < 3; ++i) ++directed[{t[i], t[(i + 1) % 3]}];
-  std::set<std::pair<Index, Index>> loop_edges;
+    for (int i = 0; i < 3; ++i) edges.push_back({t[i], t[(i + 1) % 3], 0});
   for (const auto& loop : polygon.loops)
-    for (std::size_t i = 0; i < loop.size(); ++i) loop_edges.insert({loop[i], loop[(i + 1) % loop.size()]});
-  for (const auto& [edge, count] : directed) {
-    if (count != 1) return false;
-    bool twin = directed.count({edge.second, edge.first}) > 0;
-    if (!twin && !loop_edges.count(edge)) return false;
-    if (twin && loop_edges.count(edge)) return false;
+    for (std::size_t i = 0; i < loop.size(); ++i) edges.push_back({loop[i], loop[(i + 1) % loop.size()], 1});
+  std::sort(edges.begin(), edges.end());
+  auto used = [&](Index from, Index to) {  // number of triangles using the directed edge
+    auto it = std::lower_bound(edges.begin(), edges.end(), Edge{from, to, 0});
+    std::size_t n = 0;
+    for (; it != edges.end() && it->from == from && it->to == to && it->loop == 0; ++it) ++n;
+    return n;
+  };
+  for (std::size_t i = 0; i < edges.size();) {
+    std::size_t j = i, in_triangles = 0, in_loops = 0;
+    for (; j < edges.size() && edges[j].from == edges[i].from && edges[j].to == edges[i].to; ++j)
+      (edges[j].loop ? in_loops : in_triangles) += 1;
+    const Edge& e = edges[i];
+    if (in_loops > 1 || in_triangles > 1) return false;
+    if (in_loops == 1 && in_triangles == 0) return false;  // a loop edge no triangle uses
+    if (in_triangles == 1) {
+      bool twin = used(e.to, e.from) > 0;
+      if (!twin && in_loops == 0) return false;  // an open edge inside the region
+      if (twin && in_loops == 1) return false;   // a loop edge covered from both sides
+    }
+    i = j;
   }
-  for (const auto& e : loop_edges)
-    if (!directed.count(e)) return false;
   return true;
 }
 
@@ -657,17 +677,29 @@ std::vector<std::array<Index, 3>> extract_triangles(const Context& c, const std:
                                                     std::vector<Index>& source_face) {
   std::vector<std::array<Index, 3>> triangles;
   source_face.clear();
-  std::set<std::array<Index, 3>> emitted;
+  std::vector<std::pair<std::array<Index, 3>, Index>> found;  // (sorted corners, face), in face order
   for (Index f : region_faces) {
     const auto& t = c.mesh.triangles[f];
     Index a = color[t[0]], b = color[t[1]], cc = color[t[2]];
     if (a < 0 || b < 0 || cc < 0 || a == b || b == cc || a == cc) continue;
-    std::array<Index, 3> tri = {a, b, cc};
-    std::array<Index, 3> sorted = tri;
+    std::array<Index, 3> sorted = {a, b, cc};
     std::sort(sorted.begin(), sorted.end());
-    if (!emitted.insert(sorted).second) continue;
-    triangles.push_back(tri);
-    source_face.push_back(f);
+    found.push_back({sorted, f});
+  }
+  // Several input faces can carry the same three colours: keep the first.
+  std::vector<std::size_t> order(found.size());
+  std::iota(order.begin(), order.end(), std::size_t(0));
+  std::sort(order.begin(), order.end(), [&](std::size_t x, std::size_t y) {
+    return found[x].first < found[y].first || (found[x].first == found[y].first && x < y);
+  });
+  std::vector<char> keep(found.size(), 0);
+  for (std::size_t i = 0; i < order.size(); ++i)
+    keep[order[i]] = i == 0 || found[order[i]].first != found[order[i - 1]].first;
+  for (std::size_t i = 0; i < found.size(); ++i) {
+    if (!keep[i]) continue;
+    const auto& t = c.mesh.triangles[found[i].second];
+    triangles.push_back({color[t[0]], color[t[1]], color[t[2]]});
+    source_face.push_back(found[i].second);
   }
   return triangles;
 }
