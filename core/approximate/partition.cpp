@@ -166,14 +166,23 @@ void fit_and_measure(State& s) {
 
 // For each region, the face that fits its proxy best: the next flooding's seeds.
 std::vector<Index> best_seeds(const State& s) {
-  std::vector<Index> seed(s.proxies.size(), -1);
-  std::vector<double> best(s.proxies.size(), INFINITY);
-  for (std::size_t f = 0; f < s.face_count(); ++f) {
-    Index r = s.label[f];
-    if (s.face_error_cache[f] < best[r]) {
-      best[r] = s.face_error_cache[f];
-      seed[r] = Index(f);
+  const std::size_t k = s.proxies.size(), chunks = chunk_count(s);
+  // Per chunk, then merged in chunk order: ties go to the lowest face, as in one pass.
+  std::vector<std::vector<std::pair<double, Index>>> best(chunks, std::vector<std::pair<double, Index>>(k, {INFINITY, -1}));
+  for_each_face_chunk(s.face_count(), chunks, [&](std::size_t c, std::size_t begin, std::size_t end) {
+    for (std::size_t f = begin; f < end; ++f) {
+      auto& b = best[c][s.label[f]];
+      if (s.face_error_cache[f] < b.first) b = {s.face_error_cache[f], Index(f)};
     }
+  });
+  std::vector<Index> seed(k, -1);
+  for (std::size_t r = 0; r < k; ++r) {
+    double lowest = INFINITY;
+    for (std::size_t c = 0; c < chunks; ++c)
+      if (best[c][r].first < lowest) {
+        lowest = best[c][r].first;
+        seed[r] = best[c][r].second;
+      }
   }
   return seed;
 }
@@ -205,18 +214,29 @@ std::vector<Index> insert_proxies(State& s, std::size_t count) {
       ++given;
     }
 
-  // The worst faces of each region, excluding its seed.
-  std::vector<std::vector<std::pair<double, Index>>> candidates(k);
-  for (std::size_t f = 0; f < s.face_count(); ++f) {
-    Index r = s.label[f];
-    if (quota[r] == 0 || Index(f) == seeds[r] || !(s.face_error_cache[f] > 0)) continue;
-    auto& c = candidates[r];
-    c.push_back({s.face_error_cache[f], Index(f)});
-    if (c.size() > 4 * quota[r]) {  // keep the list short: only the worst matter
-      std::nth_element(c.begin(), c.begin() + std::ptrdiff_t(quota[r]), c.end(), std::greater<>());
-      c.resize(quota[r]);
+  // The worst faces of each region, excluding its seed: per chunk of faces in
+  // parallel, each list cut to the region's quota (the worst of the union are
+  // among the worst of each chunk), then merged.
+  using Candidates = std::vector<std::vector<std::pair<double, Index>>>;
+  const std::size_t chunks = chunk_count(s);
+  std::vector<Candidates> per_chunk(chunks, Candidates(k));
+  auto keep_worst = [&](std::vector<std::pair<double, Index>>& c, std::size_t quota) {
+    std::nth_element(c.begin(), c.begin() + std::ptrdiff_t(quota), c.end(), std::greater<>());
+    c.resize(quota);
+  };
+  for_each_face_chunk(s.face_count(), chunks, [&](std::size_t chunk, std::size_t begin, std::size_t end) {
+    for (std::size_t f = begin; f < end; ++f) {
+      Index r = s.label[f];
+      if (quota[r] == 0 || Index(f) == seeds[r] || !(s.face_error_cache[f] > 0)) continue;
+      auto& c = per_chunk[chunk][r];
+      c.push_back({s.face_error_cache[f], Index(f)});
+      if (c.size() > 4 * quota[r]) keep_worst(c, quota[r]);  // keep the list short: only the worst matter
     }
-  }
+  });
+  Candidates candidates = std::move(per_chunk[0]);
+  for (std::size_t chunk = 1; chunk < chunks; ++chunk)
+    for (std::size_t r = 0; r < k; ++r)
+      candidates[r].insert(candidates[r].end(), per_chunk[chunk][r].begin(), per_chunk[chunk][r].end());
   for (std::size_t r = 0; r < k; ++r) {
     auto& c = candidates[r];
     std::sort(c.begin(), c.end(), std::greater<>());
@@ -448,7 +468,10 @@ Partition partition_mesh(const FaceGeometry& faces, const TriangleAdjacency& adj
     reflood(s, insert_proxies(s, batch), poller);
     if (s.proxies.size() == before) break;  // nothing left to split
     // The last round settles longer: its partition is what Lloyd starts from.
-    const int relaxations = options.seeding_relaxations * (target_reached() ? 3 : 1);
+    // Early rounds, far below the target, are re-relaxed by every later round:
+    // one relaxation is enough there.
+    const bool early = options.proxies && s.proxies.size() * 16 < *options.proxies;
+    const int relaxations = target_reached() ? 3 * options.seeding_relaxations : early ? 1 : options.seeding_relaxations;
     for (int relaxation = 0; relaxation < relaxations; ++relaxation) {
       double previous = s.energy;
       reflood(s, best_seeds(s), poller);
