@@ -795,6 +795,41 @@ std::size_t flip_shared_diagonals(const Context& c, const FaceGeometry& faces, d
   return flips;
 }
 
+// Two output triangles on the same three anchors with opposite orientations
+// (a tiny region and a neighbour that closed over it) enclose nothing and make
+// their edges non-manifold: both go, which leaves the surface closed.
+void remove_pillows(std::vector<std::vector<std::array<Index, 3>>>& region_triangles) {
+  struct Use {
+    std::array<Index, 3> corners;  // sorted
+    bool even;                     // orientation relative to the sorted order
+    std::size_t region, index;
+  };
+  std::vector<Use> uses;
+  for (std::size_t r = 0; r < region_triangles.size(); ++r)
+    for (std::size_t i = 0; i < region_triangles[r].size(); ++i) {
+      auto t = region_triangles[r][i];
+      // Rotate the smallest corner first; then the orientation is whether the rest ascend.
+      std::rotate(t.begin(), std::min_element(t.begin(), t.end()), t.end());
+      std::array<Index, 3> sorted = t;
+      std::sort(sorted.begin(), sorted.end());
+      uses.push_back({sorted, t[1] < t[2], r, i});
+    }
+  std::sort(uses.begin(), uses.end(), [](const Use& a, const Use& b) { return a.corners < b.corners; });
+  std::vector<std::vector<char>> drop(region_triangles.size());
+  for (std::size_t r = 0; r < region_triangles.size(); ++r) drop[r].assign(region_triangles[r].size(), 0);
+  for (std::size_t i = 0; i + 1 < uses.size(); ++i)
+    if (uses[i].corners == uses[i + 1].corners && uses[i].even != uses[i + 1].even) {
+      drop[uses[i].region][uses[i].index] = drop[uses[i + 1].region][uses[i + 1].index] = 1;
+      ++i;
+    }
+  for (std::size_t r = 0; r < region_triangles.size(); ++r) {
+    std::size_t kept = 0;
+    for (std::size_t i = 0; i < region_triangles[r].size(); ++i)
+      if (!drop[r][i]) region_triangles[r][kept++] = region_triangles[r][i];
+    region_triangles[r].resize(kept);
+  }
+}
+
 // Flips interior edges of folded triangles while a flip unfolds both new
 // triangles and creates no duplicate edge. True when no fold is left;
 // otherwise `fold_face` is the input face a remaining fold came from.
@@ -1087,8 +1122,15 @@ std::vector<std::vector<std::array<Index, 3>>> triangulate_regions(
     break;
   }
 
-  for (std::size_t r = 0; r < regions; ++r)
-    if (failing[r]) region_triangles[r] = clip_region(c.mesh, polygons[r], partition.proxies[r].normal);
+  // Still failing: ear clipping when it covers the polygon exactly once, else
+  // the flooding's own triangles when they do (a fold is better than a hole),
+  // else ear clipping anyway.
+  for (std::size_t r = 0; r < regions; ++r) {
+    if (!failing[r]) continue;
+    auto clipped_triangles = clip_region(c.mesh, polygons[r], partition.proxies[r].normal);
+    if (closes_polygon(clipped_triangles, polygons[r]) || !closes_polygon(region_triangles[r], polygons[r]))
+      region_triangles[r] = std::move(clipped_triangles);
+  }
   result.regions_fallback = std::size_t(std::count(failing.begin(), failing.end(), 1)) +
                             std::size_t(std::count(clipped.begin(), clipped.end(), 1));
   return region_triangles;
@@ -1116,6 +1158,7 @@ Meshing mesh_proxies(const TriangleMesh& mesh, const TriangleAdjacency& adjacenc
       triangulate_regions(c, faces, partition, loops, tolerance, diagonal, anchor, result, progress);
 
   flip_shared_diagonals(c, faces, diagonal, region_triangles);
+  remove_pillows(region_triangles);
 
   // Output vertices: the anchors, at their optimal positions.
   std::vector<Index> output_index(mesh.positions.size(), -1);
