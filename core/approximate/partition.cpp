@@ -267,7 +267,8 @@ bool fan_keeps_region_connected(const State& s, Index v, Index f, Index region) 
 // proxies fixed, move such faces across when the donor region stays connected;
 // every move lowers the energy.
 // `candidates`: the faces to try; empty means all faces, and is then filled
-// with the faces found on a region boundary (later passes only revisit those).
+// with the faces found on a region boundary. Later passes revisit those, and
+// the neighbours of every face that moved are appended as the pass goes.
 // `update_moments`: keep s.moments in step with the moves.
 void refine_boundaries(State& s, std::vector<Index>& candidates, bool update_moments) {
   const bool all_faces = candidates.empty();
