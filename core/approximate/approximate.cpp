@@ -17,10 +17,6 @@ void require_manifold_input(const TriangleMesh& mesh) {
   require_no_degenerate_faces(report);
 }
 
-}  // namespace
-
-namespace {
-
 // k must fit the face count and give every component a proxy.
 void check_proxy_count(const TriangleMesh& mesh, std::size_t components, const PartitionOptions& options) {
   const auto& k = options.proxies;
@@ -90,21 +86,27 @@ bool indices_in_range(const TriangleMesh& mesh) {
   return true;
 }
 
+// The adjacency of a mesh that passed the checks (else InputError naming the
+// first bad element).
+TriangleAdjacency checked_adjacency(const TriangleMesh& mesh) {
+  if (mesh.triangles.empty() || !indices_in_range(mesh)) check_mesh(mesh);  // throws
+  TriangleAdjacency adjacency = build_adjacency(mesh);
+  if (!passes_quick_checks(mesh, adjacency)) check_mesh(mesh);  // throws for the first bad element
+  return adjacency;
+}
+
 }  // namespace
 
 std::size_t check_input(const TriangleMesh& mesh, const PartitionOptions& options) {
-  check_mesh(mesh);
   std::vector<Index> component;
-  std::size_t components = face_components(build_adjacency(mesh), component);
+  std::size_t components = face_components(checked_adjacency(mesh), component);
   check_proxy_count(mesh, components, options);
   return components;
 }
 
 Approximation approximate(const TriangleMesh& mesh, const ApproximateOptions& options, Progress& progress) {
   progress.report("validate", 0.0);
-  if (mesh.triangles.empty() || !indices_in_range(mesh)) check_mesh(mesh);  // throws
-  TriangleAdjacency adjacency = build_adjacency(mesh);
-  if (!passes_quick_checks(mesh, adjacency)) check_mesh(mesh);  // throws for the first bad element
+  TriangleAdjacency adjacency = checked_adjacency(mesh);
   std::vector<Index> component;
   Approximation result;
   result.components = face_components(adjacency, component);

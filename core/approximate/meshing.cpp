@@ -653,9 +653,6 @@ Index interior_vertex_near(const TriangleMesh& mesh, const std::vector<Index>& l
   return best;
 }
 
-
-}  // namespace
-
 // Each region's anchor loops, in the region's own orientation.
 std::vector<RegionPolygon> region_polygons(const Context& c, const std::vector<std::vector<HalfEdge>>& loops,
                                            const std::vector<bool>& anchor, std::size_t region_count) {
@@ -843,8 +840,10 @@ bool unfold_by_flips(const Context& c, const FaceGeometry& faces, Index region,
         if (std::minmax(t[e], t[(e + 1) % 3]) == std::minmax(a, b)) return true;
     return false;
   };
+  // Triangles before `unchanged` were checked and left alone by the flips since.
+  std::size_t unchanged = 0;
   for (std::size_t attempt = 0; attempt < 2 * triangles.size() + 8; ++attempt) {
-    std::size_t i = 0;
+    std::size_t i = unchanged;
     while (i < triangles.size() && !folded(c, faces, region, triangles[i], source_face[i], diagonal)) ++i;
     if (i == triangles.size()) return true;
     bool flipped = false;
@@ -862,6 +861,7 @@ bool unfold_by_flips(const Context& c, const FaceGeometry& faces, Index region,
         triangles[i] = first;
         triangles[j] = second;
         flipped = true;
+        unchanged = std::min(i, j);
       }
     }
     if (!flipped) {
@@ -1135,6 +1135,8 @@ std::vector<std::vector<std::array<Index, 3>>> triangulate_regions(
                             std::size_t(std::count(clipped.begin(), clipped.end(), 1));
   return region_triangles;
 }
+
+}  // namespace
 
 Meshing mesh_proxies(const TriangleMesh& mesh, const TriangleAdjacency& adjacency, const FaceGeometry& faces,
                      const Partition& partition, const MeshingOptions& options, Progress& progress) {
