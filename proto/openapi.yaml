@@ -205,6 +205,7 @@ components:
       x-kinds:
         inspect: {$ref: './schemas/inspect.params.json'}
         approximate: {$ref: './schemas/approximate.params.json'}
+        reconstruct: {$ref: './schemas/reconstruct.params.json'}
     Job:
       type: object
       required: [id, kind, state]

@@ -8,7 +8,7 @@ packages=(
   libboost-dev libboost-program-options-dev
   nlohmann-json3-dev
   libcgal-dev libgmp-dev libmpfr-dev
-  libeigen3-dev
+  libeigen3-dev libspectra-dev libsuitesparse-dev
   libdraco-dev
   libgtest-dev libgmock-dev
   libsqlite3-dev

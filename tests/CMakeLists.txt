@@ -13,7 +13,7 @@ file(GLOB UNIT_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/unit/test_*.c
 foreach(source ${UNIT_TESTS})
   get_filename_component(name ${source} NAME_WE)
   add_executable(${name} ${source})
-  target_link_libraries(${name} PRIVATE varimesh_fixtures varimesh_server GTest::gtest_main)
+  target_link_libraries(${name} PRIVATE varimesh_fixtures varimesh_server GTest::gtest_main Eigen3::Eigen)
   target_compile_definitions(${name} PRIVATE VARIMESH_SHARED_DATA="${VARIMESH_SHARED_DATA}")
   # I/O and wire-contract tests also run in the sanitizer build.
   # One label each (gtest_discover_tests flattens lists); ctest -L matches by regex.

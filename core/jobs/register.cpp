@@ -85,6 +85,7 @@ void register_all(Registry& registry) {
   registry.formats_for = formats_for;
   registry.add(inspect_kind());
   registry.add(approximate_kind());
+  registry.add(reconstruct_kind());
 }
 
 void register_test_kinds(Registry& registry) { registry.add(wait_kind()); }

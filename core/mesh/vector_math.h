@@ -13,6 +13,7 @@ inline Vector3 add(const Vector3& a, const Vector3& b) { return {a[0] + b[0], a[
 inline Vector3 cross(const Vector3& a, const Vector3& b) {
   return {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]};
 }
+inline Vector3 scale(const Vector3& v, double s) { return {v[0] * s, v[1] * s, v[2] * s}; }
 inline double dot(const Vector3& a, const Vector3& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
 inline double norm(const Vector3& a) { return std::sqrt(dot(a, a)); }
 // v / |v|, or `fallback` for a zero (or non-finite) vector.

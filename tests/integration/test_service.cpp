@@ -181,6 +181,53 @@ TEST_F(Service, DracoResultDecodesToTheInput) {
   EXPECT_EQ(problem_of(bad)["field"], "format");
 }
 
+TEST_F(Service, ReconstructJobGivesAClosedSurfaceAndOrientedPoints) {
+  start();
+  auto c = daemon->client();
+  // Unoriented points spread evenly on the unit sphere (Fibonacci), written as XYZ.
+  std::ostringstream xyz;
+  xyz.precision(17);
+  const int count = 2000;
+  for (int i = 0; i < count; ++i) {
+    double z = 1 - 2 * (i + 0.5) / count, r = std::sqrt(1 - z * z), phi = 2.399963229728653 * i;
+    xyz << r * std::cos(phi) << " " << r * std::sin(phi) << " " << z << "\n";
+  }
+  std::string input = upload(c, xyz.str());
+  std::string job = submit_ok(c, "reconstruct", input);
+  json done = wait_state(c, job, {"succeeded", "failed"});
+  ASSERT_EQ(done["state"], "succeeded") << done.dump();
+  const json& s = done["statistics"];
+  EXPECT_TRUE(s["output"]["closed"].get<bool>());
+  EXPECT_TRUE(s["output"]["manifold"].get<bool>());
+  EXPECT_EQ(s["output"]["genus"], 0);
+  EXPECT_LT(s["distance"]["mean"].get<double>(), 0.01);
+  EXPECT_LT(s["eigen_residual"].get<double>(), 1e-6);
+  EXPECT_GT(s["steiner_points"].get<double>(), 0);
+
+  auto mesh = c.request("GET", "/v1/jobs/" + job + "/result");
+  ASSERT_EQ(mesh.status, 200);
+  Geometry decoded = read_geometry(mesh.body);
+  EXPECT_EQ(decoded.surface.face_count(), s["output"]["faces"].get<std::size_t>());
+  auto points = c.request("GET", "/v1/jobs/" + job + "/result?artifact=points&format=ply");
+  ASSERT_EQ(points.status, 200);
+  Geometry oriented = read_geometry(points.body);
+  ASSERT_EQ(oriented.surface.vertex_normals.size(), oriented.surface.positions.size());
+  for (std::size_t i = 0; i < oriented.surface.positions.size(); ++i) {
+    const auto &p = oriented.surface.positions[i], &n = oriented.surface.vertex_normals[i];
+    EXPECT_GT(p[0] * n[0] + p[1] * n[1] + p[2] * n[2], 0) << "point " << i;
+  }
+
+  // Points on a plane bound no volume: refused at submission.
+  std::ostringstream flat;
+  for (int i = 0; i < 100; ++i) flat << i % 10 << " " << i / 10 << " 0\n";
+  auto refused = submit(c, "reconstruct", upload(c, flat.str()));
+  EXPECT_EQ(refused.status, 422);
+  EXPECT_EQ(problem_of(refused)["code"], "degenerate_points");
+  auto bad_param = submit(c, "reconstruct", input, {{"k_max", 2}});
+  EXPECT_EQ(bad_param.status, 422);
+  EXPECT_EQ(problem_of(bad_param)["field"], "params.k_max");
+}
+
 TEST_F(Service, ApproximateJobGivesADracoMeshWithPartitionLabels) {
   start();
   auto c = daemon->client();

@@ -1,0 +1,98 @@
+// Job kind `reconstruct`: an unoriented point set in, a watertight surface and oriented points out.
+#include "common/error.h"
+#include "jobs/artifacts.h"
+#include "jobs/kinds.h"
+#include "jobs/statistics_json.h"
+#include "mesh/convert.h"
+#include "mesh/distance.h"
+#include "mesh/statistics.h"
+#include "mesh/vector_math.h"
+#include "reconstruct/reconstruct.h"
+
+namespace varimesh::jobs {
+using nlohmann::json;
+namespace vr = varimesh::reconstruct;
+
+namespace {
+
+PointSet read_points(const Input& input) {
+  Geometry geometry = read_input(input.bytes, input.format);
+  if (geometry.is_volume())
+    throw InputError("wrong_geometry", "reconstruct needs a point set, got " + geometry_kind(geometry), at_field("input"));
+  // A mesh's vertices are points too; its faces are ignored.
+  PointSet points;
+  points.positions = geometry.surface.positions;
+  points.normals = geometry.surface.vertex_normals;
+  return points;
+}
+
+vr::ReconstructOptions options_from(const json& params) {
+  vr::ReconstructOptions o;
+  o.energy.data_fit = params.value("data_fit", o.energy.data_fit);
+  o.energy.laplacian = params.value("laplacian", o.energy.laplacian);
+  o.energy.l2 = params.value("l2", o.energy.l2);
+  o.tensors.k_max = params.value("k_max", o.tensors.k_max);
+  o.radius_edge_bound = params.value("steiner_quality", o.radius_edge_bound);
+  o.max_steiner_ratio = params.value("max_steiner_ratio", o.max_steiner_ratio);
+  o.use_input_normals = params.value("use_input_normals", false);
+  return o;
+}
+
+Geometry as_geometry(PolygonMesh mesh) {
+  Geometry g;
+  g.surface = std::move(mesh);
+  return g;
+}
+
+}  // namespace
+
+JobKind reconstruct_kind() {
+  JobKind kind;
+  kind.name = "reconstruct";
+  kind.summary = "Watertight surface from an unoriented point set (Voronoi-PCA tensors and a generalized eigenproblem)";
+  kind.admit = [](const Input& input, const json& params) {
+    PointSet points = read_points(input);
+    vr::check_points(points);
+    if (params.value("use_input_normals", false) && !points.has_normals())
+      throw InputError("missing_normals", "use_input_normals needs a point set with normals", at_field("params.use_input_normals"));
+  };
+  kind.run = [](const Input& input, const json& params, Progress& progress) {
+    progress.report("read", 0.0);
+    PointSet points = read_points(input);
+    ProgressRange algorithm_progress(progress, 0.0, 0.85);
+    vr::Reconstruction r = vr::reconstruct(points, options_from(params), algorithm_progress);
+
+    Outcome outcome;
+    json& s = outcome.statistics;
+    s["input"] = {{"points", points.size()}, {"distinct_points", r.distinct_points}};
+    s["steiner_points"] = r.steiner_points;
+    s["tetrahedra"] = r.tetrahedra;
+    s["matrix_nonzeros"] = r.matrix_nonzeros;
+    s["factor_nonzeros"] = r.factor_nonzeros;
+    s["eigenvalue"] = r.eigenvalue;
+    s["eigen_residual"] = r.eigen_residual;
+    s["eigen_iterations"] = r.eigen_iterations;
+    s["operator_applications"] = r.operator_applications;
+    s["mean_anisotropy"] = r.mean_anisotropy;
+    s["iso_value"] = r.iso_value;
+    if (r.surface.triangles.empty())
+      throw InputError("empty_surface", "the implicit function has no level set through the points", at_field("input"));
+    PolygonMesh surface = to_polygon_mesh(r.surface);
+    ProgressRange statistics_progress(progress, 0.85, 0.9);
+    s["output"] = to_json(surface_statistics(surface, {.self_intersections = false}, statistics_progress));
+    ProgressRange distance_progress(progress, 0.9, 1.0);
+    PointDistance d = point_distance(points.positions, r.surface, distance_progress);
+    double diagonal = bounding_box_diagonal(points.positions);
+    if (!(diagonal > 0)) diagonal = 1;
+    s["distance"] = {{"mean", d.mean / diagonal}, {"p95", d.p95 / diagonal}, {"max", d.max / diagonal},
+                     {"from", "input points"}, {"relative_to", "input bounding-box diagonal"}};
+    outcome.artifacts.push_back(store_geometry("mesh", as_geometry(std::move(surface))));
+    if (params.value("oriented_points", true))
+      outcome.artifacts.push_back(store_geometry("points", as_geometry(to_polygon_mesh(r.oriented_points))));
+    progress.report("done", 1.0);
+    return outcome;
+  };
+  return kind;
+}
+
+}  // namespace varimesh::jobs

@@ -1,0 +1,20 @@
+#pragma once
+// Stage 6 of reconstruction: the iso-surface of the piecewise linear function,
+// and its gradient at the input points (their oriented normals).
+#include <Eigen/Core>
+#include <vector>
+
+#include "reconstruct/tet_complex.h"
+
+namespace varimesh::reconstruct {
+
+// Marching tetrahedra: one surface vertex per tetrahedron edge that crosses
+// `iso`, so the result is a manifold; closed when the level set stays inside
+// the complex. Triangles face towards increasing f.
+TriangleMesh marching_tetrahedra(const TetComplex& complex, const Eigen::VectorXd& f, double iso);
+
+// Volume-weighted average of the gradients of f over the tetrahedra around
+// each of the vertices [0, count).
+std::vector<Vector3> vertex_gradients(const TetComplex& complex, const Eigen::VectorXd& f, std::size_t count);
+
+}  // namespace varimesh::reconstruct

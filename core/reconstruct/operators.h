@@ -1,0 +1,25 @@
+#pragma once
+// Stage 4 of reconstruction (2.2.2.2): the discrete energies as sparse matrices.
+//   A = d0ᵀ ⋆_C d0    anisotropic Dirichlet energy (tensor-modulated Hodge star)
+//   B = (d0ᵀ ⋆ d0)² + ε M + μ_fit Σ_points δ_i + μ_Δ d0ᵀ ⋆ d0
+// Each term of B is scaled by the mean of its diagonal, so ε, μ_fit and μ_Δ
+// are ratios, independent of the point set's scale and density.
+#include <Eigen/SparseCore>
+#include <vector>
+
+#include "reconstruct/dual.h"
+#include "reconstruct/energy_weights.h"
+
+namespace varimesh::reconstruct {
+
+struct Energies {
+  Eigen::SparseMatrix<double> anisotropic_dirichlet;  // A
+  Eigen::SparseMatrix<double> constraint;             // B
+};
+
+// `tensors`: one per input point (vertices [0, point_count)); every other vertex
+// gets the identity.
+Energies assemble_energies(const TetComplex& complex, const EdgeGraph& graph, const std::vector<Tensor>& tensors,
+                           const EnergyWeights& weights);
+
+}  // namespace varimesh::reconstruct

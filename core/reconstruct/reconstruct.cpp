@@ -1,0 +1,183 @@
+#include "reconstruct/reconstruct.h"
+
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+
+#include "common/error.h"
+#include "mesh/vector_math.h"
+#include "reconstruct/contour.h"
+#include "reconstruct/delaunay.h"
+#include "reconstruct/dual.h"
+#include "reconstruct/eigen_solve.h"
+#include "reconstruct/operators.h"
+
+namespace varimesh::reconstruct {
+namespace {
+
+constexpr std::size_t kMinimumPoints = 10;
+constexpr std::size_t kMaximumPoints = 4'000'000;
+constexpr std::size_t kSpherePoints = 200;
+constexpr double kSphereRadius = 1.0;  // in bounding-box diagonals, from the box centre
+constexpr double kRefinementMargin = 0.1;  // the refined box extends the points' box by this much of its diagonal
+
+// The distinct points, and for each input point the index of its distinct copy.
+struct DistinctPoints {
+  std::vector<Point3> positions;
+  std::vector<Index> of_input;
+  std::vector<Index> first_input;  // an input point per distinct one
+};
+
+DistinctPoints distinct_points(const std::vector<Point3>& points) {
+  std::vector<Index> order(points.size());
+  std::iota(order.begin(), order.end(), 0);
+  std::sort(order.begin(), order.end(), [&](Index a, Index b) { return points[a] < points[b] || (points[a] == points[b] && a < b); });
+  DistinctPoints d;
+  d.of_input.resize(points.size());
+  for (std::size_t i = 0; i < order.size(); ++i) {
+    if (i == 0 || points[order[i]] != points[order[i - 1]]) {
+      d.positions.push_back(points[order[i]]);
+      d.first_input.push_back(order[i]);
+    }
+    d.of_input[order[i]] = Index(d.positions.size() - 1);
+  }
+  return d;
+}
+
+// Ratio of the smallest to the largest spread of the points (PCA).
+double flatness(const std::vector<Point3>& points) {
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  for (const auto& p : points) mean += Eigen::Vector3d(p[0], p[1], p[2]);
+  mean /= double(points.size());
+  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+  for (const auto& p : points) {
+    Eigen::Vector3d d = Eigen::Vector3d(p[0], p[1], p[2]) - mean;
+    cov += d * d.transpose();
+  }
+  Eigen::Vector3d values = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(cov).eigenvalues();
+  return values[2] > 0 ? std::sqrt(std::max(0.0, values[0]) / values[2]) : 0.0;
+}
+
+double median(std::vector<double> values) {
+  auto mid = values.begin() + std::ptrdiff_t(values.size() / 2);
+  std::nth_element(values.begin(), mid, values.end());
+  return *mid;
+}
+
+}  // namespace
+
+void check_points(const PointSet& points) {
+  if (points.size() > kMaximumPoints)
+    throw InputError("too_many_points", "reconstruct accepts at most " + std::to_string(kMaximumPoints) + " points, got " +
+                                            std::to_string(points.size()), at_field("input"));
+  for (std::size_t i = 0; i < points.size(); ++i)
+    for (double x : points.positions[i])
+      if (!std::isfinite(x))
+        throw InputError("non_finite", "point " + std::to_string(i) + " has a non-finite coordinate", at_element("point", std::int64_t(i)));
+  DistinctPoints d = distinct_points(points.positions);
+  if (d.positions.size() < kMinimumPoints)
+    throw InputError("too_few_points", "reconstruct needs at least " + std::to_string(kMinimumPoints) +
+                                           " distinct points, got " + std::to_string(d.positions.size()), at_field("input"));
+  if (flatness(d.positions) < 1e-6)
+    throw InputError("degenerate_points", "the points lie on one plane or line: they bound no volume", at_field("input"));
+  if (points.has_normals() && points.normals.size() != points.size())
+    throw InputError("bad_normals", "the point set has " + std::to_string(points.normals.size()) + " normals for " +
+                                        std::to_string(points.size()) + " points", at_field("input"));
+}
+
+Reconstruction reconstruct(const PointSet& input, const ReconstructOptions& options, Progress& progress) {
+  check_points(input);
+  if (options.use_input_normals && !input.has_normals())
+    throw InputError("missing_normals", "use_input_normals needs a point set with normals", at_field("params.use_input_normals"));
+
+  // Work in coordinates where the bounding box is centred at 0 with diagonal 1.
+  DistinctPoints distinct = distinct_points(input.positions);
+  Point3 lo = distinct.positions[0], hi = lo;
+  for (const auto& p : distinct.positions)
+    for (int k = 0; k < 3; ++k) {
+      lo[k] = std::min(lo[k], p[k]);
+      hi[k] = std::max(hi[k], p[k]);
+    }
+  const Point3 center = scale(add(lo, hi), 0.5);
+  const double diagonal = norm(sub(hi, lo));
+  std::vector<Point3> points;
+  points.reserve(distinct.positions.size());
+  for (const auto& p : distinct.positions) points.push_back(scale(sub(p, center), 1.0 / diagonal));
+  const std::size_t n = points.size();
+
+  Reconstruction r;
+  r.distinct_points = n;
+  progress.report("delaunay", 0.0, {{"points", double(n)}});
+  TetComplex complex = delaunay_with_bounding_sphere(points, {0, 0, 0}, kSphereRadius, kSpherePoints);
+  r.sphere_points = complex.sphere_count;
+  progress.check_cancelled();
+
+  PointTensors tensors;
+  if (options.use_input_normals) {
+    tensors.tensor.resize(n);
+    for (std::size_t i = 0; i < n; ++i) {
+      Vector3 m = normalized(input.normals[distinct.first_input[i]], {0, 0, 1});
+      tensors.tensor[i] = {m[0] * m[0], m[0] * m[1], m[0] * m[2], m[1] * m[1], m[1] * m[2], m[2] * m[2]};
+    }
+    tensors.anisotropy.assign(n, 1.0);
+  } else {
+    progress.report("covariances", 0.05, {{"tetrahedra", double(complex.tets.size())}});
+    std::vector<CellMoments> cells = voronoi_cell_moments(complex, n);
+    ProgressRange tensor_progress(progress, 0.05, 0.2);
+    tensors = voronoi_pca_tensors(points, cells, options.tensors, tensor_progress);
+  }
+  r.mean_anisotropy = std::accumulate(tensors.anisotropy.begin(), tensors.anisotropy.end(), 0.0) / double(n);
+
+  RefinementOptions refinement;
+  refinement.radius_edge_bound = options.radius_edge_bound;
+  refinement.max_steiner_ratio = options.max_steiner_ratio;
+  for (int k = 0; k < 3; ++k) {
+    refinement.box_min[k] = (lo[k] - center[k]) / diagonal - kRefinementMargin;
+    refinement.box_max[k] = (hi[k] - center[k]) / diagonal + kRefinementMargin;
+  }
+  ProgressRange refinement_progress(progress, 0.2, 0.35);
+  complex = refine(complex, refinement, refinement_progress);
+  r.steiner_points = complex.steiner_count();
+  r.tetrahedra = complex.tets.size();
+
+  progress.report("assembly", 0.35, {{"vertices", double(complex.vertex_count())}, {"tetrahedra", double(r.tetrahedra)}});
+  EdgeGraph graph = edge_graph(complex);
+  Energies energies = assemble_energies(complex, graph, tensors.tensor, options.energy);
+  r.matrix_nonzeros = std::size_t(energies.constraint.nonZeros());
+  progress.check_cancelled();
+
+  ProgressRange solve_progress(progress, 0.4, 0.85);
+  EigenSolution solution = largest_generalized_eigenvector(energies.anisotropic_dirichlet, energies.constraint, solve_progress);
+  r.eigenvalue = solution.eigenvalue;
+  r.eigen_residual = solution.residual;
+  r.eigen_iterations = solution.iterations;
+  r.operator_applications = solution.operations;
+  r.factor_nonzeros = solution.factor_nonzeros;
+
+  // The eigenvector's sign is arbitrary: choose it so that f grows outwards,
+  // i.e. the bounding sphere lies above the iso-value.
+  Eigen::VectorXd f = std::move(solution.vector);
+  std::vector<double> at_points(f.data(), f.data() + n);
+  double iso = median(at_points);
+  double outside = 0;
+  for (std::size_t v = n; v < n + complex.sphere_count; ++v) outside += f[Eigen::Index(v)] - iso;
+  if (outside < 0) {
+    f = -f;
+    iso = -iso;
+  }
+  r.iso_value = iso;
+
+  progress.report("contouring", 0.85);
+  r.surface = marching_tetrahedra(complex, f, iso);
+  for (auto& p : r.surface.positions) p = add(scale(p, diagonal), center);
+
+  std::vector<Vector3> gradients = vertex_gradients(complex, f, n);
+  r.oriented_points.positions = distinct.positions;
+  r.oriented_points.normals.resize(n);
+  for (std::size_t i = 0; i < n; ++i) r.oriented_points.normals[i] = normalized(gradients[i], {0, 0, 1});
+  progress.report("contouring", 1.0, {{"vertices", double(r.surface.positions.size())}, {"faces", double(r.surface.triangles.size())}});
+  return r;
+}
+
+}  // namespace varimesh::reconstruct

@@ -1,0 +1,169 @@
+#include <gtest/gtest.h>
+
+#include <Eigen/Eigenvalues>
+#include <cmath>
+#include <random>
+
+#include "common/error.h"
+#include "mesh/convert.h"
+#include "mesh/statistics.h"
+#include "reconstruct/delaunay.h"
+#include "reconstruct/dual.h"
+#include "reconstruct/eigen_solve.h"
+#include "reconstruct/reconstruct.h"
+
+using namespace varimesh;
+namespace vr = varimesh::reconstruct;
+
+namespace {
+
+PointSet sphere_points(int count, double radius = 1.0, unsigned seed = 1) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> gauss(0, 1);
+  PointSet points;
+  for (int i = 0; i < count; ++i) {
+    double x = gauss(rng), y = gauss(rng), z = gauss(rng), r = std::sqrt(x * x + y * y + z * z);
+    points.positions.push_back({radius * x / r, radius * y / r, radius * z / r});
+  }
+  return points;
+}
+
+SurfaceStatistics statistics_of(const TriangleMesh& mesh) {
+  NullProgress progress;
+  return surface_statistics(to_polygon_mesh(mesh), {.self_intersections = false}, progress);
+}
+
+}  // namespace
+
+TEST(Reconstruct, VoronoiCellsOfTheDelaunayComplexTileItsHull) {
+  PointSet points = sphere_points(500, 0.3);
+  vr::TetComplex complex = vr::delaunay_with_bounding_sphere(points.positions, {0, 0, 0}, 1.0, 100);
+  double hull = 0;
+  for (const auto& t : complex.tets) {
+    const auto &a = complex.positions[t[0]], &b = complex.positions[t[1]], &c = complex.positions[t[2]], &d = complex.positions[t[3]];
+    Eigen::Matrix3d m;
+    m << b[0] - a[0], c[0] - a[0], d[0] - a[0], b[1] - a[1], c[1] - a[1], d[1] - a[1], b[2] - a[2], c[2] - a[2], d[2] - a[2];
+    EXPECT_GT(m.determinant(), 0);  // positively oriented
+    hull += m.determinant() / 6;
+  }
+  std::vector<vr::CellMoments> cells = vr::voronoi_cell_moments(complex, complex.vertex_count());
+  double total = 0;
+  for (std::size_t i = 0; i < cells.size(); ++i) {
+    total += cells[i].volume;
+    if (i < points.size()) {
+      EXPECT_GT(cells[i].volume, 0) << "point " << i;
+    }
+  }
+  EXPECT_NEAR(total, hull, 1e-9 * hull);
+  vr::EdgeGraph graph = vr::edge_graph(complex);
+  for (double area : graph.dual_area) EXPECT_GT(area, -1e-12);  // Delaunay: non-negative dual faces
+}
+
+TEST(Reconstruct, GeneralizedEigenSolveMatchesADenseSolver) {
+  const int n = 60;
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> unit(-1, 1);
+  Eigen::MatrixXd a = Eigen::MatrixXd::Zero(n, n), b = Eigen::MatrixXd::Zero(n, n);
+  for (int i = 0; i < n; ++i) {  // banded symmetric A, diagonally dominant B
+    for (int j = std::max(0, i - 2); j < i; ++j) a(i, j) = a(j, i) = unit(rng);
+    a(i, i) = 2 * unit(rng);
+    if (i > 0) b(i, i - 1) = b(i - 1, i) = 0.3 * unit(rng);
+    b(i, i) = 2 + unit(rng);
+  }
+  NullProgress progress;
+  vr::EigenSolution s = vr::largest_generalized_eigenvector(a.sparseView(), b.sparseView(), progress);
+  Eigen::GeneralizedSelfAdjointEigenSolver<Eigen::MatrixXd> dense(a, b);
+  EXPECT_NEAR(s.eigenvalue, dense.eigenvalues()[n - 1], 1e-8);
+  EXPECT_LT(s.residual, 1e-8);
+  EXPECT_NEAR(s.vector.dot(b * s.vector), 1.0, 1e-8);
+}
+
+TEST(Reconstruct, SampledSphereGivesAClosedGenusZeroSurfaceWithinOnePercent) {
+  PointSet points = sphere_points(2000);
+  NullProgress progress;
+  vr::Reconstruction r = vr::reconstruct(points, {}, progress);
+  SurfaceStatistics s = statistics_of(r.surface);
+  EXPECT_TRUE(s.closed);
+  EXPECT_TRUE(s.manifold);
+  EXPECT_TRUE(s.oriented);
+  EXPECT_EQ(s.connected_components, 1u);
+  ASSERT_TRUE(s.genus.has_value());
+  EXPECT_EQ(*s.genus, 0);
+  ASSERT_TRUE(s.volume.has_value());
+  EXPECT_GT(*s.volume, 0);  // outward facing
+  double error = 0;
+  for (const auto& p : r.surface.positions) error += std::abs(std::sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2]) - 1);
+  EXPECT_LT(error / double(r.surface.positions.size()), 0.01);
+  EXPECT_LT(r.eigen_residual, 1e-6);
+  EXPECT_GT(r.steiner_points, 0u);
+}
+
+TEST(Reconstruct, OrientedNormalsOfASphereSamplePointOutwards) {
+  PointSet points = sphere_points(2000);
+  NullProgress progress;
+  vr::Reconstruction r = vr::reconstruct(points, {}, progress);
+  ASSERT_EQ(r.oriented_points.size(), points.size());
+  for (std::size_t i = 0; i < r.oriented_points.size(); ++i) {
+    const auto &p = r.oriented_points.positions[i], &n = r.oriented_points.normals[i];
+    EXPECT_GT(p[0] * n[0] + p[1] * n[1] + p[2] * n[2], 0.8) << "point " << i;
+  }
+}
+
+TEST(Reconstruct, DuplicatePointsAreMergedNotFatal) {
+  PointSet points = sphere_points(1000);
+  PointSet doubled = points;
+  doubled.positions.insert(doubled.positions.end(), points.positions.begin(), points.positions.end());
+  NullProgress progress;
+  vr::Reconstruction r = vr::reconstruct(doubled, {}, progress);
+  EXPECT_EQ(r.distinct_points, 1000u);
+  EXPECT_TRUE(statistics_of(r.surface).closed);
+}
+
+TEST(Reconstruct, BadInputsAreRefusedWithPreciseErrors) {
+  auto code_of = [](const PointSet& points) {
+    try {
+      vr::check_points(points);
+    } catch (const InputError& e) {
+      return e.code() + (e.where().element ? ":" + std::to_string(*e.where().element) : "");
+    }
+    return std::string("accepted");
+  };
+  EXPECT_EQ(code_of(PointSet{}), "too_few_points");
+  PointSet few = sphere_points(5);
+  EXPECT_EQ(code_of(few), "too_few_points");
+  PointSet same;
+  same.positions.assign(100, Point3{1, 2, 3});
+  EXPECT_EQ(code_of(same), "too_few_points");
+  PointSet nan = sphere_points(100);
+  nan.positions[42][1] = std::nan("");
+  EXPECT_EQ(code_of(nan), "non_finite:42");
+  PointSet infinite = sphere_points(100);
+  infinite.positions[7][0] = INFINITY;
+  EXPECT_EQ(code_of(infinite), "non_finite:7");
+  PointSet plane;
+  for (int i = 0; i < 100; ++i) plane.positions.push_back({double(i % 10), double(i / 10), 0});
+  EXPECT_EQ(code_of(plane), "degenerate_points");
+  PointSet line;
+  for (int i = 0; i < 100; ++i) line.positions.push_back({double(i), 2.0 * i, -double(i)});
+  EXPECT_EQ(code_of(line), "degenerate_points");
+  PointSet wrong_normals = sphere_points(100);
+  wrong_normals.normals.resize(3);
+  EXPECT_EQ(code_of(wrong_normals), "bad_normals");
+  EXPECT_EQ(code_of(sphere_points(100)), "accepted");
+
+  vr::ReconstructOptions use_normals;
+  use_normals.use_input_normals = true;
+  NullProgress progress;
+  EXPECT_THROW(vr::reconstruct(sphere_points(100), use_normals, progress), InputError);
+}
+
+TEST(Reconstruct, HugeCoordinateOffsetsDoNotChangeTheTopology) {
+  PointSet points = sphere_points(1500);
+  for (auto& p : points.positions) p = {p[0] * 1e-3 + 1e6, p[1] * 1e-3 - 1e6, p[2] * 1e-3};
+  NullProgress progress;
+  vr::Reconstruction r = vr::reconstruct(points, {}, progress);
+  SurfaceStatistics s = statistics_of(r.surface);
+  EXPECT_TRUE(s.closed);
+  ASSERT_TRUE(s.genus.has_value());
+  EXPECT_EQ(*s.genus, 0);
+}
