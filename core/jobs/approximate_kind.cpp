@@ -42,12 +42,6 @@ va::ApproximateOptions options_from(const json& params, std::size_t face_count) 
   return o;
 }
 
-Geometry as_geometry(PolygonMesh mesh) {
-  Geometry g;
-  g.surface = std::move(mesh);
-  return g;
-}
-
 }  // namespace
 
 JobKind approximate_kind() {
@@ -80,13 +74,13 @@ JobKind approximate_kind() {
 
     TriangleMesh labelled = mesh;
     labelled.face_labels = partition.face_label;
-    outcome.artifacts.push_back(store_geometry("labels", as_geometry(to_polygon_mesh(labelled))));
+    outcome.artifacts.push_back(store_geometry("labels", to_polygon_mesh(labelled)));
     PointSet proxies;
     for (const auto& p : partition.proxies) {
       proxies.positions.push_back(p.point);
       proxies.normals.push_back(p.normal);
     }
-    outcome.artifacts.push_back(store_geometry("proxies", as_geometry(to_polygon_mesh(proxies))));
+    outcome.artifacts.push_back(store_geometry("proxies", to_polygon_mesh(proxies)));
 
     if (result.meshing) {
       const PolygonMesh& output = result.meshing->mesh;
@@ -104,7 +98,7 @@ JobKind approximate_kind() {
                          {"output_to_input", d.a_to_b.max / diagonal}, {"input_to_output", d.b_to_a.max / diagonal},
                          {"relative_to", "input bounding-box diagonal"}};
       }
-      outcome.artifacts.insert(outcome.artifacts.begin(), store_geometry("mesh", as_geometry(output)));
+      outcome.artifacts.insert(outcome.artifacts.begin(), store_geometry("mesh", output));
     } else if (params.value("output", "") == "proxies") {
       Artifact a = outcome.artifacts.back();
       a.name = "mesh";

@@ -21,6 +21,12 @@ Artifact store_geometry(std::string name, const Geometry& geometry) {
   return artifact;
 }
 
+Artifact store_geometry(std::string name, PolygonMesh surface) {
+  Geometry g;
+  g.surface = std::move(surface);
+  return store_geometry(std::move(name), g);
+}
+
 Geometry load_geometry(const Artifact& artifact) {
   auto format = format_from_name(artifact.storage_format);
   if (!format) throw std::runtime_error("unknown storage format " + artifact.storage_format);

@@ -7,6 +7,8 @@ namespace varimesh::jobs {
 
 // Lossless storage: binary PLY for surfaces and point sets, medit for volumes.
 Artifact store_geometry(std::string name, const Geometry& geometry);
+// The same for a surface mesh or point set (a PolygonMesh without faces).
+Artifact store_geometry(std::string name, PolygonMesh surface);
 Geometry load_geometry(const Artifact& artifact);
 
 std::string geometry_kind(const Geometry& geometry);  // "points", "surface", "volume"

@@ -38,12 +38,6 @@ vr::ReconstructOptions options_from(const json& params) {
   return o;
 }
 
-Geometry as_geometry(PolygonMesh mesh) {
-  Geometry g;
-  g.surface = std::move(mesh);
-  return g;
-}
-
 }  // namespace
 
 JobKind reconstruct_kind() {
@@ -86,9 +80,9 @@ JobKind reconstruct_kind() {
     if (!(diagonal > 0)) diagonal = 1;
     s["distance"] = {{"mean", d.mean / diagonal}, {"p95", d.p95 / diagonal}, {"max", d.max / diagonal},
                      {"from", "input points"}, {"relative_to", "input bounding-box diagonal"}};
-    outcome.artifacts.push_back(store_geometry("mesh", as_geometry(std::move(surface))));
+    outcome.artifacts.push_back(store_geometry("mesh", std::move(surface)));
     if (params.value("oriented_points", true))
-      outcome.artifacts.push_back(store_geometry("points", as_geometry(to_polygon_mesh(r.oriented_points))));
+      outcome.artifacts.push_back(store_geometry("points", to_polygon_mesh(r.oriented_points)));
     progress.report("done", 1.0);
     return outcome;
   };

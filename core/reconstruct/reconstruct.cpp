@@ -22,10 +22,9 @@ constexpr std::size_t kSpherePoints = 200;
 constexpr double kSphereRadius = 1.0;  // in bounding-box diagonals, from the box centre
 constexpr double kRefinementMargin = 0.1;  // the refined box extends the points' box by this much of its diagonal
 
-// The distinct points, and for each input point the index of its distinct copy.
+// The distinct points, each with one input point it came from.
 struct DistinctPoints {
   std::vector<Point3> positions;
-  std::vector<Index> of_input;
   std::vector<Index> first_input;  // an input point per distinct one
 };
 
@@ -34,13 +33,11 @@ DistinctPoints distinct_points(const std::vector<Point3>& points) {
   std::iota(order.begin(), order.end(), 0);
   std::sort(order.begin(), order.end(), [&](Index a, Index b) { return points[a] < points[b] || (points[a] == points[b] && a < b); });
   DistinctPoints d;
-  d.of_input.resize(points.size());
   for (std::size_t i = 0; i < order.size(); ++i) {
     if (i == 0 || points[order[i]] != points[order[i - 1]]) {
       d.positions.push_back(points[order[i]]);
       d.first_input.push_back(order[i]);
     }
-    d.of_input[order[i]] = Index(d.positions.size() - 1);
   }
   return d;
 }
@@ -65,9 +62,8 @@ double median(std::vector<double> values) {
   return *mid;
 }
 
-}  // namespace
-
-void check_points(const PointSet& points) {
+// The checks of check_points; returns the distinct points they computed.
+DistinctPoints checked_distinct_points(const PointSet& points) {
   if (points.size() > kMaximumPoints)
     throw InputError("too_many_points", "reconstruct accepts at most " + std::to_string(kMaximumPoints) + " points, got " +
                                             std::to_string(points.size()), at_field("input"));
@@ -84,15 +80,19 @@ void check_points(const PointSet& points) {
   if (points.has_normals() && points.normals.size() != points.size())
     throw InputError("bad_normals", "the point set has " + std::to_string(points.normals.size()) + " normals for " +
                                         std::to_string(points.size()) + " points", at_field("input"));
+  return d;
 }
 
+}  // namespace
+
+void check_points(const PointSet& points) { checked_distinct_points(points); }
+
 Reconstruction reconstruct(const PointSet& input, const ReconstructOptions& options, Progress& progress) {
-  check_points(input);
+  DistinctPoints distinct = checked_distinct_points(input);
   if (options.use_input_normals && !input.has_normals())
     throw InputError("missing_normals", "use_input_normals needs a point set with normals", at_field("params.use_input_normals"));
 
   // Work in coordinates where the bounding box is centred at 0 with diagonal 1.
-  DistinctPoints distinct = distinct_points(input.positions);
   Point3 lo = distinct.positions[0], hi = lo;
   for (const auto& p : distinct.positions)
     for (int k = 0; k < 3; ++k) {

@@ -9,7 +9,6 @@
 //   6. contouring at the median of f over the input points, and the input points
 //      with oriented normals (the gradient of f).
 #include <cstddef>
-#include <optional>
 
 #include "common/progress.h"
 #include "mesh/types.h"
