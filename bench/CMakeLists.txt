@@ -4,3 +4,8 @@ add_executable(bench_approximate approximate.cpp bench_common.cpp)
 target_link_libraries(bench_approximate PRIVATE varimesh_core CGAL::CGAL Eigen3::Eigen TBB::tbb)
 target_compile_definitions(bench_approximate PRIVATE CGAL_EIGEN3_ENABLED)
 target_compile_definitions(bench_approximate PRIVATE VARIMESH_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data")
+
+add_executable(bench_reconstruct reconstruct.cpp bench_common.cpp)
+target_link_libraries(bench_reconstruct PRIVATE varimesh_core CGAL::CGAL Eigen3::Eigen TBB::tbb)
+target_compile_definitions(bench_reconstruct PRIVATE CGAL_EIGEN3_ENABLED CGAL_LINKED_WITH_TBB)
+target_compile_definitions(bench_reconstruct PRIVATE VARIMESH_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data")

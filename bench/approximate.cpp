@@ -20,6 +20,7 @@
 
 #include "approximate/approximate.h"
 #include "bench_common.h"
+#include "cgal_convert.h"
 #include "mesh/convert.h"
 #include "mesh/distance.h"
 #include "mesh/statistics.h"
@@ -34,31 +35,6 @@ using Kernel = CGAL::Simple_cartesian<double>;
 using SurfaceMesh = CGAL::Surface_mesh<Kernel::Point_3>;
 
 namespace {
-
-SurfaceMesh to_cgal(const TriangleMesh& m) {
-  SurfaceMesh sm;
-  for (const auto& p : m.positions) sm.add_vertex(Kernel::Point_3(p[0], p[1], p[2]));
-  for (const auto& t : m.triangles)
-    sm.add_face(SurfaceMesh::Vertex_index(t[0]), SurfaceMesh::Vertex_index(t[1]), SurfaceMesh::Vertex_index(t[2]));
-  return sm;
-}
-
-TriangleMesh from_cgal(const SurfaceMesh& sm) {
-  TriangleMesh m;
-  std::vector<Index> index(sm.number_of_vertices() + sm.number_of_removed_vertices(), -1);
-  for (auto v : sm.vertices()) {
-    index[v.idx()] = Index(m.positions.size());
-    const auto& p = sm.point(v);
-    m.positions.push_back({p.x(), p.y(), p.z()});
-  }
-  for (auto f : sm.faces()) {
-    std::array<Index, 3> t{};
-    int i = 0;
-    for (auto v : CGAL::vertices_around_face(sm.halfedge(f), sm)) t[std::min(i++, 2)] = index[v.idx()];
-    m.triangles.push_back(t);
-  }
-  return m;
-}
 
 // Quality figures of an output surface, against the input.
 void measure_output(const TriangleMesh& output, const TriangleMesh& input, double diagonal, Row& row) {
@@ -91,7 +67,7 @@ Row run_ours(const TriangleMesh& mesh, std::size_t k, int iterations, double dia
 }
 
 Row run_cgal_vsa(const TriangleMesh& mesh, std::size_t k, int iterations, double diagonal) {
-  SurfaceMesh sm = to_cgal(mesh);
+  SurfaceMesh sm = to_cgal<Kernel::Point_3>(mesh);
   auto proxy_map = sm.add_property_map<SurfaceMesh::Face_index, std::size_t>("f:proxy", 0).first;
   std::vector<Kernel::Point_3> anchors;
   std::vector<std::array<std::size_t, 3>> triangles;
@@ -114,7 +90,7 @@ Row run_cgal_vsa(const TriangleMesh& mesh, std::size_t k, int iterations, double
 }
 
 Row run_qem(const TriangleMesh& mesh, double target_vertices, double diagonal) {
-  SurfaceMesh sm = to_cgal(mesh);
+  SurfaceMesh sm = to_cgal<Kernel::Point_3>(mesh);
   long euler = long(sm.number_of_vertices()) - long(sm.number_of_edges()) + long(sm.number_of_faces());
   // A closed triangle mesh has E = 3 (V - χ).
   auto target_edges = std::size_t(std::max(6.0, 3.0 * (target_vertices - double(euler))));

@@ -9,6 +9,7 @@ packages=(
   nlohmann-json3-dev
   libcgal-dev libgmp-dev libmpfr-dev
   libeigen3-dev libspectra-dev libsuitesparse-dev
+  libopenblas0-pthread  # CHOLMOD's supernodal factorization runs on BLAS: the reference BLAS is many times slower
   libdraco-dev
   libgtest-dev libgmock-dev
   libsqlite3-dev

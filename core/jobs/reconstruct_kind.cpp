@@ -35,6 +35,11 @@ vr::ReconstructOptions options_from(const json& params) {
   o.radius_edge_bound = params.value("steiner_quality", o.radius_edge_bound);
   o.max_steiner_ratio = params.value("max_steiner_ratio", o.max_steiner_ratio);
   o.use_input_normals = params.value("use_input_normals", false);
+  if (params.value("contouring", std::string("surface_mesher")) == "marching_tetrahedra")
+    o.contouring.method = vr::Contouring::marching_tetrahedra;
+  o.contouring.angle_degrees = params.value("facet_angle", o.contouring.angle_degrees);
+  o.contouring.radius = params.value("facet_size", o.contouring.radius);
+  o.contouring.distance = params.value("facet_distance", o.contouring.distance);
   return o;
 }
 
@@ -69,6 +74,9 @@ JobKind reconstruct_kind() {
     s["operator_applications"] = r.operator_applications;
     s["mean_anisotropy"] = r.mean_anisotropy;
     s["iso_value"] = r.iso_value;
+    s["average_spacing"] = r.average_spacing;
+    s["contouring"] = r.contouring == vr::Contouring::surface_mesher ? "surface_mesher" : "marching_tetrahedra";
+    s["dropped_components"] = r.dropped_components;
     if (r.surface.triangles.empty())
       throw InputError("empty_surface", "the implicit function has no level set through the points", at_field("input"));
     PolygonMesh surface = to_polygon_mesh(r.surface);

@@ -4,7 +4,10 @@
 namespace varimesh::reconstruct {
 
 struct EnergyWeights {
-  double l2 = 1e-3;         // ε: the small L2 term that fixes the function's level and conditions B
+  // ε: the small L2 term that conditions B. Volume-weighted, so larger values
+  // (measured: 1e-3) pin f to 0 in the huge far-field cells, where the level
+  // set then breaks into spurious sheets.
+  double l2 = 1e-5;
   // μ_fit: favours f = 0 on the input points. Without it, a bump that peaks on
   // the points (its gradient is as aligned as a step's) competes with the step.
   double data_fit = 1.0;

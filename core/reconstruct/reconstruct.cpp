@@ -3,6 +3,7 @@
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numeric>
 
 #include "common/error.h"
@@ -12,6 +13,9 @@
 #include "reconstruct/dual.h"
 #include "reconstruct/eigen_solve.h"
 #include "reconstruct/operators.h"
+#include "reconstruct/neighbours.h"
+#include "reconstruct/surface_mesher.h"
+#include "mesh/adjacency.h"
 
 namespace varimesh::reconstruct {
 namespace {
@@ -20,7 +24,8 @@ constexpr std::size_t kMinimumPoints = 10;
 constexpr std::size_t kMaximumPoints = 4'000'000;
 constexpr std::size_t kSpherePoints = 200;
 constexpr double kSphereRadius = 1.0;  // in bounding-box diagonals, from the box centre
-constexpr double kRefinementMargin = 0.1;  // the refined box extends the points' box by this much of its diagonal
+constexpr double kRefinementMargin = 0.1;
+constexpr double kSupportReach = 3;  // in average spacings: surface components farther from every point are dropped  // the refined box extends the points' box by this much of its diagonal
 
 // The distinct points, each with one input point it came from.
 struct DistinctPoints {
@@ -81,6 +86,55 @@ DistinctPoints checked_distinct_points(const PointSet& points) {
     throw InputError("bad_normals", "the point set has " + std::to_string(points.normals.size()) + " normals for " +
                                         std::to_string(points.size()) + " points", at_field("input"));
   return d;
+}
+
+// A few vertices of each sizeable component of the marching-tetrahedra level
+// set: seeds that let the surface mesher find every component.
+std::vector<Point3> level_set_seeds(const TriangleMesh& level_set) {
+  constexpr std::size_t kSeedsPerComponent = 16;
+  TriangleAdjacency adjacency = build_adjacency(level_set);
+  std::vector<Index> component;
+  std::size_t count = face_components(adjacency, component);
+  std::vector<std::vector<Index>> faces(count);
+  for (std::size_t t = 0; t < level_set.triangles.size(); ++t) faces[component[t]].push_back(Index(t));
+  std::size_t largest = 0;
+  for (const auto& list : faces) largest = std::max(largest, list.size());
+  std::vector<Point3> seeds;
+  for (const auto& list : faces) {
+    if (list.size() < std::max<std::size_t>(8, largest / 100)) continue;
+    std::size_t step = std::max<std::size_t>(1, list.size() / kSeedsPerComponent);
+    for (std::size_t i = 0; i < list.size(); i += step) seeds.push_back(level_set.positions[level_set.triangles[list[i]][0]]);
+  }
+  return seeds;
+}
+
+// Drops the components of the surface none of whose vertices lies within
+// `reach` of an input point: level-set pieces the data does not support.
+std::size_t drop_unsupported_components(TriangleMesh& surface, const std::vector<Point3>& points, double reach) {
+  TriangleAdjacency adjacency = build_adjacency(surface);
+  std::vector<Index> component;
+  const std::size_t count = face_components(adjacency, component);
+  std::vector<double> distance = nearest_distances(points, surface.positions);
+  std::vector<char> supported(count, 0);
+  for (std::size_t t = 0; t < surface.triangles.size(); ++t)
+    for (Index v : surface.triangles[t]) supported[component[t]] |= distance[v] <= reach;
+  TriangleMesh kept;
+  std::vector<Index> new_index(surface.positions.size(), -1);
+  for (std::size_t t = 0; t < surface.triangles.size(); ++t) {
+    if (!supported[component[t]]) continue;
+    std::array<Index, 3> tri{};
+    for (int k = 0; k < 3; ++k) {
+      Index v = surface.triangles[t][k];
+      if (new_index[v] < 0) {
+        new_index[v] = Index(kept.positions.size());
+        kept.positions.push_back(surface.positions[v]);
+      }
+      tri[k] = new_index[v];
+    }
+    kept.triangles.push_back(tri);
+  }
+  surface = std::move(kept);
+  return count - std::size_t(std::count(supported.begin(), supported.end(), 1));
 }
 
 }  // namespace
@@ -167,9 +221,36 @@ Reconstruction reconstruct(const PointSet& input, const ReconstructOptions& opti
     iso = -iso;
   }
   r.iso_value = iso;
+  // Outside the complex is outside the shape: keeping the bounding-sphere points
+  // (the hull's vertices) above the iso-value closes every level set.
+  for (std::size_t v = n; v < n + complex.sphere_count; ++v) f[Eigen::Index(v)] = std::max(f[Eigen::Index(v)], iso + 1e-9 * (1 + std::abs(iso)));
 
   progress.report("contouring", 0.85);
   r.surface = marching_tetrahedra(complex, f, iso);
+  r.contouring = Contouring::marching_tetrahedra;
+  const double spacing = average_spacing(points);
+  r.average_spacing = spacing * diagonal;
+  if (options.contouring.method == Contouring::surface_mesher && spacing > 0) {
+    Index deepest = 0;
+    for (Index v = 0; v < Index(complex.vertex_count()); ++v)
+      if (f[v] < f[deepest]) deepest = v;
+    const Point3 inside = complex.positions[deepest];
+    // The level set lies in the refined box (diagonal 1 + 2 margins) around 0.
+    const double bounding_radius = norm(inside) + 0.5 + std::sqrt(3.0) * kRefinementMargin;
+    SurfaceMesherCriteria criteria{options.contouring.angle_degrees, options.contouring.radius * spacing,
+                                   options.contouring.distance * spacing};
+    // About 200 evaluations per output vertex are typical; a level set that
+    // needs far more vertices than there are points is noise, not surface.
+    criteria.max_evaluations = 400 * std::max<std::uint64_t>(20'000, 10 * n);
+    ProgressRange mesher_progress(progress, 0.85, 0.98);
+    std::optional<TriangleMesh> meshed = delaunay_surface_mesh(complex, f, iso, inside, bounding_radius,
+                                                               level_set_seeds(r.surface), criteria, mesher_progress);
+    if (meshed) {
+      r.surface = std::move(*meshed);
+      r.contouring = Contouring::surface_mesher;
+    }
+  }
+  r.dropped_components = drop_unsupported_components(r.surface, points, kSupportReach * spacing);
   for (auto& p : r.surface.positions) p = add(scale(p, diagonal), center);
 
   std::vector<Vector3> gradients = vertex_gradients(complex, f, n);

@@ -6,8 +6,9 @@
 //   3. Delaunay refinement by Steiner points, which carry the identity tensor;
 //   4. assembly of the anisotropic Dirichlet matrix A and the constraint matrix B;
 //   5. the eigenvector of A F = λ B F with the largest λ: the implicit function;
-//   6. contouring at the median of f over the input points, and the input points
-//      with oriented normals (the gradient of f).
+//   6. contouring at the median of f over the input points (surface mesher or
+//      marching tetrahedra), and the input points with oriented normals (the
+//      gradient of f).
 #include <cstddef>
 
 #include "common/progress.h"
@@ -17,12 +18,24 @@
 
 namespace varimesh::reconstruct {
 
+enum class Contouring { surface_mesher, marching_tetrahedra };
+
+// Criteria of the surface mesher, in multiples of the average input point
+// spacing (mean distance to the 6 nearest neighbours, as in CGAL).
+struct ContouringOptions {
+  Contouring method = Contouring::surface_mesher;
+  double angle_degrees = 25;
+  double radius = 30;
+  double distance = 0.375;
+};
+
 struct ReconstructOptions {
   TensorOptions tensors;
   double radius_edge_bound = 2.0;   // Steiner refinement quality bound
   double max_steiner_ratio = 0.25;  // Steiner points per input point, at most
   EnergyWeights energy;
   bool use_input_normals = false;   // tensors n nᵀ from the file's normals instead of Voronoi-PCA
+  ContouringOptions contouring;
 };
 
 struct Reconstruction {
@@ -33,6 +46,11 @@ struct Reconstruction {
   double eigenvalue = 0, eigen_residual = 0;
   int eigen_iterations = 0, operator_applications = 0;
   double iso_value = 0;
+  double average_spacing = 0;      // in input units (see ContouringOptions)
+  // The method that made `surface`: marching tetrahedra when asked for, or when
+  // the surface mesher gave up on a level set too complex for its criteria.
+  Contouring contouring = Contouring::surface_mesher;
+  std::size_t dropped_components = 0;  // level-set pieces with no input point near them
   double mean_anisotropy = 0;
 };
 

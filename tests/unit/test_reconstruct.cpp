@@ -28,6 +28,21 @@ PointSet sphere_points(int count, double radius = 1.0, unsigned seed = 1) {
   return points;
 }
 
+// Area-uniform samples of the torus with radii R (tube centre) and r (tube).
+PointSet torus_points(int count, double R, double r, unsigned seed = 1) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> unit(0, 1);
+  PointSet points;
+  while (int(points.size()) < count) {
+    double a = 2 * M_PI * unit(rng), b = 2 * M_PI * unit(rng);
+    if (unit(rng) > (R + r * std::cos(b)) / (R + r)) continue;  // rejection: the area element grows with the distance to the axis
+    points.positions.push_back({(R + r * std::cos(b)) * std::cos(a), (R + r * std::cos(b)) * std::sin(a), r * std::sin(b)});
+  }
+  return points;
+}
+
+double radius_of(const Point3& p) { return std::sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2]); }
+
 SurfaceStatistics statistics_of(const TriangleMesh& mesh) {
   NullProgress progress;
   return surface_statistics(to_polygon_mesh(mesh), {.self_intersections = false}, progress);
@@ -92,10 +107,66 @@ TEST(Reconstruct, SampledSphereGivesAClosedGenusZeroSurfaceWithinOnePercent) {
   ASSERT_TRUE(s.volume.has_value());
   EXPECT_GT(*s.volume, 0);  // outward facing
   double error = 0;
-  for (const auto& p : r.surface.positions) error += std::abs(std::sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2]) - 1);
+  for (const auto& p : r.surface.positions) error += std::abs(radius_of(p) - 1);
   EXPECT_LT(error / double(r.surface.positions.size()), 0.01);
   EXPECT_LT(r.eigen_residual, 1e-6);
   EXPECT_GT(r.steiner_points, 0u);
+}
+
+TEST(Reconstruct, SampledTorusGivesAClosedGenusOneSurface) {
+  PointSet points = torus_points(5000, 1.0, 0.4);
+  NullProgress progress;
+  vr::Reconstruction r = vr::reconstruct(points, {}, progress);
+  EXPECT_EQ(r.contouring, vr::Contouring::surface_mesher);
+  SurfaceStatistics s = statistics_of(r.surface);
+  EXPECT_TRUE(s.closed);
+  EXPECT_TRUE(s.manifold);
+  EXPECT_EQ(s.connected_components, 1u);
+  ASSERT_TRUE(s.genus.has_value());
+  EXPECT_EQ(*s.genus, 1);
+  double error = 0;  // distance to the tube's centre circle, against r
+  for (const auto& p : r.surface.positions) {
+    double ring = std::sqrt(p[0] * p[0] + p[1] * p[1]) - 1.0;
+    error += std::abs(std::sqrt(ring * ring + p[2] * p[2]) - 0.4);
+  }
+  EXPECT_LT(error / double(r.surface.positions.size()), 0.01);
+}
+
+TEST(Reconstruct, NestedSpheresSeparateIntoTwoSurfacesWithDataFitting) {
+  PointSet outer = sphere_points(2400, 1.0, 1), inner = sphere_points(600, 0.5, 2);
+  PointSet points = outer;
+  points.positions.insert(points.positions.end(), inner.positions.begin(), inner.positions.end());
+  vr::ReconstructOptions options;
+  options.energy.data_fit = 10;
+  NullProgress progress;
+  vr::Reconstruction r = vr::reconstruct(points, options, progress);
+  SurfaceStatistics s = statistics_of(r.surface);
+  EXPECT_TRUE(s.closed);
+  EXPECT_TRUE(s.manifold);
+  EXPECT_EQ(s.connected_components, 2u);
+  std::size_t near_inner = 0, near_outer = 0;
+  for (const auto& p : r.surface.positions) {
+    double radius = radius_of(p);
+    near_inner += std::abs(radius - 0.5) < 0.05;
+    near_outer += std::abs(radius - 1.0) < 0.05;
+  }
+  EXPECT_GT(near_inner, 0u);
+  EXPECT_GT(near_outer, 0u);
+  EXPECT_GT(double(near_inner + near_outer), 0.95 * double(r.surface.positions.size()));
+}
+
+TEST(Reconstruct, MarchingTetrahedraIsTheFastClosedAlternative) {
+  vr::ReconstructOptions options;
+  options.contouring.method = vr::Contouring::marching_tetrahedra;
+  NullProgress progress;
+  vr::Reconstruction r = vr::reconstruct(sphere_points(2000), options, progress);
+  EXPECT_EQ(r.contouring, vr::Contouring::marching_tetrahedra);
+  SurfaceStatistics s = statistics_of(r.surface);
+  EXPECT_TRUE(s.closed);
+  EXPECT_TRUE(s.manifold);
+  EXPECT_TRUE(s.oriented);
+  ASSERT_TRUE(s.volume.has_value());
+  EXPECT_GT(*s.volume, 0);
 }
 
 TEST(Reconstruct, OrientedNormalsOfASphereSamplePointOutwards) {

@@ -1,0 +1,195 @@
+#include "reconstruct/surface_mesher.h"
+
+#include <CGAL/Delaunay_triangulation_3.h>
+#include <CGAL/Implicit_surface_3.h>
+#include <CGAL/Surface_mesh_complex_2_in_triangulation_3.h>
+#include <CGAL/Surface_mesh_default_criteria_3.h>
+#include <CGAL/Surface_mesh_default_triangulation_3.h>
+#include <CGAL/Triangulation_vertex_base_with_info_3.h>
+#include <CGAL/exceptions.h>
+#include <CGAL/make_surface_mesh.h>
+
+#include <cmath>
+#include <map>
+#include <memory>
+
+#include "mesh/adjacency.h"
+#include "mesh/vector_math.h"
+
+namespace varimesh::reconstruct {
+namespace {
+
+using MesherTriangulation = CGAL::Surface_mesh_default_triangulation_3;
+using Kernel = MesherTriangulation::Geom_traits;
+using KPoint = Kernel::Point_3;
+using VertexBase = CGAL::Triangulation_vertex_base_with_info_3<Index, Kernel>;
+using DataStructure = CGAL::Triangulation_data_structure_3<VertexBase, CGAL::Delaunay_triangulation_cell_base_3<Kernel>>;
+using Locator = CGAL::Delaunay_triangulation_3<Kernel, DataStructure>;
+
+// f - iso, linearly interpolated in the tetrahedron that contains a point.
+// The complex is the Delaunay triangulation of its positions, so a Delaunay
+// triangulation of the same positions locates points in the same tetrahedra
+// (up to the choice among co-spherical ones, where f is continuous anyway).
+struct BudgetExceeded {};
+
+class LevelSetFunction {
+ public:
+  LevelSetFunction(const Locator& locator, const Eigen::VectorXd& f, double iso, double outside, std::uint64_t budget,
+                   Progress& progress)
+      : locator_(locator), f_(f), iso_(iso), outside_(outside), budget_(budget), progress_(progress) {}
+
+  Kernel::FT operator()(const KPoint& p) const {
+    if ((++*evaluations_ & 0x3FFF) == 0) {
+      progress_.check_cancelled();
+      if (*evaluations_ > budget_) throw BudgetExceeded{};
+    }
+    Locator::Cell_handle cell = locator_.locate(p, hint_);
+    hint_ = cell;
+    if (locator_.is_infinite(cell)) return outside_;
+    std::array<const KPoint*, 4> x;
+    std::array<double, 4> value;
+    for (int i = 0; i < 4; ++i) {
+      x[i] = &cell->vertex(i)->point();
+      value[i] = f_[cell->vertex(i)->info()];
+    }
+    auto volume = [](const KPoint& a, const KPoint& b, const KPoint& c, const KPoint& d) {
+      double ux = b.x() - a.x(), uy = b.y() - a.y(), uz = b.z() - a.z();
+      double vx = c.x() - a.x(), vy = c.y() - a.y(), vz = c.z() - a.z();
+      double wx = d.x() - a.x(), wy = d.y() - a.y(), wz = d.z() - a.z();
+      return ux * (vy * wz - vz * wy) - uy * (vx * wz - vz * wx) + uz * (vx * wy - vy * wx);
+    };
+    const double total = volume(*x[0], *x[1], *x[2], *x[3]);
+    if (!(std::abs(total) > 0)) return (value[0] + value[1] + value[2] + value[3]) / 4 - iso_;
+    double w0 = volume(p, *x[1], *x[2], *x[3]), w1 = volume(*x[0], p, *x[2], *x[3]);
+    double w2 = volume(*x[0], *x[1], p, *x[3]), w3 = volume(*x[0], *x[1], *x[2], p);
+    return (w0 * value[0] + w1 * value[1] + w2 * value[2] + w3 * value[3]) / total - iso_;
+  }
+
+ private:
+  const Locator& locator_;
+  const Eigen::VectorXd& f_;
+  double iso_, outside_;
+  std::uint64_t budget_;
+  Progress& progress_;
+  mutable Locator::Cell_handle hint_;
+  std::shared_ptr<std::uint64_t> evaluations_ = std::make_shared<std::uint64_t>(0);  // shared by the mesher's copies
+};
+
+// The facets of the complex as triangles, in arbitrary orientation.
+template <class Complex2>
+TriangleMesh facets_of(const Complex2& complex_2) {
+  TriangleMesh out;
+  std::map<const void*, Index> index;
+  auto vertex = [&](auto handle) {
+    auto [it, inserted] = index.try_emplace(&*handle, Index(out.positions.size()));
+    if (inserted) out.positions.push_back({handle->point().x(), handle->point().y(), handle->point().z()});
+    return it->second;
+  };
+  for (auto facet = complex_2.facets_begin(); facet != complex_2.facets_end(); ++facet) {
+    auto [cell, opposite] = *facet;
+    std::array<Index, 3> tri{};
+    for (int k = 0, j = 0; k < 4; ++k)
+      if (k != opposite) tri[j++] = vertex(cell->vertex(k));
+    out.triangles.push_back(tri);
+  }
+  return out;
+}
+
+// Flips triangles so that neighbours traverse their shared edge in opposite
+// directions (a breadth-first walk over each component).
+void orient_consistently(TriangleMesh& mesh) {
+  TriangleAdjacency adjacency = build_adjacency(mesh);
+  std::vector<char> visited(mesh.triangles.size(), 0);
+  std::vector<Index> queue;
+  for (std::size_t seed = 0; seed < mesh.triangles.size(); ++seed) {
+    if (visited[seed]) continue;
+    visited[seed] = 1;
+    queue.assign(1, Index(seed));
+    while (!queue.empty()) {
+      Index t = queue.back();
+      queue.pop_back();
+      for (int i = 0; i < 3; ++i) {
+        Index u = adjacency.neighbor[t][i];
+        if (u < 0 || visited[u]) continue;
+        visited[u] = 1;
+        Index a = mesh.triangles[t][i], b = mesh.triangles[t][(i + 1) % 3];
+        auto& other = mesh.triangles[u];
+        for (int j = 0; j < 3; ++j)
+          if (other[j] == a && other[(j + 1) % 3] == b) {  // same direction: flip u
+            std::swap(other[0], other[1]);
+            std::swap(adjacency.neighbor[u][1], adjacency.neighbor[u][2]);  // its edges 1 and 2 trade places
+            break;
+          }
+        queue.push_back(u);
+      }
+    }
+  }
+}
+
+// Each component is consistently oriented but not necessarily towards
+// increasing f: flip the components whose normals mostly point down the gradient.
+void face_increasing_f(TriangleMesh& mesh, const LevelSetFunction& level) {
+  TriangleAdjacency adjacency = build_adjacency(mesh);
+  std::vector<Index> component;
+  std::size_t count = face_components(adjacency, component);
+  std::vector<double> agreement(count, 0.0);
+  for (std::size_t t = 0; t < mesh.triangles.size(); ++t) {
+    const auto& tri = mesh.triangles[t];
+    const Point3 &a = mesh.positions[tri[0]], &b = mesh.positions[tri[1]], &c = mesh.positions[tri[2]];
+    Vector3 n = cross(sub(b, a), sub(c, a));
+    double size = std::sqrt(norm(n));  // about an edge length
+    if (!(size > 0)) continue;
+    Vector3 step = scale(n, 0.05 * size / norm(n));
+    Point3 centre = scale(add(add(a, b), c), 1.0 / 3);
+    Point3 ahead = add(centre, step), behind = sub(centre, step);
+    double rise = double(level(KPoint(ahead[0], ahead[1], ahead[2]))) - double(level(KPoint(behind[0], behind[1], behind[2])));
+    agreement[component[t]] += rise > 0 ? 1 : (rise < 0 ? -1 : 0);
+  }
+  for (auto& tri : mesh.triangles)
+    if (agreement[component[&tri - mesh.triangles.data()]] < 0) std::swap(tri[1], tri[2]);
+}
+
+}  // namespace
+
+std::optional<TriangleMesh> delaunay_surface_mesh(const TetComplex& complex, const Eigen::VectorXd& f, double iso, const Point3& inside,
+                                   double bounding_radius, const std::vector<Point3>& seeds,
+                                   const SurfaceMesherCriteria& criteria, Progress& progress) {
+  std::vector<std::pair<KPoint, Index>> points;
+  points.reserve(complex.vertex_count());
+  for (std::size_t i = 0; i < complex.vertex_count(); ++i) {
+    const Point3& p = complex.positions[i];
+    points.push_back({KPoint(p[0], p[1], p[2]), Index(i)});
+  }
+  const Locator locator(points.begin(), points.end());
+  const double outside = std::max(1.0, f.cwiseAbs().maxCoeff()) + std::abs(iso);
+  const LevelSetFunction level(locator, f, iso, outside, criteria.max_evaluations, progress);
+
+  using Surface = CGAL::Implicit_surface_3<Kernel, LevelSetFunction>;
+  const KPoint centre(inside[0], inside[1], inside[2]);
+  // The error bound of the segment bisection is relative to the sphere's radius.
+  const double bisection = std::min(1e-3, 0.01 * criteria.distance / bounding_radius);
+  Surface surface(level, Kernel::Sphere_3(centre, bounding_radius * bounding_radius), std::max(1e-9, bisection));
+  CGAL::Surface_mesh_default_criteria_3<MesherTriangulation> mesher_criteria(criteria.angle_degrees, criteria.radius,
+                                                                           criteria.distance);
+  MesherTriangulation triangulation;
+  for (const Point3& p : seeds) triangulation.insert(KPoint(p[0], p[1], p[2]));
+  CGAL::Surface_mesh_complex_2_in_triangulation_3<MesherTriangulation> complex_2(triangulation);
+  // No random initial points: the seeds make the result reproducible.
+  try {
+    CGAL::make_surface_mesh(complex_2, surface, mesher_criteria, CGAL::Manifold_tag(), 0);
+  } catch (const BudgetExceeded&) {
+    return std::nullopt;
+  } catch (const CGAL::Failure_exception&) {
+    // The mesher can meet a refinement point that is already a vertex (a
+    // precondition failure inside CGAL); the caller falls back to marching.
+    return std::nullopt;
+  }
+
+  TriangleMesh out = facets_of(complex_2);
+  if (out.triangles.empty()) return std::nullopt;
+  orient_consistently(out);
+  face_increasing_f(out, level);
+  return out;
+}
+
+}  // namespace varimesh::reconstruct

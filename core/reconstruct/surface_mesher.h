@@ -1,0 +1,33 @@
+#pragma once
+// Stage 6 of reconstruction, default method: the iso-surface of f meshed by
+// Delaunay refinement and filtering (Boissonnat–Oudot, CGAL's surface mesher),
+// which the reference prefers to marching methods. Its own sampling, coarser
+// than the input points, does not follow the sampling-scale wiggles of the
+// level set that marching tetrahedra reproduces as tiny handles.
+#include <Eigen/Core>
+#include <cstdint>
+#include <optional>
+
+#include "common/progress.h"
+#include "reconstruct/tet_complex.h"
+
+namespace varimesh::reconstruct {
+
+struct SurfaceMesherCriteria {
+  double angle_degrees = 25;  // lower bound on triangle angles (at most 30 for termination)
+  double radius = 0;          // upper bound on surface Delaunay ball radii, in the complex's units
+  double distance = 0;        // upper bound on centre-to-surface distance of those balls
+  std::uint64_t max_evaluations = 100'000'000;  // of f: a level set the criteria cannot resolve stops here
+};
+
+// The level set f = iso, closed and manifold, each component facing towards
+// increasing f. `inside` is a point where f < iso; the level set must lie
+// within `bounding_radius` of it. `seeds` are points on or near the level set,
+// a few on each component: the mesher's own initial points come from rays
+// shot from `inside` and can miss a component. Empty when the mesher spent its
+// budget of evaluations (a level set far more complex than the criteria).
+std::optional<TriangleMesh> delaunay_surface_mesh(const TetComplex& complex, const Eigen::VectorXd& f, double iso, const Point3& inside,
+                                   double bounding_radius, const std::vector<Point3>& seeds,
+                                   const SurfaceMesherCriteria& criteria, Progress& progress);
+
+}  // namespace varimesh::reconstruct
