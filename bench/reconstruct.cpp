@@ -243,8 +243,10 @@ Row run_poisson(const Case& c, Normals normals) {
     CGAL::jet_estimate_normals<CGAL::Parallel_if_available_tag>(points, kNeighbours, params);
     CGAL::mst_orient_normals(points, kNeighbours, params);
   } else if (normals == Normals::VcmMst) {
-    // Offset radius of a few spacings: larger than the noise, smaller than features.
-    CGAL::vcm_estimate_normals(points, 4 * spacing, kNeighbours, params);
+    // Offset radius of a few spacings (larger than the noise, smaller than
+    // features), convolution over a ball of two spacings. (The overload that
+    // convolves over k neighbours gave tangent directions here.)
+    CGAL::vcm_estimate_normals(points, 4 * spacing, 2 * spacing, params);
     CGAL::mst_orient_normals(points, kNeighbours, params);
   }
   CgalMesh output;

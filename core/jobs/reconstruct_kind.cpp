@@ -37,6 +37,7 @@ vr::ReconstructOptions options_from(const json& params) {
   o.use_input_normals = params.value("use_input_normals", false);
   if (params.value("contouring", std::string("surface_mesher")) == "marching_tetrahedra")
     o.contouring.method = vr::Contouring::marching_tetrahedra;
+  o.max_solve_points = params.value("max_solve_points", o.max_solve_points);
   o.contouring.angle_degrees = params.value("facet_angle", o.contouring.angle_degrees);
   o.contouring.radius = params.value("facet_size", o.contouring.radius);
   o.contouring.distance = params.value("facet_distance", o.contouring.distance);
@@ -63,7 +64,7 @@ JobKind reconstruct_kind() {
 
     Outcome outcome;
     json& s = outcome.statistics;
-    s["input"] = {{"points", points.size()}, {"distinct_points", r.distinct_points}};
+    s["input"] = {{"points", points.size()}, {"distinct_points", r.distinct_points}, {"solve_points", r.solve_points}};
     s["steiner_points"] = r.steiner_points;
     s["tetrahedra"] = r.tetrahedra;
     s["matrix_nonzeros"] = r.matrix_nonzeros;

@@ -2,7 +2,10 @@
 
 #include <CGAL/Delaunay_triangulation_3.h>
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+#include <CGAL/Spatial_sort_traits_adapter_3.h>
 #include <CGAL/Triangulation_vertex_base_with_info_3.h>
+#include <CGAL/property_map.h>
+#include <CGAL/spatial_sort.h>
 
 #include <algorithm>
 #include <array>
@@ -108,6 +111,45 @@ TetComplex refine(const TetComplex& base, const RefinementOptions& options, Prog
                     {{"steiner_points", double(added)}, {"bad_tetrahedra", double(bad.size())}});
   }
   return to_complex(dt, std::move(positions), base.point_count, base.sphere_count);
+}
+
+std::vector<Barycentric> locate(const TetComplex& complex, const std::vector<Point3>& queries) {
+  Delaunay dt = triangulate(complex.positions);
+  std::vector<std::size_t> order(queries.size());
+  for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+  // Spatially sorted queries let each walk start next to the previous answer.
+  std::vector<CgalPoint> points;
+  points.reserve(queries.size());
+  for (const auto& q : queries) points.emplace_back(q[0], q[1], q[2]);
+  using SortTraits = CGAL::Spatial_sort_traits_adapter_3<Kernel, CGAL::Pointer_property_map<CgalPoint>::type>;
+  CGAL::spatial_sort(order.begin(), order.end(), SortTraits(CGAL::make_property_map(points)));
+
+  std::vector<Barycentric> out(queries.size());
+  Delaunay::Cell_handle hint;
+  for (std::size_t i : order) {
+    const CgalPoint& p = points[i];
+    Delaunay::Cell_handle cell = dt.locate(p, hint);
+    hint = cell;
+    Barycentric& b = out[i];
+    if (dt.is_infinite(cell)) {
+      Delaunay::Vertex_handle v = dt.nearest_vertex(p, cell);
+      b.vertices.fill(v->info());
+      b.weights = {1, 0, 0, 0};
+      continue;
+    }
+    std::array<CgalPoint, 4> corner;
+    for (int k = 0; k < 4; ++k) {
+      corner[k] = cell->vertex(k)->point();
+      b.vertices[k] = cell->vertex(k)->info();
+    }
+    const double total = CGAL::volume(corner[0], corner[1], corner[2], corner[3]);
+    for (int k = 0; k < 4; ++k) {
+      std::array<CgalPoint, 4> moved = corner;
+      moved[k] = p;
+      b.weights[k] = total != 0 ? CGAL::volume(moved[0], moved[1], moved[2], moved[3]) / total : 0.25;
+    }
+  }
+  return out;
 }
 
 }  // namespace varimesh::reconstruct

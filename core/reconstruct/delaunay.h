@@ -22,4 +22,8 @@ TetComplex delaunay_with_bounding_sphere(const std::vector<Point3>& points, cons
 // worst first, in rounds, until none is left or the Steiner budget is spent.
 TetComplex refine(const TetComplex& base, const RefinementOptions& options, Progress& progress);
 
+// Where each query lies in the complex (which must be the Delaunay
+// tetrahedralization of its positions, as the two functions above make it).
+std::vector<Barycentric> locate(const TetComplex& complex, const std::vector<Point3>& queries);
+
 }  // namespace varimesh::reconstruct

@@ -40,7 +40,7 @@ double along(const Tensor& c, const Vector3& e) {
 }  // namespace
 
 Energies assemble_energies(const TetComplex& complex, const EdgeGraph& graph, const std::vector<Tensor>& tensors,
-                           const EnergyWeights& weights) {
+                           const EnergyWeights& weights, const std::vector<Barycentric>& data_points) {
   const std::size_t n = complex.vertex_count(), edge_count = graph.edges.size();
   const Tensor identity{1, 0, 0, 1, 0, 1};
   const Tensor zero{0, 0, 0, 0, 0, 0};
@@ -69,7 +69,7 @@ Energies assemble_energies(const TetComplex& complex, const EdgeGraph& graph, co
   // points nearly free, and the eigenfunction then lives out there.
   Sparse biharmonic = dirichlet * dirichlet;
 
-  std::vector<Eigen::Triplet<double>> diagonal;
+  std::vector<Eigen::Triplet<double>> point_terms;  // the L2 and data-fitting terms
   const double volume_scale = [&] {
     double sum = 0;
     for (double v : graph.vertex_volume) sum += v;
@@ -77,12 +77,18 @@ Energies assemble_energies(const TetComplex& complex, const EdgeGraph& graph, co
   }();
   for (std::size_t v = 0; v < n; ++v) {
     double d = weights.l2 * graph.vertex_volume[v] / volume_scale;
-    if (v < complex.point_count) d += weights.data_fit;
-    diagonal.emplace_back(Index(v), Index(v), d);
+    if (v < complex.point_count && data_points.empty()) d += weights.data_fit;
+    point_terms.emplace_back(Index(v), Index(v), d);
   }
-  Sparse diagonal_terms{Eigen::Index(n), Eigen::Index(n)};
-  diagonal_terms.setFromTriplets(diagonal.begin(), diagonal.end());
-  out.constraint = biharmonic / mean_diagonal(biharmonic) + diagonal_terms;
+  // f(p)² = (Σ w_k f_k)²: a 4x4 block per point, scaled so the term weighs
+  // μ_fit per vertex, as when the points are the vertices.
+  const double per_point = data_points.empty() ? 0.0 : weights.data_fit * double(complex.point_count) / double(data_points.size());
+  for (const Barycentric& p : data_points)
+    for (int i = 0; i < 4; ++i)
+      for (int j = 0; j < 4; ++j) point_terms.emplace_back(p.vertices[i], p.vertices[j], per_point * p.weights[i] * p.weights[j]);
+  Sparse point_matrix{Eigen::Index(n), Eigen::Index(n)};
+  point_matrix.setFromTriplets(point_terms.begin(), point_terms.end());
+  out.constraint = biharmonic / mean_diagonal(biharmonic) + point_matrix;
   if (weights.laplacian > 0) out.constraint += dirichlet * (weights.laplacian / mean_diagonal(dirichlet));
   out.constraint.makeCompressed();
   return out;

@@ -108,6 +108,45 @@ std::vector<Point3> level_set_seeds(const TriangleMesh& level_set) {
   return seeds;
 }
 
+// At most `limit` of the points, one per cell of a uniform grid, each the point
+// nearest its cell's centroid: the vertices the function is solved on when the
+// input is too large to factor. `spacing` (the points' average spacing) sets the
+// first cell size, which then grows until few enough cells are occupied.
+std::vector<Index> representative_subset(const std::vector<Point3>& points, std::size_t limit, double spacing) {
+  std::vector<Index> all(points.size());
+  std::iota(all.begin(), all.end(), 0);
+  if (points.size() <= limit || limit == 0) return all;
+  auto key_of = [](const Point3& p, double cell) {
+    std::uint64_t key = 0;
+    for (int k = 0; k < 3; ++k) key = (key << 21) | (std::uint64_t(std::floor((p[k] + 1.0) / cell)) & 0x1FFFFF);
+    return key;
+  };
+  double cell = spacing * std::sqrt(double(points.size()) / double(limit));
+  std::vector<std::pair<std::uint64_t, Index>> keyed(points.size());
+  for (int attempt = 0;; ++attempt) {
+    for (std::size_t i = 0; i < points.size(); ++i) keyed[i] = {key_of(points[i], cell), Index(i)};
+    std::sort(keyed.begin(), keyed.end());
+    std::size_t occupied = 0;
+    for (std::size_t i = 0; i < keyed.size(); ++i) occupied += i == 0 || keyed[i].first != keyed[i - 1].first;
+    if (occupied <= limit || attempt == 20) break;
+    cell *= std::max(1.02, std::sqrt(double(occupied) / double(limit)));  // occupied cells of a surface ~ 1 / cell²
+  }
+  std::vector<Index> chosen;
+  for (std::size_t first = 0; first < keyed.size();) {
+    std::size_t last = first;
+    Point3 centroid{0, 0, 0};
+    while (last < keyed.size() && keyed[last].first == keyed[first].first) centroid = add(centroid, points[keyed[last++].second]);
+    centroid = scale(centroid, 1.0 / double(last - first));
+    Index best = keyed[first].second;
+    for (std::size_t i = first; i < last; ++i)
+      if (norm(sub(points[keyed[i].second], centroid)) < norm(sub(points[best], centroid))) best = keyed[i].second;
+    chosen.push_back(best);
+    first = last;
+  }
+  std::sort(chosen.begin(), chosen.end());
+  return chosen;
+}
+
 // Drops the components of the surface none of whose vertices lies within
 // `reach` of an input point: level-set pieces the data does not support.
 std::size_t drop_unsupported_components(TriangleMesh& surface, const std::vector<Point3>& points, double reach) {
@@ -162,26 +201,42 @@ Reconstruction reconstruct(const PointSet& input, const ReconstructOptions& opti
 
   Reconstruction r;
   r.distinct_points = n;
-  progress.report("delaunay", 0.0, {{"points", double(n)}});
-  TetComplex complex = delaunay_with_bounding_sphere(points, {0, 0, 0}, kSphereRadius, kSpherePoints);
+  const double spacing = average_spacing(points);
+  r.average_spacing = spacing * diagonal;
+
+  // Large inputs: the function lives on a representative subset of the points;
+  // every point still enters the data term, the iso-value and the normals.
+  const std::vector<Index> representatives = representative_subset(points, options.max_solve_points, spacing);
+  const bool subsampled = representatives.size() < n;
+  std::vector<Point3> solve_points;
+  solve_points.reserve(representatives.size());
+  for (Index i : representatives) solve_points.push_back(points[i]);
+  const std::size_t m = solve_points.size();
+  r.solve_points = m;
+  // The function cannot resolve finer than its own vertices: the surface
+  // mesher's criteria follow their spacing, not the input's.
+  const double solve_spacing = subsampled ? average_spacing(solve_points) : spacing;
+
+  progress.report("delaunay", 0.0, {{"points", double(n)}, {"solve_points", double(m)}});
+  TetComplex complex = delaunay_with_bounding_sphere(solve_points, {0, 0, 0}, kSphereRadius, kSpherePoints);
   r.sphere_points = complex.sphere_count;
   progress.check_cancelled();
 
   PointTensors tensors;
   if (options.use_input_normals) {
-    tensors.tensor.resize(n);
-    for (std::size_t i = 0; i < n; ++i) {
-      Vector3 m = normalized(input.normals[distinct.first_input[i]], {0, 0, 1});
-      tensors.tensor[i] = {m[0] * m[0], m[0] * m[1], m[0] * m[2], m[1] * m[1], m[1] * m[2], m[2] * m[2]};
+    tensors.tensor.resize(m);
+    for (std::size_t i = 0; i < m; ++i) {
+      Vector3 u = normalized(input.normals[distinct.first_input[representatives[i]]], {0, 0, 1});
+      tensors.tensor[i] = {u[0] * u[0], u[0] * u[1], u[0] * u[2], u[1] * u[1], u[1] * u[2], u[2] * u[2]};
     }
-    tensors.anisotropy.assign(n, 1.0);
+    tensors.anisotropy.assign(m, 1.0);
   } else {
     progress.report("covariances", 0.05, {{"tetrahedra", double(complex.tets.size())}});
-    std::vector<CellMoments> cells = voronoi_cell_moments(complex, n);
+    std::vector<CellMoments> cells = voronoi_cell_moments(complex, m);
     ProgressRange tensor_progress(progress, 0.05, 0.2);
-    tensors = voronoi_pca_tensors(points, cells, options.tensors, tensor_progress);
+    tensors = voronoi_pca_tensors(solve_points, cells, options.tensors, tensor_progress);
   }
-  r.mean_anisotropy = std::accumulate(tensors.anisotropy.begin(), tensors.anisotropy.end(), 0.0) / double(n);
+  r.mean_anisotropy = std::accumulate(tensors.anisotropy.begin(), tensors.anisotropy.end(), 0.0) / double(m);
 
   RefinementOptions refinement;
   refinement.radius_edge_bound = options.radius_edge_bound;
@@ -197,7 +252,8 @@ Reconstruction reconstruct(const PointSet& input, const ReconstructOptions& opti
 
   progress.report("assembly", 0.35, {{"vertices", double(complex.vertex_count())}, {"tetrahedra", double(r.tetrahedra)}});
   EdgeGraph graph = edge_graph(complex);
-  Energies energies = assemble_energies(complex, graph, tensors.tensor, options.energy);
+  const std::vector<Barycentric> located = subsampled ? locate(complex, points) : std::vector<Barycentric>{};
+  Energies energies = assemble_energies(complex, graph, tensors.tensor, options.energy, located);
   r.matrix_nonzeros = std::size_t(energies.constraint.nonZeros());
   progress.check_cancelled();
 
@@ -212,10 +268,12 @@ Reconstruction reconstruct(const PointSet& input, const ReconstructOptions& opti
   // The eigenvector's sign is arbitrary: choose it so that f grows outwards,
   // i.e. the bounding sphere lies above the iso-value.
   Eigen::VectorXd f = std::move(solution.vector);
-  std::vector<double> at_points(f.data(), f.data() + n);
+  std::vector<double> at_points(n);
+  for (std::size_t i = 0; i < n; ++i) at_points[i] = subsampled ? located[i].of(f) : f[Eigen::Index(i)];
   double iso = median(at_points);
+  const std::size_t sphere_begin = m, sphere_end = m + complex.sphere_count;
   double outside = 0;
-  for (std::size_t v = n; v < n + complex.sphere_count; ++v) outside += f[Eigen::Index(v)] - iso;
+  for (std::size_t v = sphere_begin; v < sphere_end; ++v) outside += f[Eigen::Index(v)] - iso;
   if (outside < 0) {
     f = -f;
     iso = -iso;
@@ -223,25 +281,24 @@ Reconstruction reconstruct(const PointSet& input, const ReconstructOptions& opti
   r.iso_value = iso;
   // Outside the complex is outside the shape: keeping the bounding-sphere points
   // (the hull's vertices) above the iso-value closes every level set.
-  for (std::size_t v = n; v < n + complex.sphere_count; ++v) f[Eigen::Index(v)] = std::max(f[Eigen::Index(v)], iso + 1e-9 * (1 + std::abs(iso)));
+  for (std::size_t v = sphere_begin; v < sphere_end; ++v)
+    f[Eigen::Index(v)] = std::max(f[Eigen::Index(v)], iso + 1e-9 * (1 + std::abs(iso)));
 
   progress.report("contouring", 0.85);
   r.surface = marching_tetrahedra(complex, f, iso);
   r.contouring = Contouring::marching_tetrahedra;
-  const double spacing = average_spacing(points);
-  r.average_spacing = spacing * diagonal;
-  if (options.contouring.method == Contouring::surface_mesher && spacing > 0) {
+  if (options.contouring.method == Contouring::surface_mesher && solve_spacing > 0) {
     Index deepest = 0;
     for (Index v = 0; v < Index(complex.vertex_count()); ++v)
       if (f[v] < f[deepest]) deepest = v;
     const Point3 inside = complex.positions[deepest];
     // The level set lies in the refined box (diagonal 1 + 2 margins) around 0.
     const double bounding_radius = norm(inside) + 0.5 + std::sqrt(3.0) * kRefinementMargin;
-    SurfaceMesherCriteria criteria{options.contouring.angle_degrees, options.contouring.radius * spacing,
-                                   options.contouring.distance * spacing};
+    SurfaceMesherCriteria criteria{options.contouring.angle_degrees, options.contouring.radius * solve_spacing,
+                                   options.contouring.distance * solve_spacing};
     // About 200 evaluations per output vertex are typical; a level set that
     // needs far more vertices than there are points is noise, not surface.
-    criteria.max_evaluations = 400 * std::max<std::uint64_t>(20'000, 10 * n);
+    criteria.max_evaluations = 200 * std::max<std::uint64_t>(20'000, 10 * m);
     ProgressRange mesher_progress(progress, 0.85, 0.98);
     std::optional<TriangleMesh> meshed = delaunay_surface_mesh(complex, f, iso, inside, bounding_radius,
                                                                level_set_seeds(r.surface), criteria, mesher_progress);
@@ -250,13 +307,20 @@ Reconstruction reconstruct(const PointSet& input, const ReconstructOptions& opti
       r.contouring = Contouring::surface_mesher;
     }
   }
-  r.dropped_components = drop_unsupported_components(r.surface, points, kSupportReach * spacing);
+  r.dropped_components = drop_unsupported_components(r.surface, points, kSupportReach * solve_spacing);
   for (auto& p : r.surface.positions) p = add(scale(p, diagonal), center);
 
-  std::vector<Vector3> gradients = vertex_gradients(complex, f, n);
+  std::vector<Vector3> gradients = vertex_gradients(complex, f, subsampled ? complex.vertex_count() : n);
   r.oriented_points.positions = distinct.positions;
   r.oriented_points.normals.resize(n);
-  for (std::size_t i = 0; i < n; ++i) r.oriented_points.normals[i] = normalized(gradients[i], {0, 0, 1});
+  for (std::size_t i = 0; i < n; ++i) {
+    Vector3 g = gradients[i];
+    if (subsampled) {
+      g = {0, 0, 0};
+      for (int k = 0; k < 4; ++k) g = add(g, scale(gradients[located[i].vertices[k]], located[i].weights[k]));
+    }
+    r.oriented_points.normals[i] = normalized(g, {0, 0, 1});
+  }
   progress.report("contouring", 1.0, {{"vertices", double(r.surface.positions.size())}, {"faces", double(r.surface.triangles.size())}});
   return r;
 }

@@ -35,13 +35,17 @@ struct ReconstructOptions {
   double max_steiner_ratio = 0.25;  // Steiner points per input point, at most
   EnergyWeights energy;
   bool use_input_normals = false;   // tensors n nᵀ from the file's normals instead of Voronoi-PCA
+  // Above this many points, f is solved on this many representatives (one per
+  // grid cell) with every point in the data term: the factorization's cost
+  // grows about quadratically with the unknowns, the data's accuracy does not.
+  std::size_t max_solve_points = 50'000;
   ContouringOptions contouring;
 };
 
 struct Reconstruction {
   TriangleMesh surface;            // closed, manifold, facing outwards
   PointSet oriented_points;        // the distinct input points with unit outward normals
-  std::size_t distinct_points = 0, steiner_points = 0, sphere_points = 0, tetrahedra = 0;
+  std::size_t distinct_points = 0, solve_points = 0, steiner_points = 0, sphere_points = 0, tetrahedra = 0;
   std::size_t matrix_nonzeros = 0, factor_nonzeros = 0;
   double eigenvalue = 0, eigen_residual = 0;
   int eigen_iterations = 0, operator_applications = 0;

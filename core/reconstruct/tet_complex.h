@@ -30,6 +30,20 @@ struct CellMoments {
   }
 };
 
-using Tensor = std::array<double, 6>;  // symmetric 3x3: xx, xy, xz, yy, yz, zz
+using Tensor = std::array<double, 6>;
+
+// A point inside the complex as a combination of its tetrahedron's corners
+// (weights sum to 1). A point outside the complex gets its nearest vertex.
+struct Barycentric {
+  std::array<Index, 4> vertices{};
+  std::array<double, 4> weights{};
+
+  template <class Values>
+  double of(const Values& values) const {
+    double sum = 0;
+    for (int k = 0; k < 4; ++k) sum += weights[k] * values[vertices[k]];
+    return sum;
+  }
+};  // symmetric 3x3: xx, xy, xz, yy, yz, zz
 
 }  // namespace varimesh::reconstruct

@@ -169,6 +169,46 @@ TEST(Reconstruct, MarchingTetrahedraIsTheFastClosedAlternative) {
   EXPECT_GT(*s.volume, 0);
 }
 
+TEST(Reconstruct, TenPercentOutliersStillGiveAClosedSurfaceAroundTheSphere) {
+  PointSet points = sphere_points(2000);
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> box(-1.5, 1.5);
+  for (int i = 0; i < 200; ++i) points.positions.push_back({box(rng), box(rng), box(rng)});
+  NullProgress progress;
+  vr::Reconstruction r = vr::reconstruct(points, {}, progress);
+  SurfaceStatistics s = statistics_of(r.surface);
+  EXPECT_TRUE(s.closed);
+  EXPECT_TRUE(s.manifold);
+  EXPECT_TRUE(s.oriented);
+  std::size_t on_sphere = 0;
+  for (const auto& p : r.surface.positions) on_sphere += std::abs(radius_of(p) - 1) < 0.1;
+  EXPECT_GT(double(on_sphere), 0.5 * double(r.surface.positions.size()));
+}
+
+TEST(Reconstruct, LargeInputsSolveOnRepresentativesAndKeepEveryPoint) {
+  PointSet points = sphere_points(6000);
+  vr::ReconstructOptions options;
+  options.max_solve_points = 1500;
+  NullProgress progress;
+  vr::Reconstruction r = vr::reconstruct(points, options, progress);
+  EXPECT_LE(r.solve_points, 1500u);
+  EXPECT_GT(r.solve_points, 500u);
+  SurfaceStatistics s = statistics_of(r.surface);
+  EXPECT_TRUE(s.closed);
+  ASSERT_TRUE(s.genus.has_value());
+  EXPECT_EQ(*s.genus, 0);
+  double error = 0;
+  for (const auto& p : r.surface.positions) error += std::abs(radius_of(p) - 1);
+  EXPECT_LT(error / double(r.surface.positions.size()), 0.01);
+  ASSERT_EQ(r.oriented_points.size(), points.size());  // every point gets an oriented normal
+  std::size_t outward = 0;
+  for (std::size_t i = 0; i < r.oriented_points.size(); ++i) {
+    const auto &p = r.oriented_points.positions[i], &n = r.oriented_points.normals[i];
+    outward += p[0] * n[0] + p[1] * n[1] + p[2] * n[2] > 0.8;
+  }
+  EXPECT_EQ(outward, points.size());
+}
+
 TEST(Reconstruct, OrientedNormalsOfASphereSamplePointOutwards) {
   PointSet points = sphere_points(2000);
   NullProgress progress;
