@@ -1,5 +1,8 @@
 // varimeshd: the varimesh job daemon.
+#include <pthread.h>
+
 #include <csignal>
+#include <exception>
 #include <fstream>
 #include <iostream>
 #include <thread>
@@ -15,6 +18,17 @@
 
 using namespace varimesh::server;
 
+namespace {
+
+pthread_t g_main_thread;
+
+// Threads that libraries start before main (OpenBLAS's pool) do not have the
+// signals blocked; one that receives SIGTERM hands it to the main thread,
+// which waits for it with sigwait.
+extern "C" void forward_to_main_thread(int signal) { pthread_kill(g_main_thread, signal); }
+
+}  // namespace
+
 int main(int argc, char** argv) {
   ConfigResult parsed = parse_config(argc, argv);
   if (!parsed.config) {
@@ -29,12 +43,19 @@ int main(int argc, char** argv) {
     return 2;
   }
 
-  // Signals are taken by one thread with sigwait; block them everywhere else.
+  // Signals are taken by the main thread with sigwait; threads started from
+  // here on inherit the block, and the handler covers the ones started before.
   sigset_t signals;
   sigemptyset(&signals);
   sigaddset(&signals, SIGTERM);
   sigaddset(&signals, SIGINT);
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+  g_main_thread = pthread_self();
+  struct sigaction forward {};
+  forward.sa_handler = forward_to_main_thread;
+  sigemptyset(&forward.sa_mask);
+  sigaction(SIGTERM, &forward, nullptr);
+  sigaction(SIGINT, &forward, nullptr);
   std::signal(SIGPIPE, SIG_IGN);
 
   try {
@@ -62,16 +83,23 @@ int main(int argc, char** argv) {
     log_info("listening", {{"bind", config.bind}, {"port", port}, {"workers", config.workers},
                            {"data_dir", config.data_dir}, {"auth", auth.enabled()}});
 
-    std::thread signal_thread([&] {
-      int received = 0;
-      sigwait(&signals, &received);
-      log_info("draining", {{"signal", received == SIGTERM ? "SIGTERM" : "SIGINT"},
-                            {"grace_seconds", config.drain_seconds}});
-      jobs.drain(std::chrono::milliseconds(std::int64_t(config.drain_seconds * 1000)));
-      server.stop();
+    std::exception_ptr server_error;
+    std::thread server_thread([&] {
+      try {
+        server.run();
+      } catch (...) {
+        server_error = std::current_exception();
+        pthread_kill(g_main_thread, SIGTERM);  // wakes sigwait below: drain and stop
+      }
     });
-    server.run();
-    signal_thread.join();
+    int received = 0;
+    sigwait(&signals, &received);
+    log_info("draining", {{"signal", received == SIGTERM ? "SIGTERM" : "SIGINT"},
+                          {"grace_seconds", config.drain_seconds}});
+    jobs.drain(std::chrono::milliseconds(std::int64_t(config.drain_seconds * 1000)));
+    server.stop();
+    server_thread.join();
+    if (server_error) std::rethrow_exception(server_error);
     log_info("stopped");
   } catch (const std::exception& e) {
     log_error("fatal", {{"error", e.what()}});
