@@ -6,10 +6,10 @@
 #include <CGAL/Simple_cartesian.h>
 #include <CGAL/property_map.h>
 #include <tbb/parallel_for.h>
-#include <tbb/parallel_reduce.h>
 
 #include <cmath>
-#include <functional>
+
+#include "mesh/vector_math.h"
 
 namespace varimesh::reconstruct {
 namespace {
@@ -47,24 +47,35 @@ struct PointTree {
 
 }  // namespace
 
+void for_each_nearest(const std::vector<Point3>& points, int k,
+                      const std::function<void(std::size_t, const std::vector<std::size_t>&)>& visit) {
+  const std::size_t n = points.size();
+  k = std::min<int>(k, int(n) - 1);
+  if (k < 1) return;
+  PointTree index(points);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 256), [&](const tbb::blocked_range<std::size_t>& range) {
+    std::vector<std::size_t> nearest;
+    for (std::size_t i = range.begin(); i != range.end(); ++i) {
+      // k + 1: the point itself comes first.
+      Search search(index.tree, index.points[i], unsigned(k + 1), 0, true, Search::Distance(index.map));
+      nearest.clear();
+      for (auto it = search.begin(); it != search.end(); ++it)
+        if (it->first != i) nearest.push_back(it->first);
+      visit(i, nearest);
+    }
+  });
+}
+
 double average_spacing(const std::vector<Point3>& points, int neighbours) {
   const std::size_t n = points.size();
   if (n < 2) return 0;
-  const int k = std::max(1, std::min<int>(neighbours, int(n) - 1));
-  PointTree index(points);
-  double sum = tbb::parallel_reduce(
-      tbb::blocked_range<std::size_t>(0, n, 1024), 0.0,
-      [&](const tbb::blocked_range<std::size_t>& range, double partial) {
-        for (std::size_t i = range.begin(); i != range.end(); ++i) {
-          Search search(index.tree, index.points[i], unsigned(k + 1), 0, true, Search::Distance(index.map));
-          double distances = 0;
-          for (auto it = search.begin(); it != search.end(); ++it)
-            if (it->first != i) distances += std::sqrt(it->second);
-          partial += distances / k;
-        }
-        return partial;
-      },
-      std::plus<double>());
+  std::vector<double> mean(n, 0.0);
+  for_each_nearest(points, neighbours, [&](std::size_t i, const std::vector<std::size_t>& nearest) {
+    for (std::size_t j : nearest) mean[i] += norm(sub(points[j], points[i]));
+    mean[i] /= double(nearest.size());
+  });
+  double sum = 0;
+  for (double d : mean) sum += d;
   return sum / double(n);
 }
 

@@ -1,23 +1,12 @@
 #include "reconstruct/tensors.h"
 
-#include <CGAL/Orthogonal_k_neighbor_search.h>
-#include <CGAL/Search_traits_3.h>
-#include <CGAL/Search_traits_adapter.h>
-#include <CGAL/Simple_cartesian.h>
-#include <CGAL/property_map.h>
-#include <tbb/parallel_for.h>
-
 #include <Eigen/Eigenvalues>
+#include <algorithm>
+
+#include "reconstruct/neighbours.h"
 
 namespace varimesh::reconstruct {
 namespace {
-
-using Kernel = CGAL::Simple_cartesian<double>;
-using CgalPoint = Kernel::Point_3;
-using PointMap = CGAL::Pointer_property_map<CgalPoint>::type;
-using Traits = CGAL::Search_traits_adapter<std::size_t, PointMap, CGAL::Search_traits_3<Kernel>>;
-using Search = CGAL::Orthogonal_k_neighbor_search<Traits>;
-using Tree = Search::Tree;
 
 // Measured on sampled spheres and tori: above about 100 the eigenfunction
 // starts to follow the sampling's layers instead of the surface.
@@ -57,15 +46,6 @@ Covariance covariance_of(const CellMoments& m) {
 PointTensors voronoi_pca_tensors(const std::vector<Point3>& points, const std::vector<CellMoments>& cells,
                                  const TensorOptions& options, Progress& progress) {
   const std::size_t n = points.size();
-  std::vector<CgalPoint> cgal_points;
-  cgal_points.reserve(n);
-  for (const auto& p : points) cgal_points.emplace_back(p[0], p[1], p[2]);
-  std::vector<std::size_t> ids(n);
-  for (std::size_t i = 0; i < n; ++i) ids[i] = i;
-  PointMap point_map(cgal_points.data());
-  Tree tree(ids.begin(), ids.end(), Tree::Splitter(), Traits(point_map));
-  tree.build();
-
   const int k_max = std::max(1, std::min<int>(options.k_max, int(n) - 1));
   const int k_min = std::clamp(options.k_min, 1, k_max);
   PointTensors out;
@@ -74,33 +54,28 @@ PointTensors voronoi_pca_tensors(const std::vector<Point3>& points, const std::v
   out.anisotropy.resize(n);
   out.neighbours.resize(n);
   progress.report("covariances", 0.0, {{"points", double(n)}});
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 256), [&](const tbb::blocked_range<std::size_t>& range) {
-    for (std::size_t i = range.begin(); i != range.end(); ++i) {
-      // k_max + 1: the point itself comes first.
-      Search search(tree, cgal_points[i], unsigned(k_max + 1), 0, true, Search::Distance(point_map));
-      CellMoments unioned = cells[i];
-      Covariance best;
-      best.anisotropy = -1;
-      int k = 0;
-      for (auto it = search.begin(); it != search.end(); ++it) {
-        if (it->first == i) continue;
-        unioned.add(cells[it->first]);
-        if (++k < k_min) continue;
-        Covariance c = covariance_of(unioned);
-        if (c.anisotropy > best.anisotropy) {
-          best = c;
-          out.neighbours[i] = k;
-        }
-        if (best.anisotropy >= options.anisotropy_stop || k >= k_max) break;
-      }
-      if (best.anisotropy < 0) {  // fewer neighbours than k_min
-        best = covariance_of(unioned);
+  for_each_nearest(points, k_max, [&](std::size_t i, const std::vector<std::size_t>& nearest) {
+    CellMoments unioned = cells[i];
+    Covariance best;
+    best.anisotropy = -1;
+    int k = 0;
+    for (std::size_t j : nearest) {
+      unioned.add(cells[j]);
+      if (++k < k_min) continue;
+      Covariance c = covariance_of(unioned);
+      if (c.anisotropy > best.anisotropy) {
+        best = c;
         out.neighbours[i] = k;
       }
-      out.tensor[i] = best.tensor;
-      out.direction[i] = best.direction;
-      out.anisotropy[i] = best.anisotropy;
+      if (best.anisotropy >= options.anisotropy_stop) break;
     }
+    if (best.anisotropy < 0) {  // fewer neighbours than k_min
+      best = covariance_of(unioned);
+      out.neighbours[i] = k;
+    }
+    out.tensor[i] = best.tensor;
+    out.direction[i] = best.direction;
+    out.anisotropy[i] = best.anisotropy;
   });
   progress.check_cancelled();
   return out;

@@ -48,6 +48,12 @@ SurfaceStatistics statistics_of(const TriangleMesh& mesh) {
   return surface_statistics(to_polygon_mesh(mesh), {.self_intersections = false}, progress);
 }
 
+void expect_watertight(const SurfaceStatistics& s) {
+  EXPECT_TRUE(s.closed);
+  EXPECT_TRUE(s.manifold);
+  EXPECT_TRUE(s.oriented);
+}
+
 }  // namespace
 
 TEST(Reconstruct, VoronoiCellsOfTheDelaunayComplexTileItsHull) {
@@ -98,9 +104,7 @@ TEST(Reconstruct, SampledSphereGivesAClosedGenusZeroSurfaceWithinOnePercent) {
   NullProgress progress;
   vr::Reconstruction r = vr::reconstruct(points, {}, progress);
   SurfaceStatistics s = statistics_of(r.surface);
-  EXPECT_TRUE(s.closed);
-  EXPECT_TRUE(s.manifold);
-  EXPECT_TRUE(s.oriented);
+  expect_watertight(s);
   EXPECT_EQ(s.connected_components, 1u);
   ASSERT_TRUE(s.genus.has_value());
   EXPECT_EQ(*s.genus, 0);
@@ -162,9 +166,7 @@ TEST(Reconstruct, MarchingTetrahedraIsTheFastClosedAlternative) {
   vr::Reconstruction r = vr::reconstruct(sphere_points(2000), options, progress);
   EXPECT_EQ(r.contouring, vr::Contouring::marching_tetrahedra);
   SurfaceStatistics s = statistics_of(r.surface);
-  EXPECT_TRUE(s.closed);
-  EXPECT_TRUE(s.manifold);
-  EXPECT_TRUE(s.oriented);
+  expect_watertight(s);
   ASSERT_TRUE(s.volume.has_value());
   EXPECT_GT(*s.volume, 0);
 }
@@ -177,9 +179,7 @@ TEST(Reconstruct, TenPercentOutliersStillGiveAClosedSurfaceAroundTheSphere) {
   NullProgress progress;
   vr::Reconstruction r = vr::reconstruct(points, {}, progress);
   SurfaceStatistics s = statistics_of(r.surface);
-  EXPECT_TRUE(s.closed);
-  EXPECT_TRUE(s.manifold);
-  EXPECT_TRUE(s.oriented);
+  expect_watertight(s);
   std::size_t on_sphere = 0;
   for (const auto& p : r.surface.positions) on_sphere += std::abs(radius_of(p) - 1) < 0.1;
   EXPECT_GT(double(on_sphere), 0.5 * double(r.surface.positions.size()));
