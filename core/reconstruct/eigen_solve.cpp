@@ -3,6 +3,7 @@
 #include <suitesparse/cholmod.h>
 
 #include <Spectra/SymEigsSolver.h>
+#include <algorithm>
 #include <memory>
 #include <stdexcept>
 
@@ -72,7 +73,11 @@ class TransformedOperator {
   Eigen::Index rows() const { return A_.rows(); }
   Eigen::Index cols() const { return A_.cols(); }
   void perform_op(const double* x, double* y) const {
-    if (++operations_ % 8 == 0) progress_.check_cancelled();
+    if (++operations_ % 8 == 0) {
+      progress_.check_cancelled();
+      // Lanczos usually converges within a few restarts of 24 applications.
+      progress_.report("eigen-solve", std::min(0.95, operations_ / 100.0), {{"operator_applications", double(operations_)}});
+    }
     factor_.apply(CHOLMOD_Lt, x, a_.data());
     factor_.apply(CHOLMOD_Pt, a_.data(), b_.data());
     a_.noalias() = A_ * b_;

@@ -24,8 +24,8 @@ constexpr std::size_t kMinimumPoints = 10;
 constexpr std::size_t kMaximumPoints = 4'000'000;
 constexpr std::size_t kSpherePoints = 200;
 constexpr double kSphereRadius = 1.0;  // in bounding-box diagonals, from the box centre
-constexpr double kRefinementMargin = 0.1;
-constexpr double kSupportReach = 3;  // in average spacings: surface components farther from every point are dropped  // the refined box extends the points' box by this much of its diagonal
+constexpr double kRefinementMargin = 0.1;  // the refined box extends the points' box by this much of its diagonal
+constexpr double kSupportReach = 3;        // in average spacings: surface components farther from every point are dropped
 
 // The distinct points, each with one input point it came from.
 struct DistinctPoints {
@@ -176,6 +176,120 @@ std::size_t drop_unsupported_components(TriangleMesh& surface, const std::vector
   return count - std::size_t(std::count(supported.begin(), supported.end(), 1));
 }
 
+// Coordinates where the points' bounding box is centred at 0 with diagonal 1.
+struct UnitFrame {
+  Point3 center{0, 0, 0}, lo_unit{0, 0, 0}, hi_unit{0, 0, 0};
+  double diagonal = 1;
+
+  explicit UnitFrame(const std::vector<Point3>& points) {
+    Point3 lo = points.at(0), hi = lo;
+    for (const auto& p : points)
+      for (int k = 0; k < 3; ++k) lo[k] = std::min(lo[k], p[k]), hi[k] = std::max(hi[k], p[k]);
+    center = scale(add(lo, hi), 0.5);
+    diagonal = norm(sub(hi, lo));
+    lo_unit = to_unit(lo);
+    hi_unit = to_unit(hi);
+  }
+  Point3 to_unit(const Point3& p) const { return scale(sub(p, center), 1.0 / diagonal); }
+  Point3 from_unit(const Point3& p) const { return add(scale(p, diagonal), center); }
+};
+
+// The tensors n nᵀ of the given normals (use_input_normals).
+PointTensors tensors_from_normals(const std::vector<Vector3>& normals) {
+  PointTensors t;
+  for (const Vector3& normal : normals) {
+    Vector3 u = normalized(normal, {0, 0, 1});
+    t.tensor.push_back({u[0] * u[0], u[0] * u[1], u[0] * u[2], u[1] * u[1], u[1] * u[2], u[2] * u[2]});
+    t.direction.push_back(u);
+  }
+  t.anisotropy.assign(normals.size(), 1.0);
+  t.neighbours.assign(normals.size(), 0);
+  return t;
+}
+
+// f on the complex's vertices, signed so that it grows outwards, and its
+// median over the input points (the iso-value).
+struct ImplicitFunction {
+  Eigen::VectorXd f;
+  double iso = 0;
+};
+
+// Stages 4 and 5. `located`: the input points in the complex, when they are
+// not its first `point_count` vertices.
+ImplicitFunction solve_implicit_function(const TetComplex& complex, const PointTensors& tensors,
+                                         const std::vector<Barycentric>& located, std::size_t point_count,
+                                         const EnergyWeights& weights, Progress& progress, Reconstruction& r) {
+  progress.report("assembly", 0.35, {{"vertices", double(complex.vertex_count())}, {"tetrahedra", double(complex.tets.size())}});
+  EdgeGraph graph = edge_graph(complex);
+  Energies energies = assemble_energies(complex, graph, tensors.tensor, weights, located);
+  r.matrix_nonzeros = std::size_t(energies.constraint.nonZeros());
+  progress.check_cancelled();
+
+  ProgressRange solve_progress(progress, 0.4, 0.85);
+  EigenSolution solution = largest_generalized_eigenvector(energies.anisotropic_dirichlet, energies.constraint, solve_progress);
+  r.eigenvalue = solution.eigenvalue;
+  r.eigen_residual = solution.residual;
+  r.eigen_iterations = solution.iterations;
+  r.operator_applications = solution.operations;
+  r.factor_nonzeros = solution.factor_nonzeros;
+
+  ImplicitFunction out;
+  out.f = std::move(solution.vector);
+  Eigen::VectorXd& f = out.f;
+  std::vector<double> at_points(point_count);
+  for (std::size_t i = 0; i < point_count; ++i) at_points[i] = located.empty() ? f[Eigen::Index(i)] : located[i].of(f);
+  out.iso = median(at_points);
+  const std::size_t sphere_begin = complex.point_count, sphere_end = complex.point_count + complex.sphere_count;
+  // The eigenvector's sign is arbitrary: choose it so that the bounding sphere
+  // lies above the iso-value.
+  double outside = 0;
+  for (std::size_t v = sphere_begin; v < sphere_end; ++v) outside += f[Eigen::Index(v)] - out.iso;
+  if (outside < 0) {
+    f = -f;
+    out.iso = -out.iso;
+  }
+  r.iso_value = out.iso;
+  // Outside the complex is outside the shape: keeping the bounding-sphere points
+  // (the hull's vertices) above the iso-value closes every level set.
+  for (std::size_t v = sphere_begin; v < sphere_end; ++v)
+    f[Eigen::Index(v)] = std::max(f[Eigen::Index(v)], out.iso + 1e-9 * (1 + std::abs(out.iso)));
+  return out;
+}
+
+// Stage 6 with the surface mesher; criteria in multiples of `spacing`.
+std::optional<TriangleMesh> mesh_level_set(const TetComplex& complex, const ImplicitFunction& implicit,
+                                           const std::vector<Point3>& seeds, const ContouringOptions& options,
+                                           double spacing, Progress& progress) {
+  Index deepest = 0;
+  for (Index v = 0; v < Index(complex.vertex_count()); ++v)
+    if (implicit.f[v] < implicit.f[deepest]) deepest = v;
+  const Point3 inside = complex.positions[deepest];
+  // The level set lies in the refined box around 0 (diagonal 1, plus margins).
+  const double bounding_radius = norm(inside) + 0.5 + std::sqrt(3.0) * kRefinementMargin;
+  SurfaceMesherCriteria criteria{options.angle_degrees, options.radius * spacing, options.distance * spacing};
+  // About 200 evaluations per output vertex are typical; a level set that
+  // needs far more vertices than there are points is noise, not surface.
+  criteria.max_evaluations = 200 * std::max<std::uint64_t>(20'000, 10 * complex.point_count);
+  return delaunay_surface_mesh(complex, implicit.f, implicit.iso, inside, bounding_radius, seeds, criteria, progress);
+}
+
+// Unit normals of the input points: the gradient of f, averaged at the
+// vertices and interpolated to points that are not vertices.
+std::vector<Vector3> oriented_normals(const TetComplex& complex, const Eigen::VectorXd& f,
+                                      const std::vector<Barycentric>& located, std::size_t point_count) {
+  std::vector<Vector3> gradients = vertex_gradients(complex, f, located.empty() ? point_count : complex.vertex_count());
+  std::vector<Vector3> normals(point_count);
+  for (std::size_t i = 0; i < point_count; ++i) {
+    Vector3 g = gradients[i];
+    if (!located.empty()) {
+      g = {0, 0, 0};
+      for (int k = 0; k < 4; ++k) g = add(g, scale(gradients[located[i].vertices[k]], located[i].weights[k]));
+    }
+    normals[i] = normalized(g, {0, 0, 1});
+  }
+  return normals;
+}
+
 }  // namespace
 
 void check_points(const PointSet& points) { checked_distinct_points(points); }
@@ -184,25 +298,16 @@ Reconstruction reconstruct(const PointSet& input, const ReconstructOptions& opti
   DistinctPoints distinct = checked_distinct_points(input);
   if (options.use_input_normals && !input.has_normals())
     throw InputError("missing_normals", "use_input_normals needs a point set with normals", at_field("params.use_input_normals"));
-
-  // Work in coordinates where the bounding box is centred at 0 with diagonal 1.
-  Point3 lo = distinct.positions[0], hi = lo;
-  for (const auto& p : distinct.positions)
-    for (int k = 0; k < 3; ++k) {
-      lo[k] = std::min(lo[k], p[k]);
-      hi[k] = std::max(hi[k], p[k]);
-    }
-  const Point3 center = scale(add(lo, hi), 0.5);
-  const double diagonal = norm(sub(hi, lo));
+  const UnitFrame frame(distinct.positions);
   std::vector<Point3> points;
   points.reserve(distinct.positions.size());
-  for (const auto& p : distinct.positions) points.push_back(scale(sub(p, center), 1.0 / diagonal));
+  for (const auto& p : distinct.positions) points.push_back(frame.to_unit(p));
   const std::size_t n = points.size();
 
   Reconstruction r;
   r.distinct_points = n;
   const double spacing = average_spacing(points);
-  r.average_spacing = spacing * diagonal;
+  r.average_spacing = spacing * frame.diagonal;
 
   // Large inputs: the function lives on a representative subset of the points;
   // every point still enters the data term, the iso-value and the normals.
@@ -217,19 +322,18 @@ Reconstruction reconstruct(const PointSet& input, const ReconstructOptions& opti
   // mesher's criteria follow their spacing, not the input's.
   const double solve_spacing = subsampled ? average_spacing(solve_points) : spacing;
 
+  // 1. Delaunay tetrahedralization.
   progress.report("delaunay", 0.0, {{"points", double(n)}, {"solve_points", double(m)}});
   TetComplex complex = delaunay_with_bounding_sphere(solve_points, {0, 0, 0}, kSphereRadius, kSpherePoints);
   r.sphere_points = complex.sphere_count;
   progress.check_cancelled();
 
+  // 2. Voronoi-PCA tensors (or the file's normals).
   PointTensors tensors;
   if (options.use_input_normals) {
-    tensors.tensor.resize(m);
-    for (std::size_t i = 0; i < m; ++i) {
-      Vector3 u = normalized(input.normals[distinct.first_input[representatives[i]]], {0, 0, 1});
-      tensors.tensor[i] = {u[0] * u[0], u[0] * u[1], u[0] * u[2], u[1] * u[1], u[1] * u[2], u[2] * u[2]};
-    }
-    tensors.anisotropy.assign(m, 1.0);
+    std::vector<Vector3> normals;
+    for (Index i : representatives) normals.push_back(input.normals[distinct.first_input[i]]);
+    tensors = tensors_from_normals(normals);
   } else {
     progress.report("covariances", 0.05, {{"tetrahedra", double(complex.tets.size())}});
     std::vector<CellMoments> cells = voronoi_cell_moments(complex, m);
@@ -238,89 +342,41 @@ Reconstruction reconstruct(const PointSet& input, const ReconstructOptions& opti
   }
   r.mean_anisotropy = std::accumulate(tensors.anisotropy.begin(), tensors.anisotropy.end(), 0.0) / double(m);
 
+  // 3. Delaunay refinement.
   RefinementOptions refinement;
   refinement.radius_edge_bound = options.radius_edge_bound;
   refinement.max_steiner_ratio = options.max_steiner_ratio;
   for (int k = 0; k < 3; ++k) {
-    refinement.box_min[k] = (lo[k] - center[k]) / diagonal - kRefinementMargin;
-    refinement.box_max[k] = (hi[k] - center[k]) / diagonal + kRefinementMargin;
+    refinement.box_min[k] = frame.lo_unit[k] - kRefinementMargin;
+    refinement.box_max[k] = frame.hi_unit[k] + kRefinementMargin;
   }
   ProgressRange refinement_progress(progress, 0.2, 0.35);
   complex = refine(complex, refinement, refinement_progress);
   r.steiner_points = complex.steiner_count();
   r.tetrahedra = complex.tets.size();
 
-  progress.report("assembly", 0.35, {{"vertices", double(complex.vertex_count())}, {"tetrahedra", double(r.tetrahedra)}});
-  EdgeGraph graph = edge_graph(complex);
+  // 4 and 5. Assembly and eigen-solve.
   const std::vector<Barycentric> located = subsampled ? locate(complex, points) : std::vector<Barycentric>{};
-  Energies energies = assemble_energies(complex, graph, tensors.tensor, options.energy, located);
-  r.matrix_nonzeros = std::size_t(energies.constraint.nonZeros());
-  progress.check_cancelled();
+  const ImplicitFunction implicit = solve_implicit_function(complex, tensors, located, n, options.energy, progress, r);
 
-  ProgressRange solve_progress(progress, 0.4, 0.85);
-  EigenSolution solution = largest_generalized_eigenvector(energies.anisotropic_dirichlet, energies.constraint, solve_progress);
-  r.eigenvalue = solution.eigenvalue;
-  r.eigen_residual = solution.residual;
-  r.eigen_iterations = solution.iterations;
-  r.operator_applications = solution.operations;
-  r.factor_nonzeros = solution.factor_nonzeros;
-
-  // The eigenvector's sign is arbitrary: choose it so that f grows outwards,
-  // i.e. the bounding sphere lies above the iso-value.
-  Eigen::VectorXd f = std::move(solution.vector);
-  std::vector<double> at_points(n);
-  for (std::size_t i = 0; i < n; ++i) at_points[i] = subsampled ? located[i].of(f) : f[Eigen::Index(i)];
-  double iso = median(at_points);
-  const std::size_t sphere_begin = m, sphere_end = m + complex.sphere_count;
-  double outside = 0;
-  for (std::size_t v = sphere_begin; v < sphere_end; ++v) outside += f[Eigen::Index(v)] - iso;
-  if (outside < 0) {
-    f = -f;
-    iso = -iso;
-  }
-  r.iso_value = iso;
-  // Outside the complex is outside the shape: keeping the bounding-sphere points
-  // (the hull's vertices) above the iso-value closes every level set.
-  for (std::size_t v = sphere_begin; v < sphere_end; ++v)
-    f[Eigen::Index(v)] = std::max(f[Eigen::Index(v)], iso + 1e-9 * (1 + std::abs(iso)));
-
+  // 6. Contouring, and the points' oriented normals.
   progress.report("contouring", 0.85);
-  r.surface = marching_tetrahedra(complex, f, iso);
+  r.surface = marching_tetrahedra(complex, implicit.f, implicit.iso);
   r.contouring = Contouring::marching_tetrahedra;
   if (options.contouring.method == Contouring::surface_mesher && solve_spacing > 0) {
-    Index deepest = 0;
-    for (Index v = 0; v < Index(complex.vertex_count()); ++v)
-      if (f[v] < f[deepest]) deepest = v;
-    const Point3 inside = complex.positions[deepest];
-    // The level set lies in the refined box (diagonal 1 + 2 margins) around 0.
-    const double bounding_radius = norm(inside) + 0.5 + std::sqrt(3.0) * kRefinementMargin;
-    SurfaceMesherCriteria criteria{options.contouring.angle_degrees, options.contouring.radius * solve_spacing,
-                                   options.contouring.distance * solve_spacing};
-    // About 200 evaluations per output vertex are typical; a level set that
-    // needs far more vertices than there are points is noise, not surface.
-    criteria.max_evaluations = 200 * std::max<std::uint64_t>(20'000, 10 * m);
     ProgressRange mesher_progress(progress, 0.85, 0.98);
-    std::optional<TriangleMesh> meshed = delaunay_surface_mesh(complex, f, iso, inside, bounding_radius,
-                                                               level_set_seeds(r.surface), criteria, mesher_progress);
+    std::optional<TriangleMesh> meshed =
+        mesh_level_set(complex, implicit, level_set_seeds(r.surface), options.contouring, solve_spacing, mesher_progress);
     if (meshed) {
       r.surface = std::move(*meshed);
       r.contouring = Contouring::surface_mesher;
     }
   }
   r.dropped_components = drop_unsupported_components(r.surface, points, kSupportReach * solve_spacing);
-  for (auto& p : r.surface.positions) p = add(scale(p, diagonal), center);
+  for (auto& p : r.surface.positions) p = frame.from_unit(p);
 
-  std::vector<Vector3> gradients = vertex_gradients(complex, f, subsampled ? complex.vertex_count() : n);
   r.oriented_points.positions = distinct.positions;
-  r.oriented_points.normals.resize(n);
-  for (std::size_t i = 0; i < n; ++i) {
-    Vector3 g = gradients[i];
-    if (subsampled) {
-      g = {0, 0, 0};
-      for (int k = 0; k < 4; ++k) g = add(g, scale(gradients[located[i].vertices[k]], located[i].weights[k]));
-    }
-    r.oriented_points.normals[i] = normalized(g, {0, 0, 1});
-  }
+  r.oriented_points.normals = oriented_normals(complex, implicit.f, located, n);
   progress.report("contouring", 1.0, {{"vertices", double(r.surface.positions.size())}, {"faces", double(r.surface.triangles.size())}});
   return r;
 }
