@@ -77,14 +77,20 @@ TriangleMesh marching_tetrahedra(const TetComplex& complex, const Eigen::VectorX
 
 std::vector<Vector3> vertex_gradients(const TetComplex& complex, const Eigen::VectorXd& f, std::size_t count) {
   std::vector<Vector3> sum(count, Vector3{0, 0, 0});
+  std::vector<double> volume_sum(count, 0.0);
   for (const auto& tet : complex.tets) {
     bool touches = false;
     for (Index v : tet) touches |= std::size_t(v) < count;
     if (!touches) continue;
     auto [g, volume] = tet_gradient(complex, tet, f);
     for (Index v : tet)
-      if (std::size_t(v) < count) sum[v] = add(sum[v], scale(g, volume));
+      if (std::size_t(v) < count) {
+        sum[v] = add(sum[v], scale(g, volume));
+        volume_sum[v] += volume;
+      }
   }
+  for (std::size_t v = 0; v < count; ++v)
+    if (volume_sum[v] > 0) sum[v] = scale(sum[v], 1.0 / volume_sum[v]);
   return sum;
 }
 
