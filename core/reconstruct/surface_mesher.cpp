@@ -163,9 +163,10 @@ void face_increasing_f(TriangleMesh& mesh, const LevelSetFunction& level) {
 
 }  // namespace
 
-std::optional<TriangleMesh> delaunay_surface_mesh(const TetComplex& complex, const Eigen::VectorXd& f, double iso, const Point3& inside,
-                                   double bounding_radius, const std::vector<Point3>& seeds,
-                                   const SurfaceMesherCriteria& criteria, Progress& progress) {
+std::optional<TriangleMesh> delaunay_surface_mesh(const TetComplex& complex, const Eigen::VectorXd& f, double iso,
+                                                  const Point3& inside, double bounding_radius,
+                                                  const std::vector<Point3>& seeds, const SurfaceMesherCriteria& criteria,
+                                                  Progress& progress) {
   std::vector<std::pair<KPoint, Index>> points;
   points.reserve(complex.vertex_count());
   for (std::size_t i = 0; i < complex.vertex_count(); ++i) {
@@ -187,7 +188,8 @@ std::optional<TriangleMesh> delaunay_surface_mesh(const TetComplex& complex, con
   MesherTriangulation triangulation;
   for (const Point3& p : seeds) triangulation.insert(KPoint(p[0], p[1], p[2]));
   CGAL::Surface_mesh_complex_2_in_triangulation_3<MesherTriangulation> complex_2(triangulation);
-  // No random initial points: the seeds make the result reproducible.
+  // No random initial points: rays from `inside` can miss a component, the
+  // seeds do not.
   try {
     CGAL::make_surface_mesh(complex_2, surface, mesher_criteria, CGAL::Manifold_tag(), 0);
   } catch (const BudgetExceeded&) {

@@ -3,7 +3,8 @@
 // Delaunay refinement and filtering (Boissonnat–Oudot, CGAL's surface mesher),
 // which the reference prefers to marching methods. Its own sampling, coarser
 // than the input points, does not follow the sampling-scale wiggles of the
-// level set that marching tetrahedra reproduces as tiny handles.
+// level set that marching tetrahedra reproduces as tiny handles. Its output can
+// differ slightly between runs: CGAL's refinement queue breaks ties by address.
 #include <Eigen/Core>
 #include <cstdint>
 #include <optional>
@@ -26,8 +27,9 @@ struct SurfaceMesherCriteria {
 // a few on each component: the mesher's own initial points come from rays
 // shot from `inside` and can miss a component. Empty when the mesher spent its
 // budget of evaluations (a level set far more complex than the criteria).
-std::optional<TriangleMesh> delaunay_surface_mesh(const TetComplex& complex, const Eigen::VectorXd& f, double iso, const Point3& inside,
-                                   double bounding_radius, const std::vector<Point3>& seeds,
-                                   const SurfaceMesherCriteria& criteria, Progress& progress);
+std::optional<TriangleMesh> delaunay_surface_mesh(const TetComplex& complex, const Eigen::VectorXd& f, double iso,
+                                                  const Point3& inside, double bounding_radius,
+                                                  const std::vector<Point3>& seeds, const SurfaceMesherCriteria& criteria,
+                                                  Progress& progress);
 
 }  // namespace varimesh::reconstruct

@@ -203,6 +203,7 @@ TEST_F(Service, ReconstructJobGivesAClosedSurfaceAndOrientedPoints) {
   EXPECT_LT(s["distance"]["mean"].get<double>(), 0.01);
   EXPECT_LT(s["eigen_residual"].get<double>(), 1e-6);
   EXPECT_GT(s["steiner_points"].get<double>(), 0);
+  EXPECT_EQ(s["contouring"], "surface_mesher");
 
   auto mesh = c.request("GET", "/v1/jobs/" + job + "/result");
   ASSERT_EQ(mesh.status, 200);
@@ -226,6 +227,19 @@ TEST_F(Service, ReconstructJobGivesAClosedSurfaceAndOrientedPoints) {
   auto bad_param = submit(c, "reconstruct", input, {{"k_max", 2}});
   EXPECT_EQ(bad_param.status, 422);
   EXPECT_EQ(problem_of(bad_param)["field"], "params.k_max");
+  auto bad_angle = submit(c, "reconstruct", input, {{"facet_angle", 45}});  // the mesher terminates up to 30
+  EXPECT_EQ(bad_angle.status, 422);
+  EXPECT_EQ(problem_of(bad_angle)["field"], "params.facet_angle");
+  auto bad_method = submit(c, "reconstruct", input, {{"contouring", "marching_cubes"}});
+  EXPECT_EQ(bad_method.status, 422);
+  EXPECT_EQ(problem_of(bad_method)["field"], "params.contouring");
+
+  // The fast option: marching tetrahedra, still closed.
+  std::string marching = submit_ok(c, "reconstruct", input, {{"contouring", "marching_tetrahedra"}});
+  json fast = wait_state(c, marching, {"succeeded", "failed"});
+  ASSERT_EQ(fast["state"], "succeeded") << fast.dump();
+  EXPECT_EQ(fast["statistics"]["contouring"], "marching_tetrahedra");
+  EXPECT_TRUE(fast["statistics"]["output"]["closed"].get<bool>());
 }
 
 TEST_F(Service, ApproximateJobGivesADracoMeshWithPartitionLabels) {
