@@ -354,7 +354,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "%s ...\n", c.name.c_str());
     std::map<std::string, Row> rows;
     for (const auto& tool : tools) {
-      if (tool != "ours" && !c.points.has_normals() && tool == "a") continue;
+      if (tool == "a" && !c.points.has_normals()) continue;  // no true normals to give Poisson
       if (tool == "ours") rows[tool] = in_child([&] { return run_ours(c); });
       if (tool == "a") rows[tool] = in_child([&] { return run_poisson(c, Normals::True); });
       if (tool == "b") rows[tool] = in_child([&] { return run_poisson(c, Normals::JetMst); });
