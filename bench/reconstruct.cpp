@@ -65,15 +65,7 @@ struct Case {
   PointSet points;
   std::optional<TriangleMesh> reference;
   double diagonal = 1;
-  bool large = false;
 };
-
-double bbox_diagonal(const std::vector<Point3>& points) {
-  Point3 lo = points.at(0), hi = lo;
-  for (const auto& p : points)
-    for (int k = 0; k < 3; ++k) lo[k] = std::min(lo[k], p[k]), hi[k] = std::max(hi[k], p[k]);
-  return norm(sub(hi, lo));
-}
 
 // `count` points uniformly by area, each with its triangle's normal, moved by
 // isotropic Gaussian noise of standard deviation `sigma`.
@@ -329,7 +321,7 @@ int main(int argc, char** argv) {
   for (const auto& model : models) {
     std::string path = std::filesystem::path(model).has_parent_path() ? model : data + "/meshes/" + model;
     TriangleMesh mesh = read_triangle_mesh(path);
-    double diagonal = bbox_diagonal(mesh.positions);
+    double diagonal = bounding_box_diagonal(mesh.positions);
     std::string stem = std::filesystem::path(model).stem().string();
     for (std::size_t n : sizes) {
       cases.push_back({stem + " " + std::to_string(n), sample_by_area(mesh, n, 0, 7), mesh, diagonal});
@@ -337,16 +329,16 @@ int main(int argc, char** argv) {
         cases.push_back({stem + " " + std::to_string(n) + " noisy", sample_by_area(mesh, n, noise * diagonal, 7), mesh, diagonal});
     }
     if (large > 0 && model == models.front()) {
-      cases.push_back({stem + " " + std::to_string(large), sample_by_area(mesh, large, 0, 7), mesh, diagonal, true});
+      cases.push_back({stem + " " + std::to_string(large), sample_by_area(mesh, large, 0, 7), mesh, diagonal});
       if (noise > 0)
         cases.push_back({stem + " " + std::to_string(large) + " noisy", sample_by_area(mesh, large, noise * diagonal, 7), mesh,
-                         diagonal, true});
+                         diagonal});
     }
   }
   for (const auto& file : point_files) {
     std::string path = std::filesystem::path(file).has_parent_path() ? file : data + "/points/" + file;
     PointSet points = read_points(path);
-    cases.push_back({std::filesystem::path(file).filename().string(), points, std::nullopt, bbox_diagonal(points.positions)});
+    cases.push_back({std::filesystem::path(file).filename().string(), points, std::nullopt, bounding_box_diagonal(points.positions)});
   }
 
   std::vector<std::vector<std::string>> table;

@@ -51,10 +51,7 @@ JobKind reconstruct_kind() {
   kind.name = "reconstruct";
   kind.summary = "Watertight surface from an unoriented point set (Voronoi-PCA tensors and a generalized eigenproblem)";
   kind.admit = [](const Input& input, const json& params) {
-    PointSet points = read_points(input);
-    vr::check_points(points);
-    if (params.value("use_input_normals", false) && !points.has_normals())
-      throw InputError("missing_normals", "use_input_normals needs a point set with normals", at_field("params.use_input_normals"));
+    vr::check_points(read_points(input), options_from(params));
   };
   kind.run = [](const Input& input, const json& params, Progress& progress) {
     progress.report("read", 0.0);

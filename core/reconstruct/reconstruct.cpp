@@ -68,7 +68,7 @@ double median(std::vector<double> values) {
 }
 
 // The checks of check_points; returns the distinct points they computed.
-DistinctPoints checked_distinct_points(const PointSet& points) {
+DistinctPoints checked_distinct_points(const PointSet& points, const ReconstructOptions& options) {
   if (points.size() > kMaximumPoints)
     throw InputError("too_many_points", "reconstruct accepts at most " + std::to_string(kMaximumPoints) + " points, got " +
                                             std::to_string(points.size()), at_field("input"));
@@ -85,6 +85,8 @@ DistinctPoints checked_distinct_points(const PointSet& points) {
   if (points.has_normals() && points.normals.size() != points.size())
     throw InputError("bad_normals", "the point set has " + std::to_string(points.normals.size()) + " normals for " +
                                         std::to_string(points.size()) + " points", at_field("input"));
+  if (options.use_input_normals && !points.has_normals())
+    throw InputError("missing_normals", "use_input_normals needs a point set with normals", at_field("params.use_input_normals"));
   return d;
 }
 
@@ -292,12 +294,10 @@ std::vector<Vector3> oriented_normals(const TetComplex& complex, const Eigen::Ve
 
 }  // namespace
 
-void check_points(const PointSet& points) { checked_distinct_points(points); }
+void check_points(const PointSet& points, const ReconstructOptions& options) { checked_distinct_points(points, options); }
 
 Reconstruction reconstruct(const PointSet& input, const ReconstructOptions& options, Progress& progress) {
-  DistinctPoints distinct = checked_distinct_points(input);
-  if (options.use_input_normals && !input.has_normals())
-    throw InputError("missing_normals", "use_input_normals needs a point set with normals", at_field("params.use_input_normals"));
+  DistinctPoints distinct = checked_distinct_points(input, options);
   const UnitFrame frame(distinct.positions);
   std::vector<Point3> points;
   points.reserve(distinct.positions.size());

@@ -59,8 +59,9 @@ struct Reconstruction {
 };
 
 // Throws InputError: too few distinct points, a non-finite coordinate (naming
-// the point), points all on one plane or line, too many points.
-void check_points(const PointSet& points);
+// the point), points all on one plane or line, too many points, normals
+// asked for (use_input_normals) but missing or not one per point.
+void check_points(const PointSet& points, const ReconstructOptions& options = {});
 
 Reconstruction reconstruct(const PointSet& points, const ReconstructOptions& options, Progress& progress);
 

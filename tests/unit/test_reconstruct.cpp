@@ -264,6 +264,12 @@ TEST(Reconstruct, BadInputsAreRefusedWithPreciseErrors) {
 
   vr::ReconstructOptions use_normals;
   use_normals.use_input_normals = true;
+  try {
+    vr::check_points(sphere_points(100), use_normals);
+    ADD_FAILURE() << "use_input_normals without normals was accepted";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.code(), "missing_normals");
+  }
   NullProgress progress;
   EXPECT_THROW(vr::reconstruct(sphere_points(100), use_normals, progress), InputError);
 }
