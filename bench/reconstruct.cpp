@@ -213,6 +213,7 @@ Row run_ours(const Case& c) {
   vr::Reconstruction r = vr::reconstruct(unoriented, vr::ReconstructOptions{}, progress);
   Row row{{"seconds", seconds_since(start)}, {"unknowns", double(r.distinct_points + r.sphere_points + r.steiner_points)}};
   row["marching_fallback"] = r.contouring == vr::Contouring::marching_tetrahedra;
+  row["denoised"] = r.denoised;
   measure(c, r.surface, r.oriented_points, row);
   return row;
 }
@@ -367,6 +368,7 @@ int main(int argc, char** argv) {
                              std::to_string(r.count("genus") ? long(r.at("genus")) : -1) + " c" +
                              std::to_string(r.count("components") ? long(r.at("components")) : 0);
       if (r.count("marching_fallback") && r.at("marching_fallback")) topology += " MT";
+      if (r.count("denoised") && r.at("denoised")) topology += " D";
       table.push_back({c.name, name, fixed(r.at("seconds"), 2), ratio("seconds", false), fixed(r.at("peak_mib"), 0),
                        scientific(r, "chamfer"), ratio("chamfer", true), scientific(r, "hausdorff"), ratio("hausdorff", true),
                        percent(r, "normal_consistency"), percent(r, "wrong_orientation"), topology});
@@ -374,6 +376,7 @@ int main(int argc, char** argv) {
   }
   std::printf("Chamfer and Hausdorff relative to the bbox diagonal, to the sampled surface (to the input points for real sets).\n"
               "normal ok: area fraction of output within 30 degrees of the true normal. wrong: oriented input normals pointing inwards.\n"
+              "surface: closed/open, genus, components; MT: marching-tetrahedra fallback; D: denoised (denoise: auto).\n"
               "ratios: tool s / ours s (above 1: ours faster); ours Chamfer / tool Chamfer (below 1: ours more accurate).\n\n");
   print_table({"case", "tool", "s", "s/ours", "MiB", "Chamfer", "ours/tool", "Hausdorff", "ours/tool", "normal ok %", "wrong %", "surface"},
               table);

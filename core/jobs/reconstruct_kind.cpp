@@ -28,6 +28,9 @@ PointSet read_points(const Input& input) {
 
 vr::ReconstructOptions options_from(const json& params) {
   vr::ReconstructOptions o;
+  const std::string denoise = params.value("denoise", std::string("auto"));
+  o.denoise.mode = denoise == "on" ? vr::Denoising::on : denoise == "off" ? vr::Denoising::off : vr::Denoising::automatic;
+  o.denoise.neighbours = params.value("denoise_neighbours", o.denoise.neighbours);
   o.energy.data_fit = params.value("data_fit", o.energy.data_fit);
   o.energy.laplacian = params.value("laplacian", o.energy.laplacian);
   o.energy.l2 = params.value("l2", o.energy.l2);
@@ -73,6 +76,8 @@ JobKind reconstruct_kind() {
     s["mean_anisotropy"] = r.mean_anisotropy;
     s["iso_value"] = r.iso_value;
     s["average_spacing"] = r.average_spacing;
+    s["noise_level"] = r.noise_level;
+    s["denoised"] = r.denoised;
     s["contouring"] = r.contouring == vr::Contouring::surface_mesher ? "surface_mesher" : "marching_tetrahedra";
     s["dropped_components"] = r.dropped_components;
     if (r.surface.triangles.empty())

@@ -10,6 +10,7 @@
 #include "mesh/vector_math.h"
 #include "reconstruct/contour.h"
 #include "reconstruct/delaunay.h"
+#include "reconstruct/denoise.h"
 #include "reconstruct/dual.h"
 #include "reconstruct/eigen_solve.h"
 #include "reconstruct/operators.h"
@@ -45,6 +46,19 @@ DistinctPoints distinct_points(const std::vector<Point3>& points) {
     }
   }
   return d;
+}
+
+// `moved`, except that points moved onto one another keep their `original`
+// (distinct) positions: the complex needs one vertex per point.
+std::vector<Point3> distinct_or_original(std::vector<Point3> moved, const std::vector<Point3>& original) {
+  std::vector<Index> order(moved.size());
+  std::iota(order.begin(), order.end(), 0);
+  std::sort(order.begin(), order.end(), [&](Index a, Index b) { return moved[a] < moved[b]; });
+  std::vector<Index> collided;
+  for (std::size_t i = 1; i < order.size(); ++i)
+    if (moved[order[i]] == moved[order[i - 1]]) collided.insert(collided.end(), {order[i - 1], order[i]});
+  for (Index i : collided) moved[i] = original[i];
+  return moved;
 }
 
 // Ratio of the smallest to the largest spread of the points (PCA).
@@ -306,6 +320,16 @@ Reconstruction reconstruct(const PointSet& input, const ReconstructOptions& opti
 
   Reconstruction r;
   r.distinct_points = n;
+
+  // 0. Denoising: the data term pins f to the points and the complex is built
+  // on them, so noise of the order of their spacing must go first.
+  if (options.denoise.mode != Denoising::off) {
+    progress.report("denoising", 0.0, {{"points", double(n)}});
+    r.noise_level = noise_level(points, average_spacing(points));
+    r.denoised = options.denoise.mode == Denoising::on || r.noise_level > options.denoise.noisy_level;
+    if (r.denoised) points = distinct_or_original(smooth_by_local_jets(points, options.denoise.neighbours), points);
+    progress.check_cancelled();
+  }
   const double spacing = average_spacing(points);
   r.average_spacing = spacing * frame.diagonal;
 
@@ -323,7 +347,7 @@ Reconstruction reconstruct(const PointSet& input, const ReconstructOptions& opti
   const double solve_spacing = subsampled ? average_spacing(solve_points) : spacing;
 
   // 1. Delaunay tetrahedralization.
-  progress.report("delaunay", 0.0, {{"points", double(n)}, {"solve_points", double(m)}});
+  progress.report("delaunay", 0.02, {{"points", double(n)}, {"solve_points", double(m)}, {"noise_level", r.noise_level}});
   TetComplex complex = delaunay_with_bounding_sphere(solve_points, {0, 0, 0}, kSphereRadius, kSpherePoints);
   r.sphere_points = complex.sphere_count;
   progress.check_cancelled();

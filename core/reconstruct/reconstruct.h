@@ -1,6 +1,7 @@
 #pragma once
 // Job kind `reconstruct`: a watertight surface from an unoriented point set
 // (section 2.2). Pipeline:
+//   0. denoising, when the points are noisy: each moves onto local jets;
 //   1. Delaunay tetrahedralization of the points, bounded by a sphere of points;
 //   2. Voronoi-PCA tensors (covariance of unions of Voronoi cells);
 //   3. Delaunay refinement by Steiner points, which carry the identity tensor;
@@ -29,7 +30,17 @@ struct ContouringOptions {
   double distance = 0.375;
 };
 
+enum class Denoising { automatic, on, off };
+
+struct DenoiseOptions {
+  // automatic: when the noise level (see denoise.h) is above `noisy_level`.
+  Denoising mode = Denoising::automatic;
+  int neighbours = 64;
+  double noisy_level = 0.16;
+};
+
 struct ReconstructOptions {
+  DenoiseOptions denoise;
   TensorOptions tensors;
   double radius_edge_bound = 2.0;   // Steiner refinement quality bound
   double max_steiner_ratio = 0.25;  // Steiner points per input point, at most
@@ -51,6 +62,8 @@ struct Reconstruction {
   int eigen_iterations = 0, operator_applications = 0;
   double iso_value = 0;
   double average_spacing = 0;      // in input units (see ContouringOptions)
+  double noise_level = 0;          // see denoise.h; 0 when denoising is off
+  bool denoised = false;
   // The method that made `surface`: marching tetrahedra when asked for, or when
   // the surface mesher gave up on a level set too complex for its criteria.
   Contouring contouring = Contouring::surface_mesher;

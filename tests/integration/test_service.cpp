@@ -204,6 +204,8 @@ TEST_F(Service, ReconstructJobGivesAClosedSurfaceAndOrientedPoints) {
   EXPECT_LT(s["eigen_residual"].get<double>(), 1e-6);
   EXPECT_GT(s["steiner_points"].get<double>(), 0);
   EXPECT_EQ(s["contouring"], "surface_mesher");
+  EXPECT_FALSE(s["denoised"].get<bool>());  // clean points: no denoising
+  EXPECT_GE(s["noise_level"].get<double>(), 0.0);
 
   auto mesh = c.request("GET", "/v1/jobs/" + job + "/result");
   ASSERT_EQ(mesh.status, 200);
@@ -233,12 +235,16 @@ TEST_F(Service, ReconstructJobGivesAClosedSurfaceAndOrientedPoints) {
   auto bad_method = submit(c, "reconstruct", input, {{"contouring", "marching_cubes"}});
   EXPECT_EQ(bad_method.status, 422);
   EXPECT_EQ(problem_of(bad_method)["field"], "params.contouring");
+  auto bad_denoise = submit(c, "reconstruct", input, {{"denoise", "always"}});
+  EXPECT_EQ(bad_denoise.status, 422);
+  EXPECT_EQ(problem_of(bad_denoise)["field"], "params.denoise");
 
   // The fast option: marching tetrahedra, still closed.
-  std::string marching = submit_ok(c, "reconstruct", input, {{"contouring", "marching_tetrahedra"}});
+  std::string marching = submit_ok(c, "reconstruct", input, {{"contouring", "marching_tetrahedra"}, {"denoise", "on"}});
   json fast = wait_state(c, marching, {"succeeded", "failed"});
   ASSERT_EQ(fast["state"], "succeeded") << fast.dump();
   EXPECT_EQ(fast["statistics"]["contouring"], "marching_tetrahedra");
+  EXPECT_TRUE(fast["statistics"]["denoised"].get<bool>());
   EXPECT_TRUE(fast["statistics"]["output"]["closed"].get<bool>());
 }
 

@@ -115,6 +115,42 @@ TEST(Reconstruct, SampledSphereGivesAClosedGenusZeroSurfaceWithinOnePercent) {
   EXPECT_LT(error / double(r.surface.positions.size()), 0.01);
   EXPECT_LT(r.eigen_residual, 1e-6);
   EXPECT_GT(r.steiner_points, 0u);
+  EXPECT_LT(r.noise_level, vr::DenoiseOptions{}.noisy_level);  // clean: left as it is
+  EXPECT_FALSE(r.denoised);
+}
+
+TEST(Reconstruct, NoisyPointsAreDetectedAndDenoisedBeforeTheSolve) {
+  PointSet points = sphere_points(8000);  // spacing about 0.03
+  std::mt19937 rng(3);
+  std::normal_distribution<double> noise(0, 0.02);
+  for (auto& p : points.positions)
+    for (double& x : p) x += noise(rng);
+  auto mean_radius_error = [](const TriangleMesh& mesh) {
+    double error = 0;
+    for (const auto& p : mesh.positions) error += std::abs(radius_of(p) - 1);
+    return error / double(mesh.positions.size());
+  };
+  NullProgress progress;
+  vr::Reconstruction r = vr::reconstruct(points, {}, progress);
+  EXPECT_TRUE(r.denoised);
+  EXPECT_GT(r.noise_level, vr::DenoiseOptions{}.noisy_level);
+  SurfaceStatistics s = statistics_of(r.surface);
+  expect_watertight(s);
+  EXPECT_EQ(s.connected_components, 1u);
+  ASSERT_TRUE(s.genus.has_value());
+  EXPECT_EQ(*s.genus, 0);
+  std::size_t outward = 0;
+  for (std::size_t i = 0; i < r.oriented_points.size(); ++i) {
+    const auto &p = r.oriented_points.positions[i], &n = r.oriented_points.normals[i];
+    outward += p[0] * n[0] + p[1] * n[1] + p[2] * n[2] > 0;
+  }
+  EXPECT_GT(double(outward), 0.99 * double(points.size()));
+
+  vr::ReconstructOptions off;
+  off.denoise.mode = vr::Denoising::off;
+  vr::Reconstruction raw = vr::reconstruct(points, off, progress);
+  EXPECT_FALSE(raw.denoised);
+  EXPECT_LT(mean_radius_error(r.surface), 0.5 * mean_radius_error(raw.surface));
 }
 
 TEST(Reconstruct, SampledTorusGivesAClosedGenusOneSurface) {

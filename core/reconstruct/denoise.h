@@ -1,0 +1,26 @@
+#pragma once
+// Denoising of the input points before the Voronoi-PCA pipeline: each point
+// moves, along its local normal, onto the quadratic height function ("jet")
+// fitted to its nearest neighbours.
+//
+// Why: section 2.2 fits f = iso exactly at the points (data term) and builds
+// its Delaunay complex on them, so noise of the order of the point spacing
+// becomes a band of vertices the level set must weave through. The tensors
+// smooth the normals, not the positions.
+#include <vector>
+
+#include "mesh/types.h"
+
+namespace varimesh::reconstruct {
+
+// The median RMS height of each point's 16 nearest neighbours above the
+// quadratic fitted to them, in units of `spacing`. On the shared models, clean
+// samples measure 0.002 to 0.12 (curvature and facets, more when sparse);
+// Gaussian noise of 0.5% of the diagonal measures 0.2 at 2K points and 0.4 at 20K.
+double noise_level(const std::vector<Point3>& points, double spacing);
+
+// Each point moved along its local normal to the mean of its projections onto
+// the jets of itself and its neighbours, fitted to `neighbours` nearest points.
+std::vector<Point3> smooth_by_local_jets(const std::vector<Point3>& points, int neighbours);
+
+}  // namespace varimesh::reconstruct
