@@ -206,6 +206,7 @@ components:
         inspect: {$ref: './schemas/inspect.params.json'}
         approximate: {$ref: './schemas/approximate.params.json'}
         reconstruct: {$ref: './schemas/reconstruct.params.json'}
+        tetmesh: {$ref: './schemas/tetmesh.params.json'}
     Job:
       type: object
       required: [id, kind, state]

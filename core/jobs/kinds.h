@@ -7,6 +7,7 @@ namespace varimesh::jobs {
 JobKind inspect_kind();
 JobKind approximate_kind();
 JobKind reconstruct_kind();
+JobKind tetmesh_kind();
 JobKind wait_kind();
 
 }  // namespace varimesh::jobs

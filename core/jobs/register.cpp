@@ -86,6 +86,7 @@ void register_all(Registry& registry) {
   registry.add(inspect_kind());
   registry.add(approximate_kind());
   registry.add(reconstruct_kind());
+  registry.add(tetmesh_kind());
 }
 
 void register_test_kinds(Registry& registry) { registry.add(wait_kind()); }

@@ -248,6 +248,52 @@ TEST_F(Service, ReconstructJobGivesAClosedSurfaceAndOrientedPoints) {
   EXPECT_TRUE(fast["statistics"]["output"]["closed"].get<bool>());
 }
 
+TEST_F(Service, TetmeshJobGivesAVolumeMeshInEveryVolumeFormat) {
+  start();
+  auto c = daemon->client();
+  Geometry cube;
+  cube.surface = fixtures::unit_cube();
+  std::string input = upload(c, write_geometry(cube, Format::Off));
+  std::string job = submit_ok(c, "tetmesh", input, {{"size", 0.4}});
+  json done = wait_state(c, job, {"succeeded", "failed"});
+  ASSERT_EQ(done["state"], "succeeded") << done.dump();
+  const json& s = done["statistics"];
+  EXPECT_EQ(s["features"]["feature_vertices"], 8);
+  EXPECT_EQ(s["features"]["creases"], 12);
+  EXPECT_EQ(s["features"]["patches"], 6);
+  EXPECT_GT(s["output"]["tetrahedra"].get<double>(), 20);
+  EXPECT_GE(s["output"]["dihedral"]["min"].get<double>(), 10.0);
+  EXPECT_EQ(s["output"]["inverted_tetrahedra"], 0);
+  EXPECT_LT(s["boundary_distance"]["mean"].get<double>(), 0.005);
+  EXPECT_LT(s["boundary_distance"]["hausdorff"].get<double>(), 0.25);  // about one element: see docs/tetmesh.md
+  auto vtu = c.request("GET", "/v1/jobs/" + job + "/result?format=vtu");  // written, not read, by varimesh
+  ASSERT_EQ(vtu.status, 200);
+  EXPECT_NE(vtu.body.find("NumberOfCells=\"" + std::to_string(s["output"]["tetrahedra"].get<std::size_t>()) + "\""), std::string::npos);
+  auto msh = c.request("GET", "/v1/jobs/" + job + "/result?format=msh");
+  ASSERT_EQ(msh.status, 200);
+  EXPECT_EQ(msh.body.rfind("$MeshFormat\n4", 0), 0u);
+  auto medit = c.request("GET", "/v1/jobs/" + job + "/result?format=mesh");
+  ASSERT_EQ(medit.status, 200);
+  Geometry decoded = read_geometry(medit.body);
+  ASSERT_TRUE(decoded.is_volume());
+  EXPECT_EQ(decoded.volume->tets.size(), s["output"]["tetrahedra"].get<std::size_t>());
+  auto boundary = c.request("GET", "/v1/jobs/" + job + "/result?format=drc");
+  ASSERT_EQ(boundary.status, 200);
+
+  // An open surface bounds no volume: refused at submission, naming the face.
+  Geometry open;
+  open.surface = fixtures::open_cylinder(12, 3);
+  auto refused = submit(c, "tetmesh", upload(c, write_geometry(open, Format::Off)));
+  EXPECT_EQ(refused.status, 422);
+  EXPECT_EQ(problem_of(refused)["code"], "open_surface");
+  auto tiny = submit(c, "tetmesh", input, {{"size", 1e-5}});
+  EXPECT_EQ(tiny.status, 422);
+  EXPECT_EQ(problem_of(tiny)["field"], "params.size");
+  auto bad_edge = submit(c, "tetmesh", input, {{"sharp_edges", json::array({json::array({0, 99})})}});
+  EXPECT_EQ(bad_edge.status, 422);
+  EXPECT_EQ(problem_of(bad_edge)["field"], "params.sharp_edges[0]");
+}
+
 TEST_F(Service, ApproximateJobGivesADracoMeshWithPartitionLabels) {
   start();
   auto c = daemon->client();

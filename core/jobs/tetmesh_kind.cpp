@@ -1,0 +1,117 @@
+// Job kind `tetmesh`: a closed triangle surface in, a tetrahedral mesh of its volume out.
+#include "common/error.h"
+#include "jobs/artifacts.h"
+#include "jobs/kinds.h"
+#include "jobs/statistics_json.h"
+#include "mesh/convert.h"
+#include "mesh/distance.h"
+#include "mesh/statistics.h"
+#include "mesh/vector_math.h"
+#include "tetmesh/tetmesh.h"
+
+namespace varimesh::jobs {
+using nlohmann::json;
+namespace vt = varimesh::tetmesh;
+
+namespace {
+
+TriangleMesh read_surface(const Input& input) {
+  Geometry geometry = read_input(input.bytes, input.format);
+  if (geometry.is_volume() || geometry.is_point_set())
+    throw InputError("wrong_geometry", "tetmesh needs a closed triangle surface, got " + geometry_kind(geometry),
+                     at_field("input"));
+  return triangulate(geometry.surface);
+}
+
+vt::TetmeshOptions options_from(const json& params) {
+  vt::TetmeshOptions o;
+  o.criteria.size = params.value("size", 0.0);
+  o.criteria.approximation = params.value("approximation", 0.0);
+  o.criteria.facet_radius_edge = params.value("facet_radius_edge", o.criteria.facet_radius_edge);
+  o.criteria.cell_radius_edge = params.value("cell_radius_edge", o.criteria.cell_radius_edge);
+  o.criteria.topology = params.value("topology", o.criteria.topology);
+  o.features.sharp_angle_degrees = params.value("feature_angle", o.features.sharp_angle_degrees);
+  if (params.contains("sharp_edges"))
+    for (const auto& e : params["sharp_edges"]) o.features.sharp_edges.push_back({e[0].get<Index>(), e[1].get<Index>()});
+  if (params.contains("tip_vertices"))
+    for (const auto& v : params["tip_vertices"]) o.features.tip_vertices.push_back(v.get<Index>());
+  o.final_passes = params.value("optimisation_passes", o.final_passes);
+  o.passes_per_batch = params.value("passes_per_batch", o.passes_per_batch);
+  o.perturb = params.value("perturb", o.perturb);
+  o.sliver_degrees = params.value("sliver_angle", o.sliver_degrees);
+  if (params.contains("excellent_interval")) {
+    o.excellent_min = params["excellent_interval"][0].get<double>();
+    o.excellent_max = params["excellent_interval"][1].get<double>();
+    if (!(o.excellent_min < o.excellent_max))
+      throw InputError("invalid_parameter", "excellent_interval must be [low, high] with low < high",
+                       at_field("params.excellent_interval"));
+  }
+  o.max_vertices = params.value("max_vertices", o.max_vertices);
+  o.seed = params.value("seed", o.seed);
+  return o;
+}
+
+}  // namespace
+
+JobKind tetmesh_kind() {
+  JobKind kind;
+  kind.name = "tetmesh";
+  kind.summary = "Isotropic tetrahedral mesh of a closed surface's volume (Delaunay refinement, Natural ODT, sliver perturbation)";
+  kind.admit = [](const Input& input, const json& params) {
+    NullProgress progress;
+    vt::check_surface(read_surface(input), options_from(params), progress);
+  };
+  kind.run = [](const Input& input, const json& params, Progress& progress) {
+    progress.report("read", 0.0);
+    TriangleMesh surface = read_surface(input);
+    ProgressRange algorithm_progress(progress, 0.0, 0.9);
+    vt::TetmeshResult r = vt::tetmesh(surface, options_from(params), algorithm_progress);
+
+    Outcome outcome;
+    json& s = outcome.statistics;
+    s["features"] = {{"feature_vertices", r.corners}, {"creases", r.creases}, {"patches", r.patches}};
+    s["criteria"] = {{"size", r.size}, {"approximation", r.approximation}};
+    s["batches"] = r.batches;
+    s["steiner_points"] = r.steiner_points;
+    s["bad_elements_left"] = r.bad_left;
+    s["hit_vertex_limit"] = r.hit_vertex_cap;
+    s["perturbation"] = {{"slivers_before", r.slivers_before_perturbation}, {"vertices_moved", r.perturbed_vertices}};
+    s["seconds"] = {{"initialisation", r.seconds.initialisation}, {"refinement", r.seconds.refinement},
+                    {"optimisation", r.seconds.optimisation}, {"perturbation", r.seconds.perturbation}};
+    if (r.mesh.tets.empty())
+      throw InputError("empty_mesh", "no tetrahedron is inside the surface at this size; try a smaller size",
+                       at_field("params.size"));
+    ProgressRange statistics_progress(progress, 0.9, 0.95);
+    s["output"] = to_json(tet_statistics(r.mesh, statistics_progress));
+    // Boundary Hausdorff distance to the input, relative to its diagonal.
+    // (only the boundary's own vertices: distances sample every vertex)
+    TriangleMesh boundary;
+    std::vector<Index> index(r.mesh.positions.size(), -1);
+    for (const auto& facet : r.mesh.boundary_facets) {
+      std::array<Index, 3> t{};
+      for (int k = 0; k < 3; ++k) {
+        if (index[facet[k]] < 0) {
+          index[facet[k]] = Index(boundary.positions.size());
+          boundary.positions.push_back(r.mesh.positions[facet[k]]);
+        }
+        t[k] = index[facet[k]];
+      }
+      boundary.triangles.push_back(t);
+    }
+    ProgressRange distance_progress(progress, 0.95, 1.0);
+    SurfaceDistance d = surface_distance(boundary, surface, distance_progress, 100'000);
+    double diagonal = bounding_box_diagonal(surface.positions);
+    if (!(diagonal > 0)) diagonal = 1;
+    s["boundary_distance"] = {{"hausdorff", d.hausdorff() / diagonal}, {"mean", d.mean() / diagonal},
+                              {"relative_to", "input bounding-box diagonal"}};
+    Geometry volume;
+    volume.volume = std::move(r.mesh);
+    volume.surface = to_polygon_mesh(boundary);
+    outcome.artifacts.push_back(store_geometry("mesh", volume));
+    progress.report("done", 1.0);
+    return outcome;
+  };
+  return kind;
+}
+
+}  // namespace varimesh::jobs

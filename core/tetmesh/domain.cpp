@@ -1,0 +1,167 @@
+#include "tetmesh/domain.h"
+
+#include <CGAL/AABB_segment_primitive.h>
+#include <CGAL/AABB_traits.h>
+#include <CGAL/AABB_tree.h>
+#include <CGAL/AABB_triangle_primitive.h>
+#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "mesh/adjacency.h"
+#include "mesh/vector_math.h"
+
+namespace varimesh::tetmesh {
+namespace {
+
+using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
+using CgalPoint = Kernel::Point_3;
+using Triangle = Kernel::Triangle_3;
+using Segment = Kernel::Segment_3;
+using Triangles = std::vector<Triangle>;
+using Segments = std::vector<Segment>;
+using TrianglePrimitive = CGAL::AABB_triangle_primitive<Kernel, Triangles::const_iterator>;
+using SegmentPrimitive = CGAL::AABB_segment_primitive<Kernel, Segments::const_iterator>;
+using TriangleTree = CGAL::AABB_tree<CGAL::AABB_traits<Kernel, TrianglePrimitive>>;
+using SegmentTree = CGAL::AABB_tree<CGAL::AABB_traits<Kernel, SegmentPrimitive>>;
+
+CgalPoint to_cgal(const Point3& p) { return {p[0], p[1], p[2]}; }
+Point3 from_cgal(const CgalPoint& p) { return {p.x(), p.y(), p.z()}; }
+
+}  // namespace
+
+struct Domain::Trees {
+  Triangles triangles;
+  TriangleTree triangle_tree;
+  std::vector<Segments> crease_segments;         // per crease
+  std::vector<std::unique_ptr<SegmentTree>> crease_trees;
+  Segments all_segments;
+  std::vector<Index> segment_crease;  // crease of each of all_segments
+  std::unique_ptr<SegmentTree> all_creases;
+};
+
+Domain::Domain(const TriangleMesh& surface, const Features& features)
+    : surface_(surface), features_(features), trees_(std::make_unique<Trees>()) {
+  for (const auto& t : surface.triangles)
+    trees_->triangles.emplace_back(to_cgal(surface.positions[t[0]]), to_cgal(surface.positions[t[1]]), to_cgal(surface.positions[t[2]]));
+  trees_->triangle_tree.insert(trees_->triangles.begin(), trees_->triangles.end());
+  trees_->triangle_tree.build();
+  trees_->triangle_tree.accelerate_distance_queries();
+
+  // Pseudo-normals: faces, edges (sum of the two faces), vertices (faces
+  // weighted by their angle at the vertex). Orientation is outward or
+  // inward alike; the sign of the volume decides which.
+  const auto& p = surface.positions;
+  double six_volume = 0;
+  for (const auto& t : surface.triangles) six_volume += dot(p[t[0]], cross(p[t[1]], p[t[2]]));
+  const double outward = six_volume >= 0 ? 1.0 : -1.0;
+  vertex_pseudo_normals_.assign(p.size(), {0, 0, 0});
+  for (const auto& t : surface.triangles) {
+    const Vector3 n = scale(normalized(cross(sub(p[t[1]], p[t[0]]), sub(p[t[2]], p[t[0]])), {0, 0, 1}), outward);
+    face_normals_.push_back(n);
+    for (int k = 0; k < 3; ++k) {
+      const Vector3 a = normalized(sub(p[t[(k + 1) % 3]], p[t[k]]), {0, 0, 0}), b = normalized(sub(p[t[(k + 2) % 3]], p[t[k]]), {0, 0, 0});
+      vertex_pseudo_normals_[t[k]] = add(vertex_pseudo_normals_[t[k]], scale(n, std::acos(std::clamp(dot(a, b), -1.0, 1.0))));
+    }
+  }
+  const TriangleAdjacency adjacency = build_adjacency(surface);
+  edge_pseudo_normals_.resize(surface.triangles.size());
+  for (std::size_t f = 0; f < surface.triangles.size(); ++f)
+    for (int i = 0; i < 3; ++i) {
+      const Index g = adjacency.neighbor[f][i];
+      edge_pseudo_normals_[f][i] = add(face_normals_[f], g >= 0 ? face_normals_[g] : face_normals_[f]);
+    }
+
+  crease_segments_.resize(features.creases.size());
+  trees_->crease_segments.resize(features.creases.size());
+  for (std::size_t c = 0; c < features.creases.size(); ++c) {
+    const Crease& crease = features.creases[c];
+    const std::size_t n = crease.vertices.size();
+    for (std::size_t i = 0; i + 1 < n + (crease.cyclic ? 1 : 0); ++i) {
+      Index a = crease.vertices[i], b = crease.vertices[(i + 1) % n];
+      crease_segments_[c].push_back({a, b});
+      trees_->crease_segments[c].emplace_back(to_cgal(surface.positions[a]), to_cgal(surface.positions[b]));
+      trees_->all_segments.push_back(trees_->crease_segments[c].back());
+      trees_->segment_crease.push_back(Index(c));
+    }
+  }
+  for (auto& segments : trees_->crease_segments) {
+    auto tree = std::make_unique<SegmentTree>(segments.begin(), segments.end());
+    tree->accelerate_distance_queries();
+    trees_->crease_trees.push_back(std::move(tree));
+  }
+  if (!trees_->all_segments.empty()) {
+    trees_->all_creases = std::make_unique<SegmentTree>(trees_->all_segments.begin(), trees_->all_segments.end());
+    trees_->all_creases->accelerate_distance_queries();
+  }
+}
+
+Domain::~Domain() = default;
+
+namespace {
+bool finite(const Point3& p) { return std::isfinite(p[0]) && std::isfinite(p[1]) && std::isfinite(p[2]); }
+}  // namespace
+
+bool Domain::inside(const Point3& q) const {
+  if (!finite(q)) return false;
+  auto [closest, id] = trees_->triangle_tree.closest_point_and_primitive(to_cgal(q));
+  const std::size_t f = std::size_t(id - trees_->triangles.cbegin());
+  const Point3 c = from_cgal(closest);
+  const auto& t = surface_.triangles[f];
+  const auto& p = surface_.positions;
+  // Where the closest point lies on the face: near a corner, an edge, or inside.
+  const Vector3 e0 = sub(p[t[1]], p[t[0]]), e1 = sub(p[t[2]], p[t[0]]), d = sub(c, p[t[0]]);
+  const double d00 = dot(e0, e0), d01 = dot(e0, e1), d11 = dot(e1, e1), d20 = dot(d, e0), d21 = dot(d, e1);
+  const double denominator = d00 * d11 - d01 * d01;
+  const double v = denominator > 0 ? (d11 * d20 - d01 * d21) / denominator : 0;
+  const double w = denominator > 0 ? (d00 * d21 - d01 * d20) / denominator : 0;
+  const std::array<double, 3> bary{1 - v - w, v, w};
+  constexpr double kTolerance = 1e-9;
+  Vector3 normal = face_normals_[f];
+  int zeros = 0, corner = -1;
+  for (int k = 0; k < 3; ++k)
+    if (bary[k] < kTolerance) ++zeros;
+    else if (bary[k] > 1 - kTolerance) corner = k;
+  if (corner >= 0) normal = vertex_pseudo_normals_[t[corner]];
+  else if (zeros == 1)
+    for (int k = 0; k < 3; ++k)
+      if (bary[k] < kTolerance) normal = edge_pseudo_normals_[f][(k + 1) % 3];  // the edge opposite corner k
+  return dot(sub(q, c), normal) < 0;
+}
+
+std::vector<SurfaceHit> Domain::intersections(const Point3& a, const Point3& b) const {
+  std::vector<SurfaceHit> hits;
+  if (a == b || !finite(a) || !finite(b)) return hits;
+  Segment segment(to_cgal(a), to_cgal(b));
+  std::vector<TriangleTree::Intersection_and_primitive_id<Segment>::Type> found;
+  trees_->triangle_tree.all_intersections(segment, std::back_inserter(found));
+  for (const auto& [object, id] : found) {
+    const Index face = Index(id - trees_->triangles.cbegin());
+    if (const CgalPoint* point = boost::get<CgalPoint>(&object)) hits.push_back({from_cgal(*point), face});
+    else if (const Segment* overlap = boost::get<Segment>(&object)) hits.push_back({from_cgal(CGAL::midpoint(overlap->source(), overlap->target())), face});
+  }
+  return hits;
+}
+
+SurfaceHit Domain::closest_on_surface(const Point3& p) const {
+  if (!finite(p)) return {surface_.positions[surface_.triangles[0][0]], 0};
+  auto [point, id] = trees_->triangle_tree.closest_point_and_primitive(to_cgal(p));
+  return {from_cgal(point), Index(id - trees_->triangles.cbegin())};
+}
+
+Point3 Domain::closest_on_crease(const Point3& p, Index crease) const {
+  const SegmentTree* tree = crease >= 0 && std::size_t(crease) < trees_->crease_trees.size() ? trees_->crease_trees[crease].get()
+                                                                                              : trees_->all_creases.get();
+  if (!tree || !finite(p)) return p;
+  return from_cgal(tree->closest_point(to_cgal(p)));
+}
+
+Domain::CreaseHit Domain::closest_crease(const Point3& p) const {
+  if (!trees_->all_creases || !finite(p)) return {p, -1};
+  auto [point, id] = trees_->all_creases->closest_point_and_primitive(to_cgal(p));
+  return {from_cgal(point), trees_->segment_crease[std::size_t(id - trees_->all_segments.cbegin())]};
+}
+
+}  // namespace varimesh::tetmesh

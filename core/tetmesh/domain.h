@@ -1,0 +1,58 @@
+#pragma once
+// The domain as the mesher probes it (section 2.5.2.10): inside tests,
+// segment/surface intersections, and projections onto the surface and onto
+// the creases, all by AABB trees over the input triangles and crease segments.
+// CGAL stays behind this header.
+#include <memory>
+#include <optional>
+#include <vector>
+
+#include "mesh/types.h"
+#include "tetmesh/features.h"
+
+namespace varimesh::tetmesh {
+
+struct SurfaceHit {
+  Point3 point;
+  Index face;  // input face
+};
+
+class Domain {
+ public:
+  Domain(const TriangleMesh& surface, const Features& features);
+  ~Domain();
+  Domain(const Domain&) = delete;
+  Domain& operator=(const Domain&) = delete;
+
+  // By the sign against the angle-weighted pseudo-normal of the closest face,
+  // edge or vertex (Bærentzen and Aanæs): one distance query, exact enough
+  // for circumcentres, and needs the surface consistently oriented.
+  bool inside(const Point3& p) const;
+  // Every point where the segment [a, b] meets the surface.
+  std::vector<SurfaceHit> intersections(const Point3& a, const Point3& b) const;
+  SurfaceHit closest_on_surface(const Point3& p) const;
+  // The closest point of crease `crease` (any crease when -1).
+  Point3 closest_on_crease(const Point3& p, Index crease) const;
+  // The closest point on any crease, and that crease; crease -1 when there are none.
+  struct CreaseHit {
+    Point3 point;
+    Index crease = -1;
+  };
+  CreaseHit closest_crease(const Point3& p) const;
+
+  const TriangleMesh& surface() const { return surface_; }
+  const Features& features() const { return features_; }
+  // Segments of each crease, as pairs of input vertices.
+  const std::vector<std::vector<std::array<Index, 2>>>& crease_segments() const { return crease_segments_; }
+
+ private:
+  const TriangleMesh& surface_;
+  const Features& features_;
+  std::vector<std::vector<std::array<Index, 2>>> crease_segments_;
+  std::vector<Vector3> face_normals_, vertex_pseudo_normals_;
+  std::vector<std::array<Vector3, 3>> edge_pseudo_normals_;  // per face, edge i = (corner i, corner i+1)
+  struct Trees;
+  std::unique_ptr<Trees> trees_;
+};
+
+}  // namespace varimesh::tetmesh

@@ -1,0 +1,158 @@
+#include "tetmesh/features.h"
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+#include <unordered_map>
+
+#include "common/error.h"
+#include "mesh/vector_math.h"
+
+namespace varimesh::tetmesh {
+namespace {
+
+std::uint64_t edge_key(Index a, Index b) {
+  if (a > b) std::swap(a, b);
+  return (std::uint64_t(std::uint32_t(a)) << 32) | std::uint32_t(b);
+}
+
+Vector3 face_normal(const TriangleMesh& mesh, std::size_t f) {
+  const auto& t = mesh.triangles[f];
+  const auto& p = mesh.positions;
+  return normalized(cross(sub(p[t[1]], p[t[0]]), sub(p[t[2]], p[t[0]])), {0, 0, 0});
+}
+
+// Every edge of the mesh once, as (low, high), with a face on each side.
+struct EdgeFaces {
+  std::array<Index, 2> ends;
+  Index face, other;  // other: -1 on a border
+};
+
+std::vector<EdgeFaces> mesh_edges(const TriangleMesh& mesh, const TriangleAdjacency& adjacency) {
+  std::vector<EdgeFaces> edges;
+  for (std::size_t f = 0; f < mesh.triangles.size(); ++f)
+    for (int i = 0; i < 3; ++i) {
+      Index a = mesh.triangles[f][i], b = mesh.triangles[f][(i + 1) % 3], g = adjacency.neighbor[f][i];
+      if (g >= 0 && g < Index(f)) continue;  // listed from the other face
+      edges.push_back({{std::min(a, b), std::max(a, b)}, Index(f), g});
+    }
+  return edges;
+}
+
+}  // namespace
+
+Features detect_features(const TriangleMesh& mesh, const TriangleAdjacency& adjacency, const FeatureOptions& options) {
+  const std::size_t n = mesh.positions.size();
+  Features out;
+  std::vector<EdgeFaces> edges = mesh_edges(mesh, adjacency);
+  std::unordered_map<std::uint64_t, std::size_t> edge_index;
+  edge_index.reserve(edges.size() * 2);
+  for (std::size_t e = 0; e < edges.size(); ++e) edge_index[edge_key(edges[e].ends[0], edges[e].ends[1])] = e;
+
+  // Sharp edges.
+  std::vector<char> sharp(edges.size(), 0);
+  if (!options.sharp_edges.empty()) {
+    for (std::size_t i = 0; i < options.sharp_edges.size(); ++i) {
+      auto [a, b] = options.sharp_edges[i];
+      auto it = a >= 0 && b >= 0 && std::size_t(a) < n && std::size_t(b) < n ? edge_index.find(edge_key(a, b)) : edge_index.end();
+      if (it == edge_index.end())
+        throw InputError("invalid_parameter",
+                         "sharp edge " + std::to_string(i) + " (" + std::to_string(a) + ", " + std::to_string(b) +
+                             ") is not an edge of the mesh",
+                         at_field("params.sharp_edges[" + std::to_string(i) + "]"));
+      sharp[it->second] = 1;
+    }
+  } else {
+    const double threshold = std::cos(options.sharp_angle_degrees * M_PI / 180.0);
+    for (std::size_t e = 0; e < edges.size(); ++e)
+      sharp[e] = edges[e].other < 0 || dot(face_normal(mesh, std::size_t(edges[e].face)), face_normal(mesh, std::size_t(edges[e].other))) < threshold;
+  }
+
+  // Vertex kinds from the number of sharp edges at each vertex.
+  std::vector<int> sharp_degree(n, 0);
+  for (std::size_t e = 0; e < edges.size(); ++e)
+    if (sharp[e]) ++sharp_degree[edges[e].ends[0]], ++sharp_degree[edges[e].ends[1]];
+  out.vertex_kind.assign(n, VertexKind::smooth);
+  for (std::size_t v = 0; v < n; ++v)
+    out.vertex_kind[v] = sharp_degree[v] == 0 ? VertexKind::smooth : sharp_degree[v] == 1 ? VertexKind::dart
+                         : sharp_degree[v] == 2 ? VertexKind::crease : VertexKind::corner;
+  for (std::size_t i = 0; i < options.tip_vertices.size(); ++i) {
+    Index v = options.tip_vertices[i];
+    if (v < 0 || std::size_t(v) >= n)
+      throw InputError("invalid_parameter", "tip vertex " + std::to_string(v) + " is not a vertex of the mesh",
+                       at_field("params.tip_vertices[" + std::to_string(i) + "]"));
+    if (sharp_degree[v] == 0) out.vertex_kind[v] = VertexKind::tip;
+    else if (sharp_degree[v] == 2) out.vertex_kind[v] = VertexKind::cusp;
+  }
+  auto is_feature = [&](Index v) {
+    VertexKind k = out.vertex_kind[v];
+    return k == VertexKind::dart || k == VertexKind::corner || k == VertexKind::tip || k == VertexKind::cusp;
+  };
+  for (std::size_t v = 0; v < n; ++v)
+    if (is_feature(Index(v))) out.feature_vertices.push_back(Index(v));
+
+  // Creases: walk the sharp edges from each feature vertex, then the cycles left.
+  std::vector<std::vector<Index>> sharp_at(n);  // sharp edge indices (into out.sharp_edges) at each vertex
+  for (std::size_t e = 0; e < edges.size(); ++e)
+    if (sharp[e]) {
+      Index id = Index(out.sharp_edges.size());
+      out.sharp_edges.push_back(edges[e].ends);
+      sharp_at[edges[e].ends[0]].push_back(id);
+      sharp_at[edges[e].ends[1]].push_back(id);
+    }
+  out.sharp_edge_crease.assign(out.sharp_edges.size(), -1);
+  auto walk = [&](Index start, Index first_edge) {
+    Crease crease;
+    crease.vertices.push_back(start);
+    Index v = start, e = first_edge;
+    const Index id = Index(out.creases.size());
+    while (true) {
+      out.sharp_edge_crease[e] = id;
+      v = out.sharp_edges[e][0] == v ? out.sharp_edges[e][1] : out.sharp_edges[e][0];
+      if (v == start) {
+        // A loop through a feature vertex (a cusp) is an open crease from it to itself.
+        crease.cyclic = !is_feature(start);
+        if (!crease.cyclic) crease.vertices.push_back(v);
+        break;
+      }
+      crease.vertices.push_back(v);
+      if (is_feature(v)) break;
+      Index next = -1;
+      for (Index f : sharp_at[v])
+        if (out.sharp_edge_crease[f] < 0) next = f;
+      if (next < 0) break;
+      e = next;
+    }
+    out.creases.push_back(std::move(crease));
+  };
+  for (Index v : out.feature_vertices)
+    for (Index e : sharp_at[v])
+      if (out.sharp_edge_crease[e] < 0) walk(v, e);
+  for (std::size_t e = 0; e < out.sharp_edges.size(); ++e)
+    if (out.sharp_edge_crease[e] < 0) walk(out.sharp_edges[e][0], Index(e));
+
+  // Patches: faces connected across edges that are not sharp.
+  out.face_patch.assign(mesh.triangles.size(), -1);
+  std::vector<Index> stack;
+  for (std::size_t seed = 0; seed < mesh.triangles.size(); ++seed) {
+    if (out.face_patch[seed] >= 0) continue;
+    const Index patch = Index(out.patch_count++);
+    out.face_patch[seed] = patch;
+    stack.assign(1, Index(seed));
+    while (!stack.empty()) {
+      Index f = stack.back();
+      stack.pop_back();
+      for (int i = 0; i < 3; ++i) {
+        Index g = adjacency.neighbor[f][i];
+        if (g < 0 || out.face_patch[g] >= 0) continue;
+        Index a = mesh.triangles[f][i], b = mesh.triangles[f][(i + 1) % 3];
+        if (sharp[edge_index.at(edge_key(a, b))]) continue;
+        out.face_patch[g] = patch;
+        stack.push_back(g);
+      }
+    }
+  }
+  return out;
+}
+
+}  // namespace varimesh::tetmesh

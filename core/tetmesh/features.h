@@ -1,0 +1,47 @@
+#pragma once
+// Section 2.5.2.1: the input as a piecewise smooth complex. Sharp edges (by
+// dihedral angle, or given), feature vertices (corners: three or more sharp
+// edges; darts: one; tips and cusps: given by the request), creases (maximal
+// chains of sharp edges between feature vertices, or cycles) and patches
+// (components of faces bounded by creases).
+#include <array>
+#include <vector>
+
+#include "mesh/adjacency.h"
+#include "mesh/types.h"
+
+namespace varimesh::tetmesh {
+
+struct FeatureOptions {
+  // Edges whose faces' normals differ by more than this are sharp.
+  double sharp_angle_degrees = 60;
+  // When not empty: exactly these edges (pairs of input vertices) are sharp,
+  // and the angle is not used.
+  std::vector<std::array<Index, 2>> sharp_edges;
+  // Feature vertices the sharp edges cannot reveal: tips (no sharp edge) and
+  // cusps (two sharp edges).
+  std::vector<Index> tip_vertices;
+};
+
+enum class VertexKind : unsigned char { smooth, crease, dart, corner, tip, cusp };
+
+struct Crease {
+  std::vector<Index> vertices;  // input vertices in order; a cycle does not repeat its first
+  bool cyclic = false;
+};
+
+struct Features {
+  std::vector<VertexKind> vertex_kind;               // per input vertex
+  std::vector<Index> feature_vertices;               // corners, darts, tips and cusps, ascending
+  std::vector<std::array<Index, 2>> sharp_edges;     // (low, high) input vertices
+  std::vector<Index> sharp_edge_crease;              // crease of each sharp edge
+  std::vector<Crease> creases;
+  std::vector<Index> face_patch;                     // patch of each input face
+  std::size_t patch_count = 0;
+};
+
+// Throws InputError naming the request field for a given sharp edge that is
+// not an edge of the mesh, or a tip vertex out of range.
+Features detect_features(const TriangleMesh& mesh, const TriangleAdjacency& adjacency, const FeatureOptions& options);
+
+}  // namespace varimesh::tetmesh

@@ -1,0 +1,239 @@
+// Sections 2.5.2.8 and 2.5.2.9: Natural-ODT optimisation and sliver perturbation.
+#include <algorithm>
+#include <cmath>
+
+#include "mesh/vector_math.h"
+#include "tetmesh/triangulation.h"
+
+namespace varimesh::tetmesh {
+namespace {
+
+double volume(CellHandle c) {
+  return std::abs(CGAL::volume(c->vertex(0)->point(), c->vertex(1)->point(), c->vertex(2)->point(), c->vertex(3)->point()));
+}
+
+bool fixed(const VertexInfo& info) { return info.site == Site::feature || info.site == Site::box; }
+
+// The projection of p onto the part of the domain vertex v lives on.
+Point3 onto_site(const VertexInfo& info, const Point3& p, const Domain& domain) {
+  if (info.site == Site::surface) return domain.closest_on_surface(p).point;
+  if (info.site == Site::crease) return domain.closest_on_crease(p, info.feature);
+  return p;
+}
+
+std::vector<CellHandle> finite_incident_cells(const Delaunay& dt, VertexHandle v) {
+  std::vector<CellHandle> cells;
+  dt.incident_cells(v, std::back_inserter(cells));
+  cells.erase(std::remove_if(cells.begin(), cells.end(), [&](CellHandle c) { return dt.is_infinite(c); }), cells.end());
+  sort_by_serials(cells);
+  return cells;
+}
+
+// Facets of the restricted tetrahedra's boundary incident to v, each with its
+// area-weighted normal pointing into the domain.
+struct BoundaryFacet {
+  VertexHandle q, r;
+  Vector3 inward_area_normal;
+};
+
+std::vector<BoundaryFacet> boundary_facets_at(const Delaunay& dt, VertexHandle v, const std::vector<CellHandle>& cells,
+                                              const Domain& domain) {
+  std::vector<BoundaryFacet> out;
+  for (CellHandle c : cells) {
+    if (!c->info().inside) continue;
+    const int iv = c->index(v);
+    for (int i = 0; i < 4; ++i) {
+      if (i == iv) continue;
+      CellHandle n = c->neighbor(i);
+      if (!dt.is_infinite(n)) classify(n, domain);
+      if (!dt.is_infinite(n) && n->info().inside) continue;
+      VertexHandle others[2];
+      for (int k = 0, j = 0; k < 4; ++k)
+        if (k != i && k != iv) others[j++] = c->vertex(k);
+      const Point3 p = to_point(v->point()), q = to_point(others[0]->point()), r = to_point(others[1]->point());
+      Vector3 normal = scale(cross(sub(q, p), sub(r, p)), 0.5);
+      if (dot(normal, sub(to_point(c->vertex(i)->point()), p)) < 0) normal = scale(normal, -1);  // towards the inside cell
+      out.push_back({others[0], others[1], normal});
+    }
+  }
+  return out;
+}
+
+double shortest_incident_edge(const Delaunay& dt, VertexHandle v) {
+  std::vector<VertexHandle> neighbours;
+  dt.finite_adjacent_vertices(v, std::back_inserter(neighbours));
+  double shortest = std::numeric_limits<double>::infinity();
+  for (VertexHandle w : neighbours) shortest = std::min(shortest, std::sqrt(CGAL::squared_distance(v->point(), w->point())));
+  return shortest;
+}
+
+constexpr double kConverged = 0.02;
+
+bool excellent(CellHandle c, double lo, double hi) {
+  auto [min, max] = dihedral_range(c);
+  return min >= lo && max <= hi;
+}
+
+}  // namespace
+
+bool move_vertex(Delaunay& dt, VertexHandle v, const Point3& p) {
+  if (dt.move_if_no_collision(v, to_cgal(p)) != v) return false;
+  std::vector<CellHandle> cells;
+  dt.incident_cells(v, std::back_inserter(cells));
+  for (CellHandle c : cells) c->info().known = false;
+  return true;
+}
+
+QualitySummary restricted_quality(const Delaunay& dt, double sliver_degrees) {
+  QualitySummary q;
+  for (CellHandle c : dt.finite_cell_handles()) {
+    if (!c->info().inside) continue;
+    auto [min, max] = dihedral_range(c);
+    ++q.tetrahedra;
+    q.slivers += min < sliver_degrees;
+    q.min_dihedral = std::min(q.min_dihedral, min);
+    q.max_dihedral = std::max(q.max_dihedral, max);
+  }
+  return q;
+}
+
+PassResult nodt_pass(Delaunay& dt, const Domain& domain, double excellent_min, double excellent_max) {
+  PassResult result;
+  std::vector<VertexHandle> vertices;
+  for (VertexHandle v : dt.finite_vertex_handles())
+    if (!fixed(v->info()) && !v->info().locked) vertices.push_back(v);
+  for (VertexHandle v : vertices) {
+    std::vector<CellHandle> cells = finite_incident_cells(dt, v);
+    for (CellHandle c : cells) classify(c, domain);
+    double total = 0;
+    Vector3 weighted{0, 0, 0};
+    bool all_excellent = true;
+    for (CellHandle c : cells) {
+      if (!c->info().inside) continue;
+      const double vol = volume(c);
+      total += vol;
+      weighted = add(weighted, scale(to_point(c->info().circumcenter), vol));
+      all_excellent = all_excellent && excellent(c, excellent_min, excellent_max);
+    }
+    if (!(total > 0)) continue;
+    if (all_excellent) {
+      v->info().locked = true;
+      ++result.locked;
+      continue;
+    }
+    const Point3 p = to_point(v->point());
+    Point3 target = scale(weighted, 1.0 / total);
+    if (v->info().site != Site::interior) {
+      // Natural ODT: x* = (Σ|T| c_T − ½ B) / Σ|T|, B = 1/6 Σ N_pqr (|p−q|² + |p−r|²).
+      Vector3 b{0, 0, 0};
+      for (const BoundaryFacet& f : boundary_facets_at(dt, v, cells, domain)) {
+        const double spokes = std::pow(norm(sub(p, to_point(f.q->point()))), 2) + std::pow(norm(sub(p, to_point(f.r->point()))), 2);
+        b = add(b, scale(f.inward_area_normal, spokes / 6));
+      }
+      target = onto_site(v->info(), sub(target, scale(b, 0.5 / total)), domain);
+    } else if (!domain.inside(target)) {
+      continue;
+    }
+    // A vertex whose optimal position is within a small fraction of its
+    // shortest edge has converged: lock it too, until a neighbour changes.
+    if (norm(sub(target, p)) < kConverged * shortest_incident_edge(dt, v)) {
+      v->info().locked = true;
+      ++result.locked;
+      continue;
+    }
+    if (!move_vertex(dt, v, target)) continue;
+    ++result.moved;
+    std::vector<VertexHandle> neighbours;
+    dt.finite_adjacent_vertices(v, std::back_inserter(neighbours));
+    for (VertexHandle w : neighbours) w->info().locked = false;
+  }
+  for (CellHandle c : dt.finite_cell_handles()) {
+    classify(c, domain);
+    if (!c->info().inside) continue;
+    // ∫_T (f_PWL − |x|²) = |T| / 20 Σ_{i<j} |x_i − x_j|²
+    double spokes = 0;
+    for (int i = 0; i < 4; ++i)
+      for (int j = i + 1; j < 4; ++j) spokes += CGAL::squared_distance(c->vertex(i)->point(), c->vertex(j)->point());
+    result.energy += volume(c) * spokes / 20;
+    result.min_dihedral = std::min(result.min_dihedral, dihedral_range(c)[0]);
+  }
+  return result;
+}
+
+namespace {
+
+struct LocalQuality {
+  std::size_t slivers = 0;
+  double min_dihedral = 180;
+  std::size_t boundary_facets = 0;
+};
+
+LocalQuality local_quality(const Delaunay& dt, VertexHandle v, const Domain& domain, double bound) {
+  LocalQuality q;
+  std::vector<CellHandle> cells = finite_incident_cells(dt, v);
+  for (CellHandle c : cells) classify(c, domain);
+  for (CellHandle c : cells) {
+    if (!c->info().inside) continue;
+    const double min = dihedral_range(c)[0];
+    q.slivers += min < bound;
+    q.min_dihedral = std::min(q.min_dihedral, min);
+  }
+  q.boundary_facets = boundary_facets_at(dt, v, cells, domain).size();
+  return q;
+}
+
+}  // namespace
+
+PerturbResult perturb_slivers(Delaunay& dt, const Domain& domain, double bound_degrees, std::mt19937_64& rng,
+                              Progress& progress) {
+  constexpr int kTries = 100, kRounds = 4;
+  PerturbResult result;
+  std::normal_distribution<double> gauss(0, 1);
+  for (int round = 0; round < kRounds; ++round) {
+    std::vector<VertexHandle> candidates;
+    std::size_t slivers = 0;
+    for (CellHandle c : dt.finite_cell_handles()) {
+      classify(c, domain);
+      if (!c->info().inside || dihedral_range(c)[0] >= bound_degrees) continue;
+      ++slivers;
+      for (int i = 0; i < 4; ++i)
+        if (!fixed(c->vertex(i)->info())) candidates.push_back(c->vertex(i));
+    }
+    if (round == 0) result.slivers_before = slivers;
+    result.slivers_after = slivers;
+    if (slivers == 0) break;
+    std::sort(candidates.begin(), candidates.end(),
+              [](VertexHandle a, VertexHandle b) { return a->info().serial < b->info().serial; });
+    candidates.erase(std::unique(candidates.begin(), candidates.end()), candidates.end());
+    progress.check_cancelled();
+    for (VertexHandle v : candidates) {
+      LocalQuality before = local_quality(dt, v, domain, bound_degrees);
+      if (before.slivers == 0) continue;
+      const Point3 origin = to_point(v->point());
+      const double reach = shortest_incident_edge(dt, v);
+      bool improved = false;
+      for (int t = 0; t < kTries && before.slivers > 0; ++t) {
+        Vector3 direction = normalized({gauss(rng), gauss(rng), gauss(rng)}, {1, 0, 0});
+        const double step = reach * 0.3 * double(t + 1) / kTries;  // small first, then wider
+        Point3 p = onto_site(v->info(), add(to_point(v->point()), scale(direction, step)), domain);
+        if (v->info().site == Site::interior && !domain.inside(p)) continue;
+        const Point3 previous = to_point(v->point());
+        if (!move_vertex(dt, v, p)) continue;
+        LocalQuality after = local_quality(dt, v, domain, bound_degrees);
+        const bool better = after.slivers < before.slivers ||
+                            (after.slivers == before.slivers && after.min_dihedral > before.min_dihedral);
+        if (better && after.boundary_facets == before.boundary_facets) {
+          before = after;
+          improved = true;
+        } else {
+          move_vertex(dt, v, previous);
+          local_quality(dt, v, domain, bound_degrees);  // reclassify the restored cells
+        }
+      }
+      if (improved && norm(sub(to_point(v->point()), origin)) > 0) ++result.vertices_moved;
+    }
+  }
+  return result;
+}
+
+}  // namespace varimesh::tetmesh

@@ -1,0 +1,346 @@
+// Sections 2.5.2.3 to 2.5.2.7: initial vertices and batched Delaunay refinement.
+#include <algorithm>
+#include <cmath>
+#include <set>
+#include <unordered_set>
+
+#include "mesh/vector_math.h"
+#include "tetmesh/triangulation.h"
+
+namespace varimesh::tetmesh {
+namespace {
+
+VertexHandle insert_vertex(Delaunay& dt, const Point3& p, Site site, Index feature, CellHandle hint = CellHandle()) {
+  const std::size_t before = dt.number_of_vertices();
+  VertexHandle v = dt.insert(to_cgal(p), hint);
+  if (dt.number_of_vertices() == before) return VertexHandle();  // already a vertex
+  v->info().site = site;
+  v->info().feature = feature;
+  v->info().serial = Index(before);  // vertices are never removed: the count is a unique serial
+  return v;
+}
+
+// Points along a polyline at the given fractions of its length.
+std::vector<Point3> along(const std::vector<Point3>& polyline, const std::vector<double>& fractions) {
+  std::vector<double> length{0};
+  for (std::size_t i = 1; i < polyline.size(); ++i) length.push_back(length.back() + norm(sub(polyline[i], polyline[i - 1])));
+  std::vector<Point3> out;
+  for (double f : fractions) {
+    const double target = f * length.back();
+    std::size_t i = std::size_t(std::lower_bound(length.begin(), length.end(), target) - length.begin());
+    i = std::clamp<std::size_t>(i, 1, polyline.size() - 1);
+    const double span = length[i] - length[i - 1], t = span > 0 ? (target - length[i - 1]) / span : 0;
+    out.push_back(add(scale(polyline[i - 1], 1 - t), scale(polyline[i], t)));
+  }
+  return out;
+}
+
+double circumradius(const Point3& a, const Point3& b, const Point3& c) {
+  const double ab = norm(sub(b, a)), bc = norm(sub(c, b)), ca = norm(sub(a, c));
+  const double twice_area = norm(cross(sub(b, a), sub(c, a)));
+  return twice_area > 0 ? ab * bc * ca / (2 * twice_area) : std::numeric_limits<double>::infinity();
+}
+
+// Which patches and creases a vertex lies on, for the topology criterion.
+class Membership {
+ public:
+  explicit Membership(const Domain& domain) : features_(domain.features()) {
+    const TriangleMesh& mesh = domain.surface();
+    vertex_patches_.resize(mesh.positions.size());
+    for (std::size_t f = 0; f < mesh.triangles.size(); ++f)
+      for (Index v : mesh.triangles[f])
+        if (features_.vertex_kind[v] != VertexKind::smooth) insert_sorted(vertex_patches_[v], features_.face_patch[f]);
+    crease_patches_.resize(features_.creases.size());
+    for (std::size_t c = 0; c < features_.creases.size(); ++c)
+      for (Index v : features_.creases[c].vertices)
+        for (Index p : vertex_patches_[v]) insert_sorted(crease_patches_[c], p);
+    vertex_creases_.resize(mesh.positions.size());
+    for (std::size_t c = 0; c < features_.creases.size(); ++c)
+      for (Index v : features_.creases[c].vertices) insert_sorted(vertex_creases_[v], Index(c));
+  }
+  // Interior and box vertices are on no patch and violate nothing: a facet
+  // reaching one is refined by its size, shape and distance instead.
+  bool on_patch(const VertexInfo& v, Index patch) const {
+    switch (v.site) {
+      case Site::surface: return v.feature == patch;
+      case Site::crease: return contains(crease_patches_[v.feature], patch);
+      case Site::feature: return contains(vertex_patches_[v.feature], patch);
+      default: return true;
+    }
+  }
+  bool on_crease(const VertexInfo& v, Index crease) const {
+    if (v.site == Site::crease) return v.feature == crease;
+    if (v.site == Site::feature) return contains(vertex_creases_[v.feature], crease);
+    return false;
+  }
+
+ private:
+  static void insert_sorted(std::vector<Index>& list, Index x) {
+    auto it = std::lower_bound(list.begin(), list.end(), x);
+    if (it == list.end() || *it != x) list.insert(it, x);
+  }
+  static bool contains(const std::vector<Index>& list, Index x) { return std::binary_search(list.begin(), list.end(), x); }
+  const Features& features_;
+  std::vector<std::vector<Index>> vertex_patches_, crease_patches_, vertex_creases_;
+};
+
+constexpr double kCreaseProtection = 0.2;       // in multiples of the size criterion
+constexpr double kTopologyErrorFraction = 0.1;  // of ε, see the facet criteria
+
+struct Candidate {
+  Point3 point;
+  Site site = Site::interior;
+  Index feature = -1;
+  double badness = 0;  // how far past its worst criterion (1 = at the bound)
+};
+
+struct CellHash {
+  std::size_t operator()(CellHandle c) const { return std::hash<const void*>()(&*c); }
+};
+
+// Selects and inserts Steiner points whose conflict regions (grown by one
+// ring of cells) do not overlap.
+class IndependentSet {
+ public:
+  IndependentSet(Delaunay& dt, const RestrictedDelaunay& restricted, const Domain& domain, double protection)
+      : dt_(dt), restricted_(restricted), domain_(domain), protection_(protection) {}
+
+  // Replaces a point that encroaches a restricted facet's (edge's) surface
+  // Delaunay ball by that facet's (edge's) Steiner point, then tries to claim
+  // its conflict region. Returns whether it was claimed.
+  bool try_claim(Candidate candidate) {
+    if (!protect_creases(candidate)) return false;
+    for (int depth = 0; depth < 3; ++depth) {
+      if (!conflicts(candidate.point)) return false;
+      std::optional<Candidate> encroached = encroached_primitive(candidate);
+      if (!encroached) break;
+      candidate = *encroached;
+    }
+    if (!conflicts(candidate.point)) return false;
+    for (CellHandle c : conflict_)
+      if (taken_.count(c)) return false;
+    for (CellHandle c : conflict_) taken_.insert(c);
+    chosen_.push_back({candidate, conflict_.front()});
+    return true;
+  }
+
+  std::size_t insert_all() {
+    std::size_t inserted = 0;
+    // The regions are disjoint, so each hint cell survives the earlier insertions.
+    for (const auto& [c, hint] : chosen_) {
+      VertexHandle v = insert_vertex(dt_, c.point, c.site, c.feature, hint);
+      if (v == VertexHandle()) continue;
+      ++inserted;
+      std::vector<VertexHandle> neighbours;
+      dt_.finite_adjacent_vertices(v, std::back_inserter(neighbours));
+      for (VertexHandle w : neighbours) w->info().locked = false;
+    }
+    return inserted;
+  }
+
+ private:
+  // Fills conflict_ with the cells whose circumsphere contains p; false when
+  // p is already a vertex or outside the triangulation.
+  bool conflicts(const Point3& p) {
+    conflict_.clear();
+    Delaunay::Locate_type type;
+    int li, lj;
+    CellHandle c = dt_.locate(to_cgal(p), type, li, lj);
+    if (type == Delaunay::VERTEX || type == Delaunay::OUTSIDE_CONVEX_HULL || type == Delaunay::OUTSIDE_AFFINE_HULL ||
+        dt_.is_infinite(c))
+      return false;
+    dt_.find_conflicts(to_cgal(p), c, CGAL::Emptyset_iterator(), std::back_inserter(conflict_));
+    return !conflict_.empty();
+  }
+
+  // The encroached facet (edge) whose ball centre is nearest the candidate:
+  // facets first for interior points. The nearest, not the first CGAL lists,
+  // so that runs repeat.
+  std::optional<Candidate> encroached_primitive(const Candidate& candidate) const {
+    if (candidate.site == Site::crease) return std::nullopt;
+    std::optional<Candidate> best;
+    double best_distance = std::numeric_limits<double>::infinity();
+    auto consider = [&](const Point3& center, double radius, Site site, Index feature) {
+      const double d = norm(sub(candidate.point, center));
+      if (d < radius && (d < best_distance || (d == best_distance && center < best->point))) {
+        best_distance = d;
+        best = Candidate{center, site, feature, 0};
+      }
+    };
+    if (candidate.site == Site::interior)
+      for (CellHandle c : conflict_)
+        for (int i = 0; i < 4; ++i) {
+          auto it = restricted_.facets.find(facet_key({c, i}));
+          if (it == restricted_.facets.end()) continue;
+          const Point3& center = it->second.surface_point;
+          consider(center, norm(sub(to_point(c->vertex((i + 1) % 4)->point()), center)), Site::surface, it->second.patch);
+        }
+    if (best) return best;
+    for (CellHandle c : conflict_)
+      for (int i = 0; i < 4; ++i)
+        for (int j = i + 1; j < 4; ++j) {
+          auto it = restricted_.edges.find(edge_key(c->vertex(i), c->vertex(j)));
+          if (it == restricted_.edges.end()) continue;
+          const Point3& center = it->second.crease_point;
+          consider(center, norm(sub(to_point(c->vertex(i)->point()), center)), Site::crease, it->second.crease);
+        }
+    return best;
+  }
+
+  // A point closer to a crease than the protection distance becomes the
+  // crease point nearest it, unless a vertex already lies within half that
+  // distance. Without this, facets across a crease pull surface points ever
+  // closer to it and refinement does not end (the reference needs creases of
+  // at least 90 degrees for its guarantee).
+  bool protect_creases(Candidate& candidate) const {
+    if (candidate.site != Site::surface && candidate.site != Site::interior) return true;
+    Domain::CreaseHit hit = domain_.closest_crease(candidate.point);
+    if (hit.crease < 0 || norm(sub(hit.point, candidate.point)) >= protection_) return true;
+    VertexHandle nearest = dt_.nearest_vertex(to_cgal(hit.point));
+    if (norm(sub(to_point(nearest->point()), hit.point)) < 0.5 * protection_) return false;
+    candidate = {hit.point, Site::crease, hit.crease, candidate.badness};
+    return true;
+  }
+
+  Delaunay& dt_;
+  const RestrictedDelaunay& restricted_;
+  const Domain& domain_;
+  double protection_;
+  std::vector<CellHandle> conflict_;
+  std::unordered_set<CellHandle, CellHash> taken_;
+  std::vector<std::pair<Candidate, CellHandle>> chosen_;
+};
+
+double longest_edge_ratio(const std::vector<Point3>& corners, double size) {
+  double longest = 0;
+  for (std::size_t i = 0; i < corners.size(); ++i)
+    for (std::size_t j = i + 1; j < corners.size(); ++j) longest = std::max(longest, norm(sub(corners[i], corners[j])));
+  return longest / size;
+}
+
+double shortest_edge(const std::vector<Point3>& corners) {
+  double shortest = std::numeric_limits<double>::infinity();
+  for (std::size_t i = 0; i < corners.size(); ++i)
+    for (std::size_t j = i + 1; j < corners.size(); ++j) shortest = std::min(shortest, norm(sub(corners[i], corners[j])));
+  return shortest;
+}
+
+}  // namespace
+
+void insert_initial_vertices(Delaunay& dt, const Domain& domain, const ResolvedCriteria& criteria) {
+  const TriangleMesh& mesh = domain.surface();
+  const Features& features = domain.features();
+  Point3 lo = mesh.positions[0], hi = lo;
+  for (const auto& p : mesh.positions)
+    for (int k = 0; k < 3; ++k) lo[k] = std::min(lo[k], p[k]), hi[k] = std::max(hi[k], p[k]);
+  const double margin = norm(sub(hi, lo));
+  for (int corner = 0; corner < 8; ++corner) {
+    Point3 p;
+    for (int k = 0; k < 3; ++k) p[k] = (corner >> k & 1) ? hi[k] + margin : lo[k] - margin;
+    insert_vertex(dt, p, Site::box, -1);
+  }
+  for (Index v : features.feature_vertices) insert_vertex(dt, mesh.positions[v], Site::feature, v);
+  // Creases: at least two interior samples (three on a cycle), and one per size.
+  for (std::size_t c = 0; c < features.creases.size(); ++c) {
+    const Crease& crease = features.creases[c];
+    std::vector<Point3> polyline;
+    for (Index v : crease.vertices) polyline.push_back(mesh.positions[v]);
+    if (crease.cyclic) polyline.push_back(polyline.front());
+    double length = 0;
+    for (std::size_t i = 1; i < polyline.size(); ++i) length += norm(sub(polyline[i], polyline[i - 1]));
+    const int samples = std::max(crease.cyclic ? 3 : 2, int(std::ceil(length / criteria.size)) - 1);
+    std::vector<double> fractions;
+    for (int i = 0; i < samples; ++i) fractions.push_back((i + (crease.cyclic ? 0.0 : 1.0)) / (samples + (crease.cyclic ? 0.0 : 1.0)));
+    for (const Point3& p : along(polyline, fractions)) insert_vertex(dt, p, Site::crease, Index(c));
+  }
+  // Patches: three face centroids spread by farthest-point sampling.
+  std::vector<std::vector<Index>> patch_faces(features.patch_count);
+  for (std::size_t f = 0; f < mesh.triangles.size(); ++f) patch_faces[features.face_patch[f]].push_back(Index(f));
+  for (std::size_t patch = 0; patch < patch_faces.size(); ++patch) {
+    auto centroid = [&](Index f) {
+      const auto& t = mesh.triangles[f];
+      return scale(add(add(mesh.positions[t[0]], mesh.positions[t[1]]), mesh.positions[t[2]]), 1.0 / 3);
+    };
+    std::vector<Point3> chosen{centroid(patch_faces[patch][0])};
+    for (int s = 0; s < 3; ++s) {
+      Index best = -1;
+      double farthest = 0;
+      for (Index f : patch_faces[patch]) {
+        double d = std::numeric_limits<double>::infinity();
+        for (const Point3& q : chosen) d = std::min(d, norm(sub(centroid(f), q)));
+        if (d > farthest) farthest = d, best = f;
+      }
+      if (best < 0) break;
+      chosen.push_back(centroid(best));
+    }
+    for (const Point3& p : chosen) insert_vertex(dt, domain.closest_on_surface(p).point, Site::surface, Index(patch));
+  }
+}
+
+BatchResult refine_batch(Delaunay& dt, const Domain& domain, const RestrictedDelaunay& restricted,
+                         const ResolvedCriteria& criteria, std::mt19937_64& rng) {
+  Membership membership(domain);
+  BatchResult result;
+  IndependentSet set(dt, restricted, domain, kCreaseProtection * criteria.size);
+
+  // Crease edges, worst first.
+  std::vector<Candidate> edges;
+  for (const auto& [key, edge] : restricted.edges) {
+    const std::vector<Point3> ends{to_point(key[0]->point()), to_point(key[1]->point())};
+    double badness = std::max(longest_edge_ratio(ends, criteria.size), edge.error / criteria.approximation);
+    if (criteria.topology && !(membership.on_crease(key[0]->info(), edge.crease) && membership.on_crease(key[1]->info(), edge.crease)))
+      badness = std::max(badness, 2.0);
+    if (badness > 1) edges.push_back({edge.crease_point, Site::crease, edge.crease, badness});
+  }
+  result.bad_edges = edges.size();
+  std::sort(edges.begin(), edges.end(), [](const Candidate& a, const Candidate& b) { return a.badness > b.badness; });
+  for (const Candidate& c : edges) set.try_claim(c);
+
+  // Facets, worst first.
+  std::vector<Candidate> facets;
+  for (const auto& [key, facet] : restricted.facets) {
+    const std::vector<Point3> corners{to_point(key[0]->point()), to_point(key[1]->point()), to_point(key[2]->point())};
+    double badness = std::max(longest_edge_ratio(corners, criteria.size), facet.error / criteria.approximation);
+    badness = std::max(badness, circumradius(corners[0], corners[1], corners[2]) / shortest_edge(corners) / criteria.facet_radius_edge);
+    // Topology: only facets that also stray from the surface. A facet within
+    // a tenth of ε of it, across patches that meet at a corner, is as good a
+    // boundary piece as any, and refining it only crowds the corner.
+    if (criteria.topology && facet.error > kTopologyErrorFraction * criteria.approximation)
+      for (const VertexHandle& v : key)
+        if (!membership.on_patch(v->info(), facet.patch)) badness = std::max(badness, 2.0);
+    if (badness > 1) facets.push_back({facet.surface_point, Site::surface, facet.patch, badness});
+  }
+  result.bad_facets = facets.size();
+  std::sort(facets.begin(), facets.end(), [](const Candidate& a, const Candidate& b) { return a.badness > b.badness; });
+  for (const Candidate& c : facets) set.try_claim(c);
+
+  // Tetrahedra, by multiple choice among the bad ones.
+  std::vector<Candidate> tets;
+  std::vector<CellHandle> inside;
+  for (CellHandle c : dt.finite_cell_handles())
+    if (c->info().inside) inside.push_back(c);
+  sort_by_serials(inside);
+  for (CellHandle c : inside) {
+    std::vector<Point3> corners;
+    for (int i = 0; i < 4; ++i) corners.push_back(to_point(c->vertex(i)->point()));
+    const double radius = norm(sub(to_point(c->info().circumcenter), corners[0]));
+    const double badness = std::max(longest_edge_ratio(corners, criteria.size), radius / shortest_edge(corners) / criteria.cell_radius_edge);
+    if (badness > 1) tets.push_back({to_point(c->info().circumcenter), Site::interior, -1, badness});
+  }
+  result.bad_tetrahedra = tets.size();
+  constexpr int kChoices = 20, kMisses = 50;
+  for (int misses = 0; !tets.empty() && misses < kMisses;) {
+    std::size_t best = 0;
+    for (int k = 0; k < kChoices; ++k) {
+      std::size_t i = std::uniform_int_distribution<std::size_t>(0, tets.size() - 1)(rng);
+      if (k == 0 || tets[i].badness > tets[best].badness) best = i;
+    }
+    misses = set.try_claim(tets[best]) ? 0 : misses + 1;
+    tets[best] = tets.back();
+    tets.pop_back();
+  }
+  result.inserted = set.insert_all();
+  return result;
+}
+
+}  // namespace varimesh::tetmesh

@@ -1,0 +1,181 @@
+// Section 2.5.2.5: the restricted Delaunay triangulation. Tetrahedra whose
+// circumcentre is inside the domain, facets whose dual Voronoi edge meets the
+// surface, and edges whose dual Voronoi face meets a crease.
+#include <algorithm>
+#include <cmath>
+
+#include <tbb/parallel_for.h>
+
+#include "mesh/vector_math.h"
+#include "tetmesh/triangulation.h"
+
+namespace varimesh::tetmesh {
+
+FacetKey facet_key(const Delaunay::Facet& facet) {
+  FacetKey key;
+  for (int i = 0, k = 0; i < 4; ++i)
+    if (i != facet.second) key[k++] = facet.first->vertex(i);
+  std::sort(key.begin(), key.end(), [](VertexHandle a, VertexHandle b) { return a->info().serial < b->info().serial; });
+  return key;
+}
+
+EdgeKey edge_key(VertexHandle a, VertexHandle b) {
+  return a->info().serial < b->info().serial ? EdgeKey{a, b} : EdgeKey{b, a};
+}
+
+namespace {
+
+Point3 triangle_circumcenter(const Point3& a, const Point3& b, const Point3& c) {
+  return to_point(CGAL::circumcenter(to_cgal(a), to_cgal(b), to_cgal(c)));
+}
+
+bool near_surface(CellHandle c) {
+  for (int i = 0; i < 4; ++i)
+    if (c->vertex(i)->info().site != Site::interior && c->vertex(i)->info().site != Site::box) return true;
+  return false;
+}
+
+// Walks the Voronoi cells the segment [p, q] crosses: each crossing from the
+// cell of v into that of w is a point of the dual face of the edge (v, w).
+void walk_crease_segment(const Delaunay& dt, const Point3& p, const Point3& q, Index crease,
+                         RestrictedDelaunay& restricted) {
+  const Vector3 d = sub(q, p);
+  VertexHandle v = dt.nearest_vertex(to_cgal(p));
+  double t = 0;
+  std::vector<VertexHandle> neighbours;
+  for (int step = 0; step < 100000; ++step) {
+    neighbours.clear();
+    dt.finite_adjacent_vertices(v, std::back_inserter(neighbours));
+    const Point3 pv = to_point(v->point());
+    double best_t = 1;
+    VertexHandle next;
+    for (VertexHandle w : neighbours) {
+      const Point3 pw = to_point(w->point());
+      const Vector3 vw = sub(pw, pv);
+      const double denominator = 2 * dot(d, vw);
+      if (!(denominator > 0)) continue;  // moving away from w's cell
+      const double tw = (dot(pw, pw) - dot(pv, pv) - 2 * dot(p, vw)) / denominator;
+      // Ties (the segment through a Voronoi edge) go to the lower serial, not to whichever CGAL lists first.
+      if (tw > t && (tw < best_t || (tw == best_t && next != VertexHandle() && w->info().serial < next->info().serial)))
+        best_t = tw, next = w;
+    }
+    if (next == VertexHandle()) return;
+    const Point3 x = add(p, scale(d, best_t));
+    const EdgeKey key = edge_key(v, next);
+    const Point3 mid = scale(add(to_point(v->point()), to_point(next->point())), 0.5);
+    const double error = norm(sub(x, mid));
+    auto [it, inserted] = restricted.edges.try_emplace(key, RestrictedEdge{x, error, crease});
+    if (!inserted && error > it->second.error) it->second = {x, error, crease};
+    v = next;
+    t = best_t;
+  }
+}
+
+}  // namespace
+
+RestrictedDelaunay restrict_to_domain(Delaunay& dt, const Domain& domain) {
+  std::vector<CellHandle> cells;
+  cells.reserve(dt.number_of_finite_cells());
+  for (CellHandle c : dt.finite_cell_handles())
+    if (!c->info().known) cells.push_back(c);  // new cells, and cells a move reshaped
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, cells.size(), 512), [&](const tbb::blocked_range<std::size_t>& range) {
+    for (std::size_t i = range.begin(); i != range.end(); ++i) {
+      classify(cells[i], domain);
+    }
+  });
+
+  // Facets: the dual edge joins the circumcentres of the two cells. Only
+  // facets between cells of different sides, or next to a vertex on the
+  // surface, can meet it.
+  std::vector<Delaunay::Facet> candidates;
+  for (const Delaunay::Facet& f : dt.finite_facets()) {
+    CellHandle a = f.first, b = f.first->neighbor(f.second);
+    if (dt.is_infinite(a) || dt.is_infinite(b)) continue;
+    if (a->info().inside != b->info().inside || near_surface(a) || near_surface(b)) candidates.push_back(f);
+  }
+  std::vector<std::optional<RestrictedFacet>> found(candidates.size());
+  const Features& features = domain.features();
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, candidates.size(), 256), [&](const tbb::blocked_range<std::size_t>& range) {
+    for (std::size_t i = range.begin(); i != range.end(); ++i) {
+      const auto& [cell, index] = candidates[i];
+      CellHandle other = cell->neighbor(index);
+      std::vector<SurfaceHit> hits = domain.intersections(to_point(cell->info().circumcenter), to_point(other->info().circumcenter));
+      if (hits.empty()) continue;
+      std::array<Point3, 3> corners;
+      for (int k = 0, j = 0; k < 4; ++k)
+        if (k != index) corners[j++] = to_point(cell->vertex(k)->point());
+      const Point3 center = triangle_circumcenter(corners[0], corners[1], corners[2]);
+      RestrictedFacet r;
+      r.error = -1;
+      for (const SurfaceHit& hit : hits) {
+        double e = norm(sub(hit.point, center));
+        if (e > r.error) r = {hit.point, e, features.face_patch[hit.face]};
+      }
+      found[i] = r;
+    }
+  });
+  RestrictedDelaunay restricted;
+  for (std::size_t i = 0; i < candidates.size(); ++i)
+    if (found[i]) restricted.facets.emplace(facet_key(candidates[i]), *found[i]);
+
+  const auto& segments = domain.crease_segments();
+  const auto& positions = domain.surface().positions;
+  for (std::size_t c = 0; c < segments.size(); ++c)
+    for (const auto& [a, b] : segments[c]) walk_crease_segment(dt, positions[a], positions[b], Index(c), restricted);
+  return restricted;
+}
+
+std::array<Index, 4> serial_key(CellHandle cell) {
+  std::array<Index, 4> key;
+  for (int i = 0; i < 4; ++i) key[i] = cell->vertex(i)->info().serial;
+  std::sort(key.begin(), key.end());
+  return key;
+}
+
+void sort_by_serials(std::vector<CellHandle>& cells) {
+  std::vector<std::pair<std::array<Index, 4>, CellHandle>> keyed;
+  keyed.reserve(cells.size());
+  for (CellHandle c : cells) keyed.push_back({serial_key(c), c});
+  std::sort(keyed.begin(), keyed.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+  for (std::size_t i = 0; i < cells.size(); ++i) cells[i] = keyed[i].second;
+}
+
+void classify(CellHandle c, const Domain& domain) {
+  if (c->info().known) return;
+  c->info().circumcenter = CGAL::circumcenter(c->vertex(0)->point(), c->vertex(1)->point(), c->vertex(2)->point(),
+                                              c->vertex(3)->point());
+  const CgalPoint& x = c->info().circumcenter;
+  if (!std::isfinite(x.x()) || !std::isfinite(x.y()) || !std::isfinite(x.z()))  // a numerically flat cell
+    c->info().circumcenter = CGAL::centroid(c->vertex(0)->point(), c->vertex(1)->point(), c->vertex(2)->point(),
+                                            c->vertex(3)->point());
+  c->info().inside = domain.inside(to_point(c->info().circumcenter));
+  c->info().known = true;
+}
+
+std::array<double, 2> dihedral_range(const Point3& a, const Point3& b, const Point3& c, const Point3& d) {
+  const std::array<Point3, 4> p{a, b, c, d};
+  // Face normals (outward or inward alike: the angle between two faces at
+  // their shared edge is π minus the angle between outward normals).
+  std::array<Vector3, 4> n;
+  for (int i = 0; i < 4; ++i) {
+    const Point3 &u = p[(i + 1) % 4], &v = p[(i + 2) % 4], &w = p[(i + 3) % 4];
+    Vector3 normal = cross(sub(v, u), sub(w, u));
+    if (dot(normal, sub(p[i], u)) > 0) normal = scale(normal, -1);  // outward: away from the opposite vertex
+    n[i] = normalized(normal, {0, 0, 0});
+  }
+  double lo = 180, hi = 0;
+  for (int i = 0; i < 4; ++i)
+    for (int j = i + 1; j < 4; ++j) {
+      const double angle = 180.0 - std::acos(std::clamp(dot(n[i], n[j]), -1.0, 1.0)) * 180.0 / M_PI;
+      lo = std::min(lo, angle);
+      hi = std::max(hi, angle);
+    }
+  return {lo, hi};
+}
+
+std::array<double, 2> dihedral_range(CellHandle cell) {
+  return dihedral_range(to_point(cell->vertex(0)->point()), to_point(cell->vertex(1)->point()),
+                        to_point(cell->vertex(2)->point()), to_point(cell->vertex(3)->point()));
+}
+
+}  // namespace varimesh::tetmesh

@@ -1,0 +1,226 @@
+#include "tetmesh/tetmesh.h"
+
+#include <CGAL/Random.h>
+
+#include <chrono>
+#include <cmath>
+#include <limits>
+
+#include "common/error.h"
+#include "mesh/adjacency.h"
+#include "mesh/convert.h"
+#include "mesh/statistics.h"
+#include "mesh/validate.h"
+#include "mesh/vector_math.h"
+#include "tetmesh/triangulation.h"
+
+namespace varimesh::tetmesh {
+namespace {
+
+constexpr double kDefaultSizeFraction = 1.0 / 15;            // of the bounding-box diagonal
+constexpr double kDefaultApproximationFraction = 1.0 / 500;  // of the bounding-box diagonal
+constexpr double kVerticesPerVolume = 8.5;
+constexpr double kOptimiseAfterFraction = 0.03;  // of the vertices, inserted since the last NODT passes                   // about, per size³, for a uniform mesh of edge `size`
+
+double seconds_since(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+double enclosed_volume(const TriangleMesh& mesh) {
+  double six_volume = 0;
+  for (const auto& t : mesh.triangles)
+    six_volume += dot(mesh.positions[t[0]], cross(mesh.positions[t[1]], mesh.positions[t[2]]));
+  return std::abs(six_volume) / 6;
+}
+
+ResolvedCriteria resolve(const Criteria& c, double diagonal) {
+  ResolvedCriteria r;
+  r.size = c.size > 0 ? c.size : kDefaultSizeFraction * diagonal;
+  r.approximation = c.approximation > 0 ? c.approximation : kDefaultApproximationFraction * diagonal;
+  r.facet_radius_edge = c.facet_radius_edge;
+  r.cell_radius_edge = c.cell_radius_edge;
+  r.topology = c.topology;
+  return r;
+}
+
+// Restricted tetrahedra out, with boundary facets tagged by patch and the
+// restricted crease edges by crease.
+TetMesh extract_mesh(Delaunay& dt, const Domain& domain, const RestrictedDelaunay& restricted) {
+  TetMesh out;
+  Index next = 0;
+  for (VertexHandle v : dt.finite_vertex_handles()) v->info().id = -1;
+  auto id_of = [&](VertexHandle v) {
+    if (v->info().id < 0) {
+      v->info().id = next++;
+      out.positions.push_back(to_point(v->point()));
+    }
+    return v->info().id;
+  };
+  std::vector<CellHandle> inside;
+  for (CellHandle c : dt.finite_cell_handles())
+    if (c->info().inside) inside.push_back(c);
+  sort_by_serials(inside);
+  for (CellHandle c : inside) {
+    out.tets.push_back({id_of(c->vertex(0)), id_of(c->vertex(1)), id_of(c->vertex(2)), id_of(c->vertex(3))});
+    for (int i = 0; i < 4; ++i) {
+      CellHandle n = c->neighbor(i);
+      if (!dt.is_infinite(n) && n->info().inside) continue;
+      std::array<Index, 3> facet;
+      std::array<Point3, 3> corners;
+      for (int k = 1, j = 0; k < 4; ++k) {
+        VertexHandle v = c->vertex((i + k) % 4);
+        facet[j] = id_of(v);
+        corners[j++] = to_point(v->point());
+      }
+      // Outward: away from the cell's fourth vertex.
+      const Vector3 normal = cross(sub(corners[1], corners[0]), sub(corners[2], corners[0]));
+      if (dot(normal, sub(to_point(c->vertex(i)->point()), corners[0])) > 0) std::swap(facet[1], facet[2]);
+      out.boundary_facets.push_back(facet);
+      auto it = restricted.facets.find(facet_key({c, i}));
+      const Point3 centroid = scale(add(add(corners[0], corners[1]), corners[2]), 1.0 / 3);
+      out.facet_tags.push_back(it != restricted.facets.end()
+                                   ? it->second.patch
+                                   : domain.features().face_patch[domain.closest_on_surface(centroid).face]);
+    }
+  }
+  for (const auto& [key, edge] : restricted.edges) {
+    if (key[0]->info().id < 0 || key[1]->info().id < 0) continue;
+    out.feature_edges.push_back({key[0]->info().id, key[1]->info().id});
+    out.edge_tags.push_back(edge.crease);
+  }
+  return out;
+}
+
+}  // namespace
+
+void check_surface(const TriangleMesh& surface, const TetmeshOptions& options, Progress& progress) {
+  if (surface.triangles.empty()) throw InputError("empty", "the surface has no faces", at_field("input"));
+  ValidationReport report = validate(to_polygon_mesh(surface), 1);
+  require_no_degenerate_faces(report);
+  require_manifold(report);
+  require_oriented(report);
+  TriangleAdjacency adjacency = build_adjacency(surface);
+  for (std::size_t f = 0; f < surface.triangles.size(); ++f)
+    for (int i = 0; i < 3; ++i)
+      if (adjacency.neighbor[f][i] < 0)
+        throw InputError("open_surface",
+                         "the surface is not closed: the edge (" + std::to_string(surface.triangles[f][i]) + ", " +
+                             std::to_string(surface.triangles[f][(i + 1) % 3]) + ") of face " + std::to_string(f) +
+                             " is on a border; tetmesh needs a watertight surface",
+                         at_element("face", std::int64_t(f)));
+  if (std::size_t pairs = count_self_intersections(surface, progress); pairs > 0)
+    throw InputError("self_intersecting", "the surface intersects itself (" + std::to_string(pairs) +
+                                              " pairs of faces): it bounds no well-defined volume", at_field("input"));
+  const double diagonal = bounding_box_diagonal(surface.positions);
+  const ResolvedCriteria criteria = resolve(options.criteria, diagonal);
+  const double expected = kVerticesPerVolume * enclosed_volume(surface) / std::pow(criteria.size, 3);
+  if (expected > double(options.max_vertices))
+    throw InputError("invalid_parameter",
+                     "size " + std::to_string(criteria.size) + " would need about " + std::to_string(std::llround(expected)) +
+                         " vertices, more than the limit of " + std::to_string(options.max_vertices),
+                     at_field("params.size"));
+  detect_features(surface, adjacency, options.features);  // throws on bad sharp edges or tips
+}
+
+TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options, Progress& progress) {
+  auto start = std::chrono::steady_clock::now();
+  check_surface(surface, options, progress);
+  TetmeshResult result;
+  const TriangleAdjacency adjacency = build_adjacency(surface);
+  const Features features = detect_features(surface, adjacency, options.features);
+  result.corners = features.feature_vertices.size();
+  result.creases = features.creases.size();
+  result.patches = features.patch_count;
+  const Domain domain(surface, features);
+  const ResolvedCriteria criteria = resolve(options.criteria, bounding_box_diagonal(surface.positions));
+  result.size = criteria.size;
+  result.approximation = criteria.approximation;
+  std::mt19937_64 rng(options.seed);
+  // CGAL's point location walks at random from a thread-wide generator: reset
+  // it so that the same seed gives the same cell order, and the same mesh.
+  CGAL::get_default_random() = CGAL::Random(unsigned(options.seed));
+
+  // 1. Initial vertices, refined with doubled (looser) criteria.
+  Delaunay dt;
+  insert_initial_vertices(dt, domain, criteria);
+  const std::size_t initial_vertices = dt.number_of_vertices();
+  ResolvedCriteria loose = criteria;
+  loose.size *= 2;
+  loose.approximation *= 2;
+  loose.facet_radius_edge = loose.cell_radius_edge = std::numeric_limits<double>::infinity();  // shape comes later
+  for (int batch = 0; batch < options.max_batches; ++batch) {
+    RestrictedDelaunay restricted = restrict_to_domain(dt, domain);
+    BatchResult b = refine_batch(dt, domain, restricted, loose, rng);
+    progress.report("initialisation", 0.0,
+                    {{"batch", double(batch + 1)}, {"vertices", double(dt.number_of_vertices())},
+                     {"bad_crease_edges", double(b.bad_edges)}, {"bad_facets", double(b.bad_facets)},
+                     {"bad_tetrahedra", double(b.bad_tetrahedra)}});
+    if (b.inserted == 0 || dt.number_of_vertices() >= options.max_vertices) break;
+    progress.check_cancelled();
+  }
+  result.seconds.initialisation = seconds_since(start);
+
+  // 2. Refinement batches interleaved with NODT passes.
+  RestrictedDelaunay restricted;
+  std::size_t inserted_since_optimisation = 0;
+  for (int batch = 0;; ++batch) {
+    auto refine_start = std::chrono::steady_clock::now();
+    restricted = restrict_to_domain(dt, domain);
+    BatchResult b = refine_batch(dt, domain, restricted, criteria, rng);
+    result.seconds.refinement += seconds_since(refine_start);
+    result.bad_left = b.bad();
+    if (b.inserted == 0) break;
+    ++result.batches;
+    result.hit_vertex_cap = dt.number_of_vertices() >= options.max_vertices;
+    if (batch + 1 >= options.max_batches || result.hit_vertex_cap) break;
+    // The last batches insert a handful of points each: optimise once enough
+    // points have come in since the last passes, so the tail stays cheap.
+    inserted_since_optimisation += b.inserted;
+    PassResult pass;
+    if (double(inserted_since_optimisation) >= kOptimiseAfterFraction * double(dt.number_of_vertices())) {
+      auto optimise_start = std::chrono::steady_clock::now();
+      for (int p = 0; p < options.passes_per_batch; ++p) pass = nodt_pass(dt, domain, options.excellent_min, options.excellent_max);
+      result.seconds.optimisation += seconds_since(optimise_start);
+      inserted_since_optimisation = 0;
+    }
+    // Refinement converges roughly geometrically: report the bad elements left.
+    progress.report("refinement", std::min(0.6, 0.6 * (1 - 1 / (1 + 0.05 * double(batch)))),
+                    {{"batch", double(batch + 1)}, {"vertices", double(dt.number_of_vertices())},
+                     {"bad_crease_edges", double(b.bad_edges)}, {"bad_facets", double(b.bad_facets)},
+                     {"bad_tetrahedra", double(b.bad_tetrahedra)}});
+    progress.check_cancelled();
+  }
+
+  // 3. Final optimisation.
+  auto optimise_start = std::chrono::steady_clock::now();
+  for (int p = 0; p < options.final_passes; ++p) {
+    PassResult pass = nodt_pass(dt, domain, options.excellent_min, options.excellent_max);
+    progress.report("optimisation", 0.6 + 0.25 * double(p + 1) / double(options.final_passes),
+                    {{"pass", double(p + 1)}, {"energy", pass.energy}, {"worst_dihedral", pass.min_dihedral},
+                     {"moved", double(pass.moved)}, {"locked", double(pass.locked)}});
+    progress.check_cancelled();
+    if (pass.moved == 0) break;
+  }
+  result.seconds.optimisation += seconds_since(optimise_start);
+
+  // 4. Sliver perturbation.
+  restricted = restrict_to_domain(dt, domain);
+  if (options.perturb) {
+    auto perturb_start = std::chrono::steady_clock::now();
+    ProgressRange perturb_progress(progress, 0.85, 0.95);
+    PerturbResult p = perturb_slivers(dt, domain, options.sliver_degrees, rng, perturb_progress);
+    result.slivers_before_perturbation = p.slivers_before;
+    result.perturbed_vertices = p.vertices_moved;
+    result.seconds.perturbation = seconds_since(perturb_start);
+    restricted = restrict_to_domain(dt, domain);
+  } else {
+    result.slivers_before_perturbation = restricted_quality(dt, options.sliver_degrees).slivers;
+  }
+
+  result.steiner_points = dt.number_of_vertices() - initial_vertices;
+  result.mesh = extract_mesh(dt, domain, restricted);
+  progress.report("output", 1.0, {{"vertices", double(result.mesh.positions.size())}, {"tetrahedra", double(result.mesh.tets.size())}});
+  return result;
+}
+
+}  // namespace varimesh::tetmesh

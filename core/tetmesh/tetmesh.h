@@ -1,0 +1,66 @@
+#pragma once
+// Job kind `tetmesh`: isotropic tetrahedral meshing of the volume bounded by a
+// piecewise smooth surface (section 2.5, Algorithm 1):
+//   1. the input as a complex of corners, creases and patches (features.h);
+//   2. an initial Delaunay mesh of feature vertices, box corners and crease
+//      and patch samples, refined once with doubled (looser) criteria;
+//   3. while batched Delaunay refinement inserts Steiner points: Natural-ODT
+//      optimisation passes;
+//   4. sliver perturbation;
+//   5. the restricted tetrahedra, with boundary facets tagged by patch and
+//      crease edges by crease.
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "common/progress.h"
+#include "mesh/types.h"
+#include "tetmesh/features.h"
+
+namespace varimesh::tetmesh {
+
+// Section 2.5.2.2. Lengths in input units; 0 picks the default stated.
+struct Criteria {
+  double size = 0;              // longest edge allowed; default: diagonal / 15
+  double approximation = 0;     // surface and crease distance ε; default: diagonal / 500
+  double facet_radius_edge = 2; // σ_f: facet circumradius over shortest edge
+  double cell_radius_edge = 2;  // σ_t: tetrahedron circumradius over shortest edge
+  bool topology = true;         // restricted facets (edges) have their vertices on one patch (crease)
+};
+
+struct TetmeshOptions {
+  FeatureOptions features;
+  Criteria criteria;
+  int passes_per_batch = 2;         // NODT passes after each refinement batch
+  int final_passes = 10;            // NODT passes once refinement is done
+  bool perturb = true;              // final sliver perturbation
+  double sliver_degrees = 15;       // perturbation targets tetrahedra with a smaller dihedral angle
+  double excellent_min = 45, excellent_max = 95;  // dihedral interval of an excellent tetrahedron (locking)
+  std::uint64_t seed = 1;           // random choices (multiple choice, perturbation)
+  std::size_t max_vertices = 1'000'000;
+  int max_batches = 500;
+};
+
+struct PhaseTimes {
+  double initialisation = 0, refinement = 0, optimisation = 0, perturbation = 0;
+};
+
+struct TetmeshResult {
+  TetMesh mesh;                     // boundary facets tagged by patch, feature edges by crease
+  std::size_t batches = 0, steiner_points = 0;
+  std::size_t bad_left = 0;         // bad elements when refinement stopped (0 unless a cap was hit)
+  bool hit_vertex_cap = false;
+  std::size_t perturbed_vertices = 0, slivers_before_perturbation = 0;
+  double size = 0, approximation = 0;  // the criteria used
+  std::size_t corners = 0, creases = 0, patches = 0;
+  PhaseTimes seconds;
+};
+
+// Throws InputError for a surface that is empty, open, non-manifold, not
+// consistently oriented, degenerate or self-intersecting (naming the first
+// bad element), and for out-of-range sharp edges or tip vertices.
+void check_surface(const TriangleMesh& surface, const TetmeshOptions& options, Progress& progress);
+
+TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options, Progress& progress);
+
+}  // namespace varimesh::tetmesh

@@ -1,0 +1,151 @@
+#pragma once
+// Private to core/tetmesh: the CGAL Delaunay triangulation the mesher works
+// on, with what each vertex knows of its place in the domain. Include only
+// from tetmesh/*.cpp (CGAL headers are heavy).
+#include <CGAL/Delaunay_triangulation_3.h>
+#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+#include <CGAL/Triangulation_cell_base_with_info_3.h>
+#include <CGAL/Triangulation_vertex_base_with_info_3.h>
+
+#include <array>
+#include <map>
+#include <random>
+#include <vector>
+
+#include "common/progress.h"
+#include "mesh/types.h"
+#include "tetmesh/domain.h"
+
+namespace varimesh::tetmesh {
+
+using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
+using CgalPoint = Kernel::Point_3;
+
+// Where a vertex lies: fixed feature vertices and box corners never move;
+// crease vertices move along their crease, surface vertices on the surface.
+enum class Site : unsigned char { interior, surface, crease, feature, box };
+
+struct VertexInfo {
+  Site site = Site::interior;
+  Index feature = -1;  // surface: patch; crease: crease; feature: input vertex
+  bool locked = false; // all incident tetrahedra excellent: skipped by the optimisation
+  Index id = -1;       // output index, set when the mesh is written
+  Index serial = -1;   // insertion order: orders keys the same way in every run (addresses do not)
+};
+
+struct CellInfo {
+  bool known = false;   // inside and circumcenter computed (cells made by a move are not)
+  bool inside = false;  // circumcentre inside the domain: a restricted tetrahedron
+  CgalPoint circumcenter;
+};
+
+using VertexBase = CGAL::Triangulation_vertex_base_with_info_3<VertexInfo, Kernel>;
+using CellBase = CGAL::Triangulation_cell_base_with_info_3<CellInfo, Kernel, CGAL::Delaunay_triangulation_cell_base_3<Kernel>>;
+using DataStructure = CGAL::Triangulation_data_structure_3<VertexBase, CellBase>;
+using Delaunay = CGAL::Delaunay_triangulation_3<Kernel, DataStructure>;
+using VertexHandle = Delaunay::Vertex_handle;
+using CellHandle = Delaunay::Cell_handle;
+
+inline Point3 to_point(const CgalPoint& p) { return {p.x(), p.y(), p.z()}; }
+inline CgalPoint to_cgal(const Point3& p) { return {p[0], p[1], p[2]}; }
+
+// A facet (edge) by its vertices in insertion order.
+using FacetKey = std::array<VertexHandle, 3>;
+FacetKey facet_key(const Delaunay::Facet& facet);
+using EdgeKey = std::array<VertexHandle, 2>;
+EdgeKey edge_key(VertexHandle a, VertexHandle b);
+struct BySerial {
+  template <std::size_t N>
+  bool operator()(const std::array<VertexHandle, N>& a, const std::array<VertexHandle, N>& b) const {
+    for (std::size_t i = 0; i < N; ++i)
+      if (a[i]->info().serial != b[i]->info().serial) return a[i]->info().serial < b[i]->info().serial;
+    return false;
+  }
+};
+
+// A restricted boundary facet: its dual Voronoi edge meets the surface.
+struct RestrictedFacet {
+  Point3 surface_point;   // the intersection farthest from the facet's circumcentre: its Steiner point
+  double error = 0;       // that distance
+  Index patch = -1;
+};
+
+// A restricted crease edge: its dual Voronoi face meets a crease.
+struct RestrictedEdge {
+  Point3 crease_point;  // the intersection farthest from the edge's midpoint
+  double error = 0;
+  Index crease = -1;
+};
+
+struct RestrictedDelaunay {
+  std::map<FacetKey, RestrictedFacet, BySerial> facets;
+  std::map<EdgeKey, RestrictedEdge, BySerial> edges;
+};
+
+// Recomputes every cell's circumcentre and inside flag, then the restricted
+// facets and crease edges.
+RestrictedDelaunay restrict_to_domain(Delaunay& dt, const Domain& domain);
+
+// CGAL creates cells in an order that depends on memory addresses; sorting by
+// the vertices' serials makes every loop (and float sum) the same in every run.
+std::array<Index, 4> serial_key(CellHandle cell);
+void sort_by_serials(std::vector<CellHandle>& cells);
+
+// Computes a cell's circumcentre and inside flag unless known.
+void classify(CellHandle cell, const Domain& domain);
+// Moves v (unless it would collide with another vertex) and forgets what its
+// incident cells knew: a move can keep a cell and change its shape.
+bool move_vertex(Delaunay& dt, VertexHandle v, const Point3& p);
+
+// The six dihedral angles' minimum and maximum, in degrees.
+std::array<double, 2> dihedral_range(const Point3& a, const Point3& b, const Point3& c, const Point3& d);
+std::array<double, 2> dihedral_range(CellHandle cell);
+
+// The criteria with defaults resolved, in input units.
+struct ResolvedCriteria {
+  double size = 0, approximation = 0, facet_radius_edge = 2, cell_radius_edge = 2;
+  bool topology = true;
+};
+
+// Section 2.5.2.3 (refine.cpp): box corners, feature vertices, and the
+// minimum samples of each crease and patch.
+void insert_initial_vertices(Delaunay& dt, const Domain& domain, const ResolvedCriteria& criteria);
+
+// Sections 2.5.2.5 to 2.5.2.7 (refine.cpp): one batch. Finds the bad crease
+// edges, facets and tetrahedra, and inserts the Steiner points of an
+// independent set of conflict regions: edges then facets worst first, then
+// tetrahedra by multiple choice. Encroached facets and edges are refined
+// instead of the points that encroach them.
+struct BatchResult {
+  std::size_t inserted = 0, bad_edges = 0, bad_facets = 0, bad_tetrahedra = 0;
+  std::size_t bad() const { return bad_edges + bad_facets + bad_tetrahedra; }
+};
+BatchResult refine_batch(Delaunay& dt, const Domain& domain, const RestrictedDelaunay& restricted,
+                         const ResolvedCriteria& criteria, std::mt19937_64& rng);
+
+// Section 2.5.2.8 (optimize.cpp): one Natural-ODT pass over the unlocked
+// vertices, boundary vertices projected back onto their patch or crease.
+struct PassResult {
+  std::size_t moved = 0, locked = 0;
+  double energy = 0;         // ODT energy of the restricted tetrahedra after the pass
+  double min_dihedral = 180; // over the restricted tetrahedra after the pass
+};
+PassResult nodt_pass(Delaunay& dt, const Domain& domain, double excellent_min, double excellent_max);
+
+// Section 2.5.2.9 (optimize.cpp): random perturbation of the vertices of
+// slivers, each move kept only when it removes incident slivers (or raises
+// their smallest angle) without changing which incident facets bound the mesh.
+struct PerturbResult {
+  std::size_t slivers_before = 0, slivers_after = 0, vertices_moved = 0;
+};
+PerturbResult perturb_slivers(Delaunay& dt, const Domain& domain, double bound_degrees, std::mt19937_64& rng,
+                              Progress& progress);
+
+// Statistics of the restricted tetrahedra (cells must be classified).
+struct QualitySummary {
+  std::size_t tetrahedra = 0, slivers = 0;
+  double min_dihedral = 180, max_dihedral = 0;
+};
+QualitySummary restricted_quality(const Delaunay& dt, double sliver_degrees);
+
+}  // namespace varimesh::tetmesh

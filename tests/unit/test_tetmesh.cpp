@@ -1,0 +1,152 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <functional>
+#include <map>
+#include <set>
+
+#include "common/error.h"
+#include "fixtures/shapes.h"
+#include "mesh/adjacency.h"
+#include "mesh/convert.h"
+#include "mesh/statistics.h"
+#include "tetmesh/features.h"
+#include "tetmesh/tetmesh.h"
+
+using namespace varimesh;
+namespace vt = varimesh::tetmesh;
+
+namespace {
+
+TriangleMesh cube() { return triangulate(fixtures::unit_cube()); }
+TriangleMesh sphere() { return triangulate(fixtures::uv_sphere(16, 24)); }
+
+TetStatistics statistics_of(const TetMesh& mesh) {
+  NullProgress progress;
+  return tet_statistics(mesh, progress);
+}
+
+// Every boundary edge is shared by exactly two boundary facets, in opposite directions.
+void expect_closed_oriented_boundary(const TetMesh& mesh) {
+  std::map<std::pair<Index, Index>, int> uses;
+  for (const auto& f : mesh.boundary_facets)
+    for (int k = 0; k < 3; ++k) ++uses[{f[k], f[(k + 1) % 3]}];
+  for (const auto& [edge, count] : uses) {
+    EXPECT_EQ(count, 1) << "edge " << edge.first << "-" << edge.second << " used twice in one direction";
+    EXPECT_EQ(uses.count({edge.second, edge.first}), 1u) << "edge " << edge.first << "-" << edge.second << " on one facet only";
+  }
+}
+
+std::string code_of(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const InputError& e) {
+    return e.code() + " @ " + e.where().field;
+  }
+  return "no error";
+}
+
+}  // namespace
+
+TEST(Tetmesh, CubeFeaturesAreEightCornersTwelveCreasesSixPatches) {
+  TriangleMesh mesh = cube();
+  vt::Features f = vt::detect_features(mesh, build_adjacency(mesh), {});
+  EXPECT_EQ(f.feature_vertices.size(), 8u);
+  EXPECT_EQ(f.creases.size(), 12u);
+  for (const auto& c : f.creases) {
+    EXPECT_FALSE(c.cyclic);
+    EXPECT_EQ(c.vertices.size(), 2u);
+  }
+  EXPECT_EQ(f.patch_count, 6u);
+  for (Index v : f.feature_vertices) EXPECT_EQ(f.vertex_kind[v], vt::VertexKind::corner);
+}
+
+TEST(Tetmesh, SmoothSphereHasNoFeaturesAndOnePatch) {
+  TriangleMesh mesh = sphere();
+  vt::Features f = vt::detect_features(mesh, build_adjacency(mesh), {});
+  EXPECT_TRUE(f.feature_vertices.empty());
+  EXPECT_TRUE(f.creases.empty());
+  EXPECT_EQ(f.patch_count, 1u);
+}
+
+TEST(Tetmesh, GivenSharpEdgesReplaceTheAngleAndFormACyclicCrease) {
+  // A cube's four vertical edges' ring: the top square as a cycle.
+  TriangleMesh mesh = cube();
+  vt::FeatureOptions options;
+  vt::Features all = vt::detect_features(mesh, build_adjacency(mesh), {});
+  // The top face's border: the four sharp edges whose ends both have the largest z.
+  for (const auto& e : all.sharp_edges)
+    if (mesh.positions[e[0]][2] > 0.5 && mesh.positions[e[1]][2] > 0.5) options.sharp_edges.push_back(e);
+  ASSERT_EQ(options.sharp_edges.size(), 4u);
+  vt::Features f = vt::detect_features(mesh, build_adjacency(mesh), options);
+  ASSERT_EQ(f.creases.size(), 1u);
+  EXPECT_TRUE(f.creases[0].cyclic);
+  EXPECT_EQ(f.creases[0].vertices.size(), 4u);
+  EXPECT_TRUE(f.feature_vertices.empty());  // every vertex of a cycle has two sharp edges
+  EXPECT_EQ(f.patch_count, 2u);             // the top face, and the rest
+
+  options.tip_vertices = {f.creases[0].vertices[0]};  // a cusp splits the cycle there
+  vt::Features cusp = vt::detect_features(mesh, build_adjacency(mesh), options);
+  ASSERT_EQ(cusp.creases.size(), 1u);
+  EXPECT_FALSE(cusp.creases[0].cyclic);
+  EXPECT_EQ(cusp.creases[0].vertices.front(), cusp.creases[0].vertices.back());
+  EXPECT_EQ(cusp.vertex_kind[options.tip_vertices[0]], vt::VertexKind::cusp);
+}
+
+TEST(Tetmesh, SphereMeshHasClosedBoundaryAndNoAngleBelowTheSliverBound) {
+  vt::TetmeshOptions options;
+  options.criteria.size = 0.3;
+  NullProgress progress;
+  vt::TetmeshResult r = vt::tetmesh(sphere(), options, progress);
+  TetStatistics s = statistics_of(r.mesh);
+  EXPECT_GT(s.tetrahedra, 200u);
+  EXPECT_EQ(s.inverted_tetrahedra, 0u);
+  EXPECT_GE(s.min_dihedral, 10.0);  // the perturbation targets 15; measured 15.0 on the shared sphere
+  EXPECT_LE(s.max_dihedral, 170.0);
+  expect_closed_oriented_boundary(r.mesh);
+  // The polyhedral sphere's volume, within the approximation the criteria allow.
+  EXPECT_NEAR(s.volume, 4.0 / 3.0 * M_PI * 0.97, 0.15);
+  EXPECT_EQ(r.mesh.facet_tags.size(), r.mesh.boundary_facets.size());
+  for (Index tag : r.mesh.facet_tags) EXPECT_EQ(tag, 0);
+}
+
+TEST(Tetmesh, CubeMeshKeepsItsCornersAndTagsItsPatchesAndCreases) {
+  vt::TetmeshOptions options;
+  options.criteria.size = 0.35;
+  NullProgress progress;
+  vt::TetmeshResult r = vt::tetmesh(cube(), options, progress);
+  TetStatistics s = statistics_of(r.mesh);
+  EXPECT_EQ(s.inverted_tetrahedra, 0u);
+  EXPECT_GE(s.min_dihedral, 10.0);
+  EXPECT_NEAR(s.volume, 1.0, 0.02);  // flat faces: exact up to the boundary's fit
+  expect_closed_oriented_boundary(r.mesh);
+  // Every cube corner is a mesh vertex.
+  TriangleMesh input = cube();
+  for (const auto& corner : input.positions) {
+    bool found = false;
+    for (const auto& p : r.mesh.positions) found = found || (std::abs(p[0] - corner[0]) + std::abs(p[1] - corner[1]) + std::abs(p[2] - corner[2]) < 1e-12);
+    EXPECT_TRUE(found) << corner[0] << " " << corner[1] << " " << corner[2];
+  }
+  std::set<Index> patches(r.mesh.facet_tags.begin(), r.mesh.facet_tags.end()), creases(r.mesh.edge_tags.begin(), r.mesh.edge_tags.end());
+  EXPECT_EQ(patches.size(), 6u);
+  EXPECT_EQ(creases.size(), 12u);
+}
+
+TEST(Tetmesh, BadSurfacesAndParametersAreRefusedWithPreciseErrors) {
+  NullProgress progress;
+  vt::TetmeshOptions options;
+  EXPECT_EQ(code_of([&] { vt::check_surface(triangulate(fixtures::open_cylinder(12, 4)), options, progress); }), "open_surface @ ");
+  EXPECT_EQ(code_of([&] { vt::check_surface(triangulate(fixtures::non_manifold_fan()), options, progress); }).substr(0, 12), "non_manifold");
+  EXPECT_EQ(code_of([&] { vt::check_surface(triangulate(fixtures::interpenetrating_cubes()), options, progress); }), "self_intersecting @ input");
+  EXPECT_EQ(code_of([&] { vt::check_surface(triangulate(fixtures::cube_with_flipped_face()), options, progress); }).substr(0, 24), "inconsistent_orientation");
+  EXPECT_EQ(code_of([&] { vt::check_surface(TriangleMesh{}, options, progress); }), "empty @ input");
+  vt::TetmeshOptions tiny = options;
+  tiny.criteria.size = 1e-4;  // about 10^13 vertices
+  EXPECT_EQ(code_of([&] { vt::check_surface(cube(), tiny, progress); }), "invalid_parameter @ params.size");
+  vt::TetmeshOptions bad_edge = options;
+  bad_edge.features.sharp_edges = {{0, 1000}};
+  EXPECT_EQ(code_of([&] { vt::check_surface(cube(), bad_edge, progress); }), "invalid_parameter @ params.sharp_edges[0]");
+  vt::TetmeshOptions bad_tip = options;
+  bad_tip.features.tip_vertices = {-3};
+  EXPECT_EQ(code_of([&] { vt::check_surface(cube(), bad_tip, progress); }), "invalid_parameter @ params.tip_vertices[0]");
+}
