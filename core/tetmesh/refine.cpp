@@ -253,27 +253,30 @@ void insert_initial_vertices(Delaunay& dt, const Domain& domain, const ResolvedC
     for (int i = 0; i < samples; ++i) fractions.push_back((i + (crease.cyclic ? 0.0 : 1.0)) / (samples + (crease.cyclic ? 0.0 : 1.0)));
     for (const Point3& p : along(polyline, fractions)) insert_vertex(dt, p, Site::crease, Index(c));
   }
-  // Patches: three face centroids spread by farthest-point sampling.
+  // Patches: area-uniform samples, about one per size² of area and at least
+  // three, none within half a size of another vertex. Fewer let the dual
+  // Voronoi edges of the first mesh miss a thin patch entirely (a torus's tube).
+  std::mt19937_64 rng(1);
+  std::uniform_real_distribution<double> unit(0, 1);
   std::vector<std::vector<Index>> patch_faces(features.patch_count);
   for (std::size_t f = 0; f < mesh.triangles.size(); ++f) patch_faces[features.face_patch[f]].push_back(Index(f));
   for (std::size_t patch = 0; patch < patch_faces.size(); ++patch) {
-    auto centroid = [&](Index f) {
+    std::vector<double> cumulative;
+    double area = 0;
+    for (Index f : patch_faces[patch]) {
       const auto& t = mesh.triangles[f];
-      return scale(add(add(mesh.positions[t[0]], mesh.positions[t[1]]), mesh.positions[t[2]]), 1.0 / 3);
-    };
-    std::vector<Point3> chosen{centroid(patch_faces[patch][0])};
-    for (int s = 0; s < 3; ++s) {
-      Index best = -1;
-      double farthest = 0;
-      for (Index f : patch_faces[patch]) {
-        double d = std::numeric_limits<double>::infinity();
-        for (const Point3& q : chosen) d = std::min(d, norm(sub(centroid(f), q)));
-        if (d > farthest) farthest = d, best = f;
-      }
-      if (best < 0) break;
-      chosen.push_back(centroid(best));
+      area += 0.5 * norm(cross(sub(mesh.positions[t[1]], mesh.positions[t[0]]), sub(mesh.positions[t[2]], mesh.positions[t[0]])));
+      cumulative.push_back(area);
     }
-    for (const Point3& p : chosen) insert_vertex(dt, domain.closest_on_surface(p).point, Site::surface, Index(patch));
+    const auto samples = std::size_t(std::clamp(area / (criteria.size * criteria.size), 3.0, 100000.0));
+    for (std::size_t s = 0; s < samples; ++s) {
+      const std::size_t k = std::min(cumulative.size() - 1, std::size_t(std::lower_bound(cumulative.begin(), cumulative.end(), unit(rng) * area) - cumulative.begin()));
+      const auto& t = mesh.triangles[patch_faces[patch][k]];
+      const double r1 = std::sqrt(unit(rng)), r2 = unit(rng);
+      const Point3 p = add(add(scale(mesh.positions[t[0]], 1 - r1), scale(mesh.positions[t[1]], r1 * (1 - r2))), scale(mesh.positions[t[2]], r1 * r2));
+      if (s >= 3 && norm(sub(to_point(dt.nearest_vertex(to_cgal(p))->point()), p)) < 0.5 * criteria.size) continue;
+      insert_vertex(dt, p, Site::surface, Index(patch));
+    }
   }
 }
 
