@@ -98,8 +98,9 @@ struct CellHash {
   std::size_t operator()(CellHandle c) const { return std::hash<const void*>()(&*c); }
 };
 
-// Selects and inserts Steiner points whose conflict regions (grown by one
-// ring of cells) do not overlap.
+// Selects and inserts Steiner points whose conflict regions do not overlap.
+// (The reference also reserves the cells around each region; on a coarse
+// first mesh that left a handful of points per batch and refinement stalled.)
 class IndependentSet {
  public:
   IndependentSet(Delaunay& dt, const RestrictedDelaunay& restricted, const Domain& domain, double protection)

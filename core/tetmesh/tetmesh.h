@@ -31,7 +31,7 @@ struct Criteria {
 struct TetmeshOptions {
   FeatureOptions features;
   Criteria criteria;
-  int passes_per_batch = 2;         // NODT passes after each refinement batch
+  int passes_per_batch = 2;         // NODT passes between batches, once 3% of the vertices are new
   int final_passes = 10;            // NODT passes once refinement is done
   bool perturb = true;              // final sliver perturbation
   double sliver_degrees = 15;       // perturbation targets tetrahedra with a smaller dihedral angle
