@@ -16,6 +16,7 @@ packages=(
   libtbb-dev
   libssl-dev
   curl python3
+  tetgen  # bench/tetmesh's peer (a small command-line tool)
 )
 
 SUDO=""

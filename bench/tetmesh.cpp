@@ -1,0 +1,213 @@
+// bench/tetmesh: this project's tetmesh, CGAL's make_mesh_3 (feature
+// detection, then ODT, perturb and exude) and TetGen (-pq1.414 with a volume
+// bound for a similar vertex count) on the same closed models, with matched
+// criteria: size = diagonal / 15, ε = diagonal / 500, radius-edge 2.
+//
+// usage: bench_tetmesh [--models a.off,b.off] [--tools ours,cgal,tetgen]
+#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+#include <CGAL/Mesh_complex_3_in_triangulation_3.h>
+#include <CGAL/Mesh_criteria_3.h>
+#include <CGAL/Mesh_triangulation_3.h>
+#include <CGAL/Polyhedral_mesh_domain_with_features_3.h>
+#include <CGAL/make_mesh_3.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "bench_common.h"
+#include "cgal_convert.h"
+#include "mesh/convert.h"
+#include "mesh/distance.h"
+#include "mesh/io.h"
+#include "mesh/statistics.h"
+#include "mesh/vector_math.h"
+#include "tetmesh/tetmesh.h"
+
+using namespace varimesh;
+using namespace varimesh::bench;
+
+namespace {
+
+using K = CGAL::Exact_predicates_inexact_constructions_kernel;
+using SurfaceMesh = CGAL::Surface_mesh<K::Point_3>;
+using Domain = CGAL::Polyhedral_mesh_domain_with_features_3<K, SurfaceMesh>;
+using Tr = CGAL::Mesh_triangulation_3<Domain, CGAL::Default, CGAL::Sequential_tag>::type;
+using C3t3 = CGAL::Mesh_complex_3_in_triangulation_3<Tr, Domain::Corner_index, Domain::Curve_index>;
+using Criteria = CGAL::Mesh_criteria_3<Tr>;
+
+constexpr double kSizeFraction = 1.0 / 15, kApproximationFraction = 1.0 / 500;
+
+// Boundary facets (faces of one tetrahedron only), compacted to their vertices.
+TriangleMesh boundary_of(const TetMesh& mesh) {
+  std::map<std::array<Index, 3>, std::pair<int, std::array<Index, 3>>> faces;
+  for (const auto& t : mesh.tets)
+    for (int i = 0; i < 4; ++i) {
+      std::array<Index, 3> f{t[(i + 1) % 4], t[(i + 2) % 4], t[(i + 3) % 4]}, key = f;
+      std::sort(key.begin(), key.end());
+      auto& entry = faces[key];
+      ++entry.first;
+      entry.second = f;
+    }
+  TriangleMesh out;
+  std::vector<Index> index(mesh.positions.size(), -1);
+  for (const auto& [key, entry] : faces) {
+    if (entry.first != 1) continue;
+    std::array<Index, 3> t{};
+    for (int k = 0; k < 3; ++k) {
+      Index v = entry.second[k];
+      if (index[v] < 0) index[v] = Index(out.positions.size()), out.positions.push_back(mesh.positions[v]);
+      t[k] = index[v];
+    }
+    out.triangles.push_back(t);
+  }
+  return out;
+}
+
+Row quality(const TetMesh& mesh, const TriangleMesh& input, double seconds) {
+  NullProgress progress;
+  TetStatistics s = tet_statistics(mesh, progress);
+  Row row{{"seconds", seconds}, {"vertices", double(s.vertices)}, {"tets", double(s.tetrahedra)},
+          {"min_dihedral", s.min_dihedral}, {"max_dihedral", s.max_dihedral}, {"below5", double(s.dihedral_below_5)},
+          {"below10", double(s.dihedral_below_10)}, {"below15", double(s.dihedral_below_15)}};
+  TriangleMesh boundary = boundary_of(mesh);
+  if (!boundary.triangles.empty())
+    row["hausdorff"] = surface_distance(boundary, input, progress, 100'000).hausdorff() / bounding_box_diagonal(input.positions);
+  return row;
+}
+
+Row run_ours(const TriangleMesh& input) {
+  tetmesh::TetmeshOptions options;
+  NullProgress progress;
+  double start = now();
+  tetmesh::TetmeshResult r = tetmesh::tetmesh(input, options, progress);
+  return quality(r.mesh, input, seconds_since(start));
+}
+
+Row run_cgal(const TriangleMesh& input) {
+  const double diagonal = bounding_box_diagonal(input.positions);
+  const double size = kSizeFraction * diagonal, distance = kApproximationFraction * diagonal;
+  double start = now();
+  SurfaceMesh surface = to_cgal<K::Point_3>(input);
+  Domain domain(surface);
+  domain.detect_features(60);
+  namespace params = CGAL::parameters;
+  Criteria criteria(params::edge_size = size, params::facet_angle = 25, params::facet_size = size,
+                    params::facet_distance = distance, params::cell_radius_edge_ratio = 2, params::cell_size = size);
+  C3t3 c3t3 = CGAL::make_mesh_3<C3t3>(domain, criteria, params::odt(), params::perturb(), params::exude());
+  const double seconds = seconds_since(start);
+  TetMesh mesh;
+  std::map<Tr::Vertex_handle, Index> index;
+  for (auto c = c3t3.cells_in_complex_begin(); c != c3t3.cells_in_complex_end(); ++c) {
+    std::array<Index, 4> t{};
+    for (int i = 0; i < 4; ++i) {
+      auto v = c->vertex(i);
+      auto [it, inserted] = index.try_emplace(v, Index(mesh.positions.size()));
+      if (inserted) mesh.positions.push_back({v->point().x(), v->point().y(), v->point().z()});
+      t[i] = it->second;
+    }
+    mesh.tets.push_back(t);
+  }
+  return quality(mesh, input, seconds);
+}
+
+// TetGen on the input as .off, with a volume bound of a regular tetrahedron of
+// edge `size`: its vertex count comes out near the others'.
+Row run_tetgen(const TriangleMesh& input) {
+  const double size = kSizeFraction * bounding_box_diagonal(input.positions);
+  const auto dir = std::filesystem::temp_directory_path() / ("bench_tetmesh_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  const auto off = dir / "input.off";
+  Geometry g;
+  g.surface = to_polygon_mesh(input);
+  std::ofstream(off) << write_geometry(g, Format::Off);
+  std::ostringstream command;
+  command << "tetgen -pq1.414a" << std::pow(size, 3) / (6 * std::sqrt(2.0)) << "Q " << off << " > /dev/null 2>&1";
+  double start = now();
+  const int status = std::system(command.str().c_str());
+  const double seconds = seconds_since(start);
+  if (status != 0) return {{"failed", 1}};
+  TetMesh mesh;
+  std::ifstream nodes(dir / "input.1.node"), elements(dir / "input.1.ele");
+  std::size_t n = 0, dim = 0, attributes = 0, markers = 0;
+  nodes >> n >> dim >> attributes >> markers;
+  long base = 0;  // TetGen numbers like its input: from 0 for .off
+  for (std::size_t i = 0; i < n; ++i) {
+    double x, y, z, skip;
+    long id;
+    nodes >> id >> x >> y >> z;
+    if (i == 0) base = id;
+    for (std::size_t a = 0; a < attributes + markers; ++a) nodes >> skip;
+    mesh.positions.push_back({x, y, z});
+  }
+  std::size_t tets = 0, corners = 0, region = 0;
+  elements >> tets >> corners >> region;
+  for (std::size_t i = 0; i < tets; ++i) {
+    long id, a, b, c, d, skip;
+    elements >> id >> a >> b >> c >> d;
+    for (std::size_t k = 0; k < corners - 4 + region; ++k) elements >> skip;
+    mesh.tets.push_back({Index(a - base), Index(b - base), Index(c - base), Index(d - base)});
+  }
+  std::filesystem::remove_all(dir);
+  return quality(mesh, input, seconds);
+}
+
+std::vector<std::string> split(const std::string& s) {
+  std::vector<std::string> out;
+  std::stringstream stream(s);
+  for (std::string item; std::getline(stream, item, ',');) out.push_back(item);
+  return out;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const std::string data = VARIMESH_SHARED_DATA;
+  std::vector<std::string> models{"sphere.off", "cube.off", "fandisk.off", "joint.off", "elephant.off"};
+  std::vector<std::string> tools{"ours", "cgal", "tetgen"};
+  for (int i = 1; i < argc; ++i) {
+    std::string arg = argv[i];
+    auto value = [&] { return i + 1 < argc ? std::string(argv[++i]) : std::string(); };
+    if (arg == "--models") models = split(value());
+    else if (arg == "--tools") tools = split(value());
+    else {
+      std::fprintf(stderr, "unknown argument %s\n", arg.c_str());
+      return 2;
+    }
+  }
+  std::vector<std::vector<std::string>> table;
+  for (const auto& model : models) {
+    const std::string path = std::filesystem::path(model).has_parent_path() ? model : data + "/meshes/" + model;
+    const TriangleMesh input = read_triangle_mesh(path);
+    std::fprintf(stderr, "%s ...\n", model.c_str());
+    std::map<std::string, Row> rows;
+    for (const auto& tool : tools) {
+      if (tool == "ours") rows[tool] = in_child([&] { return run_ours(input); });
+      if (tool == "cgal") rows[tool] = in_child([&] { return run_cgal(input); });
+      if (tool == "tetgen") rows[tool] = in_child([&] { return run_tetgen(input); });
+    }
+    const Row& ours = rows["ours"];
+    for (const auto& [tool, r] : rows) {
+      const std::string name = tool == "ours" ? "varimesh" : tool == "cgal" ? "CGAL Mesh_3" : "TetGen -pq1.414a";
+      if (r.count("failed")) {
+        table.push_back({model, name, "failed", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-"});
+        continue;
+      }
+      auto ratio = [&](const char* key) {
+        return tool == "ours" || !ours.count(key) || !(ours.at(key) > 0) ? std::string("-") : fixed(r.at(key) / ours.at(key), 2);
+      };
+      auto count = [&](const char* key) { return fixed(r.at(key), 0); };
+      table.push_back({model, name, fixed(r.at("seconds"), 2), ratio("seconds"), fixed(r.at("peak_mib"), 0), count("vertices"),
+                       count("tets"), fixed(r.at("min_dihedral"), 2), fixed(r.at("max_dihedral"), 2), count("below5"),
+                       count("below10"), count("below15"),
+                       r.count("hausdorff") ? fixed(r.at("hausdorff") * 1000, 3) : std::string("-")});
+    }
+  }
+  std::printf("Criteria: size = diagonal / 15, distance = diagonal / 500, radius-edge 2, feature angle 60.\n"
+              "s/ours: tool time over ours (above 1: ours faster). MiB: peak of the measuring process (TetGen runs in a\n"
+              "grandchild, so its figure is the bench's own). Hausdorff: boundary to input, per mille of the diagonal.\n\n");
+  print_table({"model", "tool", "s", "s/ours", "MiB", "vertices", "tets", "min dih", "max dih", "<5", "<10", "<15", "Hausdorff ‰"}, table);
+  return 0;
+}
