@@ -40,39 +40,13 @@ using Criteria = CGAL::Mesh_criteria_3<Tr>;
 
 constexpr double kSizeFraction = 1.0 / 15, kApproximationFraction = 1.0 / 500;
 
-// Boundary facets (faces of one tetrahedron only), compacted to their vertices.
-TriangleMesh boundary_of(const TetMesh& mesh) {
-  std::map<std::array<Index, 3>, std::pair<int, std::array<Index, 3>>> faces;
-  for (const auto& t : mesh.tets)
-    for (int i = 0; i < 4; ++i) {
-      std::array<Index, 3> f{t[(i + 1) % 4], t[(i + 2) % 4], t[(i + 3) % 4]}, key = f;
-      std::sort(key.begin(), key.end());
-      auto& entry = faces[key];
-      ++entry.first;
-      entry.second = f;
-    }
-  TriangleMesh out;
-  std::vector<Index> index(mesh.positions.size(), -1);
-  for (const auto& [key, entry] : faces) {
-    if (entry.first != 1) continue;
-    std::array<Index, 3> t{};
-    for (int k = 0; k < 3; ++k) {
-      Index v = entry.second[k];
-      if (index[v] < 0) index[v] = Index(out.positions.size()), out.positions.push_back(mesh.positions[v]);
-      t[k] = index[v];
-    }
-    out.triangles.push_back(t);
-  }
-  return out;
-}
-
 Row quality(const TetMesh& mesh, const TriangleMesh& input, double seconds) {
   NullProgress progress;
   TetStatistics s = tet_statistics(mesh, progress);
   Row row{{"seconds", seconds}, {"vertices", double(s.vertices)}, {"tets", double(s.tetrahedra)},
           {"min_dihedral", s.min_dihedral}, {"max_dihedral", s.max_dihedral}, {"below5", double(s.dihedral_below_5)},
           {"below10", double(s.dihedral_below_10)}, {"below15", double(s.dihedral_below_15)}};
-  TriangleMesh boundary = boundary_of(mesh);
+  TriangleMesh boundary = triangulate(boundary_surface(mesh));  // faces of one tetrahedron only
   if (!boundary.triangles.empty())
     row["hausdorff"] = surface_distance(boundary, input, progress, 100'000).hausdorff() / bounding_box_diagonal(input.positions);
   return row;

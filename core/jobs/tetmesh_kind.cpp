@@ -69,7 +69,7 @@ JobKind tetmesh_kind() {
 
     Outcome outcome;
     json& s = outcome.statistics;
-    s["features"] = {{"feature_vertices", r.corners}, {"creases", r.creases}, {"patches", r.patches}};
+    s["features"] = {{"feature_vertices", r.feature_vertices}, {"creases", r.creases}, {"patches", r.patches}};
     s["criteria"] = {{"size", r.size}, {"approximation", r.approximation}};
     s["batches"] = r.batches;
     s["steiner_points"] = r.steiner_points;
@@ -84,29 +84,16 @@ JobKind tetmesh_kind() {
     ProgressRange statistics_progress(progress, 0.9, 0.95);
     s["output"] = to_json(tet_statistics(r.mesh, statistics_progress));
     // Boundary Hausdorff distance to the input, relative to its diagonal.
-    // (only the boundary's own vertices: distances sample every vertex)
-    TriangleMesh boundary;
-    std::vector<Index> index(r.mesh.positions.size(), -1);
-    for (const auto& facet : r.mesh.boundary_facets) {
-      std::array<Index, 3> t{};
-      for (int k = 0; k < 3; ++k) {
-        if (index[facet[k]] < 0) {
-          index[facet[k]] = Index(boundary.positions.size());
-          boundary.positions.push_back(r.mesh.positions[facet[k]]);
-        }
-        t[k] = index[facet[k]];
-      }
-      boundary.triangles.push_back(t);
-    }
+    PolygonMesh boundary = boundary_surface(r.mesh);
     ProgressRange distance_progress(progress, 0.95, 1.0);
-    SurfaceDistance d = surface_distance(boundary, surface, distance_progress, 100'000);
+    SurfaceDistance d = surface_distance(triangulate(boundary), surface, distance_progress, 100'000);
     double diagonal = bounding_box_diagonal(surface.positions);
     if (!(diagonal > 0)) diagonal = 1;
     s["boundary_distance"] = {{"hausdorff", d.hausdorff() / diagonal}, {"mean", d.mean() / diagonal},
                               {"relative_to", "input bounding-box diagonal"}};
     Geometry volume;
     volume.volume = std::move(r.mesh);
-    volume.surface = to_polygon_mesh(boundary);
+    volume.surface = std::move(boundary);
     outcome.artifacts.push_back(store_geometry("mesh", volume));
     progress.report("done", 1.0);
     return outcome;

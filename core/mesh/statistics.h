@@ -69,4 +69,7 @@ struct TetStatistics {
 
 TetStatistics tet_statistics(const TetMesh& mesh, Progress& progress);
 
+// The smallest and largest of a tetrahedron's six dihedral angles, in degrees.
+std::array<double, 2> dihedral_range(const Point3& a, const Point3& b, const Point3& c, const Point3& d);
+
 }  // namespace varimesh

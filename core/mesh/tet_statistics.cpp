@@ -138,6 +138,12 @@ TetTally tally_tets(const TetMesh& mesh, Progress& progress) {
 
 }  // namespace
 
+std::array<double, 2> dihedral_range(const Point3& a, const Point3& b, const Point3& c, const Point3& d) {
+  const TetShape shape = measure_tet({&a, &b, &c, &d});
+  const auto [lo, hi] = std::minmax_element(shape.dihedral.begin(), shape.dihedral.end());
+  return {*lo, *hi};
+}
+
 TetStatistics tet_statistics(const TetMesh& mesh, Progress& progress) {
   check_indices(mesh);
   const TetTally tally = tally_tets(mesh, progress);

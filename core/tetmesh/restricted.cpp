@@ -6,6 +6,7 @@
 
 #include <tbb/parallel_for.h>
 
+#include "mesh/statistics.h"
 #include "mesh/vector_math.h"
 #include "tetmesh/triangulation.h"
 
@@ -152,29 +153,8 @@ void classify(CellHandle c, const Domain& domain) {
   c->info().known = true;
 }
 
-std::array<double, 2> dihedral_range(const Point3& a, const Point3& b, const Point3& c, const Point3& d) {
-  const std::array<Point3, 4> p{a, b, c, d};
-  // Face normals (outward or inward alike: the angle between two faces at
-  // their shared edge is π minus the angle between outward normals).
-  std::array<Vector3, 4> n;
-  for (int i = 0; i < 4; ++i) {
-    const Point3 &u = p[(i + 1) % 4], &v = p[(i + 2) % 4], &w = p[(i + 3) % 4];
-    Vector3 normal = cross(sub(v, u), sub(w, u));
-    if (dot(normal, sub(p[i], u)) > 0) normal = scale(normal, -1);  // outward: away from the opposite vertex
-    n[i] = normalized(normal, {0, 0, 0});
-  }
-  double lo = 180, hi = 0;
-  for (int i = 0; i < 4; ++i)
-    for (int j = i + 1; j < 4; ++j) {
-      const double angle = 180.0 - std::acos(std::clamp(dot(n[i], n[j]), -1.0, 1.0)) * 180.0 / M_PI;
-      lo = std::min(lo, angle);
-      hi = std::max(hi, angle);
-    }
-  return {lo, hi};
-}
-
 std::array<double, 2> dihedral_range(CellHandle cell) {
-  return dihedral_range(to_point(cell->vertex(0)->point()), to_point(cell->vertex(1)->point()),
+  return varimesh::dihedral_range(to_point(cell->vertex(0)->point()), to_point(cell->vertex(1)->point()),
                         to_point(cell->vertex(2)->point()), to_point(cell->vertex(3)->point()));
 }
 

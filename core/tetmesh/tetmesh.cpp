@@ -128,7 +128,7 @@ TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options
   TetmeshResult result;
   const TriangleAdjacency adjacency = build_adjacency(surface);
   const Features features = detect_features(surface, adjacency, options.features);
-  result.corners = features.feature_vertices.size();
+  result.feature_vertices = features.feature_vertices.size();
   result.creases = features.creases.size();
   result.patches = features.patch_count;
   const Domain domain(surface, features);

@@ -52,7 +52,7 @@ struct TetmeshResult {
   bool hit_vertex_cap = false;
   std::size_t perturbed_vertices = 0, slivers_before_perturbation = 0;
   double size = 0, approximation = 0;  // the criteria used
-  std::size_t corners = 0, creases = 0, patches = 0;
+  std::size_t feature_vertices = 0, creases = 0, patches = 0;
   PhaseTimes seconds;
 };
 

@@ -97,8 +97,7 @@ void classify(CellHandle cell, const Domain& domain);
 // incident cells knew: a move can keep a cell and change its shape.
 bool move_vertex(Delaunay& dt, VertexHandle v, const Point3& p);
 
-// The six dihedral angles' minimum and maximum, in degrees.
-std::array<double, 2> dihedral_range(const Point3& a, const Point3& b, const Point3& c, const Point3& d);
+// The six dihedral angles' minimum and maximum, in degrees (mesh/statistics.h's).
 std::array<double, 2> dihedral_range(CellHandle cell);
 
 // The criteria with defaults resolved, in input units.
