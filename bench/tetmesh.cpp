@@ -2,6 +2,12 @@
 // detection, then ODT, perturb and exude) and TetGen (-pq1.414 with a volume
 // bound for a similar vertex count) on the same closed models, with matched
 // criteria: size = diagonal / 15, ε = diagonal / 500, radius-edge 2.
+// Size is the longest edge allowed (the reference's sizing). CGAL bounds
+// radii instead, so it gets the radii of the regular elements of that edge:
+// facet_size = size / √3 (surface Delaunay ball of an equilateral facet) and
+// cell_size = size √6 / 4 (circumradius of the regular tetrahedron); its
+// edge_size is a length already. The mean edge column shows the density each
+// tool reached.
 //
 // usage: bench_tetmesh [--models a.off,b.off] [--tools ours,cgal,tetgen]
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
@@ -45,7 +51,8 @@ Row quality(const TetMesh& mesh, const TriangleMesh& input, double seconds) {
   TetStatistics s = tet_statistics(mesh, progress);
   Row row{{"seconds", seconds}, {"vertices", double(s.vertices)}, {"tets", double(s.tetrahedra)},
           {"min_dihedral", s.min_dihedral}, {"max_dihedral", s.max_dihedral}, {"below5", double(s.dihedral_below_5)},
-          {"below10", double(s.dihedral_below_10)}, {"below15", double(s.dihedral_below_15)}};
+          {"below10", double(s.dihedral_below_10)}, {"below15", double(s.dihedral_below_15)},
+          {"mean_edge", s.mean_edge_length / bounding_box_diagonal(input.positions)}};
   TriangleMesh boundary = triangulate(boundary_surface(mesh));  // faces of one tetrahedron only
   if (!boundary.triangles.empty())
     row["hausdorff"] = surface_distance(boundary, input, progress, 100'000).hausdorff() / bounding_box_diagonal(input.positions);
@@ -68,8 +75,9 @@ Row run_cgal(const TriangleMesh& input) {
   Domain domain(surface);
   domain.detect_features(60);
   namespace params = CGAL::parameters;
-  Criteria criteria(params::edge_size = size, params::facet_angle = 25, params::facet_size = size,
-                    params::facet_distance = distance, params::cell_radius_edge_ratio = 2, params::cell_size = size);
+  Criteria criteria(params::edge_size = size, params::facet_angle = 25, params::facet_size = size / std::sqrt(3.0),
+                    params::facet_distance = distance, params::cell_radius_edge_ratio = 2,
+                    params::cell_size = size * std::sqrt(6.0) / 4);
   C3t3 c3t3 = CGAL::make_mesh_3<C3t3>(domain, criteria, params::odt(), params::perturb(), params::exude());
   const double seconds = seconds_since(start);
   TetMesh mesh;
@@ -139,7 +147,9 @@ std::vector<std::string> split(const std::string& s) {
 
 int main(int argc, char** argv) {
   const std::string data = VARIMESH_SHARED_DATA;
-  std::vector<std::string> models{"sphere.off", "cube.off", "fandisk.off", "joint.off", "elephant.off"};
+  // A sphere, the elephant, and every closed model with sharp features.
+  std::vector<std::string> models{"sphere.off",   "cube.off",  "cube-meshed.off", "fandisk.off",     "joint.off",
+                                  "anchor.off",   "rotor.off", "couplingdown.off", "elephant.off"};
   std::vector<std::string> tools{"ours", "cgal", "tetgen"};
   for (int i = 1; i < argc; ++i) {
     std::string arg = argv[i];
@@ -166,22 +176,26 @@ int main(int argc, char** argv) {
     for (const auto& [tool, r] : rows) {
       const std::string name = tool == "ours" ? "varimesh" : tool == "cgal" ? "CGAL Mesh_3" : "TetGen -pq1.414a";
       if (r.count("failed")) {
-        table.push_back({model, name, "failed", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-"});
+        table.push_back({model, name, "failed", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-"});
         continue;
       }
       auto ratio = [&](const char* key) {
-        return tool == "ours" || !ours.count(key) || !(ours.at(key) > 0) ? std::string("-") : fixed(r.at(key) / ours.at(key), 2);
+        return tool == "ours" || !r.count(key) || !ours.count(key) || !(ours.at(key) > 0) ? std::string("-") : fixed(r.at(key) / ours.at(key), 2);
       };
       auto count = [&](const char* key) { return fixed(r.at(key), 0); };
-      table.push_back({model, name, fixed(r.at("seconds"), 2), ratio("seconds"), fixed(r.at("peak_mib"), 0), count("vertices"),
+      table.push_back({model, name, fixed(r.at("seconds"), 2), ratio("seconds"), fixed(r.at("peak_mib"), 0), count("vertices"), ratio("vertices"),
                        count("tets"), fixed(r.at("min_dihedral"), 2), fixed(r.at("max_dihedral"), 2), count("below5"),
-                       count("below10"), count("below15"),
-                       r.count("hausdorff") ? fixed(r.at("hausdorff") * 1000, 3) : std::string("-")});
+                       count("below10"), count("below15"), fixed(r.at("mean_edge") * 1000, 1),
+                       r.count("hausdorff") ? fixed(r.at("hausdorff") * 1000, 3) : std::string("-"), ratio("hausdorff")});
     }
   }
-  std::printf("Criteria: size = diagonal / 15, distance = diagonal / 500, radius-edge 2, feature angle 60.\n"
-              "s/ours: tool time over ours (above 1: ours faster). MiB: peak of the measuring process (TetGen runs in a\n"
-              "grandchild, so its figure is the bench's own). Hausdorff: boundary to input, per mille of the diagonal.\n\n");
-  print_table({"model", "tool", "s", "s/ours", "MiB", "vertices", "tets", "min dih", "max dih", "<5", "<10", "<15", "Hausdorff ‰"}, table);
+  std::printf("Criteria: size (longest edge) = diagonal / 15, distance = diagonal / 500, radius-edge 2, feature angle 60;\n"
+              "CGAL gets facet_size = size / sqrt 3 and cell_size = size sqrt 6 / 4 (radii of regular elements of edge size).\n"
+              "s/ours, v/ours, H/ours: the tool's figure over ours (above 1: ours faster, leaner, closer).\n"
+              "MiB: peak of the measuring process (TetGen runs in a grandchild, so its figure is the bench's own).\n"
+              "mean edge: over the six edges of every tetrahedron; Hausdorff: boundary to input; both per mille of the diagonal.\n\n");
+  print_table({"model", "tool", "s", "s/ours", "MiB", "vertices", "v/ours", "tets", "min dih", "max dih", "<5", "<10", "<15",
+               "mean edge ‰", "Hausdorff ‰", "H/ours"},
+              table);
   return 0;
 }

@@ -48,6 +48,7 @@ json to_json(const TetStatistics& s) {
       {"boundary_facets", s.boundary_facets},
       {"volume", s.volume},
       {"inverted_tetrahedra", s.inverted_tetrahedra},
+      {"edge_length", {{"mean", s.mean_edge_length}, {"max", s.max_edge_length}}},
       {"dihedral", {{"min", s.min_dihedral}, {"max", s.max_dihedral}, {"mean", s.mean_dihedral},
                     {"histogram", to_json(s.dihedral_histogram)},
                     {"tets_below_5", s.dihedral_below_5},

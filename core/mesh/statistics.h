@@ -65,6 +65,8 @@ struct TetStatistics {
   Histogram radius_ratio_histogram; // [0, 1], 10 bins
   std::size_t inverted_tetrahedra = 0;  // negative signed volume
   double volume = 0;                    // sum of the unsigned tetrahedron volumes
+  double mean_edge_length = 0;          // over the six edges of every tetrahedron
+  double max_edge_length = 0;
 };
 
 TetStatistics tet_statistics(const TetMesh& mesh, Progress& progress);

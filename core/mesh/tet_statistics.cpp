@@ -19,6 +19,7 @@ struct TetShape {
   std::array<double, 6> dihedral{};  // degrees
   double radius_ratio = 0;           // 3 inradius / circumradius, 0 when flat
   double signed_volume = 0;
+  double edge_sum = 0, longest_edge = 0;
 };
 
 // Dihedral angle at edge (i, j): the angle between the faces (i, j, k) and
@@ -36,8 +37,12 @@ TetShape measure_tet(const std::array<const Point3*, 4>& p) {
   static constexpr int kEdges[6][4] = {{0, 1, 2, 3}, {0, 2, 1, 3}, {0, 3, 1, 2},
                                        {1, 2, 0, 3}, {1, 3, 0, 2}, {2, 3, 0, 1}};
   TetShape shape;
-  for (int e = 0; e < 6; ++e)
+  for (int e = 0; e < 6; ++e) {
     shape.dihedral[e] = dihedral(*p[kEdges[e][0]], *p[kEdges[e][1]], *p[kEdges[e][2]], *p[kEdges[e][3]]);
+    const double length = norm(sub(*p[kEdges[e][1]], *p[kEdges[e][0]]));
+    shape.edge_sum += length;
+    shape.longest_edge = std::max(shape.longest_edge, length);
+  }
 
   const Vector3 a = sub(*p[1], *p[0]), b = sub(*p[2], *p[0]), c = sub(*p[3], *p[0]);
   const double det = dot(a, cross(b, c));  // 6 * signed volume
@@ -60,7 +65,7 @@ struct TetTally {
   std::size_t tets = 0, below_5 = 0, below_10 = 0, below_15 = 0, inverted = 0;
   double min_dihedral = 180, max_dihedral = 0, sum_dihedral = 0;
   double min_radius_ratio = 1, sum_radius_ratio = 0;
-  double volume = 0;
+  double volume = 0, edge_sum = 0, longest_edge = 0;
   std::array<std::size_t, kDihedralBins> dihedral_bins{};
   std::array<std::size_t, kRadiusRatioBins> radius_ratio_bins{};
 
@@ -81,6 +86,8 @@ struct TetTally {
     ++radius_ratio_bins[bin_of(t.radius_ratio, 0, 1, kRadiusRatioBins)];
     inverted += t.signed_volume < 0;
     volume += std::abs(t.signed_volume);
+    edge_sum += t.edge_sum;
+    longest_edge = std::max(longest_edge, t.longest_edge);
   }
 
   void merge(const TetTally& o) {
@@ -92,6 +99,8 @@ struct TetTally {
     min_radius_ratio = std::min(min_radius_ratio, o.min_radius_ratio);
     sum_radius_ratio += o.sum_radius_ratio;
     volume += o.volume;
+    edge_sum += o.edge_sum;
+    longest_edge = std::max(longest_edge, o.longest_edge);
     for (std::size_t i = 0; i < kDihedralBins; ++i) dihedral_bins[i] += o.dihedral_bins[i];
     for (std::size_t i = 0; i < kRadiusRatioBins; ++i) radius_ratio_bins[i] += o.radius_ratio_bins[i];
   }
@@ -164,6 +173,8 @@ TetStatistics tet_statistics(const TetMesh& mesh, Progress& progress) {
   s.mean_radius_ratio = tally.sum_radius_ratio / double(tally.tets);
   s.inverted_tetrahedra = tally.inverted;
   s.volume = tally.volume;
+  s.mean_edge_length = tally.edge_sum / double(6 * tally.tets);
+  s.max_edge_length = tally.longest_edge;
   return s;
 }
 

@@ -74,6 +74,25 @@ Domain::Domain(const TriangleMesh& surface, const Features& features)
       edge_pseudo_normals_[f][i] = add(face_normals_[f], g >= 0 ? face_normals_[g] : face_normals_[f]);
     }
 
+  // About two million grid nodes over the bounding box, one per 1/200 of
+  // the diagonal at most; filled only where queries land.
+  Point3 lo = p[0], hi = p[0];
+  for (const Point3& q : p)
+    for (int k = 0; k < 3; ++k) lo[k] = std::min(lo[k], q[k]), hi[k] = std::max(hi[k], q[k]);
+  const Vector3 extent = sub(hi, lo);
+  const double diagonal = norm(extent);
+  const double box_volume = std::max(extent[0], 1e-3 * diagonal) * std::max(extent[1], 1e-3 * diagonal) * std::max(extent[2], 1e-3 * diagonal);
+  grid_.spacing = std::max(diagonal / 200, std::cbrt(box_volume / 2e6));
+  std::size_t nodes = 1;
+  for (int k = 0; k < 3; ++k) {
+    grid_.origin[k] = lo[k] - grid_.spacing;
+    grid_.nodes[k] = long(std::ceil(extent[k] / grid_.spacing)) + 3;
+    nodes *= std::size_t(grid_.nodes[k]);
+  }
+  grid_.signed_distance = std::make_unique<std::atomic<float>[]>(nodes);
+  grid_.closest_face = std::make_unique<std::atomic<Index>[]>(nodes);
+  for (std::size_t i = 0; i < nodes; ++i) grid_.signed_distance[i].store(std::numeric_limits<float>::quiet_NaN(), std::memory_order_relaxed);
+
   crease_segments_.resize(features.creases.size());
   trees_->crease_segments.resize(features.creases.size());
   for (std::size_t c = 0; c < features.creases.size(); ++c) {
@@ -106,7 +125,38 @@ bool finite(const Point3& p) { return std::isfinite(p[0]) && std::isfinite(p[1])
 
 bool Domain::inside(const Point3& q) const {
   if (!finite(q)) return false;
-  auto [closest, id] = trees_->triangle_tree.closest_point_and_primitive(to_cgal(q));
+  std::array<long, 3> node;
+  Point3 at;
+  for (int k = 0; k < 3; ++k) {
+    node[k] = std::lround((q[k] - grid_.origin[k]) / grid_.spacing);
+    if (node[k] < 0 || node[k] >= grid_.nodes[k]) return inside_exact(q);
+    at[k] = grid_.origin[k] + double(node[k]) * grid_.spacing;
+  }
+  const std::size_t i = std::size_t((node[2] * grid_.nodes[1] + node[1]) * grid_.nodes[0] + node[0]);
+  float d = grid_.signed_distance[i].load(std::memory_order_acquire);
+  if (std::isnan(d)) {
+    double distance = 0;
+    Index face = -1;
+    const bool in = inside_exact(at, -1, &distance, &face);
+    d = float(in ? -distance : distance);
+    grid_.closest_face[i].store(face, std::memory_order_relaxed);
+    grid_.signed_distance[i].store(d, std::memory_order_release);
+  }
+  // The ball of radius |d| around the node misses the surface (less a margin
+  // for the float): every point in it is on the node's side.
+  const double reach = 0.999 * std::abs(double(d));
+  if (const Vector3 offset = sub(q, at); dot(offset, offset) < reach * reach) return d < 0;
+  return inside_exact(q, grid_.closest_face[i].load(std::memory_order_relaxed));
+}
+
+bool Domain::inside_exact(const Point3& q, Index hint_face, double* distance, Index* closest_face) const {
+  if (!finite(q)) return false;
+  const CgalPoint query = to_cgal(q);
+  auto [closest, id] = hint_face >= 0
+      ? trees_->triangle_tree.closest_point_and_primitive(
+            query, {Kernel().construct_projected_point_3_object()(trees_->triangles[std::size_t(hint_face)], query),
+                    trees_->triangles.cbegin() + hint_face})
+      : trees_->triangle_tree.closest_point_and_primitive(query);
   const std::size_t f = std::size_t(id - trees_->triangles.cbegin());
   const Point3 c = from_cgal(closest);
   const auto& t = surface_.triangles[f];
@@ -128,6 +178,8 @@ bool Domain::inside(const Point3& q) const {
   else if (zeros == 1)
     for (int k = 0; k < 3; ++k)
       if (bary[k] < kTolerance) normal = edge_pseudo_normals_[f][(k + 1) % 3];  // the edge opposite corner k
+  if (distance) *distance = norm(sub(q, c));
+  if (closest_face) *closest_face = Index(f);
   return dot(sub(q, c), normal) < 0;
 }
 

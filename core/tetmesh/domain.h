@@ -3,6 +3,7 @@
 // segment/surface intersections, and projections onto the surface and onto
 // the creases, all by AABB trees over the input triangles and crease segments.
 // CGAL stays behind this header.
+#include <atomic>
 #include <memory>
 #include <optional>
 #include <vector>
@@ -27,6 +28,8 @@ class Domain {
   // By the sign against the angle-weighted pseudo-normal of the closest face,
   // edge or vertex (Bærentzen and Aanæs): one distance query, exact enough
   // for circumcentres, and needs the surface consistently oriented.
+  // Most queries are answered by a lazily filled grid of signed distances:
+  // a point within a node's distance of that node is on the node's side.
   bool inside(const Point3& p) const;
   // Every point where the segment [a, b] meets the surface.
   std::vector<SurfaceHit> intersections(const Point3& a, const Point3& b) const;
@@ -51,6 +54,16 @@ class Domain {
   std::vector<std::vector<std::array<Index, 2>>> crease_segments_;
   std::vector<Vector3> face_normals_, vertex_pseudo_normals_;
   std::vector<std::array<Vector3, 3>> edge_pseudo_normals_;  // per face, edge i = (corner i, corner i+1)
+  // `hint_face`, when known, is a face near p: it starts the closest-point search.
+  bool inside_exact(const Point3& p, Index hint_face = -1, double* distance = nullptr, Index* closest_face = nullptr) const;
+  struct InsideGrid {
+    Point3 origin{0, 0, 0};
+    double spacing = 0;
+    std::array<long, 3> nodes{0, 0, 0};
+    std::unique_ptr<std::atomic<float>[]> signed_distance;  // NaN until computed; negative inside
+    std::unique_ptr<std::atomic<Index>[]> closest_face;     // of each computed node
+  };
+  InsideGrid grid_;
   struct Trees;
   std::unique_ptr<Trees> trees_;
 };

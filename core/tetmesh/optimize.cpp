@@ -76,11 +76,45 @@ bool excellent(CellHandle c, double lo, double hi) {
 
 }  // namespace
 
-bool move_vertex(Delaunay& dt, VertexHandle v, const Point3& p) {
-  if (dt.move_if_no_collision(v, to_cgal(p)) != v) return false;
+namespace {
+
+// Whether the cells around a vertex that has just moved are still positively
+// oriented and locally Delaunay against every neighbour.
+bool still_delaunay(const Delaunay& dt, const std::vector<CellHandle>& cells) {
+  for (CellHandle c : cells) {
+    if (dt.is_infinite(c)) return false;
+    if (CGAL::orientation(c->vertex(0)->point(), c->vertex(1)->point(), c->vertex(2)->point(), c->vertex(3)->point()) != CGAL::POSITIVE)
+      return false;
+    for (int i = 0; i < 4; ++i) {
+      CellHandle n = c->neighbor(i);
+      if (dt.is_infinite(n)) continue;
+      if (dt.side_of_sphere(c, n->vertex(n->index(c))->point(), true) != CGAL::ON_UNBOUNDED_SIDE) return false;
+    }
+  }
+  return true;
+}
+
+}  // namespace
+
+bool move_vertex(Delaunay& dt, VertexHandle v, const Point3& p, std::vector<CellHandle>* changed) {
+  const CgalPoint from = v->point(), to = to_cgal(p);
   std::vector<CellHandle> cells;
   dt.incident_cells(v, std::back_inserter(cells));
-  for (CellHandle c : cells) c->info().known = false;
+  // Most optimisation moves keep the connectivity: then only the point
+  // changes, far cheaper than CGAL's removal and reinsertion.
+  v->set_point(to);
+  if (still_delaunay(dt, cells)) {
+    for (CellHandle c : cells) c->info().known = false;
+    if (changed) *changed = std::move(cells);
+    return true;
+  }
+  v->set_point(from);
+  std::vector<CellHandle> created;  // their info is new: not known
+  if (dt.move_if_no_collision_and_give_new_cells(v, to, std::back_inserter(created)) != v) return false;
+  if (changed) {
+    created.erase(std::remove_if(created.begin(), created.end(), [&](CellHandle c) { return dt.is_infinite(c); }), created.end());
+    *changed = std::move(created);
+  }
   return true;
 }
 
@@ -182,12 +216,36 @@ LocalQuality local_quality(const Delaunay& dt, VertexHandle v, const Domain& dom
   return q;
 }
 
+// Whether every facet between an inside and an outside cell among `cells`
+// (classified here) has its vertices on the surface: a move that breaks the
+// Delaunay property reshapes cells away from the moved vertex too, and could
+// bring an interior vertex onto the boundary.
+bool boundary_stays_on_surface(const Delaunay& dt, const std::vector<CellHandle>& cells, const Domain& domain) {
+  for (CellHandle c : cells) classify(c, domain);
+  for (CellHandle c : cells)
+    for (int i = 0; i < 4; ++i) {
+      CellHandle n = c->neighbor(i);
+      bool n_inside = false;
+      if (!dt.is_infinite(n)) {
+        classify(n, domain);
+        n_inside = n->info().inside;
+      }
+      if (n_inside == c->info().inside) continue;
+      for (int k = 1; k < 4; ++k) {
+        const Site site = c->vertex((i + k) % 4)->info().site;
+        if (site == Site::interior || site == Site::box) return false;
+      }
+    }
+  return true;
+}
+
 }  // namespace
 
 PerturbResult perturb_slivers(Delaunay& dt, const Domain& domain, double bound_degrees, std::mt19937_64& rng,
                               Progress& progress) {
   constexpr int kTries = 100, kRounds = 4;
   PerturbResult result;
+  std::vector<CellHandle> changed;
   std::normal_distribution<double> gauss(0, 1);
   for (int round = 0; round < kRounds; ++round) {
     std::vector<VertexHandle> candidates;
@@ -218,16 +276,16 @@ PerturbResult perturb_slivers(Delaunay& dt, const Domain& domain, double bound_d
         Point3 p = onto_site(v->info(), add(to_point(v->point()), scale(direction, step)), domain);
         if (v->info().site == Site::interior && !domain.inside(p)) continue;
         const Point3 previous = to_point(v->point());
-        if (!move_vertex(dt, v, p)) continue;
+        if (!move_vertex(dt, v, p, &changed)) continue;
         LocalQuality after = local_quality(dt, v, domain, bound_degrees);
         const bool better = after.slivers < before.slivers ||
                             (after.slivers == before.slivers && after.min_dihedral > before.min_dihedral);
-        if (better && after.boundary_facets == before.boundary_facets) {
+        if (better && after.boundary_facets == before.boundary_facets && boundary_stays_on_surface(dt, changed, domain)) {
           before = after;
           improved = true;
         } else {
-          move_vertex(dt, v, previous);
-          local_quality(dt, v, domain, bound_degrees);  // reclassify the restored cells
+          move_vertex(dt, v, previous, &changed);
+          for (CellHandle c : changed) classify(c, domain);
         }
       }
       if (improved && norm(sub(to_point(v->point()), origin)) > 0) ++result.vertices_moved;

@@ -58,8 +58,8 @@ class Membership {
     for (std::size_t c = 0; c < features_.creases.size(); ++c)
       for (Index v : features_.creases[c].vertices) insert_sorted(vertex_creases_[v], Index(c));
   }
-  // Interior and box vertices are on no patch and violate nothing: a facet
-  // reaching one is refined by its size, shape and distance instead.
+  // Interior and box vertices count as on every patch: a boundary facet
+  // reaching one is bad anyway (refine_batch).
   bool on_patch(const VertexInfo& v, Index patch) const {
     switch (v.site) {
       case Site::surface: return v.feature == patch;
@@ -189,18 +189,24 @@ class IndependentSet {
   }
 
   // A point closer to a crease than the protection distance becomes the
-  // crease point nearest it, unless a vertex already lies within half that
-  // distance. Without this, facets across a crease pull surface points ever
-  // closer to it and refinement does not end (the reference needs creases of
-  // at least 90 degrees for its guarantee).
+  // crease point nearest it when no vertex lies within half that distance of
+  // the crease point; otherwise it stays where it is if no vertex lies within
+  // half that distance of it. Without the snap, facets across a crease pull
+  // surface points ever closer to it (the reference needs creases of at least
+  // 90 degrees for its guarantee); with the spacing, no two vertices near a
+  // crease come closer than half the protection, so refinement ends.
   bool protect_creases(Candidate& candidate) const {
     if (candidate.site != Site::surface && candidate.site != Site::interior) return true;
     Domain::CreaseHit hit = domain_.closest_crease(candidate.point);
     if (hit.crease < 0 || norm(sub(hit.point, candidate.point)) >= protection_) return true;
-    VertexHandle nearest = dt_.nearest_vertex(to_cgal(hit.point));
-    if (norm(sub(to_point(nearest->point()), hit.point)) < 0.5 * protection_) return false;
-    candidate = {hit.point, Site::crease, hit.crease, candidate.badness};
-    return true;
+    auto free = [&](const Point3& p) { return norm(sub(to_point(dt_.nearest_vertex(to_cgal(p))->point()), p)) >= 0.5 * protection_; };
+    if (free(hit.point)) {
+      candidate = {hit.point, Site::crease, hit.crease, candidate.badness};
+      return true;
+    }
+    // Interior points near a crease only crowd it: they wait for the
+    // surface and crease points around them.
+    return candidate.site == Site::surface && free(candidate.point);
   }
 
   Delaunay& dt_;
@@ -312,6 +318,11 @@ BatchResult refine_batch(Delaunay& dt, const Domain& domain, const RestrictedDel
     if (criteria.topology && facet.error > kTopologyErrorFraction * criteria.approximation)
       for (const VertexHandle& v : key)
         if (!membership.on_patch(v->info(), facet.patch)) badness = std::max(badness, 2.0);
+    // Every boundary facet has its vertices on the surface (as CGAL's
+    // default facet topology): one interior vertex can dent the boundary by
+    // far more than ε while the facet's circumcentre stays close.
+    for (const VertexHandle& v : key)
+      if (v->info().site == Site::interior || v->info().site == Site::box) badness = std::max(badness, 2.0);
     if (badness > 1) facets.push_back({facet.surface_point, Site::surface, facet.patch, badness});
   }
   result.bad_facets = facets.size();

@@ -160,48 +160,60 @@ TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options
   }
   result.seconds.initialisation = seconds_since(start);
 
-  // 2. Refinement batches interleaved with NODT passes.
+  // 2. Refinement batches interleaved with NODT passes, then the final
+  // passes; refined again when those passes broke a criterion (the last
+  // passes can pull a boundary facet off the surface), up to a few rounds.
   RestrictedDelaunay restricted;
-  std::size_t inserted_since_optimisation = 0;
-  for (int batch = 0;; ++batch) {
-    auto refine_start = std::chrono::steady_clock::now();
-    restricted = restrict_to_domain(dt, domain);
-    BatchResult b = refine_batch(dt, domain, restricted, criteria, rng);
-    result.seconds.refinement += seconds_since(refine_start);
-    result.bad_left = b.bad();
-    if (b.inserted == 0) break;
-    ++result.batches;
-    result.hit_vertex_cap = dt.number_of_vertices() >= options.max_vertices;
-    if (batch + 1 >= options.max_batches || result.hit_vertex_cap) break;
-    // The last batches insert a handful of points each: optimise once enough
-    // points have come in since the last passes, so the tail stays cheap.
-    inserted_since_optimisation += b.inserted;
-    PassResult pass;
-    if (double(inserted_since_optimisation) >= kOptimiseAfterFraction * double(dt.number_of_vertices())) {
-      auto optimise_start = std::chrono::steady_clock::now();
-      for (int p = 0; p < options.passes_per_batch; ++p) pass = nodt_pass(dt, domain, options.excellent_min, options.excellent_max);
-      result.seconds.optimisation += seconds_since(optimise_start);
-      inserted_since_optimisation = 0;
+  int batch = 0;
+  auto refine_until_done = [&] {
+    std::size_t inserted_total = 0, inserted_since_optimisation = 0;
+    for (;; ++batch) {
+      auto refine_start = std::chrono::steady_clock::now();
+      restricted = restrict_to_domain(dt, domain);
+      BatchResult b = refine_batch(dt, domain, restricted, criteria, rng);
+      result.seconds.refinement += seconds_since(refine_start);
+      result.bad_left = b.bad();
+      if (b.inserted == 0) break;
+      inserted_total += b.inserted;
+      ++result.batches;
+      result.hit_vertex_cap = dt.number_of_vertices() >= options.max_vertices;
+      if (batch + 1 >= options.max_batches || result.hit_vertex_cap) break;
+      // The last batches insert a handful of points each: optimise once enough
+      // points have come in since the last passes, so the tail stays cheap.
+      inserted_since_optimisation += b.inserted;
+      if (double(inserted_since_optimisation) >= kOptimiseAfterFraction * double(dt.number_of_vertices())) {
+        auto optimise_start = std::chrono::steady_clock::now();
+        for (int p = 0; p < options.passes_per_batch; ++p) nodt_pass(dt, domain, options.excellent_min, options.excellent_max);
+        result.seconds.optimisation += seconds_since(optimise_start);
+        inserted_since_optimisation = 0;
+      }
+      // Refinement converges roughly geometrically: report the bad elements left.
+      progress.report("refinement", std::min(0.6, 0.6 * (1 - 1 / (1 + 0.05 * double(batch)))),
+                      {{"batch", double(batch + 1)}, {"vertices", double(dt.number_of_vertices())},
+                       {"bad_crease_edges", double(b.bad_edges)}, {"bad_facets", double(b.bad_facets)},
+                       {"bad_tetrahedra", double(b.bad_tetrahedra)}});
+      progress.check_cancelled();
     }
-    // Refinement converges roughly geometrically: report the bad elements left.
-    progress.report("refinement", std::min(0.6, 0.6 * (1 - 1 / (1 + 0.05 * double(batch)))),
-                    {{"batch", double(batch + 1)}, {"vertices", double(dt.number_of_vertices())},
-                     {"bad_crease_edges", double(b.bad_edges)}, {"bad_facets", double(b.bad_facets)},
-                     {"bad_tetrahedra", double(b.bad_tetrahedra)}});
-    progress.check_cancelled();
-  }
+    return inserted_total;
+  };
 
-  // 3. Final optimisation.
-  auto optimise_start = std::chrono::steady_clock::now();
-  for (int p = 0; p < options.final_passes; ++p) {
-    PassResult pass = nodt_pass(dt, domain, options.excellent_min, options.excellent_max);
-    progress.report("optimisation", 0.6 + 0.25 * double(p + 1) / double(options.final_passes),
-                    {{"pass", double(p + 1)}, {"energy", pass.energy}, {"worst_dihedral", pass.min_dihedral},
-                     {"moved", double(pass.moved)}, {"locked", double(pass.locked)}});
-    progress.check_cancelled();
-    if (pass.moved == 0) break;
+  // 3. Final optimisation. A round ends with refinement, so that the
+  // criteria hold at the end (unless a cap stopped it: bad_left says).
+  constexpr int kRounds = 5;
+  for (int round = 0; round < kRounds; ++round) {
+    const std::size_t inserted = refine_until_done();
+    if ((round > 0 && inserted == 0) || round + 1 == kRounds || result.hit_vertex_cap || batch + 1 >= options.max_batches) break;
+    auto optimise_start = std::chrono::steady_clock::now();
+    for (int p = 0; p < options.final_passes; ++p) {
+      PassResult pass = nodt_pass(dt, domain, options.excellent_min, options.excellent_max);
+      progress.report("optimisation", 0.6 + 0.25 * double(p + 1) / double(options.final_passes),
+                      {{"round", double(round + 1)}, {"pass", double(p + 1)}, {"energy", pass.energy},
+                       {"worst_dihedral", pass.min_dihedral}, {"moved", double(pass.moved)}, {"locked", double(pass.locked)}});
+      progress.check_cancelled();
+      if (pass.moved == 0) break;
+    }
+    result.seconds.optimisation += seconds_since(optimise_start);
   }
-  result.seconds.optimisation += seconds_since(optimise_start);
 
   // 4. Sliver perturbation.
   restricted = restrict_to_domain(dt, domain);

@@ -93,9 +93,10 @@ void sort_by_serials(std::vector<CellHandle>& cells);
 
 // Computes a cell's circumcentre and inside flag unless known.
 void classify(CellHandle cell, const Domain& domain);
-// Moves v (unless it would collide with another vertex) and forgets what its
-// incident cells knew: a move can keep a cell and change its shape.
-bool move_vertex(Delaunay& dt, VertexHandle v, const Point3& p);
+// Moves v (unless it would collide with another vertex); the cells it
+// reshaped or created (`changed`) forget what they knew. A move that breaks
+// the Delaunay property also makes cells away from v.
+bool move_vertex(Delaunay& dt, VertexHandle v, const Point3& p, std::vector<CellHandle>* changed = nullptr);
 
 // The six dihedral angles' minimum and maximum, in degrees (mesh/statistics.h's).
 std::array<double, 2> dihedral_range(CellHandle cell);
