@@ -9,7 +9,7 @@
 // edge_size is a length already. The mean edge column shows the density each
 // tool reached.
 //
-// usage: bench_tetmesh [--models a.off,b.off] [--tools ours,cgal,tetgen]
+// usage: bench_tetmesh [--models a.off,b.off] [--tools ours,cgal,tetgen] [--topology on|off]
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
 #include <CGAL/Mesh_complex_3_in_triangulation_3.h>
 #include <CGAL/Mesh_criteria_3.h>
@@ -45,6 +45,7 @@ using C3t3 = CGAL::Mesh_complex_3_in_triangulation_3<Tr, Domain::Corner_index, D
 using Criteria = CGAL::Mesh_criteria_3<Tr>;
 
 constexpr double kSizeFraction = 1.0 / 15, kApproximationFraction = 1.0 / 500;
+bool g_topology = true;  // --topology: facets keep their vertices on one patch (both tools)
 
 Row quality(const TetMesh& mesh, const TriangleMesh& input, double seconds) {
   NullProgress progress;
@@ -54,6 +55,7 @@ Row quality(const TetMesh& mesh, const TriangleMesh& input, double seconds) {
           {"below10", double(s.dihedral_below_10)}, {"below15", double(s.dihedral_below_15)},
           {"mean_edge", s.mean_edge_length / bounding_box_diagonal(input.positions)}};
   TriangleMesh boundary = triangulate(boundary_surface(mesh));  // faces of one tetrahedron only
+  row["boundary_vertices"] = double(boundary.positions.size());
   if (!boundary.triangles.empty())
     row["hausdorff"] = surface_distance(boundary, input, progress, 100'000).hausdorff() / bounding_box_diagonal(input.positions);
   return row;
@@ -61,6 +63,7 @@ Row quality(const TetMesh& mesh, const TriangleMesh& input, double seconds) {
 
 Row run_ours(const TriangleMesh& input) {
   tetmesh::TetmeshOptions options;
+  options.criteria.topology = g_topology;
   NullProgress progress;
   double start = now();
   tetmesh::TetmeshResult r = tetmesh::tetmesh(input, options, progress);
@@ -77,7 +80,8 @@ Row run_cgal(const TriangleMesh& input) {
   namespace params = CGAL::parameters;
   Criteria criteria(params::edge_size = size, params::facet_angle = 25, params::facet_size = size / std::sqrt(3.0),
                     params::facet_distance = distance, params::cell_radius_edge_ratio = 2,
-                    params::cell_size = size * std::sqrt(6.0) / 4);
+                    params::cell_size = size * std::sqrt(6.0) / 4,
+                    params::facet_topology = g_topology ? CGAL::FACET_VERTICES_ON_SAME_SURFACE_PATCH : CGAL::FACET_VERTICES_ON_SURFACE);
   C3t3 c3t3 = CGAL::make_mesh_3<C3t3>(domain, criteria, params::odt(), params::perturb(), params::exude());
   const double seconds = seconds_since(start);
   TetMesh mesh;
@@ -156,6 +160,7 @@ int main(int argc, char** argv) {
     auto value = [&] { return i + 1 < argc ? std::string(argv[++i]) : std::string(); };
     if (arg == "--models") models = split(value());
     else if (arg == "--tools") tools = split(value());
+    else if (arg == "--topology") g_topology = value() != "off";
     else {
       std::fprintf(stderr, "unknown argument %s\n", arg.c_str());
       return 2;
@@ -172,29 +177,32 @@ int main(int argc, char** argv) {
       if (tool == "cgal") rows[tool] = in_child([&] { return run_cgal(input); });
       if (tool == "tetgen") rows[tool] = in_child([&] { return run_tetgen(input); });
     }
-    const Row& ours = rows["ours"];
+    const Row ours = rows.count("ours") ? rows.at("ours") : Row{};
     for (const auto& [tool, r] : rows) {
       const std::string name = tool == "ours" ? "varimesh" : tool == "cgal" ? "CGAL Mesh_3" : "TetGen -pq1.414a";
       if (r.count("failed")) {
-        table.push_back({model, name, "failed", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-"});
+        table.push_back({model, name, "failed", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-"});
         continue;
       }
       auto ratio = [&](const char* key) {
         return tool == "ours" || !r.count(key) || !ours.count(key) || !(ours.at(key) > 0) ? std::string("-") : fixed(r.at(key) / ours.at(key), 2);
       };
       auto count = [&](const char* key) { return fixed(r.at(key), 0); };
-      table.push_back({model, name, fixed(r.at("seconds"), 2), ratio("seconds"), fixed(r.at("peak_mib"), 0), count("vertices"), ratio("vertices"),
+      table.push_back({model, name, fixed(r.at("seconds"), 2), ratio("seconds"), fixed(r.at("peak_mib"), 0), count("vertices"), ratio("vertices"), count("boundary_vertices"),
                        count("tets"), fixed(r.at("min_dihedral"), 2), fixed(r.at("max_dihedral"), 2), count("below5"),
                        count("below10"), count("below15"), fixed(r.at("mean_edge") * 1000, 1),
                        r.count("hausdorff") ? fixed(r.at("hausdorff") * 1000, 3) : std::string("-"), ratio("hausdorff")});
     }
   }
-  std::printf("Criteria: size (longest edge) = diagonal / 15, distance = diagonal / 500, radius-edge 2, feature angle 60;\n"
+  std::printf("Criteria: size (longest edge) = diagonal / 15, distance = diagonal / 500, radius-edge 2, feature angle 60,\n"
+              "topology %s (CGAL: facet_topology %s);\n",
+              g_topology ? "on" : "off", g_topology ? "FACET_VERTICES_ON_SAME_SURFACE_PATCH" : "FACET_VERTICES_ON_SURFACE");
+  std::printf(
               "CGAL gets facet_size = size / sqrt 3 and cell_size = size sqrt 6 / 4 (radii of regular elements of edge size).\n"
               "s/ours, v/ours, H/ours: the tool's figure over ours (above 1: ours faster, leaner, closer).\n"
               "MiB: peak of the measuring process (TetGen runs in a grandchild, so its figure is the bench's own).\n"
               "mean edge: over the six edges of every tetrahedron; Hausdorff: boundary to input; both per mille of the diagonal.\n\n");
-  print_table({"model", "tool", "s", "s/ours", "MiB", "vertices", "v/ours", "tets", "min dih", "max dih", "<5", "<10", "<15",
+  print_table({"model", "tool", "s", "s/ours", "MiB", "vertices", "v/ours", "on boundary", "tets", "min dih", "max dih", "<5", "<10", "<15",
                "mean edge ‰", "Hausdorff ‰", "H/ours"},
               table);
   return 0;

@@ -74,24 +74,29 @@ Domain::Domain(const TriangleMesh& surface, const Features& features)
       edge_pseudo_normals_[f][i] = add(face_normals_[f], g >= 0 ? face_normals_[g] : face_normals_[f]);
     }
 
-  // About two million grid nodes over the bounding box, one per 1/200 of
-  // the diagonal at most; filled only where queries land.
+  // About a million grid nodes over the bounding box, one per 1/160 of the
+  // diagonal at most; filled only where queries land.
   Point3 lo = p[0], hi = p[0];
   for (const Point3& q : p)
     for (int k = 0; k < 3; ++k) lo[k] = std::min(lo[k], q[k]), hi[k] = std::max(hi[k], q[k]);
   const Vector3 extent = sub(hi, lo);
   const double diagonal = norm(extent);
   const double box_volume = std::max(extent[0], 1e-3 * diagonal) * std::max(extent[1], 1e-3 * diagonal) * std::max(extent[2], 1e-3 * diagonal);
-  grid_.spacing = std::max(diagonal / 200, std::cbrt(box_volume / 2e6));
+  grid_.spacing = std::max(diagonal / 160, std::cbrt(box_volume / 1e6));
   std::size_t nodes = 1;
   for (int k = 0; k < 3; ++k) {
+    grid_.box_lo[k] = lo[k];
+    grid_.box_hi[k] = hi[k];
     grid_.origin[k] = lo[k] - grid_.spacing;
     grid_.nodes[k] = long(std::ceil(extent[k] / grid_.spacing)) + 3;
     nodes *= std::size_t(grid_.nodes[k]);
   }
   grid_.signed_distance = std::make_unique<std::atomic<float>[]>(nodes);
-  grid_.closest_face = std::make_unique<std::atomic<Index>[]>(nodes);
-  for (std::size_t i = 0; i < nodes; ++i) grid_.signed_distance[i].store(std::numeric_limits<float>::quiet_NaN(), std::memory_order_relaxed);
+  grid_.candidates = std::make_unique<std::atomic<const std::vector<Index>*>[]>(nodes);
+  for (std::size_t i = 0; i < nodes; ++i) {
+    grid_.signed_distance[i].store(std::numeric_limits<float>::quiet_NaN(), std::memory_order_relaxed);
+    grid_.candidates[i].store(nullptr, std::memory_order_relaxed);
+  }
 
   crease_segments_.resize(features.creases.size());
   trees_->crease_segments.resize(features.creases.size());
@@ -117,48 +122,108 @@ Domain::Domain(const TriangleMesh& surface, const Features& features)
   }
 }
 
-Domain::~Domain() = default;
+Domain::~Domain() {
+  for (std::size_t i = 0; i < grid_.size(); ++i) delete grid_.candidates[i].load(std::memory_order_relaxed);
+}
 
 namespace {
 bool finite(const Point3& p) { return std::isfinite(p[0]) && std::isfinite(p[1]) && std::isfinite(p[2]); }
 }  // namespace
 
-bool Domain::inside(const Point3& q) const {
-  if (!finite(q)) return false;
-  std::array<long, 3> node;
-  Point3 at;
+bool Domain::grid_node(const Point3& q, std::size_t& node, Point3& at, double& signed_distance) const {
+  std::array<long, 3> ijk;
   for (int k = 0; k < 3; ++k) {
-    node[k] = std::lround((q[k] - grid_.origin[k]) / grid_.spacing);
-    if (node[k] < 0 || node[k] >= grid_.nodes[k]) return inside_exact(q);
-    at[k] = grid_.origin[k] + double(node[k]) * grid_.spacing;
+    ijk[k] = std::lround((q[k] - grid_.origin[k]) / grid_.spacing);
+    if (ijk[k] < 0 || ijk[k] >= grid_.nodes[k]) return false;
+    at[k] = grid_.origin[k] + double(ijk[k]) * grid_.spacing;
   }
-  const std::size_t i = std::size_t((node[2] * grid_.nodes[1] + node[1]) * grid_.nodes[0] + node[0]);
-  float d = grid_.signed_distance[i].load(std::memory_order_acquire);
+  node = std::size_t((ijk[2] * grid_.nodes[1] + ijk[1]) * grid_.nodes[0] + ijk[0]);
+  float d = grid_.signed_distance[node].load(std::memory_order_acquire);
   if (std::isnan(d)) {
-    double distance = 0;
-    Index face = -1;
-    const bool in = inside_exact(at, -1, &distance, &face);
-    d = float(in ? -distance : distance);
-    grid_.closest_face[i].store(face, std::memory_order_relaxed);
-    grid_.signed_distance[i].store(d, std::memory_order_release);
+    const Closest closest = closest_exact(at);
+    d = float(inside_of(at, closest) ? -closest.distance : closest.distance);
+    grid_.signed_distance[node].store(d, std::memory_order_release);
   }
-  // The ball of radius |d| around the node misses the surface (less a margin
-  // for the float): every point in it is on the node's side.
-  const double reach = 0.999 * std::abs(double(d));
-  if (const Vector3 offset = sub(q, at); dot(offset, offset) < reach * reach) return d < 0;
-  return inside_exact(q, grid_.closest_face[i].load(std::memory_order_relaxed));
+  signed_distance = double(d);
+  return true;
 }
 
-bool Domain::inside_exact(const Point3& q, Index hint_face, double* distance, Index* closest_face) const {
+const std::vector<Index>& Domain::candidates(std::size_t node, const Point3& at, double distance) const {
+  if (const std::vector<Index>* list = grid_.candidates[node].load(std::memory_order_acquire)) return *list;
+  // A point within half a cell diagonal of the node has its closest face
+  // within distance + a cell diagonal of the node (float rounding aside).
+  const double reach = 1.001 * (distance + std::sqrt(3.0) * grid_.spacing);
+  const Kernel::Iso_cuboid_3 box(at[0] - reach, at[1] - reach, at[2] - reach, at[0] + reach, at[1] + reach, at[2] + reach);
+  std::vector<TriangleTree::Primitive_id> ids;
+  trees_->triangle_tree.all_intersected_primitives(box, std::back_inserter(ids));
+  auto list = std::make_unique<std::vector<Index>>();
+  for (auto id : ids) list->push_back(Index(id - trees_->triangles.cbegin()));
+  std::sort(list->begin(), list->end());  // the same order whichever thread builds it
+  const std::vector<Index>* expected = nullptr;
+  if (grid_.candidates[node].compare_exchange_strong(expected, list.get(), std::memory_order_acq_rel)) return *list.release();
+  return *expected;  // another thread was first
+}
+
+bool Domain::inside(const Point3& q, double* clearance) const {
+  if (clearance) *clearance = 0;
   if (!finite(q)) return false;
+  std::size_t node;
+  Point3 at;
+  double d;
+  Closest closest;
+  if (!grid_node(q, node, at, d)) {
+    // The grid covers the surface's bounding box with a margin: a point
+    // beyond it is outside, by at least its distance to the box.
+    if (clearance) {
+      double squared = 0;
+      for (int k = 0; k < 3; ++k) {
+        const double gap = std::max({grid_.box_lo[k] - q[k], q[k] - grid_.box_hi[k], 0.0});
+        squared += gap * gap;
+      }
+      *clearance = std::sqrt(squared);
+    }
+    return false;
+  } else {
+    // The ball of radius |d| around the node misses the surface (less a
+    // margin for the float): every point in it is on the node's side.
+    const double reach = 0.999 * std::abs(d);
+    if (const Vector3 offset = sub(q, at); dot(offset, offset) < reach * reach) {
+      if (clearance) *clearance = reach - norm(offset);
+      return d < 0;
+    }
+    closest = closest_among(q, candidates(node, at, std::abs(d)));
+  }
+  if (clearance) *clearance = closest.distance;
+  return inside_of(q, closest);
+}
+
+Domain::Closest Domain::closest_exact(const Point3& q) const {
+  auto [point, id] = trees_->triangle_tree.closest_point_and_primitive(to_cgal(q));
+  const Point3 c = from_cgal(point);
+  return {c, Index(id - trees_->triangles.cbegin()), norm(sub(q, c))};
+}
+
+Domain::Closest Domain::closest_among(const Point3& q, const std::vector<Index>& faces) const {
   const CgalPoint query = to_cgal(q);
-  auto [closest, id] = hint_face >= 0
-      ? trees_->triangle_tree.closest_point_and_primitive(
-            query, {Kernel().construct_projected_point_3_object()(trees_->triangles[std::size_t(hint_face)], query),
-                    trees_->triangles.cbegin() + hint_face})
-      : trees_->triangle_tree.closest_point_and_primitive(query);
-  const std::size_t f = std::size_t(id - trees_->triangles.cbegin());
-  const Point3 c = from_cgal(closest);
+  const auto project = Kernel().construct_projected_point_3_object();
+  Closest best;
+  double best_squared = std::numeric_limits<double>::infinity();
+  for (Index f : faces) {
+    const CgalPoint c = project(trees_->triangles[std::size_t(f)], query);
+    const double squared = CGAL::squared_distance(c, query);
+    if (squared < best_squared) {
+      best_squared = squared;
+      best.point = from_cgal(c);
+      best.face = f;
+    }
+  }
+  best.distance = std::sqrt(best_squared);
+  return best;
+}
+
+bool Domain::inside_of(const Point3& q, const Closest& closest) const {
+  const std::size_t f = std::size_t(closest.face);
+  const Point3& c = closest.point;
   const auto& t = surface_.triangles[f];
   const auto& p = surface_.positions;
   // Where the closest point lies on the face: near a corner, an edge, or inside.
@@ -178,8 +243,6 @@ bool Domain::inside_exact(const Point3& q, Index hint_face, double* distance, In
   else if (zeros == 1)
     for (int k = 0; k < 3; ++k)
       if (bary[k] < kTolerance) normal = edge_pseudo_normals_[f][(k + 1) % 3];  // the edge opposite corner k
-  if (distance) *distance = norm(sub(q, c));
-  if (closest_face) *closest_face = Index(f);
   return dot(sub(q, c), normal) < 0;
 }
 
@@ -199,8 +262,11 @@ std::vector<SurfaceHit> Domain::intersections(const Point3& a, const Point3& b) 
 
 SurfaceHit Domain::closest_on_surface(const Point3& p) const {
   if (!finite(p)) return {surface_.positions[surface_.triangles[0][0]], 0};
-  auto [point, id] = trees_->triangle_tree.closest_point_and_primitive(to_cgal(p));
-  return {from_cgal(point), Index(id - trees_->triangles.cbegin())};
+  std::size_t node;
+  Point3 at;
+  double d;
+  const Closest closest = grid_node(p, node, at, d) ? closest_among(p, candidates(node, at, std::abs(d))) : closest_exact(p);
+  return {closest.point, closest.face};
 }
 
 Point3 Domain::closest_on_crease(const Point3& p, Index crease) const {

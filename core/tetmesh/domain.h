@@ -4,6 +4,7 @@
 // the creases, all by AABB trees over the input triangles and crease segments.
 // CGAL stays behind this header.
 #include <atomic>
+#include <limits>
 #include <memory>
 #include <optional>
 #include <vector>
@@ -30,7 +31,8 @@ class Domain {
   // for circumcentres, and needs the surface consistently oriented.
   // Most queries are answered by a lazily filled grid of signed distances:
   // a point within a node's distance of that node is on the node's side.
-  bool inside(const Point3& p) const;
+  // `clearance`, when given, receives a distance p can move without changing side.
+  bool inside(const Point3& p, double* clearance = nullptr) const;
   // Every point where the segment [a, b] meets the surface.
   std::vector<SurfaceHit> intersections(const Point3& a, const Point3& b) const;
   SurfaceHit closest_on_surface(const Point3& p) const;
@@ -54,15 +56,33 @@ class Domain {
   std::vector<std::vector<std::array<Index, 2>>> crease_segments_;
   std::vector<Vector3> face_normals_, vertex_pseudo_normals_;
   std::vector<std::array<Vector3, 3>> edge_pseudo_normals_;  // per face, edge i = (corner i, corner i+1)
-  // `hint_face`, when known, is a face near p: it starts the closest-point search.
-  bool inside_exact(const Point3& p, Index hint_face = -1, double* distance = nullptr, Index* closest_face = nullptr) const;
+  struct Closest {
+    Point3 point;
+    Index face = -1;
+    double distance = std::numeric_limits<double>::infinity();
+  };
+  // The closest point by the AABB tree, or among a grid node's candidates.
+  Closest closest_exact(const Point3& p) const;
+  Closest closest_among(const Point3& p, const std::vector<Index>& faces) const;
+  // The side of p against the pseudo-normal at its closest point.
+  bool inside_of(const Point3& p, const Closest& closest) const;
+  // A grid of signed distances, filled where queries land. A point within a
+  // node's distance of it is on the node's side; the closest face of a point
+  // near a node is among the node's candidates (faces meeting a box around
+  // the node that holds every face closer than the node's distance plus a
+  // cell diagonal), a few faces to test instead of a tree to walk.
   struct InsideGrid {
+    Point3 box_lo{0, 0, 0}, box_hi{0, 0, 0};  // the surface's bounding box
     Point3 origin{0, 0, 0};
     double spacing = 0;
     std::array<long, 3> nodes{0, 0, 0};
     std::unique_ptr<std::atomic<float>[]> signed_distance;  // NaN until computed; negative inside
-    std::unique_ptr<std::atomic<Index>[]> closest_face;     // of each computed node
+    std::unique_ptr<std::atomic<const std::vector<Index>*>[]> candidates;  // null until needed
+    std::size_t size() const { return std::size_t(nodes[0] * nodes[1] * nodes[2]); }
   };
+  // The node nearest p and its signed distance; false when p is off the grid.
+  bool grid_node(const Point3& p, std::size_t& node, Point3& at, double& signed_distance) const;
+  const std::vector<Index>& candidates(std::size_t node, const Point3& at, double distance) const;
   InsideGrid grid_;
   struct Trees;
   std::unique_ptr<Trees> trees_;

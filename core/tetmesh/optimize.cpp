@@ -131,7 +131,7 @@ QualitySummary restricted_quality(const Delaunay& dt, double sliver_degrees) {
   return q;
 }
 
-PassResult nodt_pass(Delaunay& dt, const Domain& domain, double excellent_min, double excellent_max) {
+PassResult nodt_pass(Delaunay& dt, const Domain& domain, double excellent_min, double excellent_max, bool measure) {
   PassResult result;
   std::vector<VertexHandle> vertices;
   for (VertexHandle v : dt.finite_vertex_handles())
@@ -181,9 +181,14 @@ PassResult nodt_pass(Delaunay& dt, const Domain& domain, double excellent_min, d
     dt.finite_adjacent_vertices(v, std::back_inserter(neighbours));
     for (VertexHandle w : neighbours) w->info().locked = false;
   }
+  if (!measure) return result;
+  std::vector<CellHandle> inside;
   for (CellHandle c : dt.finite_cell_handles()) {
     classify(c, domain);
-    if (!c->info().inside) continue;
+    if (c->info().inside) inside.push_back(c);
+  }
+  sort_by_serials(inside);  // the same sum in every run
+  for (CellHandle c : inside) {
     // ∫_T (f_PWL − |x|²) = |T| / 20 Σ_{i<j} |x_i − x_j|²
     double spokes = 0;
     for (int i = 0; i < 4; ++i)

@@ -100,7 +100,12 @@ RestrictedDelaunay restrict_to_domain(Delaunay& dt, const Domain& domain) {
     for (std::size_t i = range.begin(); i != range.end(); ++i) {
       const auto& [cell, index] = candidates[i];
       CellHandle other = cell->neighbor(index);
-      std::vector<SurfaceHit> hits = domain.intersections(to_point(cell->info().circumcenter), to_point(other->info().circumcenter));
+      // Which of the two cells CGAL lists the facet from depends on memory
+      // layout; the segment's direction (and so the rounding of its
+      // intersections) must not.
+      const bool forward = serial_key(cell) < serial_key(other);
+      std::vector<SurfaceHit> hits = domain.intersections(to_point((forward ? cell : other)->info().circumcenter),
+                                                          to_point((forward ? other : cell)->info().circumcenter));
       if (hits.empty()) continue;
       std::array<Point3, 3> corners;
       for (int k = 0, j = 0; k < 4; ++k)
@@ -149,11 +154,21 @@ void classify(CellHandle c, const Domain& domain) {
   if (!std::isfinite(x.x()) || !std::isfinite(x.y()) || !std::isfinite(x.z()))  // a numerically flat cell
     c->info().circumcenter = CGAL::centroid(c->vertex(0)->point(), c->vertex(1)->point(), c->vertex(2)->point(),
                                             c->vertex(3)->point());
-  c->info().inside = domain.inside(to_point(c->info().circumcenter));
-  c->info().known = true;
+  CellInfo& info = c->info();
+  const double margin = 0.999 * info.clearance;  // for rounding
+  if (!(margin > 0 && CGAL::squared_distance(info.circumcenter, info.tested_at) < margin * margin)) {
+    info.inside = domain.inside(to_point(info.circumcenter), &info.clearance);
+    info.tested_at = info.circumcenter;
+  }
+  const auto [min, max] = varimesh::dihedral_range(to_point(c->vertex(0)->point()), to_point(c->vertex(1)->point()),
+                                                   to_point(c->vertex(2)->point()), to_point(c->vertex(3)->point()));
+  info.min_dihedral = float(min);
+  info.max_dihedral = float(max);
+  info.known = true;
 }
 
 std::array<double, 2> dihedral_range(CellHandle cell) {
+  if (cell->info().known) return {double(cell->info().min_dihedral), double(cell->info().max_dihedral)};
   return varimesh::dihedral_range(to_point(cell->vertex(0)->point()), to_point(cell->vertex(1)->point()),
                         to_point(cell->vertex(2)->point()), to_point(cell->vertex(3)->point()));
 }

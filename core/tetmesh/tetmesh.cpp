@@ -20,7 +20,7 @@ namespace {
 constexpr double kDefaultSizeFraction = 1.0 / 15;            // of the bounding-box diagonal
 constexpr double kDefaultApproximationFraction = 1.0 / 500;  // of the bounding-box diagonal
 constexpr double kVerticesPerVolume = 8.5;
-constexpr double kOptimiseAfterFraction = 0.03;  // of the vertices, inserted since the last NODT passes                   // about, per size³, for a uniform mesh of edge `size`
+constexpr double kOptimiseAfterFraction = 0.1;  // of the vertices, inserted since the last NODT passes
 
 double seconds_since(std::chrono::steady_clock::time_point start) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
@@ -183,7 +183,7 @@ TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options
       inserted_since_optimisation += b.inserted;
       if (double(inserted_since_optimisation) >= kOptimiseAfterFraction * double(dt.number_of_vertices())) {
         auto optimise_start = std::chrono::steady_clock::now();
-        for (int p = 0; p < options.passes_per_batch; ++p) nodt_pass(dt, domain, options.excellent_min, options.excellent_max);
+        for (int p = 0; p < options.passes_per_batch; ++p) nodt_pass(dt, domain, options.excellent_min, options.excellent_max, false);
         result.seconds.optimisation += seconds_since(optimise_start);
         inserted_since_optimisation = 0;
       }
@@ -205,7 +205,7 @@ TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options
     if ((round > 0 && inserted == 0) || round + 1 == kRounds || result.hit_vertex_cap || batch + 1 >= options.max_batches) break;
     auto optimise_start = std::chrono::steady_clock::now();
     for (int p = 0; p < options.final_passes; ++p) {
-      PassResult pass = nodt_pass(dt, domain, options.excellent_min, options.excellent_max);
+      PassResult pass = nodt_pass(dt, domain, options.excellent_min, options.excellent_max, true);
       progress.report("optimisation", 0.6 + 0.25 * double(p + 1) / double(options.final_passes),
                       {{"round", double(round + 1)}, {"pass", double(p + 1)}, {"energy", pass.energy},
                        {"worst_dihedral", pass.min_dihedral}, {"moved", double(pass.moved)}, {"locked", double(pass.locked)}});

@@ -34,9 +34,14 @@ struct VertexInfo {
 };
 
 struct CellInfo {
-  bool known = false;   // inside and circumcenter computed (cells made by a move are not)
+  bool known = false;   // circumcentre, inside flag and angles computed (a move forgets them)
   bool inside = false;  // circumcentre inside the domain: a restricted tetrahedron
   CgalPoint circumcenter;
+  float min_dihedral = 0, max_dihedral = 0;  // degrees
+  // Where the inside flag was last decided, and how far from there it holds:
+  // a circumcentre that moves less than that keeps the flag without a query.
+  CgalPoint tested_at;
+  double clearance = -1;
 };
 
 using VertexBase = CGAL::Triangulation_vertex_base_with_info_3<VertexInfo, Kernel>;
@@ -98,7 +103,8 @@ void classify(CellHandle cell, const Domain& domain);
 // the Delaunay property also makes cells away from v.
 bool move_vertex(Delaunay& dt, VertexHandle v, const Point3& p, std::vector<CellHandle>* changed = nullptr);
 
-// The six dihedral angles' minimum and maximum, in degrees (mesh/statistics.h's).
+// The six dihedral angles' minimum and maximum, in degrees (mesh/statistics.h's);
+// kept by classify().
 std::array<double, 2> dihedral_range(CellHandle cell);
 
 // The criteria with defaults resolved, in input units.
@@ -127,10 +133,10 @@ BatchResult refine_batch(Delaunay& dt, const Domain& domain, const RestrictedDel
 // vertices, boundary vertices projected back onto their patch or crease.
 struct PassResult {
   std::size_t moved = 0, locked = 0;
-  double energy = 0;         // ODT energy of the restricted tetrahedra after the pass
-  double min_dihedral = 180; // over the restricted tetrahedra after the pass
+  double energy = 0;         // ODT energy of the restricted tetrahedra after the pass (when measured)
+  double min_dihedral = 180; // over the restricted tetrahedra after the pass (when measured)
 };
-PassResult nodt_pass(Delaunay& dt, const Domain& domain, double excellent_min, double excellent_max);
+PassResult nodt_pass(Delaunay& dt, const Domain& domain, double excellent_min, double excellent_max, bool measure);
 
 // Section 2.5.2.9 (optimize.cpp): random perturbation of the vertices of
 // slivers, each move kept only when it removes incident slivers (or raises
