@@ -93,21 +93,43 @@ TEST(Tetmesh, GivenSharpEdgesReplaceTheAngleAndFormACyclicCrease) {
   EXPECT_EQ(cusp.vertex_kind[options.tip_vertices[0]], vt::VertexKind::cusp);
 }
 
-TEST(Tetmesh, SphereMeshHasClosedBoundaryAndNoAngleBelowTheSliverBound) {
+TEST(Tetmesh, SphereMeshHasNoAngleBelow15AndTheSpheresVolume) {
   vt::TetmeshOptions options;
   options.criteria.size = 0.3;
+  options.criteria.approximation = 0.003;
   NullProgress progress;
-  vt::TetmeshResult r = vt::tetmesh(sphere(), options, progress);
+  // Fine enough that the polyhedron's own volume is within 0.3% of the sphere's.
+  vt::TetmeshResult r = vt::tetmesh(triangulate(fixtures::uv_sphere(40, 80)), options, progress);
   TetStatistics s = statistics_of(r.mesh);
-  EXPECT_GT(s.tetrahedra, 200u);
+  EXPECT_GT(s.tetrahedra, 500u);
   EXPECT_EQ(s.inverted_tetrahedra, 0u);
-  EXPECT_GE(s.min_dihedral, 10.0);  // the perturbation targets 15; measured 15.0 on the shared sphere
-  EXPECT_LE(s.max_dihedral, 170.0);
+  EXPECT_GE(s.min_dihedral, 15.0);
+  EXPECT_LE(s.max_dihedral, 165.0);
+  EXPECT_EQ(s.dihedral_below_15, 0u);
   expect_closed_oriented_boundary(r.mesh);
-  // The polyhedral sphere's volume, within the approximation the criteria allow.
-  EXPECT_NEAR(s.volume, 4.0 / 3.0 * M_PI * 0.97, 0.15);
+  EXPECT_NEAR(s.volume, 4.0 / 3.0 * M_PI, 0.01 * 4.0 / 3.0 * M_PI);
+  EXPECT_LE(s.max_edge_length, 0.3 * (1 + 1e-9));
+  EXPECT_EQ(r.bad_left, 0u);
   EXPECT_EQ(r.mesh.facet_tags.size(), r.mesh.boundary_facets.size());
   for (Index tag : r.mesh.facet_tags) EXPECT_EQ(tag, 0);
+}
+
+TEST(Tetmesh, SameSeedGivesTheSameMeshInOneProcess) {
+  vt::TetmeshOptions options;
+  options.criteria.size = 0.5;
+  options.criteria.approximation = 0.02;
+  options.seed = 42;
+  NullProgress progress;
+  const TriangleMesh input = sphere();
+  vt::TetmeshResult a = vt::tetmesh(input, options, progress);
+  std::vector<std::vector<char>> noise;  // a different heap: CGAL's cell order follows addresses
+  for (int i = 1; i < 200; ++i) noise.emplace_back(std::size_t(i * 97 % 1013));
+  vt::TetmeshResult b = vt::tetmesh(input, options, progress);
+  ASSERT_GT(a.mesh.tets.size(), 50u);
+  EXPECT_GT(a.perturbed_vertices + a.batches, 0u);
+  EXPECT_EQ(a.mesh.positions, b.mesh.positions);
+  EXPECT_EQ(a.mesh.tets, b.mesh.tets);
+  EXPECT_EQ(a.mesh.boundary_facets, b.mesh.boundary_facets);
 }
 
 TEST(Tetmesh, CubeMeshKeepsItsCornersAndTagsItsPatchesAndCreases) {
@@ -130,6 +152,21 @@ TEST(Tetmesh, CubeMeshKeepsItsCornersAndTagsItsPatchesAndCreases) {
   std::set<Index> patches(r.mesh.facet_tags.begin(), r.mesh.facet_tags.end()), creases(r.mesh.edge_tags.begin(), r.mesh.edge_tags.end());
   EXPECT_EQ(patches.size(), 6u);
   EXPECT_EQ(creases.size(), 12u);
+  // Each crease is covered exactly by its edges: both ends on the cube edge
+  // (two coordinates at 0 or 1), lengths adding up to 1.
+  std::map<Index, double> crease_length;
+  auto on_cube_edge = [](const Point3& p) {
+    int on_face = 0;
+    for (double x : p) on_face += x == 0.0 || x == 1.0;
+    return on_face >= 2;
+  };
+  for (std::size_t e = 0; e < r.mesh.feature_edges.size(); ++e) {
+    const Point3& a = r.mesh.positions[r.mesh.feature_edges[e][0]];
+    const Point3& b = r.mesh.positions[r.mesh.feature_edges[e][1]];
+    EXPECT_TRUE(on_cube_edge(a) && on_cube_edge(b)) << "feature edge " << e;
+    crease_length[r.mesh.edge_tags[e]] += std::sqrt((a[0] - b[0]) * (a[0] - b[0]) + (a[1] - b[1]) * (a[1] - b[1]) + (a[2] - b[2]) * (a[2] - b[2]));
+  }
+  for (const auto& [crease, length] : crease_length) EXPECT_NEAR(length, 1.0, 1e-9) << "crease " << crease;
 }
 
 TEST(Tetmesh, BadSurfacesAndParametersAreRefusedWithPreciseErrors) {
