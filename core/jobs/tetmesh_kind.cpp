@@ -6,6 +6,7 @@
 #include "mesh/convert.h"
 #include "mesh/distance.h"
 #include "mesh/statistics.h"
+#include "mesh/validate.h"
 #include "mesh/vector_math.h"
 #include "tetmesh/tetmesh.h"
 
@@ -30,6 +31,13 @@ vt::TetmeshOptions options_from(const json& params) {
   o.criteria.facet_radius_edge = params.value("facet_radius_edge", o.criteria.facet_radius_edge);
   o.criteria.cell_radius_edge = params.value("cell_radius_edge", o.criteria.cell_radius_edge);
   o.criteria.topology = params.value("topology", o.criteria.topology);
+  o.criteria.manifold = params.value("manifold", o.criteria.manifold);
+  if (params.contains("sizing")) {
+    const json& sizing = params["sizing"];
+    o.criteria.sizing.feature_size = sizing.value("feature_size", 0.0);
+    o.criteria.sizing.growth = sizing.value("growth", 0.0);
+    if (sizing.contains("vertex_sizes")) o.criteria.sizing.vertex_sizes = sizing["vertex_sizes"].get<std::vector<double>>();
+  }
   o.features.sharp_angle_degrees = params.value("feature_angle", o.features.sharp_angle_degrees);
   if (params.contains("sharp_edges"))
     for (const auto& e : params["sharp_edges"]) o.features.sharp_edges.push_back({e[0].get<Index>(), e[1].get<Index>()});
@@ -91,6 +99,11 @@ JobKind tetmesh_kind() {
     if (!(diagonal > 0)) diagonal = 1;
     s["boundary_distance"] = {{"hausdorff", d.hausdorff() / diagonal}, {"mean", d.mean() / diagonal},
                               {"relative_to", "input bounding-box diagonal"}};
+    s["crease_deviation"] = {{"max", r.crease_deviation / diagonal}, {"relative_to", "input bounding-box diagonal"}};
+    const ValidationReport report = validate(boundary, 1);
+    s["boundary"] = {{"manifold", report.non_manifold_edges == 0 && report.non_manifold_vertices == 0},
+                     {"non_manifold_edges", report.non_manifold_edges},
+                     {"non_manifold_vertices", report.non_manifold_vertices}};
     Geometry volume;
     volume.volume = std::move(r.mesh);
     volume.surface = std::move(boundary);

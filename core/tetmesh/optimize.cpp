@@ -131,7 +131,8 @@ QualitySummary restricted_quality(const Delaunay& dt, double sliver_degrees) {
   return q;
 }
 
-PassResult nodt_pass(Delaunay& dt, const Domain& domain, double excellent_min, double excellent_max, bool measure) {
+PassResult nodt_pass(Delaunay& dt, const Domain& domain, double excellent_min, double excellent_max, bool measure,
+                     const SizingField* sizing) {
   PassResult result;
   std::vector<VertexHandle> vertices;
   for (VertexHandle v : dt.finite_vertex_handles())
@@ -142,9 +143,21 @@ PassResult nodt_pass(Delaunay& dt, const Domain& domain, double excellent_min, d
     double total = 0;
     Vector3 weighted{0, 0, 0};
     bool all_excellent = true;
+    // With a varying size, each tetrahedron weighs its volume times the
+    // density 1 / size³ at its centroid: unweighted, ODT spreads the sizes
+    // back to uniform.
+    double density_at_vertex = 1;
+    if (sizing) {
+      const double h = (*sizing)(to_point(v->point()));
+      density_at_vertex = 1 / (h * h * h);
+    }
     for (CellHandle c : cells) {
       if (!c->info().inside) continue;
-      const double vol = volume(c);
+      double vol = volume(c);
+      if (sizing) {
+        const double h = (*sizing)(to_point(CGAL::centroid(c->vertex(0)->point(), c->vertex(1)->point(), c->vertex(2)->point(), c->vertex(3)->point())));
+        vol /= h * h * h;
+      }
       total += vol;
       weighted = add(weighted, scale(to_point(c->info().circumcenter), vol));
       all_excellent = all_excellent && excellent(c, excellent_min, excellent_max);
@@ -164,7 +177,7 @@ PassResult nodt_pass(Delaunay& dt, const Domain& domain, double excellent_min, d
         const double spokes = std::pow(norm(sub(p, to_point(f.q->point()))), 2) + std::pow(norm(sub(p, to_point(f.r->point()))), 2);
         b = add(b, scale(f.inward_area_normal, spokes / 6));
       }
-      target = onto_site(v->info(), sub(target, scale(b, 0.5 / total)), domain);
+      target = onto_site(v->info(), sub(target, scale(b, 0.5 * density_at_vertex / total)), domain);
     } else if (!domain.inside(target)) {
       continue;
     }
@@ -221,6 +234,22 @@ LocalQuality local_quality(const Delaunay& dt, VertexHandle v, const Domain& dom
   return q;
 }
 
+// The longest edge at v over the size at its midpoint.
+double longest_incident_edge_ratio(const Delaunay& dt, VertexHandle v, const ResolvedCriteria& criteria) {
+  std::vector<VertexHandle> neighbours;
+  dt.finite_adjacent_vertices(v, std::back_inserter(neighbours));
+  const Point3 p = to_point(v->point());
+  double ratio = 0;
+  for (VertexHandle w : neighbours) {
+    if (w->info().site == Site::box) continue;
+    const Point3 q = to_point(w->point());
+    const double length = norm(sub(p, q));
+    const bool local = criteria.sizing && length > criteria.sizing->smallest();
+    ratio = std::max(ratio, length / (local ? (*criteria.sizing)(scale(add(p, q), 0.5)) : criteria.size));
+  }
+  return ratio;
+}
+
 // Whether every facet between an inside and an outside cell among `cells`
 // (classified here) has its vertices on the surface: a move that breaks the
 // Delaunay property reshapes cells away from the moved vertex too, and could
@@ -246,8 +275,8 @@ bool boundary_stays_on_surface(const Delaunay& dt, const std::vector<CellHandle>
 
 }  // namespace
 
-PerturbResult perturb_slivers(Delaunay& dt, const Domain& domain, double bound_degrees, std::mt19937_64& rng,
-                              Progress& progress) {
+PerturbResult perturb_slivers(Delaunay& dt, const Domain& domain, const ResolvedCriteria& criteria, double bound_degrees,
+                              std::mt19937_64& rng, Progress& progress) {
   constexpr int kTries = 100, kRounds = 4;
   PerturbResult result;
   std::vector<CellHandle> changed;
@@ -272,6 +301,8 @@ PerturbResult perturb_slivers(Delaunay& dt, const Domain& domain, double bound_d
     for (VertexHandle v : candidates) {
       LocalQuality before = local_quality(dt, v, domain, bound_degrees);
       if (before.slivers == 0) continue;
+      // A move may not make an edge longer than the sizing allows.
+      const double size_ratio_limit = std::max(1.0, longest_incident_edge_ratio(dt, v, criteria));
       const Point3 origin = to_point(v->point());
       const double reach = shortest_incident_edge(dt, v);
       bool improved = false;
@@ -285,7 +316,8 @@ PerturbResult perturb_slivers(Delaunay& dt, const Domain& domain, double bound_d
         LocalQuality after = local_quality(dt, v, domain, bound_degrees);
         const bool better = after.slivers < before.slivers ||
                             (after.slivers == before.slivers && after.min_dihedral > before.min_dihedral);
-        if (better && after.boundary_facets == before.boundary_facets && boundary_stays_on_surface(dt, changed, domain)) {
+        if (better && after.boundary_facets == before.boundary_facets && boundary_stays_on_surface(dt, changed, domain) &&
+            longest_incident_edge_ratio(dt, v, criteria) <= size_ratio_limit) {
           before = after;
           improved = true;
         } else {

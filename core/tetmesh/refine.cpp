@@ -103,8 +103,8 @@ struct CellHash {
 // first mesh that left a handful of points per batch and refinement stalled.)
 class IndependentSet {
  public:
-  IndependentSet(Delaunay& dt, const RestrictedDelaunay& restricted, const Domain& domain, double protection)
-      : dt_(dt), restricted_(restricted), domain_(domain), protection_(protection) {}
+  IndependentSet(Delaunay& dt, const RestrictedDelaunay& restricted, const Domain& domain, const ResolvedCriteria& criteria)
+      : dt_(dt), restricted_(restricted), domain_(domain), criteria_(criteria) {}
 
   // Replaces a point that encroaches a restricted facet's (edge's) surface
   // Delaunay ball by that facet's (edge's) Steiner point, then tries to claim
@@ -198,8 +198,12 @@ class IndependentSet {
   bool protect_creases(Candidate& candidate) const {
     if (candidate.site != Site::surface && candidate.site != Site::interior) return true;
     Domain::CreaseHit hit = domain_.closest_crease(candidate.point);
-    if (hit.crease < 0 || norm(sub(hit.point, candidate.point)) >= protection_) return true;
-    auto free = [&](const Point3& p) { return norm(sub(to_point(dt_.nearest_vertex(to_cgal(p))->point()), p)) >= 0.5 * protection_; };
+    if (hit.crease < 0) return true;
+    const double distance = norm(sub(hit.point, candidate.point));
+    if (distance >= kCreaseProtection * criteria_.size) return true;
+    const double protection = kCreaseProtection * (criteria_.sizing ? (*criteria_.sizing)(hit.point) : criteria_.size);
+    if (distance >= protection) return true;
+    auto free = [&](const Point3& p) { return norm(sub(to_point(dt_.nearest_vertex(to_cgal(p))->point()), p)) >= 0.5 * protection; };
     if (free(hit.point)) {
       candidate = {hit.point, Site::crease, hit.crease, candidate.badness};
       return true;
@@ -212,17 +216,45 @@ class IndependentSet {
   Delaunay& dt_;
   const RestrictedDelaunay& restricted_;
   const Domain& domain_;
-  double protection_;
+  const ResolvedCriteria& criteria_;
   std::vector<CellHandle> conflict_;
   std::unordered_set<CellHandle, CellHash> taken_;
   std::vector<std::pair<Candidate, CellHandle>> chosen_;
 };
 
-double longest_edge_ratio(const std::vector<Point3>& corners, double size) {
-  double longest = 0;
+// Whether edges (pairs of vertex ids) form exactly one closed cycle.
+bool is_one_cycle(const std::vector<std::array<Index, 2>>& edges) {
+  std::map<Index, std::vector<Index>> next;
+  for (const auto& [a, b] : edges) {
+    next[a].push_back(b);
+    next[b].push_back(a);
+  }
+  for (const auto& [v, around] : next)
+    if (around.size() != 2) return false;
+  // Walk from the first vertex; the cycle must visit every vertex.
+  Index start = next.begin()->first, previous = start, current = next.begin()->second[0];
+  std::size_t length = 1;
+  while (current != start) {
+    const auto& around = next[current];
+    const Index step = around[0] != previous ? around[0] : around[1];
+    previous = current;
+    current = step;
+    if (++length > next.size()) return false;
+  }
+  return length == next.size();
+}
+
+// The largest edge length over the size at the edge's midpoint.
+double longest_edge_ratio(const std::vector<Point3>& corners, const ResolvedCriteria& criteria) {
+  double ratio = 0;
   for (std::size_t i = 0; i < corners.size(); ++i)
-    for (std::size_t j = i + 1; j < corners.size(); ++j) longest = std::max(longest, norm(sub(corners[i], corners[j])));
-  return longest / size;
+    for (std::size_t j = i + 1; j < corners.size(); ++j) {
+      const double length = norm(sub(corners[i], corners[j]));
+      // No point's size is below the field's smallest: shorter edges are fine anyway.
+      const bool local = criteria.sizing && length > criteria.sizing->smallest();
+      ratio = std::max(ratio, length / (local ? (*criteria.sizing)(scale(add(corners[i], corners[j]), 0.5)) : criteria.size));
+    }
+  return ratio;
 }
 
 double shortest_edge(const std::vector<Point3>& corners) {
@@ -230,6 +262,64 @@ double shortest_edge(const std::vector<Point3>& corners) {
   for (std::size_t i = 0; i < corners.size(); ++i)
     for (std::size_t j = i + 1; j < corners.size(); ++j) shortest = std::min(shortest, norm(sub(corners[i], corners[j])));
   return shortest;
+}
+
+// Section 2.5.2.5, topological disk condition: the restricted facets around a
+// vertex on a patch (around every boundary vertex, for a manifold boundary)
+// form one disk: their edges opposite the vertex close one cycle. A vertex
+// that fails it gets the Steiner point of its incident facet farthest from
+// the surface, among facets whose surface Delaunay ball is at least
+// `min_radius` wide: a tiny facet's point would land on a vertex, again and
+// again. Returns how many vertices failed.
+std::size_t add_disk_condition_candidates(const RestrictedDelaunay& restricted, bool manifold, double min_radius,
+                                          std::vector<Candidate>& out) {
+  struct Fan {
+    std::vector<std::array<Index, 2>> link;  // by serial
+    const RestrictedFacet* worst = nullptr;
+  };
+  std::map<Index, Fan> fans;  // by vertex serial
+  for (const auto& [key, facet] : restricted.facets)
+    for (int i = 0; i < 3; ++i) {
+      const VertexInfo& info = key[i]->info();
+      if (info.site != Site::surface && !(manifold && (info.site == Site::crease || info.site == Site::feature))) continue;
+      Fan& fan = fans[info.serial];
+      fan.link.push_back({key[(i + 1) % 3]->info().serial, key[(i + 2) % 3]->info().serial});
+      const bool wide = norm(sub(facet.surface_point, to_point(key[0]->point()))) >= min_radius;
+      if (wide && (!fan.worst || facet.error > fan.worst->error)) fan.worst = &facet;
+    }
+  std::size_t failed = 0;
+  for (const auto& [vertex, fan] : fans) {
+    if (is_one_cycle(fan.link)) continue;
+    ++failed;
+    if (fan.worst) out.push_back({fan.worst->surface_point, Site::surface, fan.worst->patch, 2.0});
+  }
+  return failed;
+}
+
+// The 1-disk condition on creases: a crease vertex has exactly two restricted
+// crease edges. One that does not gets the Steiner point of its incident
+// edge farthest from the crease (among those at least `min_radius` long).
+std::size_t add_crease_disk_candidates(const RestrictedDelaunay& restricted, double min_radius, std::vector<Candidate>& out) {
+  struct Star {
+    int edges = 0;
+    const RestrictedEdge* worst = nullptr;
+  };
+  std::map<Index, Star> stars;
+  for (const auto& [key, edge] : restricted.edges)
+    for (const VertexHandle& v : key) {
+      if (v->info().site != Site::crease) continue;
+      Star& star = stars[v->info().serial];
+      ++star.edges;
+      const bool wide = norm(sub(edge.crease_point, to_point(key[0]->point()))) >= min_radius;
+      if (wide && (!star.worst || edge.error > star.worst->error)) star.worst = &edge;
+    }
+  std::size_t failed = 0;
+  for (const auto& [vertex, star] : stars) {
+    if (star.edges == 2) continue;
+    ++failed;
+    if (star.worst) out.push_back({star.worst->crease_point, Site::crease, star.worst->crease, 2.0});
+  }
+  return failed;
 }
 
 }  // namespace
@@ -291,18 +381,21 @@ BatchResult refine_batch(Delaunay& dt, const Domain& domain, const RestrictedDel
                          const ResolvedCriteria& criteria, std::mt19937_64& rng) {
   Membership membership(domain);
   BatchResult result;
-  IndependentSet set(dt, restricted, domain, kCreaseProtection * criteria.size);
+  const double smallest_size = criteria.sizing ? criteria.sizing->smallest() : criteria.size;
+  IndependentSet set(dt, restricted, domain, criteria);
 
   // Crease edges, worst first.
   std::vector<Candidate> edges;
   for (const auto& [key, edge] : restricted.edges) {
     const std::vector<Point3> ends{to_point(key[0]->point()), to_point(key[1]->point())};
-    double badness = std::max(longest_edge_ratio(ends, criteria.size), edge.error / criteria.approximation);
+    double badness = std::max(longest_edge_ratio(ends, criteria), edge.error / criteria.approximation);
     if (criteria.topology && !(membership.on_crease(key[0]->info(), edge.crease) && membership.on_crease(key[1]->info(), edge.crease)))
       badness = std::max(badness, 2.0);
     if (badness > 1) edges.push_back({edge.crease_point, Site::crease, edge.crease, badness});
   }
-  result.bad_edges = edges.size();
+  const std::size_t crease_violations = add_crease_disk_candidates(restricted, 0.5 * kCreaseProtection * smallest_size, edges);
+  result.bad_edges = edges.size() - crease_violations;
+  result.bad_vertices = crease_violations;
   std::sort(edges.begin(), edges.end(), [](const Candidate& a, const Candidate& b) { return a.badness > b.badness; });
   for (const Candidate& c : edges) set.try_claim(c);
 
@@ -310,7 +403,7 @@ BatchResult refine_batch(Delaunay& dt, const Domain& domain, const RestrictedDel
   std::vector<Candidate> facets;
   for (const auto& [key, facet] : restricted.facets) {
     const std::vector<Point3> corners{to_point(key[0]->point()), to_point(key[1]->point()), to_point(key[2]->point())};
-    double badness = std::max(longest_edge_ratio(corners, criteria.size), facet.error / criteria.approximation);
+    double badness = std::max(longest_edge_ratio(corners, criteria), facet.error / criteria.approximation);
     badness = std::max(badness, circumradius(corners[0], corners[1], corners[2]) / shortest_edge(corners) / criteria.facet_radius_edge);
     // Topology: only facets that also stray from the surface. A facet within
     // a tenth of ε of it, across patches that meet at a corner, is as good a
@@ -325,7 +418,9 @@ BatchResult refine_batch(Delaunay& dt, const Domain& domain, const RestrictedDel
       if (v->info().site == Site::interior || v->info().site == Site::box) badness = std::max(badness, 2.0);
     if (badness > 1) facets.push_back({facet.surface_point, Site::surface, facet.patch, badness});
   }
-  result.bad_facets = facets.size();
+  const std::size_t disk_violations = add_disk_condition_candidates(restricted, criteria.manifold, 0.5 * kCreaseProtection * smallest_size, facets);
+  result.bad_vertices += disk_violations;
+  result.bad_facets = facets.size() - disk_violations;
   std::sort(facets.begin(), facets.end(), [](const Candidate& a, const Candidate& b) { return a.badness > b.badness; });
   for (const Candidate& c : facets) set.try_claim(c);
 
@@ -339,7 +434,8 @@ BatchResult refine_batch(Delaunay& dt, const Domain& domain, const RestrictedDel
     std::vector<Point3> corners;
     for (int i = 0; i < 4; ++i) corners.push_back(to_point(c->vertex(i)->point()));
     const double radius = norm(sub(to_point(c->info().circumcenter), corners[0]));
-    const double badness = std::max(longest_edge_ratio(corners, criteria.size), radius / shortest_edge(corners) / criteria.cell_radius_edge);
+    const double badness = std::max(longest_edge_ratio(corners, criteria), radius / shortest_edge(corners) / criteria.cell_radius_edge);
+    result.worst_dihedral = std::min(result.worst_dihedral, dihedral_range(c)[0]);
     if (badness > 1) tets.push_back({to_point(c->info().circumcenter), Site::interior, -1, badness});
   }
   result.bad_tetrahedra = tets.size();

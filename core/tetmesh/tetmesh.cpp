@@ -12,6 +12,7 @@
 #include "mesh/statistics.h"
 #include "mesh/validate.h"
 #include "mesh/vector_math.h"
+#include "tetmesh/sizing.h"
 #include "tetmesh/triangulation.h"
 
 namespace varimesh::tetmesh {
@@ -40,6 +41,7 @@ ResolvedCriteria resolve(const Criteria& c, double diagonal) {
   r.facet_radius_edge = c.facet_radius_edge;
   r.cell_radius_edge = c.cell_radius_edge;
   r.topology = c.topology;
+  r.manifold = c.manifold;
   return r;
 }
 
@@ -91,6 +93,33 @@ TetMesh extract_mesh(Delaunay& dt, const Domain& domain, const RestrictedDelauna
   return out;
 }
 
+// About how many vertices a mesh of this sizing has: kVerticesPerVolume per
+// size³, integrated over a 24³ grid of samples when the size varies.
+double expected_vertices(const TriangleMesh& surface, const Features& features, const ResolvedCriteria& criteria,
+                         const SizingOptions& options) {
+  const double volume = enclosed_volume(surface);
+  if (options.empty()) return kVerticesPerVolume * volume / std::pow(criteria.size, 3);
+  const Domain domain(surface, features);
+  const SizingField sizing(criteria.size, options, domain);
+  Point3 lo = surface.positions[0], hi = lo;
+  for (const auto& p : surface.positions)
+    for (int k = 0; k < 3; ++k) lo[k] = std::min(lo[k], p[k]), hi[k] = std::max(hi[k], p[k]);
+  constexpr int kSamples = 24;
+  double inverse_cubes = 0;
+  std::size_t inside = 0;
+  for (int i = 0; i < kSamples; ++i)
+    for (int j = 0; j < kSamples; ++j)
+      for (int k = 0; k < kSamples; ++k) {
+        const Point3 p{lo[0] + (hi[0] - lo[0]) * (i + 0.5) / kSamples, lo[1] + (hi[1] - lo[1]) * (j + 0.5) / kSamples,
+                       lo[2] + (hi[2] - lo[2]) * (k + 0.5) / kSamples};
+        if (!domain.inside(p)) continue;
+        ++inside;
+        inverse_cubes += 1 / std::pow(sizing(p), 3);
+      }
+  if (inside == 0) return kVerticesPerVolume * volume / std::pow(sizing.smallest(), 3);
+  return kVerticesPerVolume * volume * inverse_cubes / double(inside);
+}
+
 }  // namespace
 
 void check_surface(const TriangleMesh& surface, const TetmeshOptions& options, Progress& progress) {
@@ -113,13 +142,27 @@ void check_surface(const TriangleMesh& surface, const TetmeshOptions& options, P
                                               " pairs of faces): it bounds no well-defined volume", at_field("input"));
   const double diagonal = bounding_box_diagonal(surface.positions);
   const ResolvedCriteria criteria = resolve(options.criteria, diagonal);
-  const double expected = kVerticesPerVolume * enclosed_volume(surface) / std::pow(criteria.size, 3);
+  const SizingOptions& sizing = options.criteria.sizing;
+  if (!(std::isfinite(sizing.feature_size) && sizing.feature_size >= 0))
+    throw InputError("invalid_parameter", "sizing.feature_size must be a finite length, at least 0", at_field("params.sizing.feature_size"));
+  if (!(std::isfinite(sizing.growth) && sizing.growth >= 0))
+    throw InputError("invalid_parameter", "sizing.growth must be finite and at least 0", at_field("params.sizing.growth"));
+  if (!sizing.vertex_sizes.empty() && sizing.vertex_sizes.size() != surface.positions.size())
+    throw InputError("invalid_parameter",
+                     "sizing.vertex_sizes has " + std::to_string(sizing.vertex_sizes.size()) + " values for " +
+                         std::to_string(surface.positions.size()) + " input vertices",
+                     at_field("params.sizing.vertex_sizes"));
+  for (std::size_t v = 0; v < sizing.vertex_sizes.size(); ++v)
+    if (!(std::isfinite(sizing.vertex_sizes[v]) && sizing.vertex_sizes[v] > 0))
+      throw InputError("invalid_parameter", "sizing.vertex_sizes[" + std::to_string(v) + "] must be a positive length",
+                       at_field("params.sizing.vertex_sizes[" + std::to_string(v) + "]"));
+  const Features features = detect_features(surface, adjacency, options.features);  // throws on bad sharp edges or tips
+  const double expected = expected_vertices(surface, features, criteria, sizing);
   if (expected > double(options.max_vertices))
     throw InputError("invalid_parameter",
-                     "size " + std::to_string(criteria.size) + " would need about " + std::to_string(std::llround(expected)) +
+                     "the sizing would need about " + std::to_string(std::llround(expected)) +
                          " vertices, more than the limit of " + std::to_string(options.max_vertices),
-                     at_field("params.size"));
-  detect_features(surface, adjacency, options.features);  // throws on bad sharp edges or tips
+                     at_field(sizing.empty() ? "params.size" : "params.sizing"));
 }
 
 TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options, Progress& progress) {
@@ -132,7 +175,9 @@ TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options
   result.creases = features.creases.size();
   result.patches = features.patch_count;
   const Domain domain(surface, features);
-  const ResolvedCriteria criteria = resolve(options.criteria, bounding_box_diagonal(surface.positions));
+  ResolvedCriteria criteria = resolve(options.criteria, bounding_box_diagonal(surface.positions));
+  const SizingField sizing(criteria.size, options.criteria.sizing, domain);
+  if (!options.criteria.sizing.empty()) criteria.sizing = &sizing;
   result.size = criteria.size;
   result.approximation = criteria.approximation;
   std::mt19937_64 rng(options.seed);
@@ -146,6 +191,7 @@ TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options
   const std::size_t initial_vertices = dt.number_of_vertices();
   ResolvedCriteria loose = criteria;
   loose.size *= 2;
+  loose.sizing = nullptr;  // the constant bound is enough to seed
   loose.approximation *= 2;
   loose.facet_radius_edge = loose.cell_radius_edge = std::numeric_limits<double>::infinity();  // shape comes later
   for (int batch = 0; batch < options.max_batches; ++batch) {
@@ -183,7 +229,7 @@ TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options
       inserted_since_optimisation += b.inserted;
       if (double(inserted_since_optimisation) >= kOptimiseAfterFraction * double(dt.number_of_vertices())) {
         auto optimise_start = std::chrono::steady_clock::now();
-        for (int p = 0; p < options.passes_per_batch; ++p) nodt_pass(dt, domain, options.excellent_min, options.excellent_max, false);
+        for (int p = 0; p < options.passes_per_batch; ++p) nodt_pass(dt, domain, options.excellent_min, options.excellent_max, false, criteria.sizing);
         result.seconds.optimisation += seconds_since(optimise_start);
         inserted_since_optimisation = 0;
       }
@@ -191,7 +237,8 @@ TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options
       progress.report("refinement", std::min(0.6, 0.6 * (1 - 1 / (1 + 0.05 * double(batch)))),
                       {{"batch", double(batch + 1)}, {"vertices", double(dt.number_of_vertices())},
                        {"bad_crease_edges", double(b.bad_edges)}, {"bad_facets", double(b.bad_facets)},
-                       {"bad_tetrahedra", double(b.bad_tetrahedra)}});
+                       {"bad_tetrahedra", double(b.bad_tetrahedra)}, {"bad_disk_vertices", double(b.bad_vertices)},
+                       {"worst_dihedral", b.worst_dihedral}});
       progress.check_cancelled();
     }
     return inserted_total;
@@ -205,7 +252,7 @@ TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options
     if ((round > 0 && inserted == 0) || round + 1 == kRounds || result.hit_vertex_cap || batch + 1 >= options.max_batches) break;
     auto optimise_start = std::chrono::steady_clock::now();
     for (int p = 0; p < options.final_passes; ++p) {
-      PassResult pass = nodt_pass(dt, domain, options.excellent_min, options.excellent_max, true);
+      PassResult pass = nodt_pass(dt, domain, options.excellent_min, options.excellent_max, true, criteria.sizing);
       progress.report("optimisation", 0.6 + 0.25 * double(p + 1) / double(options.final_passes),
                       {{"round", double(round + 1)}, {"pass", double(p + 1)}, {"energy", pass.energy},
                        {"worst_dihedral", pass.min_dihedral}, {"moved", double(pass.moved)}, {"locked", double(pass.locked)}});
@@ -220,7 +267,7 @@ TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options
   if (options.perturb) {
     auto perturb_start = std::chrono::steady_clock::now();
     ProgressRange perturb_progress(progress, 0.85, 0.95);
-    PerturbResult p = perturb_slivers(dt, domain, options.sliver_degrees, rng, perturb_progress);
+    PerturbResult p = perturb_slivers(dt, domain, criteria, options.sliver_degrees, rng, perturb_progress);
     result.slivers_before_perturbation = p.slivers_before;
     result.perturbed_vertices = p.vertices_moved;
     result.seconds.perturbation = seconds_since(perturb_start);
@@ -231,6 +278,15 @@ TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options
 
   result.steiner_points = dt.number_of_vertices() - initial_vertices;
   result.mesh = extract_mesh(dt, domain, restricted);
+  // Crease deviation: how far the output's crease edges stray from their creases.
+  for (std::size_t e = 0; e < result.mesh.feature_edges.size(); ++e) {
+    const Point3& a = result.mesh.positions[result.mesh.feature_edges[e][0]];
+    const Point3& b = result.mesh.positions[result.mesh.feature_edges[e][1]];
+    for (double t : {0.0, 0.25, 0.5, 0.75, 1.0}) {
+      const Point3 p = add(scale(a, 1 - t), scale(b, t));
+      result.crease_deviation = std::max(result.crease_deviation, norm(sub(p, domain.closest_on_crease(p, result.mesh.edge_tags[e]))));
+    }
+  }
   progress.report("output", 1.0, {{"vertices", double(result.mesh.positions.size())}, {"tetrahedra", double(result.mesh.tets.size())}});
   return result;
 }

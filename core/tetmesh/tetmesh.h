@@ -16,16 +16,19 @@
 #include "common/progress.h"
 #include "mesh/types.h"
 #include "tetmesh/features.h"
+#include "tetmesh/sizing.h"
 
 namespace varimesh::tetmesh {
 
 // Section 2.5.2.2. Lengths in input units; 0 picks the default stated.
 struct Criteria {
   double size = 0;              // longest edge allowed; default: diagonal / 15
+  SizingOptions sizing;         // smaller sizes near features or per input vertex
   double approximation = 0;     // surface and crease distance ε; default: diagonal / 500
   double facet_radius_edge = 2; // σ_f: facet circumradius over shortest edge
   double cell_radius_edge = 2;  // σ_t: tetrahedron circumradius over shortest edge
   bool topology = true;         // restricted facets (edges) have their vertices on one patch (crease)
+  bool manifold = true;         // the boundary is a 2-manifold: the disk condition at crease and corner vertices too
 };
 
 struct TetmeshOptions {
@@ -52,6 +55,7 @@ struct TetmeshResult {
   bool hit_vertex_cap = false;
   std::size_t perturbed_vertices = 0, slivers_before_perturbation = 0;
   double size = 0, approximation = 0;  // the criteria used
+  double crease_deviation = 0;         // farthest point of an output crease edge from its input crease
   std::size_t feature_vertices = 0, creases = 0, patches = 0;
   PhaseTimes seconds;
 };

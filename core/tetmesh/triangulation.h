@@ -15,6 +15,7 @@
 #include "common/progress.h"
 #include "mesh/types.h"
 #include "tetmesh/domain.h"
+#include "tetmesh/sizing.h"
 
 namespace varimesh::tetmesh {
 
@@ -110,7 +111,8 @@ std::array<double, 2> dihedral_range(CellHandle cell);
 // The criteria with defaults resolved, in input units.
 struct ResolvedCriteria {
   double size = 0, approximation = 0, facet_radius_edge = 2, cell_radius_edge = 2;
-  bool topology = true;
+  bool topology = true, manifold = true;
+  const SizingField* sizing = nullptr;  // null: `size` everywhere
 };
 
 // Section 2.5.2.3 (refine.cpp): box corners, feature vertices, and the
@@ -124,28 +126,34 @@ void insert_initial_vertices(Delaunay& dt, const Domain& domain, const ResolvedC
 // instead of the points that encroach them.
 struct BatchResult {
   std::size_t inserted = 0, bad_edges = 0, bad_facets = 0, bad_tetrahedra = 0;
-  std::size_t bad() const { return bad_edges + bad_facets + bad_tetrahedra; }
+  std::size_t bad_vertices = 0;  // failing the topological disk condition
+  double worst_dihedral = 180;   // over the restricted tetrahedra before the batch
+  std::size_t bad() const { return bad_edges + bad_facets + bad_tetrahedra + bad_vertices; }
 };
 BatchResult refine_batch(Delaunay& dt, const Domain& domain, const RestrictedDelaunay& restricted,
                          const ResolvedCriteria& criteria, std::mt19937_64& rng);
 
 // Section 2.5.2.8 (optimize.cpp): one Natural-ODT pass over the unlocked
-// vertices, boundary vertices projected back onto their patch or crease.
+// vertices, boundary vertices projected back onto their patch or crease;
+// tetrahedra weighted by the density 1 / size³ when the size varies.
 struct PassResult {
   std::size_t moved = 0, locked = 0;
   double energy = 0;         // ODT energy of the restricted tetrahedra after the pass (when measured)
   double min_dihedral = 180; // over the restricted tetrahedra after the pass (when measured)
 };
-PassResult nodt_pass(Delaunay& dt, const Domain& domain, double excellent_min, double excellent_max, bool measure);
+PassResult nodt_pass(Delaunay& dt, const Domain& domain, double excellent_min, double excellent_max, bool measure,
+                     const SizingField* sizing = nullptr);
 
 // Section 2.5.2.9 (optimize.cpp): random perturbation of the vertices of
 // slivers, each move kept only when it removes incident slivers (or raises
-// their smallest angle) without changing which incident facets bound the mesh.
+// their smallest angle) without changing how many incident facets bound the
+// mesh, bringing an interior vertex onto the boundary, or stretching an edge
+// past the size.
 struct PerturbResult {
   std::size_t slivers_before = 0, slivers_after = 0, vertices_moved = 0;
 };
-PerturbResult perturb_slivers(Delaunay& dt, const Domain& domain, double bound_degrees, std::mt19937_64& rng,
-                              Progress& progress);
+PerturbResult perturb_slivers(Delaunay& dt, const Domain& domain, const ResolvedCriteria& criteria, double bound_degrees,
+                              std::mt19937_64& rng, Progress& progress);
 
 // Statistics of the restricted tetrahedra (cells must be classified).
 struct QualitySummary {

@@ -254,10 +254,13 @@ TEST_F(Service, TetmeshJobGivesAVolumeMeshInEveryVolumeFormat) {
   Geometry cube;
   cube.surface = fixtures::unit_cube();
   std::string input = upload(c, write_geometry(cube, Format::Off));
-  std::string job = submit_ok(c, "tetmesh", input, {{"size", 0.4}});
+  std::string job = submit_ok(c, "tetmesh", input, {{"size", 0.4}, {"sizing", {{"feature_size", 0.2}, {"growth", 0.5}}}});
   json done = wait_state(c, job, {"succeeded", "failed"});
   ASSERT_EQ(done["state"], "succeeded") << done.dump();
   const json& s = done["statistics"];
+  EXPECT_TRUE(s["boundary"]["manifold"].get<bool>());
+  EXPECT_LT(s["crease_deviation"]["max"].get<double>(), 1e-9);  // the cube's creases are straight
+  EXPECT_LE(s["output"]["edge_length"]["max"].get<double>(), 0.4 + 1e-9);
   EXPECT_EQ(s["features"]["feature_vertices"], 8);
   EXPECT_EQ(s["features"]["creases"], 12);
   EXPECT_EQ(s["features"]["patches"], 6);
@@ -292,6 +295,11 @@ TEST_F(Service, TetmeshJobGivesAVolumeMeshInEveryVolumeFormat) {
   auto bad_edge = submit(c, "tetmesh", input, {{"sharp_edges", json::array({json::array({0, 99})})}});
   EXPECT_EQ(bad_edge.status, 422);
   EXPECT_EQ(problem_of(bad_edge)["field"], "params.sharp_edges[0]");
+  auto bad_sizes = submit(c, "tetmesh", input, {{"sizing", {{"vertex_sizes", json::array({0.1, 0.2})}}}});
+  EXPECT_EQ(bad_sizes.status, 422);
+  EXPECT_EQ(problem_of(bad_sizes)["field"], "params.sizing.vertex_sizes");
+  auto unknown = submit(c, "tetmesh", input, {{"sizing", {{"feature_sise", 0.1}}}});
+  EXPECT_EQ(unknown.status, 422);
 }
 
 TEST_F(Service, ApproximateJobGivesADracoMeshWithPartitionLabels) {

@@ -186,4 +186,67 @@ TEST(Tetmesh, BadSurfacesAndParametersAreRefusedWithPreciseErrors) {
   vt::TetmeshOptions bad_tip = options;
   bad_tip.features.tip_vertices = {-3};
   EXPECT_EQ(code_of([&] { vt::check_surface(cube(), bad_tip, progress); }), "invalid_parameter @ params.tip_vertices[0]");
+  vt::TetmeshOptions short_sizes = options;
+  short_sizes.criteria.sizing.vertex_sizes = {0.1, 0.1};
+  EXPECT_EQ(code_of([&] { vt::check_surface(cube(), short_sizes, progress); }), "invalid_parameter @ params.sizing.vertex_sizes");
+  vt::TetmeshOptions negative_size = options;
+  negative_size.criteria.sizing.vertex_sizes.assign(8, 0.2);
+  negative_size.criteria.sizing.vertex_sizes[3] = -1;
+  EXPECT_EQ(code_of([&] { vt::check_surface(cube(), negative_size, progress); }), "invalid_parameter @ params.sizing.vertex_sizes[3]");
+  vt::TetmeshOptions tiny_features = options;
+  tiny_features.criteria.sizing.feature_size = 1e-5;  // the creases alone need too many vertices
+  tiny_features.criteria.sizing.growth = 0.01;
+  EXPECT_EQ(code_of([&] { vt::check_surface(cube(), tiny_features, progress); }), "invalid_parameter @ params.sizing");
+}
+
+// Distance from a point of the unit cube to the nearest of its 12 edges.
+double distance_to_cube_edges(const Point3& p) {
+  double best = 1e9;
+  for (int j = 0; j < 3; ++j)
+    for (int k = j + 1; k < 3; ++k)
+      for (double a : {0.0, 1.0})
+        for (double b : {0.0, 1.0}) best = std::min(best, std::hypot(p[j] - a, p[k] - b));
+  return best;
+}
+
+TEST(Tetmesh, SizingGrowsFromTheCreasesAndEveryEdgeKeepsItsLocalSize) {
+  vt::TetmeshOptions options;
+  options.criteria.size = 0.4;
+  options.criteria.sizing.feature_size = 0.1;
+  options.criteria.sizing.growth = 0.6;
+  NullProgress progress;
+  vt::TetmeshResult graded = vt::tetmesh(cube(), options, progress);
+  ASSERT_EQ(graded.bad_left, 0u);
+  for (const auto& tet : graded.mesh.tets)
+    for (int i = 0; i < 4; ++i)
+      for (int j = i + 1; j < 4; ++j) {
+        const Point3& a = graded.mesh.positions[tet[i]];
+        const Point3& b = graded.mesh.positions[tet[j]];
+        const Point3 mid{(a[0] + b[0]) / 2, (a[1] + b[1]) / 2, (a[2] + b[2]) / 2};
+        const double allowed = std::min(0.4, 0.1 + 0.6 * distance_to_cube_edges(mid));
+        ASSERT_LE(std::hypot(a[0] - b[0], a[1] - b[1], a[2] - b[2]), allowed * (1 + 1e-9));
+      }
+  options.criteria.sizing = {};
+  vt::TetmeshResult uniform = vt::tetmesh(cube(), options, progress);
+  EXPECT_GT(graded.mesh.positions.size(), uniform.mesh.positions.size());
+}
+
+TEST(Tetmesh, PerVertexSizesRefineWhereTheyAreSmall) {
+  vt::TetmeshOptions options;
+  options.criteria.size = 0.6;
+  options.criteria.approximation = 0.05;
+  const TriangleMesh input = sphere();
+  for (const auto& p : input.positions) options.criteria.sizing.vertex_sizes.push_back(p[2] > 0 ? 0.2 : 0.6);
+  NullProgress progress;
+  vt::TetmeshResult r = vt::tetmesh(input, options, progress);
+  auto count = [](const TetMesh& mesh, double sign) {
+    std::size_t n = 0;
+    for (const auto& p : mesh.positions) n += sign * p[2] > 0.6;
+    return n;
+  };
+  options.criteria.sizing = {};
+  vt::TetmeshResult uniform = vt::tetmesh(input, options, progress);
+  // Three times finer above: about 27 times the vertices there; the same below, give or take the grading.
+  EXPECT_GT(count(r.mesh, 1), 5 * count(uniform.mesh, 1)) << count(r.mesh, 1) << " vs " << count(uniform.mesh, 1);
+  EXPECT_LT(count(r.mesh, -1), 3 * count(uniform.mesh, -1)) << count(r.mesh, -1) << " vs " << count(uniform.mesh, -1);
 }
