@@ -104,7 +104,7 @@ bool move_vertex(Delaunay& dt, VertexHandle v, const Point3& p, std::vector<Cell
   // changes, far cheaper than CGAL's removal and reinsertion.
   v->set_point(to);
   if (still_delaunay(dt, cells)) {
-    for (CellHandle c : cells) c->info().known = false;
+    for (CellHandle c : cells) c->info().known = false, c->info().changed = true;
     if (changed) *changed = std::move(cells);
     return true;
   }
@@ -234,6 +234,10 @@ LocalQuality local_quality(const Delaunay& dt, VertexHandle v, const Domain& dom
   return q;
 }
 
+// A perturbation may stretch an edge to this much of the size: forbidding
+// any stretch left slivers on the anchor.
+constexpr double kPerturbedSizeRatio = 1.2;
+
 // The longest edge at v over the size at its midpoint.
 double longest_incident_edge_ratio(const Delaunay& dt, VertexHandle v, const ResolvedCriteria& criteria) {
   std::vector<VertexHandle> neighbours;
@@ -302,7 +306,7 @@ PerturbResult perturb_slivers(Delaunay& dt, const Domain& domain, const Resolved
       LocalQuality before = local_quality(dt, v, domain, bound_degrees);
       if (before.slivers == 0) continue;
       // A move may not make an edge longer than the sizing allows.
-      const double size_ratio_limit = std::max(1.0, longest_incident_edge_ratio(dt, v, criteria));
+      const double size_ratio_limit = std::max(kPerturbedSizeRatio, longest_incident_edge_ratio(dt, v, criteria));
       const Point3 origin = to_point(v->point());
       const double reach = shortest_incident_edge(dt, v);
       bool improved = false;

@@ -74,7 +74,7 @@ void walk_crease_segment(const Delaunay& dt, const Point3& p, const Point3& q, I
 
 }  // namespace
 
-RestrictedDelaunay restrict_to_domain(Delaunay& dt, const Domain& domain) {
+RestrictedDelaunay restrict_to_domain(Delaunay& dt, const Domain& domain, const RestrictedDelaunay* previous) {
   std::vector<CellHandle> cells;
   cells.reserve(dt.number_of_finite_cells());
   for (CellHandle c : dt.finite_cell_handles())
@@ -100,6 +100,12 @@ RestrictedDelaunay restrict_to_domain(Delaunay& dt, const Domain& domain) {
     for (std::size_t i = range.begin(); i != range.end(); ++i) {
       const auto& [cell, index] = candidates[i];
       CellHandle other = cell->neighbor(index);
+      // Two cells unchanged since the last call: the dual edge is the same.
+      if (previous && !cell->info().changed && !other->info().changed) {
+        auto it = previous->facets.find(facet_key(candidates[i]));
+        if (it != previous->facets.end()) found[i] = it->second;
+        continue;
+      }
       // Which of the two cells CGAL lists the facet from depends on memory
       // layout; the segment's direction (and so the rounding of its
       // intersections) must not.
@@ -128,6 +134,7 @@ RestrictedDelaunay restrict_to_domain(Delaunay& dt, const Domain& domain) {
   const auto& positions = domain.surface().positions;
   for (std::size_t c = 0; c < segments.size(); ++c)
     for (const auto& [a, b] : segments[c]) walk_crease_segment(dt, positions[a], positions[b], Index(c), restricted);
+  for (CellHandle c : dt.finite_cell_handles()) c->info().changed = false;
   return restricted;
 }
 

@@ -22,6 +22,7 @@ constexpr double kDefaultSizeFraction = 1.0 / 15;            // of the bounding-
 constexpr double kDefaultApproximationFraction = 1.0 / 500;  // of the bounding-box diagonal
 constexpr double kVerticesPerVolume = 8.5;
 constexpr double kOptimiseAfterFraction = 0.1;  // of the vertices, inserted since the last NODT passes
+constexpr int kLaterRoundPasses = 3;
 
 double seconds_since(std::chrono::steady_clock::time_point start) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
@@ -194,8 +195,10 @@ TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options
   loose.sizing = nullptr;  // the constant bound is enough to seed
   loose.approximation *= 2;
   loose.facet_radius_edge = loose.cell_radius_edge = std::numeric_limits<double>::infinity();  // shape comes later
+  // Each call reuses what the last one found between cells that have not changed since.
+  RestrictedDelaunay restricted = restrict_to_domain(dt, domain);
   for (int batch = 0; batch < options.max_batches; ++batch) {
-    RestrictedDelaunay restricted = restrict_to_domain(dt, domain);
+    if (batch > 0) restricted = restrict_to_domain(dt, domain, &restricted);
     BatchResult b = refine_batch(dt, domain, restricted, loose, rng);
     progress.report("initialisation", 0.0,
                     {{"batch", double(batch + 1)}, {"vertices", double(dt.number_of_vertices())},
@@ -209,13 +212,12 @@ TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options
   // 2. Refinement batches interleaved with NODT passes, then the final
   // passes; refined again when those passes broke a criterion (the last
   // passes can pull a boundary facet off the surface), up to a few rounds.
-  RestrictedDelaunay restricted;
   int batch = 0;
   auto refine_until_done = [&] {
     std::size_t inserted_total = 0, inserted_since_optimisation = 0;
     for (;; ++batch) {
       auto refine_start = std::chrono::steady_clock::now();
-      restricted = restrict_to_domain(dt, domain);
+      restricted = restrict_to_domain(dt, domain, &restricted);
       BatchResult b = refine_batch(dt, domain, restricted, criteria, rng);
       result.seconds.refinement += seconds_since(refine_start);
       result.bad_left = b.bad();
@@ -251,9 +253,11 @@ TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options
     const std::size_t inserted = refine_until_done();
     if ((round > 0 && inserted == 0) || round + 1 == kRounds || result.hit_vertex_cap || batch + 1 >= options.max_batches) break;
     auto optimise_start = std::chrono::steady_clock::now();
-    for (int p = 0; p < options.final_passes; ++p) {
+    // Later rounds follow a few insertions: a few passes settle them.
+    const int passes = round == 0 ? options.final_passes : std::min(options.final_passes, kLaterRoundPasses);
+    for (int p = 0; p < passes; ++p) {
       PassResult pass = nodt_pass(dt, domain, options.excellent_min, options.excellent_max, true, criteria.sizing);
-      progress.report("optimisation", 0.6 + 0.25 * double(p + 1) / double(options.final_passes),
+      progress.report("optimisation", 0.6 + 0.25 * double(p + 1) / double(passes),
                       {{"round", double(round + 1)}, {"pass", double(p + 1)}, {"energy", pass.energy},
                        {"worst_dihedral", pass.min_dihedral}, {"moved", double(pass.moved)}, {"locked", double(pass.locked)}});
       progress.check_cancelled();
@@ -263,7 +267,7 @@ TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options
   }
 
   // 4. Sliver perturbation.
-  restricted = restrict_to_domain(dt, domain);
+  restricted = restrict_to_domain(dt, domain, &restricted);
   if (options.perturb) {
     auto perturb_start = std::chrono::steady_clock::now();
     ProgressRange perturb_progress(progress, 0.85, 0.95);
@@ -271,7 +275,7 @@ TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options
     result.slivers_before_perturbation = p.slivers_before;
     result.perturbed_vertices = p.vertices_moved;
     result.seconds.perturbation = seconds_since(perturb_start);
-    restricted = restrict_to_domain(dt, domain);
+    restricted = restrict_to_domain(dt, domain, &restricted);
   } else {
     result.slivers_before_perturbation = restricted_quality(dt, options.sliver_degrees).slivers;
   }

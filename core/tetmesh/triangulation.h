@@ -36,6 +36,7 @@ struct VertexInfo {
 
 struct CellInfo {
   bool known = false;   // circumcentre, inside flag and angles computed (a move forgets them)
+  bool changed = true;  // made or reshaped since the last restrict_to_domain
   bool inside = false;  // circumcentre inside the domain: a restricted tetrahedron
   CgalPoint circumcenter;
   float min_dihedral = 0, max_dihedral = 0;  // degrees
@@ -88,9 +89,10 @@ struct RestrictedDelaunay {
   std::map<EdgeKey, RestrictedEdge, BySerial> edges;
 };
 
-// Recomputes every cell's circumcentre and inside flag, then the restricted
-// facets and crease edges.
-RestrictedDelaunay restrict_to_domain(Delaunay& dt, const Domain& domain);
+// Classifies the cells not known, then finds the restricted facets and crease
+// edges. Facets between two cells unchanged since the call that gave
+// `previous` keep their result from it.
+RestrictedDelaunay restrict_to_domain(Delaunay& dt, const Domain& domain, const RestrictedDelaunay* previous = nullptr);
 
 // CGAL creates cells in an order that depends on memory addresses; sorting by
 // the vertices' serials makes every loop (and float sum) the same in every run.
