@@ -393,9 +393,8 @@ BatchResult refine_batch(Delaunay& dt, const Domain& domain, const RestrictedDel
       badness = std::max(badness, 2.0);
     if (badness > 1) edges.push_back({edge.crease_point, Site::crease, edge.crease, badness});
   }
-  const std::size_t crease_violations = add_crease_disk_candidates(restricted, 0.5 * kCreaseProtection * smallest_size, edges);
-  result.bad_edges = edges.size() - crease_violations;
-  result.bad_vertices = crease_violations;
+  result.bad_edges = edges.size();
+  result.bad_vertices = add_crease_disk_candidates(restricted, 0.5 * kCreaseProtection * smallest_size, edges);
   std::sort(edges.begin(), edges.end(), [](const Candidate& a, const Candidate& b) { return a.badness > b.badness; });
   for (const Candidate& c : edges) set.try_claim(c);
 
@@ -418,9 +417,8 @@ BatchResult refine_batch(Delaunay& dt, const Domain& domain, const RestrictedDel
       if (v->info().site == Site::interior || v->info().site == Site::box) badness = std::max(badness, 2.0);
     if (badness > 1) facets.push_back({facet.surface_point, Site::surface, facet.patch, badness});
   }
-  const std::size_t disk_violations = add_disk_condition_candidates(restricted, criteria.manifold, 0.5 * kCreaseProtection * smallest_size, facets);
-  result.bad_vertices += disk_violations;
-  result.bad_facets = facets.size() - disk_violations;
+  result.bad_facets = facets.size();
+  result.bad_vertices += add_disk_condition_candidates(restricted, criteria.manifold, 0.5 * kCreaseProtection * smallest_size, facets);
   std::sort(facets.begin(), facets.end(), [](const Candidate& a, const Candidate& b) { return a.badness > b.badness; });
   for (const Candidate& c : facets) set.try_claim(c);
 
