@@ -53,7 +53,8 @@ Row quality(const TetMesh& mesh, const TriangleMesh& input, double seconds) {
   Row row{{"seconds", seconds}, {"vertices", double(s.vertices)}, {"tets", double(s.tetrahedra)},
           {"min_dihedral", s.min_dihedral}, {"max_dihedral", s.max_dihedral}, {"below5", double(s.dihedral_below_5)},
           {"below10", double(s.dihedral_below_10)}, {"below15", double(s.dihedral_below_15)},
-          {"mean_edge", s.mean_edge_length / bounding_box_diagonal(input.positions)}};
+          {"mean_edge", s.mean_edge_length / bounding_box_diagonal(input.positions)},
+          {"max_edge", s.max_edge_length / bounding_box_diagonal(input.positions)}};
   TriangleMesh boundary = triangulate(boundary_surface(mesh));  // faces of one tetrahedron only
   row["boundary_vertices"] = double(boundary.positions.size());
   if (!boundary.triangles.empty())
@@ -70,7 +71,9 @@ Row run_ours(const TriangleMesh& input) {
   return quality(r.mesh, input, seconds_since(start));
 }
 
-Row run_cgal(const TriangleMesh& input) {
+// `radius_scale` shrinks CGAL's facet and cell radii below those of the
+// regular elements of edge `size`.
+Row run_cgal(const TriangleMesh& input, double radius_scale = 1) {
   const double diagonal = bounding_box_diagonal(input.positions);
   const double size = kSizeFraction * diagonal, distance = kApproximationFraction * diagonal;
   double start = now();
@@ -78,9 +81,9 @@ Row run_cgal(const TriangleMesh& input) {
   Domain domain(surface);
   domain.detect_features(60);
   namespace params = CGAL::parameters;
-  Criteria criteria(params::edge_size = size, params::facet_angle = 25, params::facet_size = size / std::sqrt(3.0),
+  Criteria criteria(params::edge_size = size, params::facet_angle = 25, params::facet_size = radius_scale * size / std::sqrt(3.0),
                     params::facet_distance = distance, params::cell_radius_edge_ratio = 2,
-                    params::cell_size = size * std::sqrt(6.0) / 4,
+                    params::cell_size = radius_scale * size * std::sqrt(6.0) / 4,
                     params::facet_topology = g_topology ? CGAL::FACET_VERTICES_ON_SAME_SURFACE_PATCH : CGAL::FACET_VERTICES_ON_SURFACE);
   C3t3 c3t3 = CGAL::make_mesh_3<C3t3>(domain, criteria, params::odt(), params::perturb(), params::exude());
   const double seconds = seconds_since(start);
@@ -174,14 +177,31 @@ int main(int argc, char** argv) {
     std::map<std::string, Row> rows;
     for (const auto& tool : tools) {
       if (tool == "ours") rows[tool] = in_child([&] { return run_ours(input); });
-      if (tool == "cgal") rows[tool] = in_child([&] { return run_cgal(input); });
+      if (tool == "cgal") {
+        rows[tool] = in_child([&] { return run_cgal(input); });
+        // CGAL's radii let edges grow past `size`; shrink them until its
+        // longest edge is within 2% of it (three tries), for a mesh that
+        // meets our criterion too.
+        const double size = kSizeFraction * bounding_box_diagonal(input.positions);
+        double scale = 1;
+        Row matched = rows[tool];
+        for (int attempt = 0; attempt < 3 && !matched.count("failed") && matched.at("max_edge") * bounding_box_diagonal(input.positions) > 1.02 * size; ++attempt) {
+          scale *= size / (matched.at("max_edge") * bounding_box_diagonal(input.positions));
+          matched = in_child([&] { return run_cgal(input, scale); });
+        }
+        matched["radius_scale"] = scale;
+        rows["cgal matched"] = matched;
+      }
       if (tool == "tetgen") rows[tool] = in_child([&] { return run_tetgen(input); });
     }
     const Row ours = rows.count("ours") ? rows.at("ours") : Row{};
     for (const auto& [tool, r] : rows) {
-      const std::string name = tool == "ours" ? "varimesh" : tool == "cgal" ? "CGAL Mesh_3" : "TetGen -pq1.414a";
+      const std::string name = tool == "ours"           ? "varimesh"
+                               : tool == "cgal"         ? "CGAL Mesh_3"
+                               : tool == "cgal matched" ? "CGAL, radii x" + fixed(r.count("radius_scale") ? r.at("radius_scale") : 1, 2)
+                                                        : "TetGen -pq1.414a";
       if (r.count("failed")) {
-        table.push_back({model, name, "failed", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-"});
+        table.push_back({model, name, "failed", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-"});
         continue;
       }
       auto ratio = [&](const char* key) {
@@ -190,7 +210,7 @@ int main(int argc, char** argv) {
       auto count = [&](const char* key) { return fixed(r.at(key), 0); };
       table.push_back({model, name, fixed(r.at("seconds"), 2), ratio("seconds"), fixed(r.at("peak_mib"), 0), count("vertices"), ratio("vertices"), count("boundary_vertices"),
                        count("tets"), fixed(r.at("min_dihedral"), 2), fixed(r.at("max_dihedral"), 2), count("below5"),
-                       count("below10"), count("below15"), fixed(r.at("mean_edge") * 1000, 1),
+                       count("below10"), count("below15"), fixed(r.at("mean_edge") * 1000, 1), fixed(r.at("max_edge") * 1000, 1),
                        r.count("hausdorff") ? fixed(r.at("hausdorff") * 1000, 3) : std::string("-"), ratio("hausdorff")});
     }
   }
@@ -201,9 +221,11 @@ int main(int argc, char** argv) {
               "CGAL gets facet_size = size / sqrt 3 and cell_size = size sqrt 6 / 4 (radii of regular elements of edge size).\n"
               "s/ours, v/ours, H/ours: the tool's figure over ours (above 1: ours faster, leaner, closer).\n"
               "MiB: peak of the measuring process (TetGen runs in a grandchild, so its figure is the bench's own).\n"
-              "mean edge: over the six edges of every tetrahedron; Hausdorff: boundary to input; both per mille of the diagonal.\n\n");
+              "CGAL, radii x s: the same with both radii times s, so that its longest edge is within 2%% of size.\n"
+              "mean and max edge: over the six edges of every tetrahedron (size is 66.7); Hausdorff: boundary to input;\n"
+              "all three per mille of the diagonal.\n\n");
   print_table({"model", "tool", "s", "s/ours", "MiB", "vertices", "v/ours", "on boundary", "tets", "min dih", "max dih", "<5", "<10", "<15",
-               "mean edge ‰", "Hausdorff ‰", "H/ours"},
+               "mean edge ‰", "max edge ‰", "Hausdorff ‰", "H/ours"},
               table);
   return 0;
 }
