@@ -188,13 +188,14 @@ class IndependentSet {
     return best;
   }
 
-  // A point closer to a crease than the protection distance becomes the
-  // crease point nearest it when no vertex lies within half that distance of
-  // the crease point; otherwise it stays where it is if no vertex lies within
-  // half that distance of it. Without the snap, facets across a crease pull
+  // A point closer to a crease than the protection distance (0.2 × the size
+  // there) becomes the crease point nearest it when no vertex lies within
+  // half that distance of the crease point. Otherwise a surface point stays
+  // where it is if no vertex lies within half that distance of it, and an
+  // interior point is dropped. Without the snap, facets across a crease pull
   // surface points ever closer to it (the reference needs creases of at least
-  // 90 degrees for its guarantee); with the spacing, no two vertices near a
-  // crease come closer than half the protection, so refinement ends.
+  // 90 degrees for its guarantee); with the spacing, vertices near a crease
+  // keep apart, so refinement ends.
   bool protect_creases(Candidate& candidate) const {
     if (candidate.site != Site::surface && candidate.site != Site::interior) return true;
     Domain::CreaseHit hit = domain_.closest_crease(candidate.point);
