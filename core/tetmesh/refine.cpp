@@ -92,6 +92,7 @@ struct Candidate {
   Site site = Site::interior;
   Index feature = -1;
   double badness = 0;  // how far past its worst criterion (1 = at the bound)
+  bool between_creases = false;  // a tetrahedron's circumcentre, all its vertices on creases
 };
 
 struct CellHash {
@@ -190,9 +191,10 @@ class IndependentSet {
 
   // A point closer to a crease than the protection distance (0.2 × the size
   // there) becomes the crease point nearest it when no vertex lies within
-  // half that distance of the crease point. Otherwise a surface point stays
-  // where it is if no vertex lies within half that distance of it, and an
-  // interior point is dropped. Without the snap, facets across a crease pull
+  // half that distance of the crease point. Otherwise a surface point (or
+  // the circumcentre of a tetrahedron whose vertices are all on creases)
+  // stays where it is if no vertex lies within half that distance of it, and
+  // another interior point is dropped. Without the snap, facets across a crease pull
   // surface points ever closer to it (the reference needs creases of at least
   // 90 degrees for its guarantee); with the spacing, vertices near a crease
   // keep apart, so refinement ends.
@@ -209,9 +211,11 @@ class IndependentSet {
       candidate = {hit.point, Site::crease, hit.crease, candidate.badness};
       return true;
     }
-    // Interior points near a crease only crowd it: they wait for the
-    // surface and crease points around them.
-    return candidate.site == Site::surface && free(candidate.point);
+    // Other interior points near a crease only crowd it: they wait for the
+    // surface and crease points around them. A tetrahedron spanning creases
+    // alone has no such points coming, and the perturbation cannot move its
+    // vertices off their creases: couplingdown kept 201 slivers without this.
+    return (candidate.site == Site::surface || candidate.between_creases) && free(candidate.point);
   }
 
   Delaunay& dt_;
@@ -435,7 +439,10 @@ BatchResult refine_batch(Delaunay& dt, const Domain& domain, const RestrictedDel
     const double radius = norm(sub(to_point(c->info().circumcenter), corners[0]));
     const double badness = std::max(longest_edge_ratio(corners, criteria), radius / shortest_edge(corners) / criteria.cell_radius_edge);
     result.worst_dihedral = std::min(result.worst_dihedral, dihedral_range(c)[0]);
-    if (badness > 1) tets.push_back({to_point(c->info().circumcenter), Site::interior, -1, badness});
+    bool between_creases = true;
+    for (int i = 0; i < 4; ++i)
+      between_creases = between_creases && (c->vertex(i)->info().site == Site::crease || c->vertex(i)->info().site == Site::feature);
+    if (badness > 1) tets.push_back({to_point(c->info().circumcenter), Site::interior, -1, badness, between_creases});
   }
   result.bad_tetrahedra = tets.size();
   constexpr int kChoices = 20, kMisses = 50;
