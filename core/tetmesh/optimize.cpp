@@ -281,7 +281,9 @@ bool boundary_stays_on_surface(const Delaunay& dt, const std::vector<CellHandle>
 
 PerturbResult perturb_slivers(Delaunay& dt, const Domain& domain, const ResolvedCriteria& criteria, double bound_degrees,
                               std::mt19937_64& rng, Progress& progress) {
-  constexpr int kTries = 100, kRounds = 4;
+  // 300 tries: with 100, fandisk kept one tetrahedron at 14.8 degrees and
+  // couplingdown one at 9.9 (they reach 15.0 and 14.5).
+  constexpr int kTries = 300, kRounds = 4;
   PerturbResult result;
   std::vector<CellHandle> changed;
   std::normal_distribution<double> gauss(0, 1);
