@@ -246,10 +246,7 @@ double longest_incident_edge_ratio(const Delaunay& dt, VertexHandle v, const Res
   double ratio = 0;
   for (VertexHandle w : neighbours) {
     if (w->info().site == Site::box) continue;
-    const Point3 q = to_point(w->point());
-    const double length = norm(sub(p, q));
-    const bool local = criteria.sizing && length > criteria.sizing->smallest();
-    ratio = std::max(ratio, length / (local ? (*criteria.sizing)(scale(add(p, q), 0.5)) : criteria.size));
+    ratio = std::max(ratio, edge_size_ratio(p, to_point(w->point()), criteria));
   }
   return ratio;
 }

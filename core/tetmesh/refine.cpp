@@ -253,12 +253,7 @@ bool is_one_cycle(const std::vector<std::array<Index, 2>>& edges) {
 double longest_edge_ratio(const std::vector<Point3>& corners, const ResolvedCriteria& criteria) {
   double ratio = 0;
   for (std::size_t i = 0; i < corners.size(); ++i)
-    for (std::size_t j = i + 1; j < corners.size(); ++j) {
-      const double length = norm(sub(corners[i], corners[j]));
-      // No point's size is below the field's smallest: shorter edges are fine anyway.
-      const bool local = criteria.sizing && length > criteria.sizing->smallest();
-      ratio = std::max(ratio, length / (local ? (*criteria.sizing)(scale(add(corners[i], corners[j]), 0.5)) : criteria.size));
-    }
+    for (std::size_t j = i + 1; j < corners.size(); ++j) ratio = std::max(ratio, edge_size_ratio(corners[i], corners[j], criteria));
   return ratio;
 }
 
@@ -328,6 +323,13 @@ std::size_t add_crease_disk_candidates(const RestrictedDelaunay& restricted, dou
 }
 
 }  // namespace
+
+double edge_size_ratio(const Point3& a, const Point3& b, const ResolvedCriteria& criteria) {
+  const double length = norm(sub(a, b));
+  // No point's size is below the field's smallest: shorter edges are fine anyway.
+  const bool local = criteria.sizing && length > criteria.sizing->smallest();
+  return length / (local ? (*criteria.sizing)(scale(add(a, b), 0.5)) : criteria.size);
+}
 
 void insert_initial_vertices(Delaunay& dt, const Domain& domain, const ResolvedCriteria& criteria) {
   const TriangleMesh& mesh = domain.surface();

@@ -117,6 +117,9 @@ struct ResolvedCriteria {
   const SizingField* sizing = nullptr;  // null: `size` everywhere
 };
 
+// An edge's length over the size at its midpoint (refine.cpp): above 1, too long.
+double edge_size_ratio(const Point3& a, const Point3& b, const ResolvedCriteria& criteria);
+
 // Section 2.5.2.3 (refine.cpp): box corners, feature vertices, and the
 // minimum samples of each crease and patch.
 void insert_initial_vertices(Delaunay& dt, const Domain& domain, const ResolvedCriteria& criteria);
