@@ -4,7 +4,7 @@
 // vertex count. Each measurement runs in its own child process so its peak
 // memory is its own; energies and distances are measured by the same code.
 //
-// usage: bench_approximate [--iterations N] [--subdivide LEVELS] [--k K ...] model.off ...
+// usage: bench_approximate [--iterations N] [--subdivide LEVELS] [--repeat N] [--k K ...] model.off ...
 //        (no models: bunny, fandisk, elephant and armadillo from ../shared/data/meshes,
 //         then the CAD parts anchor, joint, rotor, couplingdown)
 #include <CGAL/Simple_cartesian.h>
@@ -49,7 +49,20 @@ void measure_output(const TriangleMesh& output, const TriangleMesh& input, doubl
   row["manifold"] = s.manifold;
 }
 
-Row run_ours(const TriangleMesh& mesh, std::size_t k, int iterations, double diagonal, double tolerance) {
+// Runs `tool` `repeat` times and keeps the fastest run's seconds (the first
+// run in a fresh process also pays for cold caches and page faults).
+template <typename Tool>
+double best_seconds(int repeat, Tool&& tool) {
+  double best = INFINITY;
+  for (int r = 0; r < repeat; ++r) {
+    double start = now();
+    tool();
+    best = std::min(best, seconds_since(start));
+  }
+  return best;
+}
+
+Row run_ours(const TriangleMesh& mesh, std::size_t k, int iterations, double diagonal, double tolerance, int repeat) {
   va::ApproximateOptions o;
   if (tolerance > 0) o.meshing.chord_tolerance = tolerance;
   o.partition.proxies = k;
@@ -58,27 +71,30 @@ Row run_ours(const TriangleMesh& mesh, std::size_t k, int iterations, double dia
   if (const char* placement = std::getenv("VARIMESH_ANCHORS"); placement && std::string(placement) == "vertex")
     o.meshing.anchor_placement = va::MeshingOptions::AnchorPlacement::InputVertex;
   NullProgress progress;
-  double start = now();
-  va::Approximation a = va::approximate(mesh, o, progress);
-  Row row{{"seconds", seconds_since(start)}, {"iterations", double(a.partition.iterations)}};
+  va::Approximation a;
+  double seconds = best_seconds(repeat, [&] { a = va::approximate(mesh, o, progress); });
+  Row row{{"seconds", seconds}, {"iterations", double(a.partition.iterations)}};
   row["energy"] = va::partition_energy(mesh, a.partition.face_label, va::Metric::L21);
   measure_output(triangulate(a.meshing->mesh), mesh, diagonal, row);
   return row;
 }
 
-Row run_cgal_vsa(const TriangleMesh& mesh, std::size_t k, int iterations, double diagonal) {
+Row run_cgal_vsa(const TriangleMesh& mesh, std::size_t k, int iterations, double diagonal, int repeat) {
   SurfaceMesh sm = to_cgal<Kernel::Point_3>(mesh);
   auto proxy_map = sm.add_property_map<SurfaceMesh::Face_index, std::size_t>("f:proxy", 0).first;
   std::vector<Kernel::Point_3> anchors;
   std::vector<std::array<std::size_t, 3>> triangles;
-  double start = now();
-  VSA::approximate_triangle_mesh(sm, CGAL::parameters::verbose_level(VSA::SILENT)
-                                         .max_number_of_proxies(k)
-                                         .number_of_iterations(std::size_t(iterations))
-                                         .face_proxy_map(proxy_map)
-                                         .anchors(std::back_inserter(anchors))
-                                         .triangles(std::back_inserter(triangles)));
-  Row row{{"seconds", seconds_since(start)}};
+  double seconds = best_seconds(repeat, [&] {
+    anchors.clear();
+    triangles.clear();
+    VSA::approximate_triangle_mesh(sm, CGAL::parameters::verbose_level(VSA::SILENT)
+                                           .max_number_of_proxies(k)
+                                           .number_of_iterations(std::size_t(iterations))
+                                           .face_proxy_map(proxy_map)
+                                           .anchors(std::back_inserter(anchors))
+                                           .triangles(std::back_inserter(triangles)));
+  });
+  Row row{{"seconds", seconds}};
   std::vector<Index> labels;
   for (auto f : sm.faces()) labels.push_back(Index(proxy_map[f]));
   row["energy"] = va::partition_energy(mesh, labels, va::Metric::L21);
@@ -112,7 +128,7 @@ double diagonal_of(const TriangleMesh& m) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  int iterations = 20, subdivisions = 0;
+  int iterations = 20, subdivisions = 0, repeat = 3;
   double tolerance = 0;  // 0: the library's default
   std::vector<std::size_t> ks;
   std::vector<std::string> models;
@@ -121,6 +137,7 @@ int main(int argc, char** argv) {
     else if (!std::strcmp(argv[i], "--subdivide") && i + 1 < argc) subdivisions = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--k") && i + 1 < argc) ks.push_back(std::size_t(std::atol(argv[++i])));
     else if (!std::strcmp(argv[i], "--tolerance") && i + 1 < argc) tolerance = std::atof(argv[++i]);
+    else if (!std::strcmp(argv[i], "--repeat") && i + 1 < argc) repeat = std::max(1, std::atoi(argv[++i]));
     else models.push_back(argv[i]);
   }
   if (ks.empty()) ks = {50, 200, 1000};
@@ -137,8 +154,8 @@ int main(int argc, char** argv) {
     std::string name = std::filesystem::path(path).stem().string();
     for (std::size_t k : ks) {
       if (k * 3 > mesh.triangles.size()) continue;
-      Row ours = in_child([&] { return run_ours(mesh, k, iterations, diagonal, tolerance); });
-      Row cgal = in_child([&] { return run_cgal_vsa(mesh, k, iterations, diagonal); });
+      Row ours = in_child([&] { return run_ours(mesh, k, iterations, diagonal, tolerance, repeat); });
+      Row cgal = in_child([&] { return run_cgal_vsa(mesh, k, iterations, diagonal, repeat); });
       Row qem = in_child([&] { return run_qem(mesh, ours["vertices"], diagonal); });
       auto cell = [](const Row& r, const char* key, int decimals) {
         return r.count("failed") ? std::string("fail") : fixed(r.at(key), decimals);
@@ -167,9 +184,10 @@ int main(int argc, char** argv) {
       std::fprintf(stderr, "done %s k=%zu\n", name.c_str(), k);
     }
   }
-  std::printf("VSA, L2,1, %d iterations. Times in seconds, memory in MiB (peak RSS of the measuring process),\n"
+  std::printf("VSA, L2,1, %d iterations. Times in seconds (fastest of %d runs in the measuring process),\n"
+              "memory in MiB (peak RSS of the measuring process),\n"
               "Hausdorff = symmetric, sampled, relative to the input bbox diagonal. Flags: C closed, M manifold.\n\n",
-              iterations);
+              iterations, repeat);
   print_table({"model", "faces", "k", "ours s", "CGAL s", "CGAL/ours", "ours MiB", "CGAL MiB", "ours E", "CGAL E",
                "E ours/CGAL", "ours H", "CGAL H", "H ours/CGAL", "ours V", "QEM V", "QEM H", "H ours/QEM",
                "ours", "CGAL"},

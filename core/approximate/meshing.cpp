@@ -6,6 +6,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <functional>
+#include <limits>
 #include <map>
 #include <numeric>
 #include <queue>
@@ -877,17 +879,18 @@ bool unfold_by_flips(const Context& c, const FaceGeometry& faces, Index region,
 // anchor when that distance exceeds the tolerance, so curved regions get
 // interior vertices where the flat triangulation strays from the surface.
 // A vertex is measured against the triangles around the anchors of its own
-// and its neighbours' colours, which cover it. Regions flagged in `skip` get
-// none. Returns the vertices added in each region.
+// and its neighbours' colours, which cover it. A region gets at most
+// `limit[r]` anchors, the farthest first (none when the limit is 0). Returns
+// the vertices added in each region.
 std::vector<std::vector<Index>> add_interior_anchors(const Context& c, const std::vector<std::vector<Index>>& region_interior,
                                                      const std::vector<Index>& color,
                                                      const std::vector<std::vector<std::array<Index, 3>>>& region_triangles,
-                                                     const std::vector<char>& skip, double tolerance,
+                                                     const std::vector<std::size_t>& limit, double tolerance,
                                                      std::vector<bool>& anchor) {
   const auto& p = c.mesh.positions;
   std::vector<std::vector<Index>> added(region_triangles.size());
   parallel_for_if(c.label.size() >= kParallelFaces, region_triangles.size(), [&](std::size_t r) {
-    if (skip[r]) return;
+    if (limit[r] == 0) return;
     std::unordered_map<Index, std::vector<const std::array<Index, 3>*>> around;  // anchor -> its triangles
     for (const auto& t : region_triangles[r])
       for (Index v : t) around[v].push_back(&t);
@@ -913,8 +916,11 @@ std::vector<std::vector<Index>> add_interior_anchors(const Context& c, const std
       auto& w = worst.try_emplace(color[v], tolerance, Index(-1)).first->second;
       if (d > w.first) w = {d, v};
     }
+    std::vector<std::pair<double, Index>> candidates;
     for (const auto& [cell, farthest] : worst)
-      if (farthest.second >= 0) added[r].push_back(farthest.second);
+      if (farthest.second >= 0) candidates.push_back(farthest);
+    std::sort(candidates.begin(), candidates.end(), std::greater<>());
+    for (std::size_t k = 0; k < std::min(limit[r], candidates.size()); ++k) added[r].push_back(candidates[k].second);
   });
   for (const auto& vertices : added)
     for (Index v : vertices) anchor[v] = true;
@@ -1049,7 +1055,10 @@ std::vector<std::vector<std::array<Index, 3>>> triangulate_regions(
   std::vector<char> dirty(regions, 1), failing(regions, 0), clipped(regions, 0);
   std::vector<Index> fold_face(regions, -1);  // where a failing region's flooding folds
   std::vector<std::vector<Index>> interior_added(regions);  // in the last round, per region
-  std::vector<char> no_more_interior(regions, 0);
+  // Interior anchors a region may get in the next round: a batch that breaks
+  // its triangulation is taken back and retried one anchor at a time; a single
+  // anchor that breaks it ends the region's interior anchors.
+  std::vector<std::size_t> interior_limit(regions, std::numeric_limits<std::size_t>::max());
   std::vector<char> interior_unchecked(regions, 1);  // recoloured since its last interior check
   int refinement_rounds = 0, interior_rounds = 0;
   for (int round = 0;; ++round) {
@@ -1087,13 +1096,13 @@ std::vector<std::vector<std::array<Index, 3>>> triangulate_regions(
       any_change = true;
     };
 
-    // An interior anchor that broke its region's triangulation is taken back,
-    // and that region gets no more.
+    // Interior anchors that broke their region's triangulation are taken back.
     for (std::size_t r = 0; r < regions; ++r) {
       if (dirty[r] && (failing[r] || clipped[r]) && !interior_added[r].empty()) {
         for (Index v : interior_added[r]) anchor[v] = false;
         result.interior_anchors -= interior_added[r].size();
-        no_more_interior[r] = 1;
+        interior_limit[r] = interior_added[r].size() > 1 ? 1 : 0;
+        interior_unchecked[r] = 1;
         mark(Index(r));
       }
       interior_added[r].clear();
@@ -1104,10 +1113,10 @@ std::vector<std::vector<std::array<Index, 3>>> triangulate_regions(
     }
     if (!any_change && interior_rounds < kInteriorRounds) {
       ++interior_rounds;
-      std::vector<char> skip(regions);
+      std::vector<std::size_t> limit(regions, 0);
       for (std::size_t r = 0; r < regions; ++r)
-        skip[r] = !interior_unchecked[r] || failing[r] || clipped[r] || no_more_interior[r];
-      interior_added = add_interior_anchors(c, region_interior, coloring.color, region_triangles, skip, tolerance, anchor);
+        if (interior_unchecked[r] && !failing[r] && !clipped[r]) limit[r] = interior_limit[r];
+      interior_added = add_interior_anchors(c, region_interior, coloring.color, region_triangles, limit, tolerance, anchor);
       std::fill(interior_unchecked.begin(), interior_unchecked.end(), 0);
       for (std::size_t r = 0; r < regions; ++r)
         if (!interior_added[r].empty()) {

@@ -6,6 +6,8 @@
 #include <array>
 #include <bit>
 #include <cstdint>
+#include <cstdlib>
+#include <new>
 #include <cmath>
 #include <numeric>
 
@@ -19,7 +21,15 @@ namespace {
 // makes flooding, the hot loop of VSA, several times cheaper than a binary heap.
 class BucketQueue {
  public:
-  BucketQueue() { head_.assign(kBuckets, -1); }
+  // The bucket heads come from calloc: a fresh mapping of zero pages, so only
+  // the pages of buckets in use are ever touched (a new worker process would
+  // otherwise fault in all 256 KiB before its first flooding).
+  BucketQueue() : head_(static_cast<Index*>(std::calloc(kBuckets, sizeof(Index)))) {
+    if (!head_) throw std::bad_alloc();
+  }
+  ~BucketQueue() { std::free(head_); }
+  BucketQueue(const BucketQueue&) = delete;
+  BucketQueue& operator=(const BucketQueue&) = delete;
 
   // Popping the last entry leaves every bucket empty again; only the entry
   // storage needs clearing, so one queue serves many floodings.
@@ -37,8 +47,8 @@ class BucketQueue {
   void push(float error, Index face, Index proxy) {
     std::uint32_t b = bucket_of(error);
     entries_.push_back({face, proxy, head_[b]});
-    if (head_[b] < 0) mark(b);
-    head_[b] = Index(entries_.size() - 1);
+    if (head_[b] == kNone) mark(b);
+    head_[b] = Index(entries_.size());
   }
 
   // Removes an entry of the lowest non-empty bucket; returns {face, proxy}.
@@ -46,15 +56,16 @@ class BucketQueue {
     std::uint32_t w1 = std::uint32_t(std::countr_zero(top_));
     std::uint32_t w0 = w1 * 64 + std::uint32_t(std::countr_zero(middle_[w1]));
     std::uint32_t b = w0 * 64 + std::uint32_t(std::countr_zero(low_[w0]));
-    const Entry& e = entries_[std::size_t(head_[b])];
+    const Entry& e = entries_[std::size_t(head_[b] - 1)];
     head_[b] = e.next;
-    if (head_[b] < 0) unmark(b);
+    if (head_[b] == kNone) unmark(b);
     return {e.face, e.proxy};
   }
 
  private:
   static constexpr std::uint32_t kBits = 16;  // sign bit excluded: 2^16 buckets
   static constexpr std::uint32_t kBuckets = 1u << kBits;
+  static constexpr Index kNone = 0;  // bucket heads and links hold entry index + 1
   struct Entry {
     Index face, proxy, next;
   };
@@ -75,7 +86,7 @@ class BucketQueue {
     }
   }
   std::vector<Entry> entries_;
-  std::vector<Index> head_;
+  Index* head_;
   std::array<std::uint64_t, kBuckets / 64> low_{};
   std::array<std::uint64_t, kBuckets / 4096> middle_{};
   std::uint64_t top_ = 0;
