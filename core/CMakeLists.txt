@@ -5,7 +5,8 @@ file(GLOB VARIMESH_CORE_SOURCES CONFIGURE_DEPENDS
   ${CMAKE_CURRENT_SOURCE_DIR}/inspect/*.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/approximate/*.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/reconstruct/*.cpp
-  ${CMAKE_CURRENT_SOURCE_DIR}/tetmesh/*.cpp)
+  ${CMAKE_CURRENT_SOURCE_DIR}/tetmesh/*.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/quadrangulate/*.cpp)
 add_library(varimesh_core STATIC ${VARIMESH_CORE_SOURCES})
 target_include_directories(varimesh_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_include_directories(varimesh_core SYSTEM PRIVATE ${DRACO_INCLUDE_DIRS} ${SPECTRA_INCLUDE_DIR})

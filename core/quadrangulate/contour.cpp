@@ -1,0 +1,318 @@
+#include "quadrangulate/contour.h"
+
+#include <algorithm>
+#include <cmath>
+#include <unordered_map>
+#include <unordered_set>
+
+#include "mesh/vector_math.h"
+
+namespace varimesh::quadrangulate {
+namespace {
+
+// A chart change x -> rotate(x, rotation) + translation.
+struct Transition {
+  int rotation = 0;
+  UV translation{0, 0};
+  UV apply(const UV& p) const {
+    UV r = rotate(p, rotation);
+    return {r[0] + translation[0], r[1] + translation[1]};
+  }
+};
+
+Transition inverse(const Transition& t) {
+  Transition i;
+  i.rotation = (4 - t.rotation) % 4;
+  UV r = rotate(t.translation, i.rotation);
+  i.translation = {-r[0], -r[1]};
+  return i;
+}
+
+// The chart change from triangle t to its neighbour across edge i.
+Transition across(const MetaGraph& g, const MetaParameters& m, Index t, int i) {
+  Index h = g.cut_half_edge[t][i];
+  if (h < 0) return {};
+  Transition forward{m.rotation[h / 2], m.translation[h / 2]};
+  return g.half_edges[h].forward ? forward : inverse(forward);
+}
+
+// Isoline graph nodes, identified so that every triangle that sees a point
+// names it the same way: an integer point inside a triangle; a mesh vertex
+// (at most one integer line passes through it unless it is an integer
+// point); a line crossing the inside of a mesh edge, or an integer point
+// there, both in the chart of the lower-numbered triangle at the edge.
+struct NodeKey {
+  std::int64_t type, a, b, c, d;
+  bool operator==(const NodeKey&) const = default;
+};
+struct NodeKeyHash {
+  std::size_t operator()(const NodeKey& k) const {
+    std::uint64_t h = 1469598103934665603ull;
+    for (std::int64_t x : {k.type, k.a, k.b, k.c, k.d}) h = (h ^ std::uint64_t(x)) * 1099511628211ull;
+    return std::size_t(h);
+  }
+};
+
+struct Node {
+  Point3 position;
+  Vector3 normal{0, 0, 0};  // sum of the normals of the triangles that saw it
+  bool integer_point = false;
+};
+
+constexpr double kOnInteger = 1e-7;  // an interpolated coordinate this close to an integer is one
+
+bool is_integer(double x) { return std::abs(x - std::round(x)) < kOnInteger; }
+
+class IsolineGraph {
+ public:
+  IsolineGraph(const TriangleMesh& mesh, const TriangleAdjacency& adjacency, const MetaGraph& graph,
+               const MetaParameters& meta, const Potentials& potentials)
+      : mesh_(mesh), adjacency_(adjacency), graph_(graph), meta_(meta), uv_(potentials.corner_uv) {}
+
+  void cut_triangle(Index t) {
+    const auto& q = uv_[t];
+    const auto& tri = mesh_.triangles[t];
+    normal_ = cross(sub(mesh_.positions[tri[1]], mesh_.positions[tri[0]]), sub(mesh_.positions[tri[2]], mesh_.positions[tri[0]]));
+    double length = norm(normal_);
+    if (!(length > 0)) return;
+    normal_ = scale(normal_, 1 / length);
+    for (int axis = 0; axis < 2; ++axis) {
+      const int other = 1 - axis;
+      double lo = std::min({q[0][axis], q[1][axis], q[2][axis]}), hi = std::max({q[0][axis], q[1][axis], q[2][axis]});
+      for (double c = std::ceil(lo); c <= hi; c += 1) cut_line(t, axis, other, c);
+    }
+  }
+
+  std::vector<Node> nodes;
+  std::unordered_set<std::uint64_t> links;  // node pairs, lower id in the high bits
+
+ private:
+  void cut_line(Index t, int axis, int other, double c) {
+    const auto& q = uv_[t];
+    double s[3];
+    int zeros = 0;
+    for (int k = 0; k < 3; ++k) {
+      s[k] = q[k][axis] - c;
+      zeros += s[k] == 0;
+    }
+    if (zeros == 3) return;  // a degenerate image
+    std::vector<std::pair<double, Index>> points;  // (other coordinate, node)
+    if (zeros == 2) {
+      // The line runs along an edge: traced once, from the lower-numbered side.
+      int k = s[0] != 0 ? 1 : s[1] != 0 ? 2 : 0;
+      Index neighbour = adjacency_.neighbor[t][k];
+      if (neighbour >= 0 && neighbour < t) return;
+      int l = (k + 1) % 3;
+      points.push_back({q[k][other], vertex_node(t, k)});
+      points.push_back({q[l][other], vertex_node(t, l)});
+      double a = std::min(q[k][other], q[l][other]), b = std::max(q[k][other], q[l][other]);
+      for (double d = std::ceil(a); d <= b; d += 1) {
+        if (d == a || d == b) continue;
+        double lambda = (d - q[k][other]) / (q[l][other] - q[k][other]);
+        UV p = axis == 0 ? UV{c, d} : UV{d, c};
+        points.push_back({d, edge_node(t, k, lambda, axis, c, true, p)});
+      }
+    } else {
+      for (int k = 0; k < 3; ++k) {
+        if (s[k] == 0) points.push_back({q[k][other], vertex_node(t, k)});
+        int l = (k + 1) % 3;
+        if ((s[k] < 0 && s[l] > 0) || (s[k] > 0 && s[l] < 0)) {
+          double lambda = s[k] / (s[k] - s[l]);
+          double y = q[k][other] + lambda * (q[l][other] - q[k][other]);
+          bool grid = is_integer(y);
+          UV p = axis == 0 ? UV{c, std::round(y)} : UV{std::round(y), c};
+          points.push_back({y, edge_node(t, k, lambda, axis, c, grid, p)});
+        }
+      }
+      if (points.size() < 2) return;  // the line only touches a corner
+      std::sort(points.begin(), points.end());
+      double a = points.front().first, b = points.back().first;
+      for (double d = std::ceil(a + kOnInteger); d < b - kOnInteger; d += 1)
+        points.push_back({d, face_node(t, axis == 0 ? UV{c, d} : UV{d, c})});
+    }
+    std::sort(points.begin(), points.end());
+    for (std::size_t i = 0; i + 1 < points.size(); ++i) link(points[i].second, points[i + 1].second);
+  }
+
+  void link(Index a, Index b) {
+    if (a == b) return;
+    auto lo = std::uint64_t(std::min(a, b)), hi = std::uint64_t(std::max(a, b));
+    links.insert((lo << 32) | hi);
+  }
+
+  Index node(const NodeKey& key, const Point3& position, bool integer_point) {
+    auto [it, fresh] = index_.emplace(key, Index(nodes.size()));
+    if (fresh) nodes.push_back({position, {0, 0, 0}, integer_point});
+    Node& n = nodes[it->second];
+    n.normal = add(n.normal, normal_);
+    return it->second;
+  }
+
+  Index vertex_node(Index t, int k) {
+    const UV& p = uv_[t][k];
+    Index v = mesh_.triangles[t][k];
+    return node({1, v, 0, 0, 0}, mesh_.positions[v], p[0] == std::round(p[0]) && p[1] == std::round(p[1]));
+  }
+
+  // A point on the inside of edge k of t, `lambda` of the way along it: on
+  // the line x[axis] = c, and at the integer point p when `grid`.
+  Index edge_node(Index t, int k, double lambda, int axis, double c, bool grid, UV p) {
+    const auto& tri = mesh_.triangles[t];
+    Index a = tri[k], b = tri[(k + 1) % 3];
+    Index neighbour = adjacency_.neighbor[t][k];
+    if (neighbour >= 0 && neighbour < t) {  // name it in the neighbour's chart
+      Transition change = across(graph_, meta_, t, k);
+      if (grid) {
+        p = change.apply(p);
+      } else {
+        UV on_line = axis == 0 ? UV{c, 0} : UV{0, c};
+        axis = (axis + change.rotation) % 2;
+        c = change.apply(on_line)[axis];
+      }
+    }
+    Point3 position = add(mesh_.positions[a], scale(sub(mesh_.positions[b], mesh_.positions[a]), lambda));
+    NodeKey key = grid ? NodeKey{3, std::min(a, b), std::max(a, b), std::llround(p[0]), std::llround(p[1])}
+                       : NodeKey{2, std::min(a, b), std::max(a, b), axis, std::llround(c)};
+    return node(key, position, grid);
+  }
+
+  Index face_node(Index t, const UV& p) {
+    const auto& q = uv_[t];
+    const auto& tri = mesh_.triangles[t];
+    double e1u = q[1][0] - q[0][0], e1v = q[1][1] - q[0][1], e2u = q[2][0] - q[0][0], e2v = q[2][1] - q[0][1];
+    double det = e1u * e2v - e2u * e1v;
+    double pu = p[0] - q[0][0], pv = p[1] - q[0][1];
+    double l1 = (pu * e2v - e2u * pv) / det, l2 = (e1u * pv - pu * e1v) / det;
+    Point3 position = add(add(scale(mesh_.positions[tri[0]], 1 - l1 - l2), scale(mesh_.positions[tri[1]], l1)),
+                          scale(mesh_.positions[tri[2]], l2));
+    return node({0, t, std::llround(p[0]), std::llround(p[1]), 0}, position, true);
+  }
+
+  const TriangleMesh& mesh_;
+  const TriangleAdjacency& adjacency_;
+  const MetaGraph& graph_;
+  const MetaParameters& meta_;
+  const std::vector<std::array<UV, 3>>& uv_;
+  std::unordered_map<NodeKey, Index, NodeKeyHash> index_;
+  Vector3 normal_{0, 0, 0};
+};
+
+// A chain of isoline segments from one integer point to the next.
+struct Chain {
+  Index start = -1, end = -1, first = -1, last = -1;  // first/last: the nodes after start and before end
+  double angle = 0;                                   // direction at the start, in its tangent plane
+  Index twin = -1;
+};
+
+}  // namespace
+
+Contouring contour_integer_isolines(const TriangleMesh& mesh, const TriangleAdjacency& adjacency,
+                                    const MetaGraph& graph, const MetaParameters& meta, const Potentials& potentials) {
+  IsolineGraph isolines(mesh, adjacency, graph, meta, potentials);
+  for (std::size_t t = 0; t < mesh.triangles.size(); ++t) isolines.cut_triangle(Index(t));
+  const auto& nodes = isolines.nodes;
+  std::vector<std::vector<Index>> around(nodes.size());
+  for (std::uint64_t link : isolines.links) {
+    Index a = Index(link >> 32), b = Index(link & 0xffffffffu);
+    around[a].push_back(b);
+    around[b].push_back(a);
+  }
+
+  Contouring result;
+  // Chains, from every integer point along each of its links.
+  std::vector<Chain> chains;
+  std::unordered_map<std::uint64_t, Index> chain_of;  // (start, first) -> chain
+  auto pair_key = [](Index a, Index b) { return (std::uint64_t(a) << 32) | std::uint64_t(std::uint32_t(b)); };
+  std::vector<std::vector<Index>> outgoing(nodes.size());
+  for (std::size_t g = 0; g < nodes.size(); ++g) {
+    if (!nodes[g].integer_point) continue;
+    Vector3 n = nodes[g].normal;
+    double length = norm(n);
+    n = length > 0 ? scale(n, 1 / length) : Vector3{0, 0, 1};
+    Vector3 e1 = std::abs(n[0]) < 0.9 ? cross(n, Vector3{1, 0, 0}) : cross(n, Vector3{0, 1, 0});
+    e1 = scale(e1, 1 / norm(e1));
+    Vector3 e2 = cross(n, e1);
+    for (Index first : around[g]) {
+      std::vector<Index> path{Index(g), first};
+      bool broken = false;
+      while (!nodes[path.back()].integer_point) {
+        const auto& next = around[path.back()];
+        if (next.size() != 2 || path.size() > nodes.size()) {
+          broken = true;
+          break;
+        }
+        path.push_back(next[0] == path[path.size() - 2] ? next[1] : next[0]);
+      }
+      if (broken) {
+        ++result.broken_chains;
+        continue;
+      }
+      // The direction towards a point a third of the way along, which is
+      // steadier than the first (possibly tiny) segment.
+      const Point3& origin = nodes[g].position;
+      double reach = norm(sub(nodes[path.back()].position, origin));
+      Index toward = path.back();
+      for (std::size_t i = 1; i < path.size(); ++i)
+        if (norm(sub(nodes[path[i]].position, origin)) >= reach / 3 && path[i] != Index(g)) {
+          toward = path[i];
+          break;
+        }
+      Vector3 d = sub(nodes[toward].position, origin);
+      Chain c{Index(g), path.back(), first, path[path.size() - 2], std::atan2(dot(d, e2), dot(d, e1)), -1};
+      chain_of[pair_key(c.start, c.first)] = Index(chains.size());
+      outgoing[g].push_back(Index(chains.size()));
+      chains.push_back(c);
+    }
+    std::sort(outgoing[g].begin(), outgoing[g].end(), [&](Index a, Index b) { return chains[a].angle < chains[b].angle; });
+  }
+  for (auto& c : chains) {
+    auto it = chain_of.find(pair_key(c.end, c.last));
+    if (it != chain_of.end()) c.twin = it->second;
+  }
+
+  // Faces: from each chain, turn to the clockwise next chain at its end
+  // (the face lies on the left).
+  std::vector<Index> output_index(nodes.size(), -1);
+  std::vector<char> used(chains.size(), 0);
+  for (std::size_t c0 = 0; c0 < chains.size(); ++c0) {
+    if (used[c0] || chains[c0].twin < 0) continue;
+    std::vector<Index> face;
+    bool closed = false;
+    for (Index c = Index(c0); c >= 0 && !used[c];) {
+      used[c] = 1;
+      face.push_back(chains[c].start);
+      Index twin = chains[c].twin;
+      if (twin < 0) break;
+      const auto& out = outgoing[chains[c].end];
+      auto at = std::find(out.begin(), out.end(), twin) - out.begin();
+      c = out[(std::size_t(at) + out.size() - 1) % out.size()];
+      if (c == Index(c0)) closed = true;
+    }
+    if (!closed || face.size() < 3) {
+      ++result.dropped_faces;
+      continue;
+    }
+    // Faces traced the wrong way round lie outside a mesh boundary.
+    Vector3 area{0, 0, 0}, normal{0, 0, 0};
+    for (std::size_t i = 0; i < face.size(); ++i) {
+      area = add(area, cross(nodes[face[i]].position, nodes[face[(i + 1) % face.size()]].position));
+      normal = add(normal, nodes[face[i]].normal);
+    }
+    if (!(dot(area, normal) > 0)) {
+      ++result.dropped_faces;
+      continue;
+    }
+    std::vector<Index> polygon;
+    for (Index n : face) {
+      if (output_index[n] < 0) {
+        output_index[n] = Index(result.mesh.positions.size());
+        result.mesh.positions.push_back(nodes[n].position);
+      }
+      polygon.push_back(output_index[n]);
+    }
+    result.mesh.add_face(polygon.data(), polygon.size());
+  }
+  return result;
+}
+
+}  // namespace varimesh::quadrangulate

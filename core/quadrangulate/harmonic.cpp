@@ -1,0 +1,151 @@
+#include "quadrangulate/harmonic.h"
+
+#include <Eigen/Sparse>
+#include <Eigen/SparseCholesky>
+
+#include <cmath>
+#include <stdexcept>
+
+#include "mesh/vector_math.h"
+
+namespace varimesh::quadrangulate {
+namespace {
+
+using Matrix2 = Eigen::Matrix2d;
+
+Matrix2 rotation_matrix(int quarter_turns) {
+  UV x = rotate({1, 0}, quarter_turns), y = rotate({0, 1}, quarter_turns);
+  Matrix2 r;
+  r << x[0], y[0], x[1], y[1];
+  return r;
+}
+
+// A wedge's (u, v): fixed, or rotation * (its vertex's unknown) + offset.
+struct WedgeValue {
+  Index unknown = -1;  // vertex unknown, -1 when fixed
+  int rotation = 0;
+  UV offset{0, 0};     // the fixed value, or the translation
+};
+
+// Half of the cotangent of the angle at corner k, the weight of the opposite edge.
+double half_cotangent(const TriangleMesh& mesh, const std::array<Index, 3>& t, int k) {
+  const Point3& p = mesh.positions[t[k]];
+  Vector3 a = sub(mesh.positions[t[(k + 1) % 3]], p), b = sub(mesh.positions[t[(k + 2) % 3]], p);
+  double sine = norm(cross(a, b));
+  return 0.5 * std::clamp(dot(a, b) / std::max(sine, 1e-300), -1e4, 1e4);
+}
+
+// Values within this of an integer are that integer, so that isolines
+// through vertices are detected the same way from every triangle.
+constexpr double kSnap = 1e-9;
+double snap(double x) {
+  double r = std::round(x);
+  return std::abs(x - r) < kSnap ? r : x;
+}
+
+}  // namespace
+
+Potentials solve_potentials(const TriangleMesh& mesh, const MetaGraph& g, const MetaParameters& meta) {
+  const std::size_t wedges = g.wedge_vertex.size();
+  std::vector<bool> is_meta_vertex(mesh.positions.size(), false);
+  for (Index v : g.meta_vertex) is_meta_vertex[v] = true;
+  // Position of each path vertex along its meta-edge.
+  std::vector<std::pair<Index, Index>> on_path(mesh.positions.size(), {-1, -1});
+  for (std::size_t e = 0; e < g.edge_path.size(); ++e)
+    for (std::size_t k = 1; k + 1 < g.edge_path[e].size(); ++k) on_path[g.edge_path[e][k]] = {Index(e), Index(k)};
+  std::vector<Index> next_half(g.half_edges.size(), -1);
+  for (const auto& cycle : g.face_cycle)
+    for (std::size_t i = 0; i < cycle.size(); ++i) next_half[cycle[i]] = cycle[(i + 1) % cycle.size()];
+
+  std::vector<Index> vertex_unknown(mesh.positions.size(), -1);
+  Index unknowns = 0;
+  auto unknown_of = [&](Index v) {
+    if (vertex_unknown[v] < 0) vertex_unknown[v] = unknowns++;
+    return vertex_unknown[v];
+  };
+  std::vector<WedgeValue> value(wedges);
+  for (std::size_t w = 0; w < wedges; ++w) {
+    Index v = g.wedge_vertex[w], h = g.wedge_half_edge[w];
+    if (is_meta_vertex[v]) {
+      value[w].offset = meta.corner[h];
+    } else if (h < 0) {
+      value[w].unknown = unknown_of(v);
+    } else if (g.half_edges[h].twin < 0) {
+      // On the mesh boundary: linear in arc length between the two corners.
+      const auto& path = g.edge_path[g.half_edges[h].edge];
+      std::vector<double> arc(path.size(), 0.0);
+      for (std::size_t k = 1; k < path.size(); ++k) arc[k] = arc[k - 1] + norm(sub(mesh.positions[path[k]], mesh.positions[path[k - 1]]));
+      double s = arc[on_path[v].second] / arc.back();
+      if (!g.half_edges[h].forward) s = 1 - s;
+      const UV& a = meta.corner[h];
+      const UV& b = meta.corner[next_half[h]];
+      value[w].offset = {snap(a[0] + s * (b[0] - a[0])), snap(a[1] + s * (b[1] - a[1]))};
+    } else {
+      value[w].unknown = unknown_of(v);
+      if (!g.half_edges[h].forward) {
+        value[w].rotation = meta.rotation[g.half_edges[h].edge];
+        value[w].offset = meta.translation[g.half_edges[h].edge];
+      }
+    }
+  }
+
+  // Dirichlet energy sum over triangle edges c |X_i - X_j|^2, X = A x + d.
+  std::vector<Eigen::Triplet<double>> entries;
+  Eigen::VectorXd rhs = Eigen::VectorXd::Zero(2 * unknowns);
+  for (std::size_t t = 0; t < mesh.triangles.size(); ++t)
+    for (int k = 0; k < 3; ++k) {
+      const double c = half_cotangent(mesh, mesh.triangles[t], k);
+      const WedgeValue& wi = value[g.corner_wedge[t][(k + 1) % 3]];
+      const WedgeValue& wj = value[g.corner_wedge[t][(k + 2) % 3]];
+      Eigen::Vector2d d(wi.offset[0] - wj.offset[0], wi.offset[1] - wj.offset[1]);
+      const Matrix2 ai = rotation_matrix(wi.rotation), aj = rotation_matrix(wj.rotation);
+      auto add_block = [&](Index row, Index col, const Matrix2& block) {
+        for (int r = 0; r < 2; ++r)
+          for (int s = 0; s < 2; ++s)
+            if (block(r, s) != 0) entries.emplace_back(2 * row + r, 2 * col + s, block(r, s));
+      };
+      if (wi.unknown >= 0) {
+        add_block(wi.unknown, wi.unknown, c * Matrix2::Identity());
+        rhs.segment<2>(2 * wi.unknown) -= c * ai.transpose() * d;
+      }
+      if (wj.unknown >= 0) {
+        add_block(wj.unknown, wj.unknown, c * Matrix2::Identity());
+        rhs.segment<2>(2 * wj.unknown) += c * aj.transpose() * d;
+      }
+      if (wi.unknown >= 0 && wj.unknown >= 0) {
+        add_block(wi.unknown, wj.unknown, -c * ai.transpose() * aj);
+        add_block(wj.unknown, wi.unknown, -c * aj.transpose() * ai);
+      }
+    }
+  Eigen::VectorXd x = Eigen::VectorXd::Zero(2 * unknowns);
+  if (unknowns > 0) {
+    Eigen::SparseMatrix<double> system(2 * unknowns, 2 * unknowns);
+    system.setFromTriplets(entries.begin(), entries.end());
+    Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver(system);
+    if (solver.info() != Eigen::Success) throw std::runtime_error("the harmonic system could not be factorised");
+    x = solver.solve(rhs);
+    if (solver.info() != Eigen::Success || !x.allFinite()) throw std::runtime_error("the harmonic system could not be solved");
+  }
+  for (Eigen::Index i = 0; i < x.size(); ++i) x(i) = snap(x(i));
+
+  Potentials result;
+  result.unknowns = std::size_t(2 * unknowns);
+  result.corner_uv.resize(mesh.triangles.size());
+  for (std::size_t t = 0; t < mesh.triangles.size(); ++t) {
+    for (int k = 0; k < 3; ++k) {
+      const WedgeValue& w = value[g.corner_wedge[t][k]];
+      UV uv = w.offset;
+      if (w.unknown >= 0) {
+        UV r = rotate({x(2 * w.unknown), x(2 * w.unknown + 1)}, w.rotation);
+        uv = {r[0] + w.offset[0], r[1] + w.offset[1]};
+      }
+      result.corner_uv[t][k] = uv;
+    }
+    const auto& q = result.corner_uv[t];
+    double area = (q[1][0] - q[0][0]) * (q[2][1] - q[0][1]) - (q[2][0] - q[0][0]) * (q[1][1] - q[0][1]);
+    if (!(area > 0)) ++result.flipped_triangles;
+  }
+  return result;
+}
+
+}  // namespace varimesh::quadrangulate

@@ -1,0 +1,135 @@
+#include "quadrangulate/quadrangulate.h"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+#include <unordered_map>
+
+#include "common/error.h"
+#include "mesh/adjacency.h"
+#include "mesh/convert.h"
+#include "mesh/validate.h"
+#include "mesh/vector_math.h"
+
+namespace varimesh::quadrangulate {
+namespace {
+
+void check_mesh(const TriangleMesh& mesh) {
+  if (mesh.triangles.empty()) throw InputError("empty", "the mesh has no faces", at_field("input"));
+  for (std::size_t f = 0; f < mesh.triangles.size(); ++f)
+    for (Index v : mesh.triangles[f])
+      if (v < 0 || std::size_t(v) >= mesh.positions.size())
+        throw InputError("index_out_of_range", "face " + std::to_string(f) + " uses vertex " + std::to_string(v) +
+                                                   ", out of range",
+                         at_element("face", std::int64_t(f)));
+  ValidationReport report = validate(to_polygon_mesh(mesh), 1);
+  require_manifold(report);
+  require_oriented(report);
+  require_no_degenerate_faces(report);
+}
+
+double surface_area(const TriangleMesh& mesh) {
+  double area = 0;
+  for (const auto& t : mesh.triangles)
+    area += 0.5 * norm(cross(sub(mesh.positions[t[1]], mesh.positions[t[0]]), sub(mesh.positions[t[2]], mesh.positions[t[0]])));
+  return area;
+}
+
+}  // namespace
+
+Quadrangulation quadrangulate(const TriangleMesh& mesh, const QuadrangulateOptions& options, Progress& progress) {
+  progress.report("validate", 0.0);
+  check_mesh(mesh);
+  if (options.target_edge_length && !(*options.target_edge_length > 0 && std::isfinite(*options.target_edge_length)))
+    throw InputError("invalid_parameter", "target_edge_length must be a positive length", at_field("params.target_edge_length"));
+  if (options.target_quads == 0)
+    throw InputError("invalid_parameter", "target_quads must be at least 1", at_field("params.target_quads"));
+  TriangleAdjacency adjacency = build_adjacency(mesh);
+
+  Quadrangulation q;
+  progress.report("singularity graph", 0.1);
+  q.graph = build_meta_graph(mesh, adjacency, options.graph);
+  assign_tags(q.graph);
+  q.target_edge_length = options.target_edge_length.value_or(std::sqrt(surface_area(mesh) / double(options.target_quads)));
+  progress.report("meta-system", 0.2, {{"meta_faces", double(q.graph.face_cycle.size())},
+                                       {"meta_edges", double(q.graph.edge_path.size())}});
+  q.meta = solve_meta_system(mesh, q.graph, options.graph, q.target_edge_length);
+  progress.check_cancelled();
+
+  progress.report("harmonic solve", 0.3, {{"independent_meta_edges", double(q.meta.independent_edges)}});
+  q.potentials = solve_potentials(mesh, q.graph, q.meta);
+  progress.check_cancelled();
+
+  progress.report("contouring", 0.7, {{"unknowns", double(q.potentials.unknowns)}});
+  Contouring contouring = contour_integer_isolines(mesh, adjacency, q.graph, q.meta, q.potentials);
+  q.tiling = std::move(contouring.mesh);
+  q.broken_chains = contouring.broken_chains;
+  q.dropped_faces = contouring.dropped_faces;
+  q.statistics = tiling_statistics(q.tiling);
+  progress.report("done", 1.0, {{"faces", double(q.tiling.face_count())}});
+  return q;
+}
+
+TilingStatistics tiling_statistics(const PolygonMesh& tiling) {
+  TilingStatistics s;
+  std::unordered_map<std::uint64_t, int> edge_uses;
+  auto key = [](Index a, Index b) { return (std::uint64_t(std::min(a, b)) << 32) | std::uint64_t(std::max(a, b)); };
+  std::vector<double> deviations;
+  double aspect_sum = 0;
+  const double diagonal = bounding_box_diagonal(tiling.positions);
+  for (std::size_t f = 0; f < tiling.face_count(); ++f) {
+    const std::size_t n = tiling.degree(f);
+    const Index* v = tiling.face(f);
+    ++s.faces_by_degree[n];
+    Vector3 normal{0, 0, 0};
+    for (std::size_t i = 0; i < n; ++i) {
+      normal = add(normal, cross(tiling.positions[v[i]], tiling.positions[v[(i + 1) % n]]));
+      ++edge_uses[key(v[i], v[(i + 1) % n])];
+    }
+    bool degenerate = !(norm(normal) > 1e-12 * diagonal * diagonal);
+    double shortest = INFINITY, longest = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+      const Point3& p = tiling.positions[v[i]];
+      Vector3 to_next = sub(tiling.positions[v[(i + 1) % n]], p), to_previous = sub(tiling.positions[v[(i + n - 1) % n]], p);
+      shortest = std::min(shortest, norm(to_next));
+      longest = std::max(longest, norm(to_next));
+      if (!(dot(cross(to_next, to_previous), normal) > 0)) degenerate = true;
+      if (n == 4) {
+        double angle = std::atan2(norm(cross(to_next, to_previous)), dot(to_next, to_previous)) * 180 / std::numbers::pi;
+        deviations.push_back(std::abs(angle - 90));
+      }
+    }
+    s.degenerate_faces += degenerate;
+    double aspect = shortest > 0 ? longest / shortest : INFINITY;
+    aspect_sum += aspect;
+    s.aspect_ratio_max = std::max(s.aspect_ratio_max, aspect);
+  }
+  if (tiling.face_count() > 0) s.aspect_ratio_mean = aspect_sum / double(tiling.face_count());
+  if (!deviations.empty()) {
+    std::sort(deviations.begin(), deviations.end());
+    double sum = 0;
+    for (double d : deviations) sum += d;
+    s.angle_deviation_mean = sum / double(deviations.size());
+    s.angle_deviation_p95 = deviations[std::min(deviations.size() - 1, std::size_t(0.95 * double(deviations.size())))];
+    s.angle_deviation_max = deviations.back();
+  }
+  std::vector<int> valence(tiling.positions.size(), 0);
+  std::vector<bool> on_boundary(tiling.positions.size(), false);
+  for (const auto& [k, uses] : edge_uses) {
+    Index a = Index(k >> 32), b = Index(k & 0xffffffffu);
+    ++valence[a];
+    ++valence[b];
+    if (uses == 1) on_boundary[a] = on_boundary[b] = true;
+  }
+  for (std::size_t v = 0; v < valence.size(); ++v) {
+    if (valence[v] == 0) continue;
+    if (on_boundary[v]) {
+      if (valence[v] != 2 && valence[v] != 3) ++s.boundary_irregular;
+    } else if (valence[v] != 4) {
+      ++s.irregular_by_valence[std::size_t(valence[v])];
+    }
+  }
+  return s;
+}
+
+}  // namespace varimesh::quadrangulate

@@ -1,0 +1,51 @@
+#pragma once
+// Job kind `quadrangulate`: quadrangle tiling by two piecewise-harmonic
+// potentials with line singularities (section 2.4). Pipeline: check the
+// input, build the singularity graph and its meta-faces, tag the
+// meta-half-edges, solve the meta-system, solve the modified Laplace system
+// for u and v, and contour their integer isolines.
+#include <map>
+#include <optional>
+#include <vector>
+
+#include "common/progress.h"
+#include "mesh/types.h"
+#include "quadrangulate/contour.h"
+#include "quadrangulate/harmonic.h"
+#include "quadrangulate/meta_system.h"
+#include "quadrangulate/singularity_graph.h"
+
+namespace varimesh::quadrangulate {
+
+struct QuadrangulateOptions {
+  SingularityGraphSpec graph;
+  // Isoline counts of meta-edges without one: path length over the target
+  // edge length. Unset: from target_quads (default 1000) and the surface area.
+  std::optional<double> target_edge_length;
+  std::size_t target_quads = 1000;
+};
+
+struct TilingStatistics {
+  std::map<std::size_t, std::size_t> faces_by_degree;
+  std::map<std::size_t, std::size_t> irregular_by_valence;  // interior vertices of valence != 4
+  std::size_t boundary_irregular = 0;                       // boundary vertices of valence other than 2 or 3
+  std::size_t degenerate_faces = 0;                         // zero area, or a corner turning the wrong way
+  double angle_deviation_mean = 0, angle_deviation_p95 = 0, angle_deviation_max = 0;  // |corner - 90| in degrees
+  double aspect_ratio_mean = 0, aspect_ratio_max = 0;  // longest over shortest edge of each face
+};
+
+struct Quadrangulation {
+  PolygonMesh tiling;
+  MetaGraph graph;
+  MetaParameters meta;
+  Potentials potentials;       // the (u, v) parameterization of the input
+  std::size_t broken_chains = 0, dropped_faces = 0;
+  double target_edge_length = 0;
+  TilingStatistics statistics;
+};
+
+Quadrangulation quadrangulate(const TriangleMesh& mesh, const QuadrangulateOptions& options, Progress& progress);
+
+TilingStatistics tiling_statistics(const PolygonMesh& tiling);
+
+}  // namespace varimesh::quadrangulate
