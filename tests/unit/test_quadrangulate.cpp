@@ -34,6 +34,56 @@ vq::SingularityGraphSpec torus_generators(int around_axis, int around_tube) {
   return g;
 }
 
+// A [0, 3]^3 cube of 3 x 3 squares a side, its 8 corners joined along its 12 edges.
+TriangleMesh cube() {
+  std::vector<std::array<int, 3>> cells;
+  for (int x = 0; x < 3; ++x)
+    for (int y = 0; y < 3; ++y)
+      for (int z = 0; z < 3; ++z) cells.push_back({x, y, z});
+  return triangulate(fixtures::voxel_surface(cells));
+}
+
+Index vertex_at(const TriangleMesh& mesh, double x, double y, double z) {
+  for (std::size_t v = 0; v < mesh.positions.size(); ++v)
+    if (mesh.positions[v] == Point3{x, y, z}) return Index(v);
+  return -1;
+}
+
+vq::SingularityGraphSpec cube_edges(const TriangleMesh& mesh) {
+  vq::SingularityGraphSpec g;
+  for (int c = 0; c < 8; ++c) g.meta_vertices.push_back(vertex_at(mesh, 3.0 * (c & 1), 3.0 * (c >> 1 & 1), 3.0 * (c >> 2)));
+  for (int a = 0; a < 8; ++a)
+    for (int bit = 0; bit < 3; ++bit)
+      if (!(a & (1 << bit))) {
+        vq::MetaEdgeSpec e;
+        e.from = a;
+        e.to = a | (1 << bit);
+        g.meta_edges.push_back(e);  // the shortest path: straight along the cube's edge
+      }
+  return g;
+}
+
+constexpr int kSegments = 24, kRings = 6;
+TriangleMesh cylinder() { return triangulate(fixtures::open_cylinder(kSegments, kRings)); }
+Index cylinder_vertex(int ring, int j) { return Index(ring * kSegments + j % kSegments); }
+
+// The two boundary loops and a seam between them.
+vq::SingularityGraphSpec cylinder_graph() {
+  vq::SingularityGraphSpec g;
+  g.meta_vertices = {cylinder_vertex(0, 0), cylinder_vertex(kRings, 0)};
+  vq::MetaEdgeSpec bottom, top, seam;
+  bottom.from = bottom.to = 0;
+  top.from = top.to = 1;
+  for (int j = 0; j <= kSegments; ++j) {
+    bottom.path.push_back(cylinder_vertex(0, j));
+    top.path.push_back(cylinder_vertex(kRings, j));
+  }
+  seam.from = 0;
+  seam.to = 1;
+  g.meta_edges = {bottom, top, seam};
+  return g;
+}
+
 vq::Quadrangulation run(const TriangleMesh& mesh, const vq::SingularityGraphSpec& graph) {
   vq::QuadrangulateOptions options;
   options.graph = graph;
@@ -41,9 +91,9 @@ vq::Quadrangulation run(const TriangleMesh& mesh, const vq::SingularityGraphSpec
   return vq::quadrangulate(mesh, options, progress);
 }
 
-std::string error_of(const std::function<void()>& f) {
+std::string error_of(const TriangleMesh& mesh, const vq::SingularityGraphSpec& graph) {
   try {
-    f();
+    run(mesh, graph);
   } catch (const InputError& e) {
     return e.what();
   }
@@ -64,4 +114,88 @@ TEST(Quadrangulate, TorusWithItsGeneratorsCutIsFullyRegular) {
   EXPECT_EQ(q.tiling.positions.size(), 16u * 6u);  // a closed genus-1 quad mesh: V = F
   EXPECT_EQ(q.statistics.degenerate_faces, 0u);
   for (vq::Continuity c : q.meta.continuity) EXPECT_EQ(c, vq::Continuity::Regular);
+}
+
+TEST(Quadrangulate, CubeEdgesGiveThreeQuadsPerEdgeAndValenceThreeCorners) {
+  TriangleMesh mesh = cube();
+  vq::QuadrangulateOptions options;
+  options.graph = cube_edges(mesh);
+  options.target_edge_length = 1.0;
+  NullProgress progress;
+  vq::Quadrangulation q = vq::quadrangulate(mesh, options, progress);
+  EXPECT_EQ(q.graph.face_cycle.size(), 6u);
+  for (int d : q.meta.isolines) EXPECT_EQ(d, 3);
+  EXPECT_EQ(q.broken_chains, 0u);
+  EXPECT_EQ(q.potentials.flipped_triangles, 0u);
+  ASSERT_EQ(q.statistics.faces_by_degree.size(), 1u);
+  EXPECT_EQ(q.statistics.faces_by_degree.at(4), 54u);
+  ASSERT_EQ(q.statistics.irregular_by_valence.size(), 1u);
+  EXPECT_EQ(q.statistics.irregular_by_valence.at(3), 8u);
+  EXPECT_EQ(q.tiling.positions.size(), 56u);
+  EXPECT_LT(q.statistics.angle_deviation_max, 1e-6);  // the cube's own grid
+}
+
+TEST(Quadrangulate, CylinderBoundariesBecomeIsolines) {
+  vq::SingularityGraphSpec graph = cylinder_graph();
+  graph.meta_edges[0].isolines = 12;
+  graph.meta_edges[2].isolines = 3;
+  vq::Quadrangulation q = run(cylinder(), graph);
+  EXPECT_EQ(q.meta.continuity[2], vq::Continuity::Regular);
+  EXPECT_EQ(q.meta.continuity[0], vq::Continuity::Boundary);
+  EXPECT_EQ(q.meta.isolines[1], 12);  // opposite sides of the rectangle
+  EXPECT_EQ(q.broken_chains, 0u);
+  ASSERT_EQ(q.statistics.faces_by_degree.size(), 1u);
+  EXPECT_EQ(q.statistics.faces_by_degree.at(4), 36u);
+  EXPECT_TRUE(q.statistics.irregular_by_valence.empty());
+  EXPECT_EQ(q.statistics.boundary_irregular, 0u);
+  EXPECT_EQ(q.tiling.positions.size(), 48u);
+  for (const Point3& p : q.tiling.positions) {  // on the cylinder, and on the boundary rings where z is 0 or 1
+    EXPECT_NEAR(std::hypot(p[0], p[1]), 1.0, 0.02);
+    EXPECT_NEAR(p[2] * 3, std::round(p[2] * 3), 1e-9);
+  }
+}
+
+TEST(Quadrangulate, BadGraphsAreRejectedWithTheirReason) {
+  TriangleMesh t = torus();
+  vq::SingularityGraphSpec one_generator = torus_generators(16, 6);
+  one_generator.meta_edges.pop_back();
+  EXPECT_NE(error_of(t, one_generator).find("not a disk"), std::string::npos) << error_of(t, one_generator);
+
+  vq::SingularityGraphSpec out_of_range = torus_generators(16, 6);
+  out_of_range.meta_vertices[0] = 100000;
+  EXPECT_NE(error_of(t, out_of_range).find("out of range"), std::string::npos);
+
+  vq::SingularityGraphSpec crossing = torus_generators(16, 6);
+  crossing.meta_vertices.push_back(torus_vertex(3, 3));
+  crossing.meta_vertices.push_back(torus_vertex(3, 9));
+  vq::MetaEdgeSpec across;  // from (3, 3) down through (3, 0), on the loop around the axis, to (3, 9)
+  across.from = 1;
+  across.to = 2;
+  for (int j = 3; j >= -3; --j) across.path.push_back(torus_vertex(3, (j + kMinor) % kMinor));
+  crossing.meta_edges.push_back(across);
+  EXPECT_NE(error_of(t, crossing).find("cross at mesh vertex " + std::to_string(torus_vertex(3, 0))), std::string::npos)
+      << error_of(t, crossing);
+
+  vq::SingularityGraphSpec jump = torus_generators(16, 6);
+  jump.meta_edges[1].path[3] = torus_vertex(5, 5);
+  EXPECT_NE(error_of(t, jump).find("share no mesh edge"), std::string::npos) << error_of(t, jump);
+
+  vq::SingularityGraphSpec tagged = torus_generators(16, 6);
+  tagged.meta_edges[0].tag_forward = vq::kPlusU;
+  EXPECT_NE(error_of(t, tagged).find("tag all or none"), std::string::npos);
+
+  vq::SingularityGraphSpec skew = torus_generators(16, 6);
+  skew.meta_edges[0].tag_forward = skew.meta_edges[0].tag_backward = vq::kPlusU;
+  skew.meta_edges[1].tag_forward = skew.meta_edges[1].tag_backward = vq::kPlusV;
+  EXPECT_NE(error_of(t, skew).find("not an orthogonal polygon"), std::string::npos) << error_of(t, skew);
+
+  TriangleMesh c = cylinder();
+  vq::SingularityGraphSpec seam_only = cylinder_graph();
+  seam_only.meta_edges.erase(seam_only.meta_edges.begin(), seam_only.meta_edges.begin() + 2);
+  EXPECT_NE(error_of(c, seam_only).find("lies on no meta-edge"), std::string::npos);
+
+  vq::SingularityGraphSpec conflict = cylinder_graph();
+  conflict.meta_edges[0].isolines = 12;
+  conflict.meta_edges[1].isolines = 10;
+  EXPECT_NE(error_of(c, conflict).find("conflict"), std::string::npos) << error_of(c, conflict);
 }
