@@ -67,7 +67,8 @@ class IsolineGraph {
  public:
   IsolineGraph(const TriangleMesh& mesh, const TriangleAdjacency& adjacency, const MetaGraph& graph,
                const MetaParameters& meta, const Potentials& potentials)
-      : mesh_(mesh), adjacency_(adjacency), graph_(graph), meta_(meta), uv_(potentials.corner_uv) {}
+      : mesh_(mesh), adjacency_(adjacency), graph_(graph), meta_(meta), uv_(potentials.corner_uv),
+        pole_free_axis_(potentials.pole_free_axis) {}
 
   void cut_triangle(Index t) {
     const auto& q = uv_[t];
@@ -76,6 +77,11 @@ class IsolineGraph {
     double length = norm(normal_);
     if (!(length > 0)) return;
     normal_ = scale(normal_, 1 / length);
+    for (int k = 0; k < 3; ++k)
+      if (pole_free_axis_[tri[k]] >= 0) {
+        cut_pole_triangle(t, k, pole_free_axis_[tri[k]]);
+        return;
+      }
     for (int axis = 0; axis < 2; ++axis) {
       const int other = 1 - axis;
       double lo = std::min({q[0][axis], q[1][axis], q[2][axis]}), hi = std::max({q[0][axis], q[1][axis], q[2][axis]});
@@ -134,6 +140,89 @@ class IsolineGraph {
     for (std::size_t i = 0; i + 1 < points.size(); ++i) link(points[i].second, points[i + 1].second);
   }
 
+  // A triangle at a pole P (corner k): in the (u, v) plane it is the
+  // trapezoid between its far edge ab and P's side, the segment where the
+  // fixed coordinate is that of P. The edges aP and bP keep the free
+  // coordinate of a and b; the isolines of the free coordinate all run into P.
+  void cut_pole_triangle(Index t, int k, int free) {
+    const auto& q = uv_[t];
+    const int fixed = 1 - free, a = (k + 1) % 3, b = (k + 2) % 3;
+    const double pole = q[k][fixed], ua = q[a][fixed], ub = q[b][fixed], ya = q[a][free], yb = q[b][free];
+    if (ua == pole || ub == pole) return;  // a degenerate trapezoid
+    const Index pole_node = vertex_node(t, k, true);
+    const Point3& p = mesh_.positions[mesh_.triangles[t][k]];
+    auto uv_of = [&](double along_fixed, double along_free) {
+      UV x;
+      x[fixed] = along_fixed;
+      x[free] = along_free;
+      return x;
+    };
+    // The point (c, d) of the trapezoid, inside it: on the segment from the
+    // point of ab where the free coordinate is d to P.
+    auto inside = [&](double c, double d) {
+      double lambda = (d - ya) / (yb - ya), at = ua + lambda * (ub - ua);
+      const auto& tri = mesh_.triangles[t];
+      Point3 x = add(mesh_.positions[tri[a]], scale(sub(mesh_.positions[tri[b]], mesh_.positions[tri[a]]), lambda));
+      return add(x, scale(sub(p, x), (c - at) / (pole - at)));
+    };
+    // Isolines of the free coordinate: from ab (or a or b) into P.
+    if (ya != yb)
+      for (double d = std::ceil(std::min(ya, yb)); d <= std::max(ya, yb); d += 1) {
+        std::vector<Index> chain;
+        double start;
+        if (d == ya || d == yb) {  // along the edge aP or bP
+          const int corner = d == ya ? a : b;
+          const int edge = corner == a ? k : b;  // local edge P -> a is k, b -> P is b
+          start = q[corner][fixed];
+          chain.push_back(vertex_node(t, corner));
+          for (double c : integers_between(start, pole)) {
+            double lambda = (c - q[edge][fixed]) / (q[(edge + 1) % 3][fixed] - q[edge][fixed]);
+            chain.push_back(edge_node(t, edge, lambda, fixed, c, true, uv_of(c, d)));
+          }
+        } else {
+          double lambda = (d - ya) / (yb - ya);
+          start = ua + lambda * (ub - ua);
+          chain.push_back(edge_node(t, a, lambda, free, d, is_integer(start), uv_of(std::round(start), d)));
+          for (double c : integers_between(start, pole)) chain.push_back(face_node_at(t, uv_of(c, d), inside(c, d)));
+        }
+        chain.push_back(pole_node);
+        for (std::size_t i = 0; i + 1 < chain.size(); ++i) link(chain[i], chain[i + 1]);
+      }
+    // Isolines of the fixed coordinate: across the trapezoid, short of P.
+    for (double c = std::ceil(std::min({ua, ub, pole})); c <= std::max({ua, ub, pole}); c += 1) {
+      if (c == pole) continue;
+      std::vector<std::pair<double, Index>> points;  // (free coordinate, node)
+      auto cross_pole_edge = [&](int corner, int edge, double y) {
+        double u_corner = q[corner][fixed];
+        if (u_corner == c) {
+          points.push_back({y, vertex_node(t, corner)});
+        } else if ((u_corner - c) * (pole - c) < 0) {
+          double lambda = (c - q[edge][fixed]) / (q[(edge + 1) % 3][fixed] - q[edge][fixed]);
+          points.push_back({y, edge_node(t, edge, lambda, fixed, c, y == std::round(y), uv_of(c, y))});
+        }
+      };
+      cross_pole_edge(a, k, ya);
+      cross_pole_edge(b, b, yb);
+      if ((ua - c) * (ub - c) < 0) {
+        double lambda = (c - ua) / (ub - ua), y = ya + lambda * (yb - ya);
+        points.push_back({y, edge_node(t, a, lambda, fixed, c, is_integer(y), uv_of(c, std::round(y)))});
+      }
+      if (points.size() < 2) continue;
+      std::sort(points.begin(), points.end());
+      double lo = points.front().first, hi = points.back().first;
+      for (double d : integers_between(lo, hi)) points.push_back({d, face_node_at(t, uv_of(c, d), inside(c, d))});
+      std::sort(points.begin(), points.end());
+      for (std::size_t i = 0; i + 1 < points.size(); ++i) link(points[i].second, points[i + 1].second);
+    }
+  }
+
+  // The integers strictly between a and b (either order), away from both.
+  static std::vector<double> integers_between(double a, double b) {
+    std::vector<double> values;
+    for (double d = std::ceil(std::min(a, b) + kOnInteger); d < std::max(a, b) - kOnInteger; d += 1) values.push_back(d);
+    return values;
+  }
+
   void link(Index a, Index b) {
     if (a == b) return;
     auto lo = std::uint64_t(std::min(a, b)), hi = std::uint64_t(std::max(a, b));
@@ -148,10 +237,10 @@ class IsolineGraph {
     return it->second;
   }
 
-  Index vertex_node(Index t, int k) {
+  Index vertex_node(Index t, int k, bool integer_point = false) {
     const UV& p = uv_[t][k];
     Index v = mesh_.triangles[t][k];
-    return node({1, v, 0, 0, 0}, mesh_.positions[v], p[0] == std::round(p[0]) && p[1] == std::round(p[1]));
+    return node({1, v, 0, 0, 0}, mesh_.positions[v], integer_point || (p[0] == std::round(p[0]) && p[1] == std::round(p[1])));
   }
 
   // A point on the inside of edge k of t, `lambda` of the way along it: on
@@ -176,6 +265,10 @@ class IsolineGraph {
     return node(key, position, grid);
   }
 
+  Index face_node_at(Index t, const UV& p, const Point3& position) {
+    return node({0, t, std::llround(p[0]), std::llround(p[1]), 0}, position, true);
+  }
+
   Index face_node(Index t, const UV& p) {
     const auto& q = uv_[t];
     const auto& tri = mesh_.triangles[t];
@@ -193,6 +286,7 @@ class IsolineGraph {
   const MetaGraph& graph_;
   const MetaParameters& meta_;
   const std::vector<std::array<UV, 3>>& uv_;
+  const std::vector<int>& pole_free_axis_;
   std::unordered_map<NodeKey, Index, NodeKeyHash> index_;
   Vector3 normal_{0, 0, 0};
 };

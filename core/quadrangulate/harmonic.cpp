@@ -3,6 +3,7 @@
 #include <Eigen/Sparse>
 #include <Eigen/SparseCholesky>
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 
@@ -57,6 +58,10 @@ Potentials solve_potentials(const TriangleMesh& mesh, const MetaGraph& g, const 
   for (const auto& cycle : g.face_cycle)
     for (std::size_t i = 0; i < cycle.size(); ++i) next_half[cycle[i]] = cycle[(i + 1) % cycle.size()];
 
+  std::vector<int> pole_free_axis(mesh.positions.size(), -1);
+  for (const auto& h : g.half_edges)
+    if (h.pole_side && h.face >= 0) pole_free_axis[g.edge_path[h.edge][0]] = h.tag & 1;
+
   std::vector<Index> vertex_unknown(mesh.positions.size(), -1);
   Index unknowns = 0;
   auto unknown_of = [&](Index v) {
@@ -98,18 +103,23 @@ Potentials solve_potentials(const TriangleMesh& mesh, const MetaGraph& g, const 
       const WedgeValue& wi = value[g.corner_wedge[t][(k + 1) % 3]];
       const WedgeValue& wj = value[g.corner_wedge[t][(k + 2) % 3]];
       Eigen::Vector2d d(wi.offset[0] - wj.offset[0], wi.offset[1] - wj.offset[1]);
-      const Matrix2 ai = rotation_matrix(wi.rotation), aj = rotation_matrix(wj.rotation);
+      // At a pole only the coordinate across its side counts.
+      Matrix2 keep = Matrix2::Identity();
+      for (Index v : {mesh.triangles[t][(k + 1) % 3], mesh.triangles[t][(k + 2) % 3]})
+        if (pole_free_axis[v] >= 0) keep(pole_free_axis[v], pole_free_axis[v]) = 0;
+      const Matrix2 ai = keep * rotation_matrix(wi.rotation), aj = keep * rotation_matrix(wj.rotation);
+      d = keep * d;
       auto add_block = [&](Index row, Index col, const Matrix2& block) {
         for (int r = 0; r < 2; ++r)
           for (int s = 0; s < 2; ++s)
             if (block(r, s) != 0) entries.emplace_back(2 * row + r, 2 * col + s, block(r, s));
       };
       if (wi.unknown >= 0) {
-        add_block(wi.unknown, wi.unknown, c * Matrix2::Identity());
+        add_block(wi.unknown, wi.unknown, c * ai.transpose() * ai);
         rhs.segment<2>(2 * wi.unknown) -= c * ai.transpose() * d;
       }
       if (wj.unknown >= 0) {
-        add_block(wj.unknown, wj.unknown, c * Matrix2::Identity());
+        add_block(wj.unknown, wj.unknown, c * aj.transpose() * aj);
         rhs.segment<2>(2 * wj.unknown) += c * aj.transpose() * d;
       }
       if (wi.unknown >= 0 && wj.unknown >= 0) {
@@ -119,6 +129,14 @@ Potentials solve_potentials(const TriangleMesh& mesh, const MetaGraph& g, const 
     }
   Eigen::VectorXd x = Eigen::VectorXd::Zero(2 * unknowns);
   if (unknowns > 0) {
+    // With poles a coordinate may have no fixed value anywhere (only jumps):
+    // a tiny pull towards 0 picks one solution among those a constant apart.
+    if (std::find(pole_free_axis.begin(), pole_free_axis.end(), 0) != pole_free_axis.end() ||
+        std::find(pole_free_axis.begin(), pole_free_axis.end(), 1) != pole_free_axis.end()) {
+      double largest = 0;
+      for (const auto& entry : entries) largest = std::max(largest, std::abs(entry.value()));
+      for (Index i = 0; i < 2 * unknowns; ++i) entries.emplace_back(i, i, 1e-9 * largest);
+    }
     Eigen::SparseMatrix<double> system(2 * unknowns, 2 * unknowns);
     system.setFromTriplets(entries.begin(), entries.end());
     Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver(system);
@@ -129,6 +147,7 @@ Potentials solve_potentials(const TriangleMesh& mesh, const MetaGraph& g, const 
   for (Eigen::Index i = 0; i < x.size(); ++i) x(i) = snap(x(i));
 
   Potentials result;
+  result.pole_free_axis = std::move(pole_free_axis);
   result.unknowns = std::size_t(2 * unknowns);
   result.corner_uv.resize(mesh.triangles.size());
   for (std::size_t t = 0; t < mesh.triangles.size(); ++t) {
@@ -141,6 +160,9 @@ Potentials solve_potentials(const TriangleMesh& mesh, const MetaGraph& g, const 
       }
       result.corner_uv[t][k] = uv;
     }
+    for (int k = 0; k < 3; ++k)
+      if (int free = result.pole_free_axis[mesh.triangles[t][k]]; free >= 0)
+        result.corner_uv[t][k][free] = 0.5 * (result.corner_uv[t][(k + 1) % 3][free] + result.corner_uv[t][(k + 2) % 3][free]);
     const auto& q = result.corner_uv[t];
     double area = (q[1][0] - q[0][0]) * (q[2][1] - q[0][1]) - (q[2][0] - q[0][0]) * (q[1][1] - q[0][1]);
     if (!(area > 0)) ++result.flipped_triangles;

@@ -107,16 +107,24 @@ const char* continuity_name(Continuity c) {
 void assign_tags(MetaGraph& g) {
   for (std::size_t f = 0; f < g.face_cycle.size(); ++f) {
     const auto& cycle = g.face_cycle[f];
-    std::size_t tagged = 0;
-    for (Index h : cycle) tagged += g.half_edges[h].tag >= 0;
+    std::size_t tagged = 0, sides = 0;
+    for (Index h : cycle)
+      if (!g.half_edges[h].pole_side) {
+        ++sides;
+        tagged += g.half_edges[h].tag >= 0;
+      }
     if (tagged == 0) {
       tag_face(g, f);
       continue;
     }
-    if (tagged < cycle.size())
+    if (tagged < sides)
       throw InputError("invalid_graph", face_name(g, f) + " has " + std::to_string(tagged) + " of its " +
-                                            std::to_string(cycle.size()) + " half-edges tagged: tag all or none",
+                                            std::to_string(sides) + " half-edges tagged: tag all or none",
                        at_field(kGraphField));
+    // A pole's side turns left from the meta-edge that reaches the pole.
+    for (std::size_t i = 0; i < cycle.size(); ++i)
+      if (g.half_edges[cycle[i]].pole_side)
+        g.half_edges[cycle[i]].tag = (g.half_edges[cycle[(i + cycle.size() - 1) % cycle.size()]].tag + 1) % 4;
     std::vector<int> turns = turns_of(g, cycle);
     int total = 0;
     for (int t : turns) total += t;
@@ -142,16 +150,32 @@ MetaParameters solve_meta_system(const TriangleMesh& mesh, const MetaGraph& g, c
   // Wanted lengths: the user's counts, else the path length in target edges.
   std::vector<double> wanted(edges);
   std::vector<bool> fixed(edges, false);
+  auto path_length = [&](std::size_t e) {
+    double length = 0;
+    const auto& path = g.edge_path[e];
+    for (std::size_t k = 0; k + 1 < path.size(); ++k) length += norm(sub(mesh.positions[path[k + 1]], mesh.positions[path[k]]));
+    return length;
+  };
   for (std::size_t e = 0; e < edges; ++e) {
+    if (e >= spec.meta_edges.size()) {  // a pole's side
+      Index pole = g.edge_ends[e][0];
+      auto given = std::find_if(spec.pole_isolines.begin(), spec.pole_isolines.end(), [&](const auto& p) { return p.first == pole; });
+      if (given != spec.pole_isolines.end()) {
+        wanted[e] = given->second;
+        fixed[e] = true;
+      } else {
+        std::size_t meridian = 0;
+        while (g.edge_ends[meridian][0] != pole && g.edge_ends[meridian][1] != pole) ++meridian;
+        wanted[e] = std::max(1.0, 2 * path_length(meridian) / target_edge_length);
+      }
+      continue;
+    }
     if (spec.meta_edges[e].isolines) {
       wanted[e] = *spec.meta_edges[e].isolines;
       fixed[e] = true;
       continue;
     }
-    double length = 0;
-    const auto& path = g.edge_path[e];
-    for (std::size_t k = 0; k + 1 < path.size(); ++k) length += norm(sub(mesh.positions[path[k + 1]], mesh.positions[path[k]]));
-    wanted[e] = std::max(1.0, length / target_edge_length);
+    wanted[e] = std::max(1.0, path_length(e) / target_edge_length);
   }
 
   // Gauss-Jordan elimination, pivoting on edges without a user count first so

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <functional>
+#include <numbers>
 #include <numeric>
 #include <queue>
 #include <string>
@@ -352,12 +353,52 @@ MetaGraph build_meta_graph(const TriangleMesh& mesh, const TriangleAdjacency& ad
     next_half[h] = g.cut_half_edge[t][i];
   }
 
+  // Poles: the corner between a meta-edge and its own twin at a meta-vertex
+  // no other meta-edge reaches becomes two right-angled corners joined by
+  // the pole's side.
+  std::vector<int> valence(g.meta_vertex.size(), 0);
+  for (const auto& ends : g.edge_ends) ++valence[ends[0]], ++valence[ends[1]];
+  for (std::size_t m = 0; m < g.meta_vertex.size(); ++m) {
+    if (valence[m] != 1) continue;
+    Index e = 0;
+    while (g.edge_ends[e][0] != Index(m) && g.edge_ends[e][1] != Index(m)) ++e;
+    Index arriving = g.edge_ends[e][1] == Index(m) ? 2 * e : 2 * e + 1;
+    Index leaving = arriving ^ 1;
+    if (g.half_edges[arriving].face < 0 || next_half[arriving] != leaving) continue;  // on the mesh boundary
+    Index side = Index(g.half_edges.size());
+    g.edge_ends.push_back({Index(m), Index(m)});
+    g.edge_path.push_back({g.meta_vertex[m]});
+    MetaHalfEdge h;
+    h.edge = Index(g.edge_path.size() - 1);
+    h.face = g.half_edges[arriving].face;
+    h.pole_side = true;
+    h.corner_angle = std::numbers::pi / 2;
+    MetaHalfEdge outside = h;
+    outside.forward = false;
+    outside.face = -2;
+    g.half_edges.push_back(h);
+    g.half_edges.push_back(outside);
+    g.half_edges[leaving].corner_angle = std::numbers::pi / 2;
+    next_half.push_back(leaving);
+    next_half.push_back(-1);
+    next_half[arriving] = side;
+  }
+  for (const auto& [m, count] : spec.pole_isolines) {
+    if (m < 0 || std::size_t(m) >= g.meta_vertex.size() || valence[m] != 1)
+      throw InputError("invalid_graph", "pole_isolines names meta-vertex " + std::to_string(m) +
+                                            ", which is not a pole (the end of exactly one meta-edge)",
+                       at_field(std::string(kGraphField) + ".poles"));
+    if (count < 1)
+      throw InputError("invalid_graph", "the pole at meta-vertex " + std::to_string(m) + " needs at least 1 quad around it",
+                       at_field(std::string(kGraphField) + ".poles"));
+  }
+
   // Cycles, and the disk test per meta-face: one boundary cycle and Euler
   // characteristic 1 (wedges - edges + triangles of the cut-open face).
   g.face_cycle.assign(std::size_t(faces), {});
   std::vector<int> cycles(std::size_t(faces), 0);
-  std::vector<char> visited(2 * edges, 0);
-  for (std::size_t h0 = 0; h0 < 2 * edges; ++h0) {
+  std::vector<char> visited(g.half_edges.size(), 0);
+  for (std::size_t h0 = 0; h0 < g.half_edges.size(); ++h0) {
     if (g.half_edges[h0].face < 0 || visited[h0]) continue;
     Index f = g.half_edges[h0].face;
     ++cycles[f];

@@ -26,6 +26,10 @@ struct MetaEdgeSpec {
 struct SingularityGraphSpec {
   std::vector<Index> meta_vertices;  // mesh vertex ids
   std::vector<MetaEdgeSpec> meta_edges;
+  // Poles (meta-vertices at the end of a single meta-edge): quads around
+  // each, by meta-vertex index. Unset: twice the pole's meta-edge length in
+  // target edges (a meridian is half the circumference).
+  std::vector<std::pair<Index, int>> pole_isolines;
 };
 
 // One side of a meta-edge, in the meta-face on its left.
@@ -35,11 +39,16 @@ struct MetaHalfEdge {
   Index face = -1;
   Index twin = -1;       // the other side; -1 on the mesh boundary
   int tag = -1;          // Direction, once assigned
+  // A pole's side: a pole is a meta-face corner that, in the (u, v) plane,
+  // opens into a whole side of the polygon (the circle of directions around
+  // it), so it gets a meta-edge of its own with no length on the surface.
+  bool pole_side = false;
   double corner_angle = 0;  // the meta-face's angle at the half-edge's start vertex (radians)
 };
 
 struct MetaGraph {
   std::vector<Index> meta_vertex;                 // mesh vertex of each meta-vertex
+  // Meta-edges: the spec's, then one per pole (its side, path {pole}).
   std::vector<std::array<Index, 2>> edge_ends;    // meta-vertices of each meta-edge
   std::vector<std::vector<Index>> edge_path;      // mesh vertices from -> to
   std::vector<MetaHalfEdge> half_edges;           // 2e: forward side of edge e, 2e+1: backward

@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <functional>
+#include <map>
 
 #include "common/error.h"
 #include "fixtures/shapes.h"
@@ -198,4 +199,33 @@ TEST(Quadrangulate, BadGraphsAreRejectedWithTheirReason) {
   conflict.meta_edges[0].isolines = 12;
   conflict.meta_edges[1].isolines = 10;
   EXPECT_NE(error_of(c, conflict).find("conflict"), std::string::npos) << error_of(c, conflict);
+}
+
+TEST(Quadrangulate, TwoPolesJoinedByARegularLineGiveALatitudeLongitudeTiling) {
+  PolygonMesh sphere = fixtures::uv_sphere(24, 32);
+  TriangleMesh mesh = triangulate(sphere);
+  vq::SingularityGraphSpec graph;
+  graph.meta_vertices = {0, Index(mesh.positions.size() - 1)};  // the poles
+  vq::MetaEdgeSpec meridian;
+  meridian.from = 0;
+  meridian.to = 1;
+  meridian.isolines = 8;
+  graph.meta_edges = {meridian};
+  graph.pole_isolines = {{0, 16}};
+  vq::Quadrangulation q = run(mesh, graph);
+  EXPECT_EQ(q.meta.continuity[0], vq::Continuity::Regular);
+  EXPECT_EQ(q.broken_chains, 0u);
+  EXPECT_EQ(q.dropped_faces, 0u);
+  // 8 bands of 16: quads, and a fan of 16 triangles at each pole.
+  EXPECT_EQ(q.statistics.faces_by_degree[4], 16u * 6u);
+  EXPECT_EQ(q.statistics.faces_by_degree[3], 32u);
+  EXPECT_EQ(q.statistics.faces_by_degree.size(), 2u);
+  EXPECT_EQ(q.tiling.positions.size(), 16u * 7u + 2u);
+  ASSERT_EQ(q.statistics.irregular_by_valence.size(), 1u);
+  EXPECT_EQ(q.statistics.irregular_by_valence.at(16), 2u);
+  // Latitudes are circles: every vertex of a ring at the same height.
+  std::map<long, std::vector<double>> heights;
+  for (const Point3& p : q.tiling.positions) heights[std::lround(std::atan2(std::hypot(p[0], p[1]), p[2]) * 8 / M_PI)].push_back(p[2]);
+  for (const auto& [ring, zs] : heights)
+    for (double z : zs) EXPECT_NEAR(z, zs.front(), 0.02) << "ring " << ring;
 }
