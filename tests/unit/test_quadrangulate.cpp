@@ -229,3 +229,47 @@ TEST(Quadrangulate, TwoPolesJoinedByARegularLineGiveALatitudeLongitudeTiling) {
   for (const auto& [ring, zs] : heights)
     for (double z : zs) EXPECT_NEAR(z, zs.front(), 0.02) << "ring " << ring;
 }
+
+// Two "square" singularities on a sphere (section 2.4.2.4, figure 2.33): a
+// square of meta-edges around each pole and a line joining them. Each square
+// meets the band between them with regular, switch, reverse and switch
+// continuity in turn; its corners are the four quarter-poles: the tiling is
+// that of a cube.
+TEST(Quadrangulate, SquareSingularitiesGiveFourValenceThreeCornersEach) {
+  constexpr int rings = 24, segments = 32;
+  TriangleMesh mesh = triangulate(fixtures::uv_sphere(rings, segments));
+  auto at = [&](int ring, int j) { return Index(1 + (ring - 1) * segments + j % segments); };
+  vq::SingularityGraphSpec graph;
+  for (int ring : {6, 18})
+    for (int j = 0; j < segments; j += segments / 4) graph.meta_vertices.push_back(at(ring, j));
+  for (int square = 0; square < 2; ++square)
+    for (int side = 0; side < 4; ++side) {
+      vq::MetaEdgeSpec e;
+      e.from = 4 * square + side;
+      e.to = 4 * square + (side + 1) % 4;
+      for (int j = side * segments / 4; j <= (side + 1) * segments / 4; ++j) e.path.push_back(at(square == 0 ? 6 : 18, j));
+      e.isolines = 4;
+      graph.meta_edges.push_back(e);
+    }
+  vq::MetaEdgeSpec line;
+  line.from = 0;
+  line.to = 4;
+  line.isolines = 6;
+  for (int ring = 6; ring <= 18; ++ring) line.path.push_back(at(ring, 0));
+  graph.meta_edges.push_back(line);
+
+  vq::Quadrangulation q = run(mesh, graph);
+  ASSERT_EQ(q.graph.face_cycle.size(), 3u);
+  std::map<vq::Continuity, int> around_square;
+  for (int e = 0; e < 4; ++e) ++around_square[q.meta.continuity[e]];
+  EXPECT_EQ(around_square[vq::Continuity::Regular], 1);
+  EXPECT_EQ(around_square[vq::Continuity::Reverse], 1);
+  EXPECT_EQ(around_square[vq::Continuity::Switch] + around_square[vq::Continuity::ReverseSwitch], 2);
+  EXPECT_EQ(q.broken_chains, 0u);
+  ASSERT_EQ(q.statistics.faces_by_degree.size(), 1u);
+  EXPECT_EQ(q.statistics.faces_by_degree.at(4), 16u + 16u + 16u * 6u);
+  EXPECT_EQ(q.tiling.positions.size(), 130u);  // a closed genus-0 quad mesh: V = F + 2
+  ASSERT_EQ(q.statistics.irregular_by_valence.size(), 1u);
+  EXPECT_EQ(q.statistics.irregular_by_valence.at(3), 8u);
+  EXPECT_EQ(q.statistics.degenerate_faces, 0u);
+}
