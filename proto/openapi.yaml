@@ -207,6 +207,7 @@ components:
         approximate: {$ref: './schemas/approximate.params.json'}
         reconstruct: {$ref: './schemas/reconstruct.params.json'}
         tetmesh: {$ref: './schemas/tetmesh.params.json'}
+        quadrangulate: {$ref: './schemas/quadrangulate.params.json'}
     Job:
       type: object
       required: [id, kind, state]

@@ -36,6 +36,7 @@ Geometry load_geometry(const Artifact& artifact) {
 std::vector<std::string> formats_for(const std::string& geometry_kind) {
   if (geometry_kind == "points") return {"drc", "ply", "xyz", "pwn", "obj", "off"};
   if (geometry_kind == "volume") return {"mesh", "vtu", "msh", "drc", "ply", "obj", "off", "stl"};
+  if (geometry_kind == "parameterization") return {"obj"};  // a mesh with texture coordinates, stored as OBJ text
   return {"drc", "ply", "obj", "off", "stl", "xyz", "pwn"};
 }
 

@@ -8,6 +8,7 @@ JobKind inspect_kind();
 JobKind approximate_kind();
 JobKind reconstruct_kind();
 JobKind tetmesh_kind();
+JobKind quadrangulate_kind();
 JobKind wait_kind();
 
 }  // namespace varimesh::jobs

@@ -87,6 +87,7 @@ void register_all(Registry& registry) {
   registry.add(approximate_kind());
   registry.add(reconstruct_kind());
   registry.add(tetmesh_kind());
+  registry.add(quadrangulate_kind());
 }
 
 void register_test_kinds(Registry& registry) { registry.add(wait_kind()); }

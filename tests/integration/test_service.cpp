@@ -10,6 +10,7 @@
 #include <atomic>
 #include <chrono>
 #include <fstream>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <regex>
 #include <set>
@@ -300,6 +301,66 @@ TEST_F(Service, TetmeshJobGivesAVolumeMeshInEveryVolumeFormat) {
   EXPECT_EQ(problem_of(bad_sizes)["field"], "params.sizing.vertex_sizes");
   auto unknown = submit(c, "tetmesh", input, {{"sizing", {{"feature_sise", 0.1}}}});
   EXPECT_EQ(unknown.status, 422);
+}
+
+TEST_F(Service, QuadrangulateJobTilesATorusAndReturnsQuadsAndItsParameterization) {
+  start();
+  auto c = daemon->client();
+  constexpr int major = 24, minor = 12;
+  Geometry torus;
+  torus.surface = fixtures::torus(major, minor);
+  std::string input = upload(c, write_geometry(torus, Format::Off));
+  // The torus's two generators through vertex 0 (vertex (i, j) is i * minor + j).
+  json around_axis = json::array(), around_tube = json::array();
+  for (int i = 0; i <= major; ++i) around_axis.push_back((i % major) * minor);
+  for (int j = 0; j <= minor; ++j) around_tube.push_back(j % minor);
+  json graph = {{"meta_vertices", {0}},
+                {"meta_edges", {{{"from", 0}, {"to", 0}, {"path", around_axis}, {"isolines", 16}},
+                                {{"from", 0}, {"to", 0}, {"path", around_tube}, {"isolines", 6}}}}};
+  std::string job = submit_ok(c, "quadrangulate", input, {{"graph", graph}});
+  json done = wait_state(c, job, {"succeeded", "failed"});
+  ASSERT_EQ(done["state"], "succeeded") << done.dump();
+  const json& s = done["statistics"];
+  EXPECT_EQ(s["output"]["faces"], 96);
+  EXPECT_EQ(s["output"]["quad_fraction"], 1.0);
+  EXPECT_EQ(s["output"]["irregular_vertices"], 0);
+  EXPECT_EQ(s["graph"]["continuity"]["regular"], 2);
+  EXPECT_EQ(s["contouring"]["broken_isolines"], 0);
+  EXPECT_LT(s["distance"]["hausdorff"].get<double>(), 0.05);
+
+  // Draco: triangles, two per quad, paired by their face label.
+  auto drc = c.request("GET", "/v1/jobs/" + job + "/result?format=drc");
+  ASSERT_EQ(drc.status, 200);
+  Geometry decoded = read_geometry(drc.body);
+  ASSERT_EQ(decoded.surface.face_labels.size(), 192u);
+  std::map<Index, int> triangles_per_label;
+  for (Index label : decoded.surface.face_labels) ++triangles_per_label[label];
+  EXPECT_EQ(triangles_per_label.size(), 96u);
+  for (const auto& [label, count] : triangles_per_label) EXPECT_EQ(count, 2) << "quad " << label;
+  auto obj = c.request("GET", "/v1/jobs/" + job + "/result?format=obj");
+  ASSERT_EQ(obj.status, 200);
+  EXPECT_EQ(read_geometry(obj.body).surface.face_count(), 96u);
+  auto uv = c.request("GET", "/v1/jobs/" + job + "/result?artifact=parameterization&format=obj");
+  ASSERT_EQ(uv.status, 200);
+  EXPECT_NE(uv.body.find("\nvt "), std::string::npos);
+  EXPECT_NE(uv.body.find(" 1/1 "), std::string::npos);
+
+  // Bad graphs: refused at submission with the reason and the field.
+  json one_loop = graph;
+  one_loop["meta_edges"].erase(1);
+  auto not_disk = submit(c, "quadrangulate", input, {{"graph", one_loop}});
+  EXPECT_EQ(not_disk.status, 422);
+  EXPECT_NE(problem_of(not_disk)["detail"].get<std::string>().find("not a disk"), std::string::npos) << not_disk.body;
+  json far = graph;
+  far["meta_vertices"][0] = 100000;
+  auto out_of_range = submit(c, "quadrangulate", input, {{"graph", far}});
+  EXPECT_EQ(out_of_range.status, 422);
+  EXPECT_EQ(problem_of(out_of_range)["field"], "params.graph.meta_vertices[0]");
+  auto bad_tag = submit(c, "quadrangulate", input,
+                        {{"graph", {{"meta_vertices", {0}}, {"meta_edges", {{{"from", 0}, {"to", 0}, {"tags", {"u", "w"}}}}}}}});
+  EXPECT_EQ(bad_tag.status, 422);
+  auto no_graph = submit(c, "quadrangulate", input);
+  EXPECT_EQ(no_graph.status, 422);
 }
 
 TEST_F(Service, ApproximateJobGivesADracoMeshWithPartitionLabels) {
