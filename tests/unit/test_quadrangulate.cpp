@@ -3,10 +3,14 @@
 #include <cmath>
 #include <functional>
 #include <map>
+#include <set>
+
+#include <Eigen/Dense>
 
 #include "common/error.h"
 #include "fixtures/shapes.h"
 #include "mesh/convert.h"
+#include "mesh/vector_math.h"
 #include "quadrangulate/quadrangulate.h"
 
 using namespace varimesh;
@@ -272,4 +276,60 @@ TEST(Quadrangulate, SquareSingularitiesGiveFourValenceThreeCornersEach) {
   ASSERT_EQ(q.statistics.irregular_by_valence.size(), 1u);
   EXPECT_EQ(q.statistics.irregular_by_valence.at(3), 8u);
   EXPECT_EQ(q.statistics.degenerate_faces, 0u);
+}
+
+// At every vertex inside a meta-edge, the two sides' (u, v) differ by that
+// meta-edge's chart change (equation 2.3 and its reverse and switch forms),
+// and the modified Laplace equation holds: sum over the vertex's edges of
+// w_ij R^T (X_i - X_j) = 0, each difference taken in its triangle's chart and
+// turned back into the vertex's own chart.
+TEST(Quadrangulate, ContinuityEquationsHoldAtEverySingularVertex) {
+  TriangleMesh mesh = cube();
+  vq::QuadrangulateOptions options;
+  options.graph = cube_edges(mesh);
+  options.target_edge_length = 1.0;
+  NullProgress progress;
+  vq::Quadrangulation q = vq::quadrangulate(mesh, options, progress);
+  const auto& g = q.graph;
+  std::vector<bool> meta(mesh.positions.size(), false);
+  for (Index v : g.meta_vertex) meta[v] = true;
+  std::map<Index, std::map<Index, vq::UV>> value_by_wedge;  // vertex -> wedge -> (u, v)
+  std::map<Index, Eigen::Vector2d> residual;
+  std::set<int> kinds;
+  for (std::size_t t = 0; t < mesh.triangles.size(); ++t)
+    for (int k = 0; k < 3; ++k) {
+      Index v = mesh.triangles[t][k];
+      if (meta[v]) continue;
+      Index w = g.corner_wedge[t][k];
+      value_by_wedge[v][w] = q.potentials.corner_uv[t][k];
+      // This corner's chart is the vertex's own (forward side, or inside a
+      // meta-face) or the backward side's, a chart change away.
+      Index h = g.wedge_half_edge[w];
+      int rotation = h >= 0 && !g.half_edges[h].forward ? q.meta.rotation[g.half_edges[h].edge] : 0;
+      for (int side : {1, 2}) {
+        int j = (k + side) % 3, opposite = (k + 3 - side) % 3;
+        const Point3& o = mesh.positions[mesh.triangles[t][opposite]];
+        Vector3 a = sub(mesh.positions[v], o), b = sub(mesh.positions[mesh.triangles[t][j]], o);
+        double weight = 0.5 * dot(a, b) / norm(cross(a, b));
+        vq::UV d = {q.potentials.corner_uv[t][k][0] - q.potentials.corner_uv[t][j][0],
+                    q.potentials.corner_uv[t][k][1] - q.potentials.corner_uv[t][j][1]};
+        vq::UV back = vq::rotate(d, -rotation);
+        residual.try_emplace(v, Eigen::Vector2d::Zero()).first->second += weight * Eigen::Vector2d(back[0], back[1]);
+      }
+    }
+  std::size_t on_lines = 0;
+  for (const auto& [v, wedges] : value_by_wedge) {
+    EXPECT_LT(residual[v].norm(), 1e-8) << "vertex " << v;
+    if (wedges.size() != 2) continue;
+    ++on_lines;
+    auto forward = wedges.begin(), backward = std::next(forward);
+    if (!g.half_edges[g.wedge_half_edge[forward->first]].forward) std::swap(forward, backward);
+    Index e = g.half_edges[g.wedge_half_edge[forward->first]].edge;
+    kinds.insert(int(q.meta.continuity[e]));
+    vq::UV mapped = vq::rotate(forward->second, q.meta.rotation[e]);
+    EXPECT_NEAR(mapped[0] + q.meta.translation[e][0], backward->second[0], 1e-12) << "vertex " << v;
+    EXPECT_NEAR(mapped[1] + q.meta.translation[e][1], backward->second[1], 1e-12) << "vertex " << v;
+  }
+  EXPECT_EQ(on_lines, 12u * 2u);  // two vertices inside each cube edge
+  EXPECT_GE(kinds.size(), 2u);    // the cube's edges mix continuity types
 }
