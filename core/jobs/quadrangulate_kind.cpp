@@ -52,6 +52,7 @@ vq::QuadrangulateOptions options_from(const json& params) {
     for (const json& p : graph["poles"]) o.graph.pole_isolines.push_back({p.at("meta_vertex").get<Index>(), p.at("isolines").get<int>()});
   if (params.contains("target_edge_length")) o.target_edge_length = params["target_edge_length"].get<double>();
   o.target_quads = params.value("target_quads", o.target_quads);
+  o.remove_degree_two = params.value("remove_degree_two", false);
   return o;
 }
 
@@ -92,7 +93,8 @@ json statistics_of(const vq::Quadrangulation& q) {
                 {"independent_meta_edges", q.meta.independent_edges},
                 {"target_edge_length", q.target_edge_length}};
   s["solve"] = {{"unknowns", q.potentials.unknowns}, {"flipped_triangles", q.potentials.flipped_triangles}};
-  s["contouring"] = {{"broken_isolines", q.broken_chains}, {"dropped_faces", q.dropped_faces}};
+  s["contouring"] = {{"broken_isolines", q.broken_chains}, {"dropped_faces", q.dropped_faces},
+                     {"degree_two_removed", q.degree_two_removed}};
   s["output"] = {{"vertices", q.tiling.positions.size()},
                  {"faces", faces},
                  {"faces_by_degree", by_degree},

@@ -65,9 +65,59 @@ Quadrangulation quadrangulate(const TriangleMesh& mesh, const QuadrangulateOptio
   q.tiling = std::move(contouring.mesh);
   q.broken_chains = contouring.broken_chains;
   q.dropped_faces = contouring.dropped_faces;
+  if (options.remove_degree_two) q.degree_two_removed = remove_degree_two_vertices(q.tiling);
   q.statistics = tiling_statistics(q.tiling);
   progress.report("done", 1.0, {{"faces", double(q.tiling.face_count())}});
   return q;
+}
+
+std::size_t remove_degree_two_vertices(PolygonMesh& tiling) {
+  std::vector<std::vector<Index>> faces(tiling.face_count());
+  for (std::size_t f = 0; f < tiling.face_count(); ++f) faces[f].assign(tiling.face(f), tiling.face(f) + tiling.degree(f));
+  std::size_t removed = 0;
+  for (bool changed = true; changed;) {
+    changed = false;
+    std::vector<std::vector<Index>> around(tiling.positions.size());
+    for (std::size_t f = 0; f < faces.size(); ++f)
+      for (Index v : faces[f]) around[v].push_back(Index(f));
+    for (std::size_t v = 0; v < around.size(); ++v) {
+      if (around[v].size() != 2) continue;
+      auto& a = faces[around[v][0]];
+      auto& b = faces[around[v][1]];
+      // Rotate both so v comes first: a = [v, p, ..., q] and b must be [v, q, ..., p].
+      std::rotate(a.begin(), std::find(a.begin(), a.end(), Index(v)), a.end());
+      std::rotate(b.begin(), std::find(b.begin(), b.end(), Index(v)), b.end());
+      if (a.size() < 3 || b.size() < 3 || a[1] != b.back() || a.back() != b[1]) continue;  // v on a boundary
+      std::vector<Index> merged(a.begin() + 1, a.end());
+      merged.insert(merged.end(), b.begin() + 2, b.end() - 1);
+      std::vector<Index> sorted = merged;
+      std::sort(sorted.begin(), sorted.end());
+      if (std::adjacent_find(sorted.begin(), sorted.end()) != sorted.end()) continue;  // would repeat a vertex
+      a = std::move(merged);
+      b.clear();
+      ++removed;
+      changed = true;
+      break;
+    }
+    faces.erase(std::remove_if(faces.begin(), faces.end(), [](const auto& f) { return f.empty(); }), faces.end());
+  }
+  if (removed == 0) return 0;
+  // Rebuild without the removed vertices.
+  PolygonMesh out;
+  std::vector<Index> index(tiling.positions.size(), -1);
+  for (const auto& f : faces) {
+    std::vector<Index> polygon;
+    for (Index v : f) {
+      if (index[v] < 0) {
+        index[v] = Index(out.positions.size());
+        out.positions.push_back(tiling.positions[v]);
+      }
+      polygon.push_back(index[v]);
+    }
+    out.add_face(polygon.data(), polygon.size());
+  }
+  tiling = std::move(out);
+  return removed;
 }
 
 TilingStatistics tiling_statistics(const PolygonMesh& tiling) {

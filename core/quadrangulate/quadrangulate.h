@@ -23,6 +23,9 @@ struct QuadrangulateOptions {
   // edge length. Unset: from target_quads (default 1000) and the surface area.
   std::optional<double> target_edge_length;
   std::size_t target_quads = 1000;
+  // Merge the two faces around each interior vertex of valence 2 (a half-pole
+  // becomes such a vertex between two nearly collinear edges).
+  bool remove_degree_two = false;
 };
 
 struct TilingStatistics {
@@ -40,6 +43,7 @@ struct Quadrangulation {
   MetaParameters meta;
   Potentials potentials;       // the (u, v) parameterization of the input
   std::size_t broken_chains = 0, dropped_faces = 0;
+  std::size_t degree_two_removed = 0;
   double target_edge_length = 0;
   TilingStatistics statistics;
 };
@@ -47,5 +51,9 @@ struct Quadrangulation {
 Quadrangulation quadrangulate(const TriangleMesh& mesh, const QuadrangulateOptions& options, Progress& progress);
 
 TilingStatistics tiling_statistics(const PolygonMesh& tiling);
+
+// Merges the two faces around every interior vertex of valence 2 into one
+// (dropping the vertex); returns how many vertices went.
+std::size_t remove_degree_two_vertices(PolygonMesh& tiling);
 
 }  // namespace varimesh::quadrangulate

@@ -333,3 +333,21 @@ TEST(Quadrangulate, ContinuityEquationsHoldAtEverySingularVertex) {
   EXPECT_EQ(on_lines, 12u * 2u);  // two vertices inside each cube edge
   EXPECT_GE(kinds.size(), 2u);    // the cube's edges mix continuity types
 }
+
+TEST(Quadrangulate, ADegreeTwoVertexIsRemovedByMergingItsTwoFaces) {
+  // Two quads around vertex 0, which only they touch: (0, 1, 2, 3) and (0, 3, 4, 1).
+  PolygonMesh m;
+  m.positions = {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}, {-1, -1, 0}};
+  const Index a[] = {0, 1, 2, 3}, b[] = {0, 3, 4, 1};
+  m.add_face(a, 4);
+  m.add_face(b, 4);
+  EXPECT_EQ(vq::remove_degree_two_vertices(m), 1u);
+  ASSERT_EQ(m.face_count(), 1u);
+  EXPECT_EQ(m.degree(0), 4u);
+  EXPECT_EQ(m.positions.size(), 4u);
+  for (const Point3& p : m.positions) EXPECT_NE(p, (Point3{0, 0, 0}));
+  // A quad mesh without such vertices is left alone.
+  PolygonMesh grid = fixtures::unit_cube_quads();
+  EXPECT_EQ(vq::remove_degree_two_vertices(grid), 0u);
+  EXPECT_EQ(grid.face_count(), 6u);
+}
