@@ -59,9 +59,12 @@ struct Node {
   bool integer_point = false;
 };
 
-constexpr double kOnInteger = 1e-7;  // an interpolated coordinate this close to an integer is one
-
-bool is_integer(double x) { return std::abs(x - std::round(x)) < kOnInteger; }
+// Exact tests throughout: vertex values near integers were snapped to them,
+// so coincidences (an isoline through a vertex, two crossing on an edge) are
+// exact, and every triangle classifies a point the same way. A tolerance
+// here would let one isoline see an integer point on an edge that the other
+// sees just inside the triangle.
+bool is_integer(double x) { return x == std::round(x); }
 
 class IsolineGraph {
  public:
@@ -133,8 +136,7 @@ class IsolineGraph {
       if (points.size() < 2) return;  // the line only touches a corner
       std::sort(points.begin(), points.end());
       double a = points.front().first, b = points.back().first;
-      for (double d = std::ceil(a + kOnInteger); d < b - kOnInteger; d += 1)
-        points.push_back({d, face_node(t, axis == 0 ? UV{c, d} : UV{d, c})});
+      for (double d : integers_between(a, b)) points.push_back({d, face_node(t, axis == 0 ? UV{c, d} : UV{d, c})});
     }
     std::sort(points.begin(), points.end());
     for (std::size_t i = 0; i + 1 < points.size(); ++i) link(points[i].second, points[i + 1].second);
@@ -216,10 +218,11 @@ class IsolineGraph {
     }
   }
 
-  // The integers strictly between a and b (either order), away from both.
+  // The integers strictly between a and b (either order).
   static std::vector<double> integers_between(double a, double b) {
     std::vector<double> values;
-    for (double d = std::ceil(std::min(a, b) + kOnInteger); d < std::max(a, b) - kOnInteger; d += 1) values.push_back(d);
+    for (double d = std::ceil(std::min(a, b)); d < std::max(a, b); d += 1)
+      if (d > std::min(a, b)) values.push_back(d);
     return values;
   }
 
