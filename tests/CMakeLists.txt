@@ -14,7 +14,8 @@ foreach(source ${UNIT_TESTS})
   get_filename_component(name ${source} NAME_WE)
   add_executable(${name} ${source})
   target_link_libraries(${name} PRIVATE varimesh_fixtures varimesh_server GTest::gtest_main Eigen3::Eigen)
-  target_compile_definitions(${name} PRIVATE VARIMESH_SHARED_DATA="${VARIMESH_SHARED_DATA}")
+  target_compile_definitions(${name} PRIVATE VARIMESH_SHARED_DATA="${VARIMESH_SHARED_DATA}"
+                                           VARIMESH_EXAMPLES="${PROJECT_SOURCE_DIR}/docs/examples")
   # I/O and wire-contract tests also run in the sanitizer build.
   # One label each (gtest_discover_tests flattens lists); ctest -L matches by regex.
   set(labels unit)

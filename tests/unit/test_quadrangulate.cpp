@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <fstream>
 #include <functional>
 #include <map>
 #include <set>
@@ -10,6 +11,7 @@
 #include "common/error.h"
 #include "fixtures/shapes.h"
 #include "mesh/convert.h"
+#include "mesh/io.h"
 #include "mesh/vector_math.h"
 #include "quadrangulate/quadrangulate.h"
 
@@ -119,6 +121,32 @@ TEST(Quadrangulate, TorusWithItsGeneratorsCutIsFullyRegular) {
   EXPECT_EQ(q.tiling.positions.size(), 16u * 6u);  // a closed genus-1 quad mesh: V = F
   EXPECT_EQ(q.statistics.degenerate_faces, 0u);
   for (vq::Continuity c : q.meta.continuity) EXPECT_EQ(c, vq::Continuity::Regular);
+}
+
+// The README's torus (48 x 24 vertices, coordinates rounded to 6 decimals)
+// at more quads than triangles along a generator: the solver leaves u on the
+// cut 2e-9 off the integer, and the isolines near it must still join up.
+TEST(Quadrangulate, FinerTorusTilingThanItsTrianglesStaysFullyRegular) {
+  constexpr int major = 48, minor = 24;
+  std::ifstream file(VARIMESH_EXAMPLES "/torus.off", std::ios::binary);
+  std::string bytes((std::istreambuf_iterator<char>(file)), std::istreambuf_iterator<char>());
+  TriangleMesh mesh = triangulate(read_geometry(bytes).surface);
+  ASSERT_EQ(mesh.positions.size(), std::size_t(major * minor));
+  vq::SingularityGraphSpec g;
+  g.meta_vertices = {0};
+  vq::MetaEdgeSpec a, b;
+  a.from = a.to = b.from = b.to = 0;
+  for (int i = 0; i <= major; ++i) a.path.push_back(Index((i % major) * minor));
+  for (int j = 0; j <= minor; ++j) b.path.push_back(Index(j % minor));
+  a.isolines = 53;
+  b.isolines = 12;
+  g.meta_edges = {a, b};
+  vq::Quadrangulation q = run(mesh, g);
+  EXPECT_EQ(q.broken_chains, 0u);
+  ASSERT_EQ(q.statistics.faces_by_degree.size(), 1u);
+  EXPECT_EQ(q.statistics.faces_by_degree.at(4), 53u * 12u);
+  EXPECT_TRUE(q.statistics.irregular_by_valence.empty());
+  EXPECT_EQ(q.statistics.degenerate_faces, 0u);
 }
 
 TEST(Quadrangulate, CubeEdgesGiveThreeQuadsPerEdgeAndValenceThreeCorners) {
