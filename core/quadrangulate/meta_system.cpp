@@ -135,6 +135,16 @@ void assign_tags(MetaGraph& g) {
   }
 }
 
+void tag_quad_patches(MetaGraph& g) {
+  for (std::size_t f = 0; f < g.face_cycle.size(); ++f) {
+    const auto& cycle = g.face_cycle[f];
+    if (cycle.size() != 4)
+      throw InputError("invalid_graph", face_name(g, f) + " has " + std::to_string(cycle.size()) + " sides, not 4",
+                       at_field(kGraphField));
+    for (std::size_t i = 0; i < 4; ++i) g.half_edges[cycle[i]].tag = int(i);
+  }
+}
+
 MetaParameters solve_meta_system(const TriangleMesh& mesh, const MetaGraph& g, const SingularityGraphSpec& spec,
                                  double target_edge_length) {
   const std::size_t edges = g.edge_path.size(), faces = g.face_cycle.size();

@@ -23,6 +23,10 @@ UV rotate(const UV& p, int quarter_turns);
 // tags. Throws InputError for a partly tagged or non-orthogonal meta-face.
 void assign_tags(MetaGraph& graph);
 
+// Tags every meta-face, which must have four sides, +u, +v, -u, -v in turn:
+// a layout of quadrilateral patches. Throws InputError for another face.
+void tag_quad_patches(MetaGraph& graph);
+
 enum class Continuity { Regular, Reverse, Switch, ReverseSwitch, Boundary };
 const char* continuity_name(Continuity c);
 

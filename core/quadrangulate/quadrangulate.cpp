@@ -44,24 +44,44 @@ Quadrangulation quadrangulate(const TriangleMesh& mesh, const QuadrangulateOptio
     throw InputError("invalid_parameter", "target_edge_length must be a positive length", at_field("params.target_edge_length"));
   if (options.target_quads == 0)
     throw InputError("invalid_parameter", "target_quads must be at least 1", at_field("params.target_quads"));
-  TriangleAdjacency adjacency = build_adjacency(mesh);
-
   Quadrangulation q;
+  SingularityGraphSpec graph_spec = options.graph;
+  if (options.mode == QuadrangulateOptions::Mode::Automatic) {
+    if (options.regions && *options.regions == 0)
+      throw InputError("invalid_parameter", "regions must be at least 1", at_field("params.regions"));
+    std::size_t regions = options.regions.value_or(std::max<std::size_t>(1, options.target_quads / 60));
+    ProgressRange layout_progress(progress, 0.0, 0.1);
+    AutoLayout layout = automatic_layout(mesh, regions, layout_progress);
+    q.mesh = std::move(layout.mesh);
+    q.regions = layout.regions;
+    q.refinements = layout.refinements;
+    graph_spec = std::move(layout.graph);
+  } else {
+    q.mesh = mesh;
+  }
+  const TriangleMesh& working = q.mesh;
+  TriangleAdjacency adjacency = build_adjacency(working);
+
   progress.report("singularity graph", 0.1);
-  q.graph = build_meta_graph(mesh, adjacency, options.graph);
-  assign_tags(q.graph);
-  q.target_edge_length = options.target_edge_length.value_or(std::sqrt(surface_area(mesh) / double(options.target_quads)));
+  if (options.mode == QuadrangulateOptions::Mode::Automatic) {
+    q.graph = build_meta_graph(working, adjacency, graph_spec, /*poles=*/false);
+    tag_quad_patches(q.graph);
+  } else {
+    q.graph = build_meta_graph(working, adjacency, graph_spec);
+    assign_tags(q.graph);
+  }
+  q.target_edge_length = options.target_edge_length.value_or(std::sqrt(surface_area(working) / double(options.target_quads)));
   progress.report("meta-system", 0.2, {{"meta_faces", double(q.graph.face_cycle.size())},
                                        {"meta_edges", double(q.graph.edge_path.size())}});
-  q.meta = solve_meta_system(mesh, q.graph, options.graph, q.target_edge_length);
+  q.meta = solve_meta_system(working, q.graph, graph_spec, q.target_edge_length);
   progress.check_cancelled();
 
   progress.report("harmonic solve", 0.3, {{"independent_meta_edges", double(q.meta.independent_edges)}});
-  q.potentials = solve_potentials(mesh, q.graph, q.meta);
+  q.potentials = solve_potentials(working, q.graph, q.meta);
   progress.check_cancelled();
 
   progress.report("contouring", 0.7, {{"unknowns", double(q.potentials.unknowns)}});
-  Contouring contouring = contour_integer_isolines(mesh, adjacency, q.graph, q.meta, q.potentials);
+  Contouring contouring = contour_integer_isolines(working, adjacency, q.graph, q.meta, q.potentials);
   q.tiling = std::move(contouring.mesh);
   q.broken_chains = contouring.broken_chains;
   q.dropped_faces = contouring.dropped_faces;

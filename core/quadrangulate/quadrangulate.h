@@ -10,6 +10,7 @@
 
 #include "common/progress.h"
 #include "mesh/types.h"
+#include "quadrangulate/auto_layout.h"
 #include "quadrangulate/contour.h"
 #include "quadrangulate/harmonic.h"
 #include "quadrangulate/meta_system.h"
@@ -18,6 +19,11 @@
 namespace varimesh::quadrangulate {
 
 struct QuadrangulateOptions {
+  // Designed: `graph` is the singularity graph. Automatic: a layout of
+  // four-sided patches from a partition into `regions` nearly flat regions
+  // (see auto_layout.h); unset regions: target_quads / 60.
+  enum class Mode { Designed, Automatic } mode = Mode::Designed;
+  std::optional<std::size_t> regions;
   SingularityGraphSpec graph;
   // Isoline counts of meta-edges without one: path length over the target
   // edge length. Unset: from target_quads (default 1000) and the surface area.
@@ -39,6 +45,8 @@ struct TilingStatistics {
 
 struct Quadrangulation {
   PolygonMesh tiling;
+  TriangleMesh mesh;           // the mesh parameterized: the input, refined by automatic mode where it lacked room
+  std::size_t regions = 0, refinements = 0;  // automatic mode
   MetaGraph graph;
   MetaParameters meta;
   Potentials potentials;       // the (u, v) parameterization of the input

@@ -208,7 +208,7 @@ double corner_angle(const TriangleMesh& mesh, Index t, int k) {
 }  // namespace
 
 MetaGraph build_meta_graph(const TriangleMesh& mesh, const TriangleAdjacency& adjacency,
-                           const SingularityGraphSpec& spec) {
+                           const SingularityGraphSpec& spec, bool poles) {
   check_ids(mesh, spec);
   const auto around = vertex_neighbours(mesh);
   MetaGraph g;
@@ -359,7 +359,7 @@ MetaGraph build_meta_graph(const TriangleMesh& mesh, const TriangleAdjacency& ad
   std::vector<int> valence(g.meta_vertex.size(), 0);
   for (const auto& ends : g.edge_ends) ++valence[ends[0]], ++valence[ends[1]];
   for (std::size_t m = 0; m < g.meta_vertex.size(); ++m) {
-    if (valence[m] != 1) continue;
+    if (!poles || valence[m] != 1) continue;
     Index e = 0;
     while (g.edge_ends[e][0] != Index(m) && g.edge_ends[e][1] != Index(m)) ++e;
     Index arriving = g.edge_ends[e][1] == Index(m) ? 2 * e : 2 * e + 1;

@@ -66,7 +66,8 @@ struct MetaGraph {
 // Builds and validates the graph. Throws InputError naming the meta-vertex,
 // meta-edge or meta-face at fault: ids out of range, broken or crossing
 // paths, boundary edges no meta-edge covers, meta-faces that are not disks.
+// `poles`: give a meta-vertex at the end of a single meta-edge a side of its own.
 MetaGraph build_meta_graph(const TriangleMesh& mesh, const TriangleAdjacency& adjacency,
-                           const SingularityGraphSpec& spec);
+                           const SingularityGraphSpec& spec, bool poles = true);
 
 }  // namespace varimesh::quadrangulate

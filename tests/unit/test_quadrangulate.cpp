@@ -379,3 +379,40 @@ TEST(Quadrangulate, ADegreeTwoVertexIsRemovedByMergingItsTwoFaces) {
   EXPECT_EQ(vq::remove_degree_two_vertices(grid), 0u);
   EXPECT_EQ(grid.face_count(), 6u);
 }
+
+// Automatic mode on a cube: the partition finds its six faces (L2,1 regions
+// stop at creases), each splits into four patches around its centre, and the
+// tiling follows the creases: the 12 cube edges are covered by tiling edges.
+TEST(Quadrangulate, CubeInAutomaticModeIsTiledAlongItsCreases) {
+  TriangleMesh mesh = cube();
+  vq::QuadrangulateOptions options;
+  options.mode = vq::QuadrangulateOptions::Mode::Automatic;
+  options.regions = 6;
+  options.target_edge_length = 0.5;
+  NullProgress progress;
+  vq::Quadrangulation q = vq::quadrangulate(mesh, options, progress);
+  EXPECT_EQ(q.regions, 6u);
+  EXPECT_EQ(q.graph.face_cycle.size(), 24u);
+  EXPECT_EQ(q.broken_chains, 0u);
+  ASSERT_EQ(q.statistics.faces_by_degree.size(), 1u) << q.statistics.faces_by_degree.rbegin()->first;
+  EXPECT_GT(q.statistics.faces_by_degree.at(4), 0u);
+  ASSERT_EQ(q.statistics.irregular_by_valence.size(), 1u);
+  EXPECT_EQ(q.statistics.irregular_by_valence.at(3), 8u);  // the cube's corners; face centres have four patches
+  EXPECT_EQ(q.statistics.degenerate_faces, 0u);
+  // Along every crease, tiling edges: both ends on the same cube edge.
+  auto on_crease = [](const Point3& p) {
+    int extreme = 0;
+    for (double x : p) extreme += std::abs(x) < 1e-9 || std::abs(x - 3) < 1e-9;
+    return extreme >= 2;
+  };
+  double crease_length = 0;
+  for (std::size_t f = 0; f < q.tiling.face_count(); ++f)
+    for (std::size_t i = 0; i < 4; ++i) {
+      const Point3& a = q.tiling.positions[q.tiling.face(f)[i]];
+      const Point3& b = q.tiling.positions[q.tiling.face(f)[(i + 1) % 4]];
+      int shared = 0;
+      for (int k = 0; k < 3; ++k) shared += (std::abs(a[k]) < 1e-9 || std::abs(a[k] - 3) < 1e-9) && a[k] == b[k];
+      if (on_crease(a) && on_crease(b) && shared >= 2) crease_length += norm(sub(a, b));
+    }
+  EXPECT_NEAR(crease_length / 2, 12 * 3.0, 1e-6);  // each crease edge is seen from its two faces
+}
