@@ -5,7 +5,6 @@
 #include <algorithm>
 #include <cmath>
 #include <functional>
-#include <queue>
 #include <unordered_map>
 
 #include "approximate/partition.h"
@@ -13,6 +12,7 @@
 #include "mesh/adjacency.h"
 #include "mesh/subdivide.h"
 #include "mesh/vector_math.h"
+#include "quadrangulate/vertex_paths.h"
 
 namespace varimesh::quadrangulate {
 namespace {
@@ -289,12 +289,7 @@ class RegionLayout {
       }
     for (const auto& loop : loops_)
       for (Index v : loop) inside_[v] = -1;
-    around_.assign(n, {});
-    for (const auto& t : mesh_.triangles)
-      for (int i = 0; i < 3; ++i) {
-        around_[t[i]].push_back(t[(i + 1) % 3]);
-        around_[t[(i + 1) % 3]].push_back(t[i]);
-      }
+    around_ = vertex_neighbours(mesh_);
   }
 
   // The middle of each arc: the vertex nearest half its length from which
@@ -328,53 +323,17 @@ class RegionLayout {
   // when a region has no inside vertex, or when the paths do not fit: then
   // `splits` holds the edges around the centres that ran out of room.
   bool place_spokes(std::vector<std::array<Index, 2>>& splits) {
-    const std::size_t n = mesh_.positions.size();
     const auto& region_of = inside_;
     const auto& around = around_;
     centre_.assign(std::size_t(regions_), -1);
     spokes_.assign(std::size_t(regions_), {});
-    std::vector<double> distance(n, INFINITY);
-    std::vector<Index> previous(n, -1);
-    using Item = std::pair<double, Index>;
-    auto dijkstra = [&](const std::vector<Index>& sources, const std::function<bool(Index)>& allowed) {
-      std::vector<Index> touched;
-      std::priority_queue<Item, std::vector<Item>, std::greater<>> queue;
-      for (Index s : sources) {
-        distance[s] = 0;
-        touched.push_back(s);
-        queue.push({0.0, s});
-      }
-      while (!queue.empty()) {
-        auto [d, v] = queue.top();
-        queue.pop();
-        if (d > distance[v]) continue;
-        for (Index w : around[v]) {
-          if (!allowed(w)) continue;
-          double nd = d + norm(sub(mesh_.positions[w], mesh_.positions[v]));
-          if (nd < distance[w]) {
-            if (!std::isfinite(distance[w])) touched.push_back(w);
-            distance[w] = nd;
-            previous[w] = v;
-            queue.push({nd, w});
-          }
-        }
-      }
-      return touched;
-    };
-    auto reset = [&](const std::vector<Index>& touched) {
-      for (Index v : touched) {
-        distance[v] = INFINITY;
-        previous[v] = -1;
-      }
-    };
+    ShortestPaths search(mesh_, around);
     for (Index r = 0; r < regions_; ++r) {
       const auto& loop = loops_[loops_of_region_[r][0]];
       // The centre: farthest from the border, over the region's inside.
-      auto touched = dijkstra(loop, [&](Index w) { return region_of[w] == r; });
       Index centre = -1;
-      for (Index v : touched)
-        if (region_of[v] == r && (centre < 0 || distance[v] > distance[centre])) centre = v;
-      reset(touched);
+      for (Index v : search.search(loop, [&](Index, Index w) { return region_of[w] == r; }))
+        if (region_of[v] == r && (centre < 0 || search.distance(v) > search.distance(centre))) centre = v;
       if (centre < 0) return false;
       centre_[r] = centre;
       // Spokes: vertex-disjoint paths from the centre to the arcs' middles.

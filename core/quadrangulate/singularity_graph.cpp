@@ -5,12 +5,12 @@
 #include <functional>
 #include <numbers>
 #include <numeric>
-#include <queue>
 #include <string>
 #include <unordered_map>
 
 #include "common/error.h"
 #include "mesh/vector_math.h"
+#include "quadrangulate/vertex_paths.h"
 
 namespace varimesh::quadrangulate {
 namespace {
@@ -33,21 +33,6 @@ struct UnionFind {
   }
   void unite(Index a, Index b) { parent[find(a)] = find(b); }
 };
-
-// The vertices joined to each vertex by a mesh edge.
-std::vector<std::vector<Index>> vertex_neighbours(const TriangleMesh& mesh) {
-  std::vector<std::vector<Index>> around(mesh.positions.size());
-  for (const auto& t : mesh.triangles)
-    for (int i = 0; i < 3; ++i) {
-      around[t[i]].push_back(t[(i + 1) % 3]);
-      around[t[(i + 1) % 3]].push_back(t[i]);
-    }
-  for (auto& list : around) {
-    std::sort(list.begin(), list.end());
-    list.erase(std::unique(list.begin(), list.end()), list.end());
-  }
-  return around;
-}
 
 void check_ids(const TriangleMesh& mesh, const SingularityGraphSpec& spec) {
   const std::string field = kGraphField;
@@ -146,8 +131,7 @@ std::vector<std::vector<Index>> meta_edge_paths(const TriangleMesh& mesh, const 
   }
 
   // Dijkstra through free vertices, in the order given.
-  std::vector<double> distance(n, INFINITY);
-  std::vector<Index> previous(n, -1);
+  ShortestPaths search(mesh, around);
   for (std::size_t e = 0; e < spec.meta_edges.size(); ++e) {
     const auto& m = spec.meta_edges[e];
     if (!m.path.empty()) continue;
@@ -155,43 +139,16 @@ std::vector<std::vector<Index>> meta_edge_paths(const TriangleMesh& mesh, const 
       throw InputError("invalid_graph", "meta-edge " + std::to_string(e) + " is a loop: give its path",
                        at_field(edge_field(e) + ".path"));
     Index source = spec.meta_vertices[m.from], target = spec.meta_vertices[m.to];
-    std::vector<Index> touched;
-    using Item = std::pair<double, Index>;
-    std::priority_queue<Item, std::vector<Item>, std::greater<>> queue;
-    distance[source] = 0;
-    touched.push_back(source);
-    queue.push({0.0, source});
-    while (!queue.empty()) {
-      auto [d, v] = queue.top();
-      queue.pop();
-      if (d > distance[v] || v == target) {
-        if (v == target) break;
-        continue;
-      }
-      for (Index w : around[v]) {
-        if (w != target && owner[w] != -1) continue;  // other paths and meta-vertices are walls
-        if (used_edges.count(edge_key(v, w))) continue;
-        double nd = d + norm(sub(mesh.positions[w], mesh.positions[v]));
-        if (nd < distance[w]) {
-          if (!std::isfinite(distance[w])) touched.push_back(w);
-          distance[w] = nd;
-          previous[w] = v;
-          queue.push({nd, w});
-        }
-      }
-    }
-    if (!std::isfinite(distance[target]))
+    // Other paths and meta-vertices are walls; so are edges other meta-edges use.
+    search.search({source}, [&](Index v, Index w) {
+      return (w == target || owner[w] == -1) && !used_edges.count(edge_key(v, w));
+    }, target);
+    if (!search.reached(target))
       throw InputError("invalid_graph", "meta-edge " + std::to_string(e) + " finds no path from mesh vertex " +
                                             std::to_string(source) + " to " + std::to_string(target) +
                                             " that avoids the other meta-edges",
                        at_field(edge_field(e)));
-    std::vector<Index> path;
-    for (Index v = target; v != -1; v = previous[v]) path.push_back(v);
-    std::reverse(path.begin(), path.end());
-    for (Index v : touched) {
-      distance[v] = INFINITY;
-      previous[v] = -1;
-    }
+    std::vector<Index> path = search.path_to(target);
     claim(e, path);
     paths[e] = std::move(path);
   }

@@ -149,13 +149,19 @@ TEST(Quadrangulate, FinerTorusTilingThanItsTrianglesStaysFullyRegular) {
   EXPECT_EQ(q.statistics.degenerate_faces, 0u);
 }
 
-TEST(Quadrangulate, CubeEdgesGiveThreeQuadsPerEdgeAndValenceThreeCorners) {
-  TriangleMesh mesh = cube();
+namespace {
+// The cube's edges as meta-edges, three quads along each.
+vq::Quadrangulation cube_tiling(const TriangleMesh& mesh) {
   vq::QuadrangulateOptions options;
   options.graph = cube_edges(mesh);
   options.target_edge_length = 1.0;
   NullProgress progress;
-  vq::Quadrangulation q = vq::quadrangulate(mesh, options, progress);
+  return vq::quadrangulate(mesh, options, progress);
+}
+}  // namespace
+
+TEST(Quadrangulate, CubeEdgesGiveThreeQuadsPerEdgeAndValenceThreeCorners) {
+  vq::Quadrangulation q = cube_tiling(cube());
   EXPECT_EQ(q.graph.face_cycle.size(), 6u);
   for (int d : q.meta.isolines) EXPECT_EQ(d, 3);
   EXPECT_EQ(q.broken_chains, 0u);
@@ -313,11 +319,7 @@ TEST(Quadrangulate, SquareSingularitiesGiveFourValenceThreeCornersEach) {
 // turned back into the vertex's own chart.
 TEST(Quadrangulate, ContinuityEquationsHoldAtEverySingularVertex) {
   TriangleMesh mesh = cube();
-  vq::QuadrangulateOptions options;
-  options.graph = cube_edges(mesh);
-  options.target_edge_length = 1.0;
-  NullProgress progress;
-  vq::Quadrangulation q = vq::quadrangulate(mesh, options, progress);
+  vq::Quadrangulation q = cube_tiling(mesh);
   const auto& g = q.graph;
   std::vector<bool> meta(mesh.positions.size(), false);
   for (Index v : g.meta_vertex) meta[v] = true;
