@@ -4,6 +4,7 @@
 #include <fstream>
 #include <functional>
 #include <map>
+#include <optional>
 #include <set>
 
 #include <Eigen/Dense>
@@ -417,4 +418,79 @@ TEST(Quadrangulate, CubeInAutomaticModeIsTiledAlongItsCreases) {
       if (on_crease(a) && on_crease(b) && shared >= 2) crease_length += norm(sub(a, b));
     }
   EXPECT_NEAR(crease_length / 2, 12 * 3.0, 1e-6);  // each crease edge is seen from its two faces
+}
+
+// A trisector (section 2.4.2.4, figure 2.32): three reverse lines from the
+// centre of a flat hexagon to every other corner. Each of the three
+// meta-faces is a rectangle in the (u, v) plane whose side passes straight
+// through the centre, so the centre is a vertex of valence 6 and the tiling
+// stays all quads.
+TEST(Quadrangulate, ATrisectorGivesAValenceSixVertexInAPureQuadTiling) {
+  constexpr int n = 12;  // lattice rings of the hexagon
+  TriangleMesh mesh;
+  std::map<std::pair<int, int>, Index> at;
+  auto inside = [&](int i, int j) { return std::max({std::abs(i), std::abs(j), std::abs(i + j)}) <= n; };
+  for (int i = -n; i <= n; ++i)
+    for (int j = -n; j <= n; ++j)
+      if (inside(i, j)) {
+        at[{i, j}] = Index(mesh.positions.size());
+        mesh.positions.push_back({i + 0.5 * j, j * std::sqrt(3.0) / 2, 0});
+      }
+  for (int i = -n; i < n; ++i)
+    for (int j = -n; j < n; ++j) {
+      if (inside(i, j) && inside(i + 1, j) && inside(i, j + 1)) mesh.triangles.push_back({at[{i, j}], at[{i + 1, j}], at[{i, j + 1}]});
+      if (inside(i + 1, j) && inside(i + 1, j + 1) && inside(i, j + 1))
+        mesh.triangles.push_back({at[{i + 1, j}], at[{i + 1, j + 1}], at[{i, j + 1}]});
+    }
+  // Corners counter-clockwise from angle 0, as (i, j) steps.
+  const std::array<std::pair<int, int>, 6> corner = {{{n, 0}, {0, n}, {-n, n}, {-n, 0}, {0, -n}, {n, -n}}};
+  auto straight = [&](std::pair<int, int> a, std::pair<int, int> b, int from, int to) {
+    std::vector<Index> path;
+    for (int k = from; k <= to; ++k)
+      path.push_back(at[{a.first + (b.first - a.first) * k / n, a.second + (b.second - a.second) * k / n}]);
+    return path;
+  };
+  vq::SingularityGraphSpec g;
+  g.meta_vertices.push_back(at[{0, 0}]);                              // 0: the centre
+  for (const auto& c : corner) g.meta_vertices.push_back(at[c]);      // 1..6: H0..H5
+  auto add_edge = [&](Index from, Index to, std::vector<Index> path, int forward, int backward, std::optional<int> isolines) {
+    vq::MetaEdgeSpec e;
+    e.from = from;
+    e.to = to;
+    e.path = std::move(path);
+    e.tag_forward = forward;
+    e.tag_backward = backward;
+    e.isolines = isolines;
+    g.meta_edges.push_back(std::move(e));
+  };
+  for (int s = 0; s < 3; ++s) {
+    const int h0 = 2 * s, h1 = 2 * s + 1, h2 = (2 * s + 2) % 6;
+    // The line from the centre to H_{2s}: +u on both sides (reverse).
+    add_edge(0, 1 + h0, straight({0, 0}, corner[h0], 0, n), vq::kPlusU, vq::kPlusU, 2);
+    // The face's boundary: H0 -> H1 (+v), H1 -> M (-u), M -> H2 (-v), M halfway along H1 H2.
+    add_edge(1 + h0, 1 + h1, straight(corner[h0], corner[h1], 0, n), vq::kPlusV, vq::kPlusV, 3);
+    Index middle = Index(g.meta_vertices.size());
+    g.meta_vertices.push_back(straight(corner[h1], corner[h2], n / 2, n / 2)[0]);
+    add_edge(1 + h1, middle, straight(corner[h1], corner[h2], 0, n / 2), vq::kMinusU, vq::kMinusU, std::nullopt);
+    add_edge(middle, 1 + h2, straight(corner[h1], corner[h2], n / 2, n), vq::kMinusV, vq::kMinusV, std::nullopt);
+  }
+  vq::Quadrangulation q = run(mesh, g);
+  for (int s = 0; s < 3; ++s) EXPECT_EQ(q.meta.continuity[4 * s], vq::Continuity::Reverse);
+  EXPECT_EQ(q.meta.isolines[2], 4);  // the side opposite the centre: both lines
+  EXPECT_EQ(q.broken_chains, 0u);
+  EXPECT_EQ(q.potentials.flipped_triangles, 0u);
+  ASSERT_EQ(q.statistics.faces_by_degree.size(), 1u);
+  EXPECT_EQ(q.statistics.faces_by_degree.at(4), 3u * 4u * 3u);
+  ASSERT_EQ(q.statistics.irregular_by_valence.size(), 1u);
+  EXPECT_EQ(q.statistics.irregular_by_valence.at(6), 1u);
+  EXPECT_EQ(q.statistics.boundary_irregular, 0u);
+  // The quads at the three points M have a straight (180 degree) corner by
+  // this design, which the statistics count as degenerate; no other face is.
+  EXPECT_LE(q.statistics.degenerate_faces, 3u);
+  for (std::size_t f = 0; f < q.tiling.face_count(); ++f) {
+    const Index* v = q.tiling.face(f);
+    Vector3 area{0, 0, 0};
+    for (int k = 0; k < 4; ++k) area = add(area, cross(q.tiling.positions[v[k]], q.tiling.positions[v[(k + 1) % 4]]));
+    EXPECT_GT(area[2], 0.1) << "face " << f;  // counter-clockwise, like the input
+  }
 }
