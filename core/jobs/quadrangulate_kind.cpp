@@ -92,7 +92,8 @@ json statistics_of(const vq::Quadrangulation& q) {
                 {"isolines", q.meta.isolines},
                 {"independent_meta_edges", q.meta.independent_edges},
                 {"target_edge_length", q.target_edge_length}};
-  s["solve"] = {{"unknowns", q.potentials.unknowns}, {"flipped_triangles", q.potentials.flipped_triangles}};
+  s["solve"] = {{"unknowns", q.potentials.unknowns}, {"flipped_triangles", q.potentials.flipped_triangles},
+                {"expected_quads", q.expected_quads}};
   s["contouring"] = {{"broken_isolines", q.broken_chains}, {"dropped_faces", q.dropped_faces},
                      {"degree_two_removed", q.degree_two_removed}};
   s["output"] = {{"vertices", q.tiling.positions.size()},
@@ -116,11 +117,8 @@ JobKind quadrangulate_kind() {
   kind.summary = "Quad tiling from two piecewise-harmonic potentials with line singularities along a designed singularity graph";
   kind.admit = [](const Input& input, const json& params) {
     TriangleMesh mesh = read_surface(input);
-    vq::QuadrangulateOptions options = options_from(params);
-    TriangleAdjacency adjacency = build_adjacency(mesh);
-    if (adjacency.non_manifold_edges > 0) return;  // the run names the first non-manifold element
-    vq::MetaGraph graph = vq::build_meta_graph(mesh, adjacency, options.graph);
-    vq::assign_tags(graph);
+    NullProgress progress;
+    vq::plan_tiling(mesh, options_from(params), progress);
   };
   kind.run = [](const Input& input, const json& params, Progress& progress) {
     progress.report("read", 0.0);

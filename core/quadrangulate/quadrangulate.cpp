@@ -35,15 +35,34 @@ double surface_area(const TriangleMesh& mesh) {
   return area;
 }
 
+// Quads the meta-parameters ask for: the meta-faces' areas in the (u, v) plane.
+std::size_t expected_quads(const MetaGraph& graph, const MetaParameters& meta) {
+  double total = 0;
+  for (const auto& cycle : graph.face_cycle) {
+    double twice_area = 0;
+    for (std::size_t i = 0; i < cycle.size(); ++i) {
+      const UV& a = meta.corner[cycle[i]];
+      const UV& b = meta.corner[cycle[(i + 1) % cycle.size()]];
+      twice_area += a[0] * b[1] - a[1] * b[0];
+    }
+    total += std::abs(twice_area) / 2;
+  }
+  return std::size_t(std::llround(total));
+}
+
 }  // namespace
 
-Quadrangulation quadrangulate(const TriangleMesh& mesh, const QuadrangulateOptions& options, Progress& progress) {
-  progress.report("validate", 0.0);
+void check_input(const TriangleMesh& mesh, const QuadrangulateOptions& options) {
   check_mesh(mesh);
   if (options.target_edge_length && !(*options.target_edge_length > 0 && std::isfinite(*options.target_edge_length)))
     throw InputError("invalid_parameter", "target_edge_length must be a positive length", at_field("params.target_edge_length"));
   if (options.target_quads == 0)
     throw InputError("invalid_parameter", "target_quads must be at least 1", at_field("params.target_quads"));
+}
+
+Quadrangulation plan_tiling(const TriangleMesh& mesh, const QuadrangulateOptions& options, Progress& progress) {
+  progress.report("validate", 0.0);
+  check_input(mesh, options);
   Quadrangulation q;
   SingularityGraphSpec graph_spec = options.graph;
   if (options.mode == QuadrangulateOptions::Mode::Automatic) {
@@ -74,6 +93,19 @@ Quadrangulation quadrangulate(const TriangleMesh& mesh, const QuadrangulateOptio
   progress.report("meta-system", 0.2, {{"meta_faces", double(q.graph.face_cycle.size())},
                                        {"meta_edges", double(q.graph.edge_path.size())}});
   q.meta = solve_meta_system(working, q.graph, graph_spec, q.target_edge_length);
+  q.expected_quads = expected_quads(q.graph, q.meta);
+  if (q.expected_quads > kMaxQuads)
+    throw InputError("too_many_quads", "these isoline counts ask for about " + std::to_string(q.expected_quads) +
+                                           " quads; at most " + std::to_string(kMaxQuads) +
+                                           " (give fewer isolines, fewer target_quads or a longer target_edge_length)",
+                     at_field(options.target_edge_length ? "params.target_edge_length" : "params.target_quads"));
+  return q;
+}
+
+Quadrangulation quadrangulate(const TriangleMesh& mesh, const QuadrangulateOptions& options, Progress& progress) {
+  Quadrangulation q = plan_tiling(mesh, options, progress);
+  const TriangleMesh& working = q.mesh;
+  const TriangleAdjacency adjacency = build_adjacency(working);
   progress.check_cancelled();
 
   progress.report("harmonic solve", 0.3, {{"independent_meta_edges", double(q.meta.independent_edges)}});

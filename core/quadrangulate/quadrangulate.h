@@ -53,10 +53,24 @@ struct Quadrangulation {
   std::size_t broken_chains = 0, dropped_faces = 0;
   std::size_t degree_two_removed = 0;
   double target_edge_length = 0;
+  std::size_t expected_quads = 0;  // from the meta-parameters
   TilingStatistics statistics;
 };
 
+// Throws InputError for an empty, non-manifold, unoriented or degenerate mesh
+// (naming the first bad element) and for parameters out of range.
+void check_input(const TriangleMesh& mesh, const QuadrangulateOptions& options);
+
+// Runs check_input, then the pipeline. Refuses (InputError) a tiling of more
+// than kMaxQuads quads, counted from the meta-faces' areas in the (u, v) plane
+// before anything is contoured.
 Quadrangulation quadrangulate(const TriangleMesh& mesh, const QuadrangulateOptions& options, Progress& progress);
+
+constexpr std::size_t kMaxQuads = 5'000'000;
+
+// The stages up to the meta-system (graph, tags, isoline counts, the quad
+// count check), cheap enough to run when a job is submitted.
+Quadrangulation plan_tiling(const TriangleMesh& mesh, const QuadrangulateOptions& options, Progress& progress);
 
 TilingStatistics tiling_statistics(const PolygonMesh& tiling);
 

@@ -361,6 +361,16 @@ TEST_F(Service, QuadrangulateJobTilesATorusAndReturnsQuadsAndItsParameterization
   EXPECT_EQ(bad_tag.status, 422);
   auto no_graph = submit(c, "quadrangulate", input);
   EXPECT_EQ(no_graph.status, 422);
+  json uncounted = graph;
+  for (auto& e : uncounted["meta_edges"]) e.erase("isolines");
+  auto absurd = submit(c, "quadrangulate", input, {{"graph", uncounted}, {"target_quads", 100000000}});
+  EXPECT_EQ(absurd.status, 422);
+  EXPECT_EQ(problem_of(absurd)["field"], "params.target_quads") << absurd.body;
+  // A non-manifold input is refused at submission, naming the element.
+  Geometry fan;
+  fan.surface = fixtures::non_manifold_fan();
+  auto non_manifold = submit(c, "quadrangulate", upload(c, write_geometry(fan, Format::Off)), {{"graph", graph}});
+  EXPECT_EQ(non_manifold.status, 422) << non_manifold.body;
 }
 
 TEST_F(Service, ApproximateJobGivesADracoMeshWithPartitionLabels) {

@@ -234,6 +234,15 @@ TEST(Quadrangulate, BadGraphsAreRejectedWithTheirReason) {
   seam_only.meta_edges.erase(seam_only.meta_edges.begin(), seam_only.meta_edges.begin() + 2);
   EXPECT_NE(error_of(c, seam_only).find("lies on no meta-edge"), std::string::npos);
 
+  // Absurd counts are refused before anything is contoured.
+  vq::SingularityGraphSpec huge = torus_generators(100000, 100000);
+  try {
+    run(t, huge);
+    ADD_FAILURE() << "10^10 quads were not refused";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.code(), "too_many_quads") << e.what();
+  }
+
   vq::SingularityGraphSpec conflict = cylinder_graph();
   conflict.meta_edges[0].isolines = 12;
   conflict.meta_edges[1].isolines = 10;
