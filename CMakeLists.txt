@@ -28,8 +28,10 @@ find_package(nlohmann_json 3.10 REQUIRED)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(draco REQUIRED)
 find_package(TBB REQUIRED)
-# Sparse Cholesky (SuiteSparse) and Lanczos (Spectra, header-only) for reconstruct.
+# Sparse Cholesky (SuiteSparse: reconstruct, quadrangulate through Eigen's
+# CholmodSupport) and Lanczos (Spectra, header-only) for reconstruct.
 find_library(CHOLMOD_LIBRARY cholmod REQUIRED)
+find_path(CHOLMOD_INCLUDE_DIR cholmod.h PATH_SUFFIXES suitesparse REQUIRED)
 find_path(SPECTRA_INCLUDE_DIR Spectra/SymEigsSolver.h REQUIRED)
 find_package(OpenSSL REQUIRED)
 find_package(SQLite3 REQUIRED)

@@ -9,7 +9,7 @@ file(GLOB VARIMESH_CORE_SOURCES CONFIGURE_DEPENDS
   ${CMAKE_CURRENT_SOURCE_DIR}/quadrangulate/*.cpp)
 add_library(varimesh_core STATIC ${VARIMESH_CORE_SOURCES})
 target_include_directories(varimesh_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_include_directories(varimesh_core SYSTEM PRIVATE ${DRACO_INCLUDE_DIRS} ${SPECTRA_INCLUDE_DIR})
+target_include_directories(varimesh_core SYSTEM PRIVATE ${DRACO_INCLUDE_DIRS} ${SPECTRA_INCLUDE_DIR} ${CHOLMOD_INCLUDE_DIR})
 target_link_libraries(varimesh_core
   PUBLIC nlohmann_json::nlohmann_json Threads::Threads
   PRIVATE CGAL::CGAL Eigen3::Eigen draco::draco TBB::tbb ${CHOLMOD_LIBRARY})

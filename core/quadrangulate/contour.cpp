@@ -128,18 +128,60 @@ class IsolineGraph {
         if ((s[k] < 0 && s[l] > 0) || (s[k] > 0 && s[l] < 0)) {
           double lambda = s[k] / (s[k] - s[l]);
           double y = q[k][other] + lambda * (q[l][other] - q[k][other]);
-          bool grid = is_integer(y);
+          // An integer point here, by the one test every triangle and both
+          // isolines through it share (its side of this edge).
           UV p = axis == 0 ? UV{c, std::round(y)} : UV{std::round(y), c};
+          bool grid = edge_side(t, k, p) == 0;
           points.push_back({y, edge_node(t, k, lambda, axis, c, grid, p)});
         }
       }
       if (points.size() < 2) return;  // the line only touches a corner
       std::sort(points.begin(), points.end());
+      // The integer points strictly inside t on this line lie between the
+      // two ends, whatever rounding says about their coordinate.
+      std::vector<std::pair<double, Index>> inner;
       double a = points.front().first, b = points.back().first;
-      for (double d : integers_between(a, b)) points.push_back({d, face_node(t, axis == 0 ? UV{c, d} : UV{d, c})});
+      for (double d = std::floor(a) - 1; d <= std::ceil(b) + 1; d += 1) {
+        UV p = axis == 0 ? UV{c, d} : UV{d, c};
+        if (strictly_inside(t, p)) inner.push_back({d, face_node(t, p)});
+      }
+      std::sort(inner.begin(), inner.end());
+      std::vector<Index> chain{points.front().second};
+      for (const auto& [d, n] : inner) chain.push_back(n);
+      chain.push_back(points.back().second);
+      for (std::size_t i = 0; i + 1 < chain.size(); ++i) link(chain[i], chain[i + 1]);
+      return;
     }
     std::sort(points.begin(), points.end());
     for (std::size_t i = 0; i + 1 < points.size(); ++i) link(points[i].second, points[i + 1].second);
+  }
+
+  // Which side of t's edge k the point p (in t's chart) lies on: +1 inside,
+  // 0 on the line, -1 outside. Computed in the chart of the lower-numbered
+  // triangle at the edge, with the edge's ends in vertex order, so t and its
+  // neighbour evaluate the very same expression and always agree.
+  int edge_side(Index t, int k, UV p) const {
+    const auto& tri = mesh_.triangles[t];
+    Index chart = t;
+    Index neighbour = adjacency_.neighbor[t][k];
+    if (neighbour >= 0 && neighbour < t) {
+      p = across(graph_, meta_, t, k).apply(p);
+      chart = neighbour;
+    }
+    Index a = std::min(tri[k], tri[(k + 1) % 3]), b = std::max(tri[k], tri[(k + 1) % 3]);
+    const auto& ct = mesh_.triangles[chart];
+    const auto& cq = uv_[chart];
+    int ia = ct[0] == a ? 0 : ct[1] == a ? 1 : 2, ib = ct[0] == b ? 0 : ct[1] == b ? 1 : 2;
+    const UV &qa = cq[ia], &qb = cq[ib];
+    double orient = (qb[0] - qa[0]) * (p[1] - qa[1]) - (qb[1] - qa[1]) * (p[0] - qa[0]);
+    int sign = orient > 0 ? 1 : orient < 0 ? -1 : 0;
+    return tri[k] == a ? sign : -sign;  // t's edge runs a -> b or b -> a
+  }
+
+  bool strictly_inside(Index t, const UV& p) const {
+    for (int k = 0; k < 3; ++k)
+      if (edge_side(t, k, p) <= 0) return false;
+    return true;
   }
 
   // A triangle at a pole P (corner k): in the (u, v) plane it is the

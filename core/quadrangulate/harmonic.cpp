@@ -1,6 +1,7 @@
 #include "quadrangulate/harmonic.h"
 
 #include <Eigen/Sparse>
+#include <Eigen/CholmodSupport>
 #include <Eigen/SparseCholesky>
 
 #include <algorithm>
@@ -42,6 +43,24 @@ constexpr double kSnap = 1e-9;
 double snap(double x) {
   double r = std::round(x);
   return std::abs(x - r) < kSnap ? r : x;
+}
+
+// Solves the symmetric system for every column of `rhs`: supernodal Cholesky
+// (CHOLMOD) takes 1M triangles in seconds where a simplicial factorisation
+// takes a minute; obtuse triangles can make the matrix indefinite, and
+// LDL^T takes over then.
+Eigen::MatrixXd solve_symmetric(Index size, const std::vector<Eigen::Triplet<double>>& entries, const Eigen::MatrixXd& rhs) {
+  Eigen::SparseMatrix<double> system(size, size);
+  system.setFromTriplets(entries.begin(), entries.end());
+  Eigen::MatrixXd x;
+  Eigen::CholmodSupernodalLLT<Eigen::SparseMatrix<double>> cholesky(system);
+  if (cholesky.info() == Eigen::Success) x = cholesky.solve(rhs);
+  if (cholesky.info() == Eigen::Success && x.allFinite()) return x;
+  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> ldlt(system);
+  if (ldlt.info() != Eigen::Success) throw std::runtime_error("the harmonic system could not be factorised");
+  x = ldlt.solve(rhs);
+  if (ldlt.info() != Eigen::Success || !x.allFinite()) throw std::runtime_error("the harmonic system could not be solved");
+  return x;
 }
 
 }  // namespace
@@ -137,12 +156,21 @@ Potentials solve_potentials(const TriangleMesh& mesh, const MetaGraph& g, const 
       for (const auto& entry : entries) largest = std::max(largest, std::abs(entry.value()));
       for (Index i = 0; i < 2 * unknowns; ++i) entries.emplace_back(i, i, 1e-9 * largest);
     }
-    Eigen::SparseMatrix<double> system(2 * unknowns, 2 * unknowns);
-    system.setFromTriplets(entries.begin(), entries.end());
-    Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver(system);
-    if (solver.info() != Eigen::Success) throw std::runtime_error("the harmonic system could not be factorised");
-    x = solver.solve(rhs);
-    if (solver.info() != Eigen::Success || !x.allFinite()) throw std::runtime_error("the harmonic system could not be solved");
+    // Without switch lines and poles, u and v do not couple and their
+    // matrices are the same: one factorisation of half the size serves both.
+    bool separable = std::none_of(pole_free_axis.begin(), pole_free_axis.end(), [](int a) { return a >= 0; });
+    for (const WedgeValue& w : value) separable = separable && w.rotation % 2 == 0;
+    if (separable) {
+      std::vector<Eigen::Triplet<double>> scalar;
+      for (const auto& entry : entries)
+        if (entry.row() % 2 == 0 && entry.col() % 2 == 0) scalar.emplace_back(entry.row() / 2, entry.col() / 2, entry.value());
+      Eigen::MatrixXd sides(unknowns, 2);
+      for (Index i = 0; i < unknowns; ++i) sides(i, 0) = rhs(2 * i), sides(i, 1) = rhs(2 * i + 1);
+      Eigen::MatrixXd solved = solve_symmetric(unknowns, scalar, sides);
+      for (Index i = 0; i < unknowns; ++i) x(2 * i) = solved(i, 0), x(2 * i + 1) = solved(i, 1);
+    } else {
+      x = solve_symmetric(2 * unknowns, entries, rhs);
+    }
   }
   for (Eigen::Index i = 0; i < x.size(); ++i) x(i) = snap(x(i));
 

@@ -314,6 +314,7 @@ TEST(Quadrangulate, SquareSingularitiesGiveFourValenceThreeCornersEach) {
   EXPECT_EQ(around_square[vq::Continuity::Reverse], 1);
   EXPECT_EQ(around_square[vq::Continuity::Switch] + around_square[vq::Continuity::ReverseSwitch], 2);
   EXPECT_EQ(q.broken_chains, 0u);
+  EXPECT_EQ(q.potentials.flipped_triangles, 0u);
   ASSERT_EQ(q.statistics.faces_by_degree.size(), 1u);
   EXPECT_EQ(q.statistics.faces_by_degree.at(4), 16u + 16u + 16u * 6u);
   EXPECT_EQ(q.tiling.positions.size(), 130u);  // a closed genus-0 quad mesh: V = F + 2
