@@ -63,17 +63,9 @@ struct Context {
 
   // The next boundary half-edge of the same region after h, turning around its end vertex.
   HalfEdge next_boundary(HalfEdge h) const {
-    HalfEdge c{h.face, Index((h.side + 1) % 3)};
-    for (std::size_t guard = 0; guard < 1024 && !is_boundary(c); ++guard) {
-      Index g = adjacency.neighbor[c.face][c.side];
-      Index w = from(c);
-      // In g, the half-edge that ends at w is the twin of c; the one leaving w follows it.
-      Index j = 0;
-      while (j < 3 && mesh.triangles[g][j] != w) ++j;
-      c = {g, j};
-      // c now leaves w inside g; if it is not a region boundary either, keep turning.
-    }
-    return c;
+    auto [face, side] = next_around_end(mesh, adjacency, h.face, int(h.side),
+                                        [&](Index f, int s) { return is_boundary({f, Index(s)}); });
+    return {face, Index(side)};
   }
 };
 

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <functional>
+#include <tuple>
 #include <unordered_map>
 
 #include "approximate/partition.h"
@@ -212,16 +213,7 @@ class RegionLayout {
         while (!visited[3 * t + i]) {
           visited[3 * t + i] = 1;
           loop.push_back(mesh_.triangles[t][i]);
-          int j = (i + 1) % 3;
-          while (!on_border(t, j)) {
-            Index u = adjacency_.neighbor[t][j];
-            Index c = mesh_.triangles[t][(j + 1) % 3];
-            int k = 0;
-            while (mesh_.triangles[u][k] != c) ++k;
-            t = u;
-            j = (k + 1) % 3;
-          }
-          i = j;
+          std::tie(t, i) = next_around_end(mesh_, adjacency_, t, i, on_border);
         }
         loops_of_region_[label_[t0]].push_back(loops_.size());
         region_of_loop_.push_back(label_[t0]);

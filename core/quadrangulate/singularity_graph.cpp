@@ -273,19 +273,8 @@ MetaGraph build_meta_graph(const TriangleMesh& mesh, const TriangleAdjacency& ad
 
   // The boundary of each meta-face: from each cut triangle edge a -> b, the
   // next one turns around b inside the face.
-  auto next_cut = [&](Index t, int i) -> std::pair<Index, int> {
-    int j = (i + 1) % 3;  // the edge b -> c of t
-    for (std::size_t guard = 0; guard < adjacency.vertex_faces.size() + 1; ++guard) {
-      if (g.cut_half_edge[t][j] >= 0) return {t, j};
-      Index u = adjacency.neighbor[t][j];
-      Index c = mesh.triangles[t][(j + 1) % 3];
-      // In u the shared edge runs c -> b; the edge after it starts at b.
-      int k = 0;
-      while (mesh.triangles[u][k] != c) ++k;
-      t = u;
-      j = (k + 1) % 3;
-    }
-    return {-1, -1};
+  auto next_cut = [&](Index t, int i) {
+    return next_around_end(mesh, adjacency, t, i, [&](Index f, int side) { return g.cut_half_edge[f][side] >= 0; });
   };
   // The first triangle edge of each half-edge (leaving its start vertex).
   std::vector<std::pair<Index, int>> first(2 * edges, {-1, -1});
