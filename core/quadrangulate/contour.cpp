@@ -8,33 +8,28 @@
 #include "mesh/vector_math.h"
 
 namespace varimesh::quadrangulate {
-namespace {
 
-// A chart change x -> rotate(x, rotation) + translation.
-struct Transition {
-  int rotation = 0;
-  UV translation{0, 0};
-  UV apply(const UV& p) const {
-    UV r = rotate(p, rotation);
-    return {r[0] + translation[0], r[1] + translation[1]};
-  }
-};
-
-Transition inverse(const Transition& t) {
+Transition Transition::inverse() const {
   Transition i;
-  i.rotation = (4 - t.rotation) % 4;
-  UV r = rotate(t.translation, i.rotation);
+  i.rotation = (4 - rotation) % 4;
+  UV r = rotate(translation, i.rotation);
   i.translation = {-r[0], -r[1]};
   return i;
 }
 
-// The chart change from triangle t to its neighbour across edge i.
-Transition across(const MetaGraph& g, const MetaParameters& m, Index t, int i) {
-  Index h = g.cut_half_edge[t][i];
-  if (h < 0) return {};
-  Transition forward{m.rotation[h / 2], m.translation[h / 2]};
-  return g.half_edges[h].forward ? forward : inverse(forward);
+EdgeTransitions meta_edge_transitions(const MetaGraph& g, const MetaParameters& m) {
+  EdgeTransitions transitions(g.cut_half_edge.size());
+  for (std::size_t t = 0; t < transitions.size(); ++t)
+    for (int i = 0; i < 3; ++i) {
+      Index h = g.cut_half_edge[t][i];
+      if (h < 0) continue;
+      Transition forward{m.rotation[h / 2], m.translation[h / 2]};
+      transitions[t][i] = g.half_edges[h].forward ? forward : forward.inverse();
+    }
+  return transitions;
 }
+
+namespace {
 
 // Isoline graph nodes, identified so that every triangle that sees a point
 // names it the same way: an integer point inside a triangle; a mesh vertex
@@ -68,9 +63,9 @@ bool is_integer(double x) { return x == std::round(x); }
 
 class IsolineGraph {
  public:
-  IsolineGraph(const TriangleMesh& mesh, const TriangleAdjacency& adjacency, const MetaGraph& graph,
-               const MetaParameters& meta, const Potentials& potentials)
-      : mesh_(mesh), adjacency_(adjacency), graph_(graph), meta_(meta), uv_(potentials.corner_uv),
+  IsolineGraph(const TriangleMesh& mesh, const TriangleAdjacency& adjacency, const EdgeTransitions& transitions,
+               const Potentials& potentials)
+      : mesh_(mesh), adjacency_(adjacency), transitions_(transitions), uv_(potentials.corner_uv),
         pole_free_axis_(potentials.pole_free_axis) {}
 
   void cut_triangle(Index t) {
@@ -165,7 +160,7 @@ class IsolineGraph {
     Index chart = t;
     Index neighbour = adjacency_.neighbor[t][k];
     if (neighbour >= 0 && neighbour < t) {
-      p = across(graph_, meta_, t, k).apply(p);
+      p = transitions_[t][k].apply(p);
       chart = neighbour;
     }
     Index a = std::min(tri[k], tri[(k + 1) % 3]), b = std::max(tri[k], tri[(k + 1) % 3]);
@@ -295,7 +290,7 @@ class IsolineGraph {
     Index a = tri[k], b = tri[(k + 1) % 3];
     Index neighbour = adjacency_.neighbor[t][k];
     if (neighbour >= 0 && neighbour < t) {  // name it in the neighbour's chart
-      Transition change = across(graph_, meta_, t, k);
+      Transition change = transitions_[t][k];
       if (grid) {
         p = change.apply(p);
       } else {
@@ -328,8 +323,7 @@ class IsolineGraph {
 
   const TriangleMesh& mesh_;
   const TriangleAdjacency& adjacency_;
-  const MetaGraph& graph_;
-  const MetaParameters& meta_;
+  const EdgeTransitions& transitions_;
   const std::vector<std::array<UV, 3>>& uv_;
   const std::vector<int>& pole_free_axis_;
   std::unordered_map<NodeKey, Index, NodeKeyHash> index_;
@@ -346,8 +340,8 @@ struct Chain {
 }  // namespace
 
 Contouring contour_integer_isolines(const TriangleMesh& mesh, const TriangleAdjacency& adjacency,
-                                    const MetaGraph& graph, const MetaParameters& meta, const Potentials& potentials) {
-  IsolineGraph isolines(mesh, adjacency, graph, meta, potentials);
+                                    const EdgeTransitions& transitions, const Potentials& potentials) {
+  IsolineGraph isolines(mesh, adjacency, transitions, potentials);
   for (std::size_t t = 0; t < mesh.triangles.size(); ++t) isolines.cut_triangle(Index(t));
   const auto& nodes = isolines.nodes;
   std::vector<std::vector<Index>> around(nodes.size());

@@ -11,6 +11,26 @@
 
 namespace varimesh::quadrangulate {
 
+// A chart change x -> rotate(x, rotation) + translation (integer translation,
+// so integer points map to integer points exactly).
+struct Transition {
+  int rotation = 0;
+  UV translation{0, 0};
+  UV apply(const UV& p) const {
+    UV r = rotate(p, rotation);
+    return {r[0] + translation[0], r[1] + translation[1]};
+  }
+  Transition inverse() const;
+};
+
+// Per triangle edge i (triangles[t][i] -> triangles[t][(i+1)%3]): the chart
+// change from t's (u, v) to its neighbour's across that edge.
+using EdgeTransitions = std::vector<std::array<Transition, 3>>;
+
+// The chart changes of a singularity graph: across each meta-edge, its
+// meta-parameters' rotation and translation; identity elsewhere.
+EdgeTransitions meta_edge_transitions(const MetaGraph& graph, const MetaParameters& meta);
+
 struct Contouring {
   PolygonMesh mesh;               // the tiling; faces counter-clockwise like the input's
   std::size_t broken_chains = 0;  // isolines that end away from an integer point (should be 0)
@@ -18,6 +38,6 @@ struct Contouring {
 };
 
 Contouring contour_integer_isolines(const TriangleMesh& mesh, const TriangleAdjacency& adjacency,
-                                    const MetaGraph& graph, const MetaParameters& meta, const Potentials& potentials);
+                                    const EdgeTransitions& transitions, const Potentials& potentials);
 
 }  // namespace varimesh::quadrangulate

@@ -50,12 +50,22 @@ std::size_t expected_quads(const MetaGraph& graph, const MetaParameters& meta) {
   return std::size_t(std::llround(total));
 }
 
+void check_quad_count(std::size_t quads, const QuadrangulateOptions& options) {
+  if (quads <= kMaxQuads) return;
+  throw InputError("too_many_quads", "these parameters ask for about " + std::to_string(quads) + " quads; at most " +
+                                         std::to_string(kMaxQuads) +
+                                         " (give fewer isolines, fewer target_quads or a longer target_edge_length)",
+                   at_field(options.target_edge_length ? "params.target_edge_length" : "params.target_quads"));
+}
+
 }  // namespace
 
 void check_input(const TriangleMesh& mesh, const QuadrangulateOptions& options) {
   check_mesh(mesh);
   if (options.target_edge_length && !(*options.target_edge_length > 0 && std::isfinite(*options.target_edge_length)))
     throw InputError("invalid_parameter", "target_edge_length must be a positive length", at_field("params.target_edge_length"));
+  if (!(options.feature_angle_degrees > 0 && options.feature_angle_degrees <= 180))
+    throw InputError("invalid_parameter", "feature_angle must be in (0, 180] degrees", at_field("params.feature_angle"));
   if (options.target_quads == 0)
     throw InputError("invalid_parameter", "target_quads must be at least 1", at_field("params.target_quads"));
 }
@@ -64,41 +74,26 @@ Quadrangulation plan_tiling(const TriangleMesh& mesh, const QuadrangulateOptions
   progress.report("validate", 0.0);
   check_input(mesh, options);
   Quadrangulation q;
-  SingularityGraphSpec graph_spec = options.graph;
-  if (options.mode == QuadrangulateOptions::Mode::Automatic) {
-    if (options.regions && *options.regions == 0)
-      throw InputError("invalid_parameter", "regions must be at least 1", at_field("params.regions"));
-    std::size_t regions = options.regions.value_or(std::max<std::size_t>(1, options.target_quads / 60));
-    ProgressRange layout_progress(progress, 0.0, 0.1);
-    AutoLayout layout = automatic_layout(mesh, regions, layout_progress);
-    q.mesh = std::move(layout.mesh);
-    q.regions = layout.regions;
-    q.refinements = layout.refinements;
-    graph_spec = std::move(layout.graph);
-  } else {
-    q.mesh = mesh;
-  }
+  q.mesh = mesh;
   const TriangleMesh& working = q.mesh;
-  TriangleAdjacency adjacency = build_adjacency(working);
-
-  progress.report("singularity graph", 0.1);
+  const double area = surface_area(working);
   if (options.mode == QuadrangulateOptions::Mode::Automatic) {
-    q.graph = build_meta_graph(working, adjacency, graph_spec, /*poles=*/false);
-    tag_quad_patches(q.graph);
-  } else {
-    q.graph = build_meta_graph(working, adjacency, graph_spec);
-    assign_tags(q.graph);
+    q.target_edge_length = options.target_edge_length.value_or(std::sqrt(area / double(options.target_quads)));
+    double quads = area / (q.target_edge_length * q.target_edge_length);
+    q.expected_quads = quads < 1e18 ? std::size_t(std::llround(quads)) : std::size_t(-1);
+    check_quad_count(q.expected_quads, options);
+    return q;
   }
-  q.target_edge_length = options.target_edge_length.value_or(std::sqrt(surface_area(working) / double(options.target_quads)));
+  TriangleAdjacency adjacency = build_adjacency(working);
+  progress.report("singularity graph", 0.1);
+  q.graph = build_meta_graph(working, adjacency, options.graph);
+  assign_tags(q.graph);
+  q.target_edge_length = options.target_edge_length.value_or(std::sqrt(area / double(options.target_quads)));
   progress.report("meta-system", 0.2, {{"meta_faces", double(q.graph.face_cycle.size())},
                                        {"meta_edges", double(q.graph.edge_path.size())}});
-  q.meta = solve_meta_system(working, q.graph, graph_spec, q.target_edge_length);
+  q.meta = solve_meta_system(working, q.graph, options.graph, q.target_edge_length);
   q.expected_quads = expected_quads(q.graph, q.meta);
-  if (q.expected_quads > kMaxQuads)
-    throw InputError("too_many_quads", "these isoline counts ask for about " + std::to_string(q.expected_quads) +
-                                           " quads; at most " + std::to_string(kMaxQuads) +
-                                           " (give fewer isolines, fewer target_quads or a longer target_edge_length)",
-                     at_field(options.target_edge_length ? "params.target_edge_length" : "params.target_quads"));
+  check_quad_count(q.expected_quads, options);
   return q;
 }
 
@@ -108,12 +103,35 @@ Quadrangulation quadrangulate(const TriangleMesh& mesh, const QuadrangulateOptio
   const TriangleAdjacency adjacency = build_adjacency(working);
   progress.check_cancelled();
 
-  progress.report("harmonic solve", 0.3, {{"independent_meta_edges", double(q.meta.independent_edges)}});
-  q.potentials = solve_potentials(working, q.graph, q.meta);
+  if (options.mode == QuadrangulateOptions::Mode::Automatic) {
+    progress.report("cross field", 0.05);
+    const FaceFrames frames = face_frames(working);
+    CrossFieldOptions field_options;
+    field_options.feature_angle_degrees = options.feature_angle_degrees;
+    field_options.smoothing_length = q.target_edge_length;
+    field_options.min_crease_length = 2 * q.target_edge_length;
+    const CrossField field = smooth_cross_field(working, adjacency, frames, field_options);
+    q.feature_edges = field.feature_edges;
+    progress.check_cancelled();
+    progress.report("parameterization", 0.2, {{"feature_edges", double(field.feature_edges)}});
+    ProgressRange parameterization_progress(progress, 0.2, 0.7);
+    SeamlessParameterization seamless =
+        seamless_parameterization(working, adjacency, frames, field, q.target_edge_length, parameterization_progress);
+    q.potentials = std::move(seamless.potentials);
+    q.transitions = std::move(seamless.transitions);
+    q.singularities = seamless.singularities;
+    q.singular_vertices = std::move(seamless.singular_vertices);
+    q.cut_edges = seamless.cut_edges;
+    q.integer_variables = seamless.integer_variables;
+  } else {
+    progress.report("harmonic solve", 0.3, {{"independent_meta_edges", double(q.meta.independent_edges)}});
+    q.potentials = solve_potentials(working, q.graph, q.meta);
+    q.transitions = meta_edge_transitions(q.graph, q.meta);
+  }
   progress.check_cancelled();
 
-  progress.report("contouring", 0.7, {{"unknowns", double(q.potentials.unknowns)}});
-  Contouring contouring = contour_integer_isolines(working, adjacency, q.graph, q.meta, q.potentials);
+  progress.report("contouring", 0.7, {{"unknowns", double(q.potentials.unknowns)}, {"singularities", double(q.singularities)}});
+  Contouring contouring = contour_integer_isolines(working, adjacency, q.transitions, q.potentials);
   q.tiling = std::move(contouring.mesh);
   q.broken_chains = contouring.broken_chains;
   q.dropped_faces = contouring.dropped_faces;

@@ -10,21 +10,23 @@
 
 #include "common/progress.h"
 #include "mesh/types.h"
-#include "quadrangulate/auto_layout.h"
 #include "quadrangulate/contour.h"
+#include "quadrangulate/cross_field.h"
 #include "quadrangulate/harmonic.h"
 #include "quadrangulate/meta_system.h"
+#include "quadrangulate/seamless.h"
 #include "quadrangulate/singularity_graph.h"
 
 namespace varimesh::quadrangulate {
 
 struct QuadrangulateOptions {
-  // Designed: `graph` is the singularity graph. Automatic: a layout of
-  // four-sided patches from a partition into `regions` nearly flat regions
-  // (see auto_layout.h); unset regions: target_quads / 60.
+  // Designed: `graph` is the singularity graph. Automatic: a cross field
+  // (cross_field.h) and a seamless parameterization along it (seamless.h)
+  // stand in for the designer.
   enum class Mode { Designed, Automatic } mode = Mode::Designed;
-  std::optional<std::size_t> regions;
   SingularityGraphSpec graph;
+  // Automatic mode: dihedral angles sharper than this are creases the field follows.
+  double feature_angle_degrees = 40;
   // Isoline counts of meta-edges without one: path length over the target
   // edge length. Unset: from target_quads (default 1000) and the surface area.
   std::optional<double> target_edge_length;
@@ -45,11 +47,16 @@ struct TilingStatistics {
 
 struct Quadrangulation {
   PolygonMesh tiling;
-  TriangleMesh mesh;           // the mesh parameterized: the input, refined by automatic mode where it lacked room
-  std::size_t regions = 0, refinements = 0;  // automatic mode
-  MetaGraph graph;
+  TriangleMesh mesh;           // the mesh parameterized
+  MetaGraph graph;             // designed mode
   MetaParameters meta;
   Potentials potentials;       // the (u, v) parameterization of the input
+  EdgeTransitions transitions; // its chart changes between neighbouring triangles
+  // Automatic mode: the field's singular vertices, its cut graph, and the
+  // integer variables rounded.
+  std::size_t singularities = 0, cut_edges = 0, integer_variables = 0;
+  std::vector<Index> singular_vertices;
+  std::size_t feature_edges = 0;
   std::size_t broken_chains = 0, dropped_faces = 0;
   std::size_t degree_two_removed = 0;
   double target_edge_length = 0;
@@ -69,7 +76,9 @@ Quadrangulation quadrangulate(const TriangleMesh& mesh, const QuadrangulateOptio
 constexpr std::size_t kMaxQuads = 5'000'000;
 
 // The stages up to the meta-system (graph, tags, isoline counts, the quad
-// count check), cheap enough to run when a job is submitted.
+// count check), cheap enough to run when a job is submitted. Automatic mode:
+// the input check and the quad count check (surface area over the target
+// edge length squared).
 Quadrangulation plan_tiling(const TriangleMesh& mesh, const QuadrangulateOptions& options, Progress& progress);
 
 TilingStatistics tiling_statistics(const PolygonMesh& tiling);

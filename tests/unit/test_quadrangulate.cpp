@@ -393,24 +393,24 @@ TEST(Quadrangulate, ADegreeTwoVertexIsRemovedByMergingItsTwoFaces) {
   EXPECT_EQ(grid.face_count(), 6u);
 }
 
-// Automatic mode on a cube: the partition finds its six faces (L2,1 regions
-// stop at creases), each splits into four patches around its centre, and the
-// tiling follows the creases: the 12 cube edges are covered by tiling edges.
+// Automatic mode on a cube: the cross field follows the creases, its only
+// singularities are the eight corners (valence 3), and the tiling follows the
+// creases: the 12 cube edges are covered by tiling edges.
 TEST(Quadrangulate, CubeInAutomaticModeIsTiledAlongItsCreases) {
   TriangleMesh mesh = cube();
   vq::QuadrangulateOptions options;
   options.mode = vq::QuadrangulateOptions::Mode::Automatic;
-  options.regions = 6;
   options.target_edge_length = 0.5;
   NullProgress progress;
   vq::Quadrangulation q = vq::quadrangulate(mesh, options, progress);
-  EXPECT_EQ(q.regions, 6u);
-  EXPECT_EQ(q.graph.face_cycle.size(), 24u);
+  EXPECT_EQ(q.singularities, 8u);
+  EXPECT_EQ(q.feature_edges, 12u * 3u);  // three triangle edges along each cube edge
+  EXPECT_EQ(q.potentials.flipped_triangles, 0u);
   EXPECT_EQ(q.broken_chains, 0u);
   ASSERT_EQ(q.statistics.faces_by_degree.size(), 1u) << q.statistics.faces_by_degree.rbegin()->first;
   EXPECT_GT(q.statistics.faces_by_degree.at(4), 0u);
   ASSERT_EQ(q.statistics.irregular_by_valence.size(), 1u);
-  EXPECT_EQ(q.statistics.irregular_by_valence.at(3), 8u);  // the cube's corners; face centres have four patches
+  EXPECT_EQ(q.statistics.irregular_by_valence.at(3), 8u);  // the cube's corners
   EXPECT_EQ(q.statistics.degenerate_faces, 0u);
   // Along every crease, tiling edges: both ends on the same cube edge.
   auto on_crease = [](const Point3& p) {

@@ -1,0 +1,886 @@
+#include "quadrangulate/seamless.h"
+
+#include <Eigen/CholmodSupport>
+#include <Eigen/Sparse>
+#include <Eigen/SparseCholesky>
+
+#include <algorithm>
+#include <functional>
+#include <cmath>
+#include <numbers>
+#include <queue>
+#include <stdexcept>
+#include <unordered_map>
+
+#include "mesh/vector_math.h"
+
+namespace varimesh::quadrangulate {
+namespace {
+
+constexpr double kQuarter = std::numbers::pi / 2;
+constexpr double kCreaseMisalignment = std::numbers::pi / 180;  // 1 degree
+
+int mod4(int r) { return ((r % 4) + 4) % 4; }
+
+int edge_towards(const TriangleAdjacency& adjacency, Index u, Index t) {
+  for (int j = 0; j < 3; ++j)
+    if (adjacency.neighbor[u][j] == t) return j;
+  return -1;
+}
+
+// Quarter turns between t's cross transported over its edge i and the cross
+// of the neighbour u (edge j there).
+int period_jump(const FaceFrames& frames, const std::vector<double>& angle, Index t, int i, Index u, int j) {
+  double transported = angle[t] - frames.edge_angle[t][i] + frames.edge_angle[u][j] + std::numbers::pi;
+  return int(std::lround((angle[u] - transported) / kQuarter));
+}
+
+// Per face edge i of t: the matching, in quarter turns q, of t's cross with
+// its neighbour u's: theta_u ~ theta_t + (transport over the edge) + q pi/2.
+using Matchings = std::vector<std::array<int, 3>>;
+
+Matchings nearest_matchings(const TriangleAdjacency& adjacency, const FaceFrames& frames, const std::vector<double>& angle) {
+  Matchings q(angle.size(), {0, 0, 0});
+  for (std::size_t t = 0; t < angle.size(); ++t)
+    for (int i = 0; i < 3; ++i) {
+      Index u = adjacency.neighbor[t][i];
+      if (u >= 0) q[t][i] = period_jump(frames, angle, Index(t), i, u, edge_towards(adjacency, u, Index(t)));
+    }
+  return q;
+}
+
+// Turns every face's cross by whole quarter turns so that it matches its
+// parent's over a spanning tree of the edges `may_cross` allows; updates the
+// matchings and returns which edges the tree uses.
+template <typename MayCross>
+std::vector<std::array<char, 3>> comb(const TriangleAdjacency& adjacency, std::vector<double>& angle, Matchings& matching,
+                                      MayCross&& may_cross) {
+  const std::size_t n = angle.size();
+  std::vector<std::array<char, 3>> in_tree(n, {0, 0, 0});
+  std::vector<int> turn(n, 0);
+  std::vector<char> seen(n, 0);
+  std::queue<Index> queue;
+  for (std::size_t root = 0; root < n; ++root) {
+    if (seen[root]) continue;
+    seen[root] = 1;
+    queue.push(Index(root));
+    while (!queue.empty()) {
+      Index t = queue.front();
+      queue.pop();
+      for (int i = 0; i < 3; ++i) {
+        Index u = adjacency.neighbor[t][i];
+        if (u < 0 || seen[u] || !may_cross(t, i)) continue;
+        turn[u] = turn[t] + matching[t][i];
+        seen[u] = 1;
+        in_tree[t][i] = in_tree[u][edge_towards(adjacency, u, t)] = 1;
+        queue.push(u);
+      }
+    }
+  }
+  for (std::size_t t = 0; t < n; ++t) {
+    angle[t] -= turn[t] * kQuarter;
+    for (int i = 0; i < 3; ++i)
+      if (Index u = adjacency.neighbor[t][i]; u >= 0) matching[t][i] += turn[t] - turn[u];
+  }
+  return in_tree;
+}
+
+// The faces around vertex v in order, each with v's corner, crossing from a
+// face to the next over its edge (corner + 2) % 3, which ends at v. Starts at
+// a boundary edge when v has one (`closed` false), else anywhere.
+struct Fan {
+  std::vector<std::pair<Index, int>> faces;
+  bool closed = true;
+};
+
+Fan fan_around(const TriangleMesh& mesh, const TriangleAdjacency& adjacency, Index v) {
+  Fan fan;
+  auto corner_of = [&](Index t) {
+    int k = 0;
+    while (mesh.triangles[t][k] != v) ++k;
+    return k;
+  };
+  Index start = adjacency.vertex_faces[adjacency.vertex_start[v]];
+  for (Index s = adjacency.vertex_start[v]; s < adjacency.vertex_start[v + 1]; ++s) {
+    Index t = adjacency.vertex_faces[s];
+    if (adjacency.neighbor[t][corner_of(t)] < 0) {
+      start = t;
+      fan.closed = false;
+      break;
+    }
+  }
+  const Index size = adjacency.vertex_start[v + 1] - adjacency.vertex_start[v];
+  Index t = start;
+  for (Index step = 0; step < size; ++step) {
+    int k = corner_of(t);
+    fan.faces.push_back({t, k});
+    Index next = adjacency.neighbor[t][(k + 2) % 3];
+    if (next < 0 || next == start) break;
+    t = next;
+  }
+  return fan;
+}
+
+double mean_edge_length(const TriangleMesh& mesh) {
+  double sum = 0;
+  for (const auto& t : mesh.triangles)
+    for (int i = 0; i < 3; ++i) sum += norm(sub(mesh.positions[t[(i + 1) % 3]], mesh.positions[t[i]]));
+  return sum / double(3 * std::max<std::size_t>(mesh.triangles.size(), 1));
+}
+
+// Size of a singularity of `turns` quarter turns: +-1/4 count 1, 1/2 counts 2.
+int weight_of(int turns) { return std::min(mod4(turns), 4 - mod4(turns)); }
+
+// Singularities a few edges apart whose indices partly cancel (+1/4 and
+// -1/4, or 1/2 and -1/4) are noise at the quad scale: they would round to
+// the same or neighbouring integer points and fold the tiling. Changing the
+// matchings across the edges of a path between them by a quarter turn moves
+// one onto the other, leaving one smaller singularity or none. Returns the
+// singularities moved.
+template <typename FanTurns>
+std::size_t merge_close_singularities(const TriangleMesh& mesh, const TriangleAdjacency& adjacency, const std::vector<Fan>& fans,
+                                     Matchings& matching, std::vector<int>& loop_turns, int max_rings, FanTurns&& fan_turns) {
+  const std::size_t vertices = mesh.positions.size();
+  std::size_t cancelled = 0;
+  std::vector<Index> parent(vertices, -1);
+  std::vector<int> depth(vertices, -1);
+  std::vector<Index> touched;
+  auto merges_with = [&](Index s, Index w) {
+    return loop_turns[w] != 0 && weight_of(loop_turns[s] + loop_turns[w]) < weight_of(loop_turns[s]) + weight_of(loop_turns[w]);
+  };
+  for (std::size_t s = 0; s < vertices; ++s) {
+    if (loop_turns[s] == 0) continue;
+    touched.assign(1, Index(s));
+    depth[s] = 0;
+    std::vector<Index> frontier{Index(s)};
+    Index found = -1;
+    for (int ring = 1; ring <= max_rings && found < 0 && !frontier.empty(); ++ring) {
+      std::vector<Index> next;
+      for (Index v : frontier)
+        for (auto [t, k] : fans[v].faces) {
+          Index w = mesh.triangles[t][(k + 1) % 3];
+          if (depth[w] >= 0 || !fans[w].closed) continue;
+          depth[w] = ring, parent[w] = v;
+          touched.push_back(w), next.push_back(w);
+          if (found < 0 && merges_with(Index(s), w)) found = w;
+        }
+      frontier.swap(next);
+    }
+    if (found >= 0) {
+      std::vector<std::pair<Index, int>> path;  // half-edges a -> b from s to found
+      std::vector<Index> inner;
+      for (Index b = found; b != Index(s); b = parent[b]) {
+        Index a = parent[b];
+        if (a != Index(s)) inner.push_back(a);
+        for (auto [t, k] : fans[a].faces)
+          if (mesh.triangles[t][(k + 1) % 3] == b) path.push_back({t, k});
+      }
+      auto shift = [&](int delta) {
+        for (auto [t, i] : path) {
+          Index u = adjacency.neighbor[t][i];
+          matching[t][i] += delta;
+          matching[u][edge_towards(adjacency, u, t)] -= delta;
+        }
+      };
+      const int merged = mod4(loop_turns[s] + loop_turns[found]);
+      for (int delta : {1, -1}) {
+        shift(delta);
+        bool moved = fan_turns(Index(s)) == 0 && fan_turns(found) == merged;
+        for (Index x : inner) moved = moved && fan_turns(x) == loop_turns[x];
+        if (moved) {
+          loop_turns[s] = 0;
+          loop_turns[found] = merged;
+          ++cancelled;
+          break;
+        }
+        shift(-delta);
+      }
+    }
+    for (Index v : touched) depth[v] = -1, parent[v] = -1;
+  }
+  return cancelled;
+}
+
+// The smoothest angles for fixed matchings: least squares on the
+// differences across edges, a weak pull towards the angles as they were,
+// crease and boundary faces held.
+void smooth_angles(const TriangleMesh& mesh, const TriangleAdjacency& adjacency, const FaceFrames& frames,
+                   const std::vector<char>& held, const Matchings& matching, std::vector<double>& angle) {
+  const std::size_t n = mesh.triangles.size();
+  std::vector<Index> unknown(n, -1);
+  Index unknowns = 0;
+  for (std::size_t t = 0; t < n; ++t)
+    if (!held[t]) unknown[t] = unknowns++;
+  if (unknowns == 0) return;
+  constexpr double kPull = 0.05;
+  std::vector<Eigen::Triplet<double>> entries;
+  Eigen::VectorXd rhs = Eigen::VectorXd::Zero(unknowns);
+  for (std::size_t t = 0; t < n; ++t) {
+    if (unknown[t] >= 0) entries.emplace_back(unknown[t], unknown[t], kPull), rhs(unknown[t]) += kPull * angle[t];
+    for (int i = 0; i < 3; ++i) {
+      Index u = adjacency.neighbor[t][i];
+      if (u < Index(t)) continue;  // each edge once; skips the boundary
+      const int j = edge_towards(adjacency, u, Index(t));
+      // (theta_u - theta_t - d)^2
+      const double d = frames.edge_angle[u][j] + std::numbers::pi - frames.edge_angle[t][i] + matching[t][i] * kQuarter;
+      const Index a = unknown[t], b = unknown[u];
+      if (a >= 0) entries.emplace_back(a, a, 1), rhs(a) -= d;
+      if (b >= 0) entries.emplace_back(b, b, 1), rhs(b) += d;
+      if (a >= 0 && b >= 0) entries.emplace_back(a, b, -1), entries.emplace_back(b, a, -1);
+      if (a >= 0 && b < 0) rhs(a) += angle[u];
+      if (b >= 0 && a < 0) rhs(b) += angle[t];
+    }
+  }
+  Eigen::SparseMatrix<double> system(unknowns, unknowns);
+  system.setFromTriplets(entries.begin(), entries.end());
+  Eigen::CholmodSupernodalLLT<Eigen::SparseMatrix<double>> cholesky(system);
+  if (cholesky.info() != Eigen::Success) return;
+  Eigen::VectorXd x = cholesky.solve(rhs);
+  if (!x.allFinite()) return;
+  for (std::size_t t = 0; t < n; ++t)
+    if (unknown[t] >= 0) angle[t] = x(unknown[t]);
+}
+
+// sign * rotate(translation of chain, turns), with turns 0 or 1 (a half
+// turn is a sign).
+struct Term {
+  Index chain;
+  int turns, sign;
+};
+
+// A corner's (u, v) as rotate(x, turns) + sum of terms, x its vertex's (u, v).
+struct CornerValue {
+  int turns = 0;
+  std::vector<Term> terms;
+};
+
+struct Crossing {
+  int rotation = 0;
+  Index chain = -1;  // -1: no cut
+  bool from_left = true;
+};
+
+void apply(CornerValue& value, const Crossing& c) {
+  if (c.rotation == 0 && c.chain < 0) return;
+  auto add_term = [&](Index chain, int turns, int sign) {
+    turns = mod4(turns);
+    if (turns >= 2) turns -= 2, sign = -sign;
+    for (auto it = value.terms.begin(); it != value.terms.end(); ++it)
+      if (it->chain == chain && it->turns == turns) {
+        it->sign += sign;
+        if (it->sign == 0) value.terms.erase(it);
+        return;
+      }
+    value.terms.push_back({chain, turns, sign});
+  };
+  const int q = c.from_left ? c.rotation : mod4(-c.rotation);
+  std::vector<Term> old = std::move(value.terms);
+  value.terms.clear();
+  value.turns = mod4(value.turns + q);
+  for (const Term& t : old) add_term(t.chain, t.turns + q, t.sign);
+  if (c.chain >= 0) {
+    // From the left x' = R x + tau; from the right x' = R^-1 x - R^-1 tau.
+    if (c.from_left) add_term(c.chain, 0, 1);
+    else add_term(c.chain, q, -1);
+  }
+}
+
+// Row r of the rotation by `turns` quarter turns, as coefficients of (x, y).
+std::array<double, 2> rotation_row(int turns, int r) {
+  UV x = rotate({1, 0}, turns), y = rotate({0, 1}, turns);
+  return {r == 0 ? x[0] : x[1], r == 0 ? y[0] : y[1]};
+}
+
+double half_cotangent(const TriangleMesh& mesh, const std::array<Index, 3>& t, int k) {
+  const Point3& p = mesh.positions[t[k]];
+  Vector3 a = sub(mesh.positions[t[(k + 1) % 3]], p), b = sub(mesh.positions[t[(k + 2) % 3]], p);
+  double sine = norm(cross(a, b));
+  return 0.5 * std::clamp(dot(a, b) / std::max(sine, 1e-300), -1e4, 1e4);
+}
+
+constexpr double kSnap = 1e-9;
+double snap(double x) {
+  double r = std::round(x);
+  return std::abs(x - r) < kSnap ? r : x;
+}
+bool near_integer(double x) { return std::abs(x - std::round(x)) < 1e-6; }
+
+using SparseForm = std::vector<std::pair<Index, double>>;
+
+}  // namespace
+
+SeamlessParameterization seamless_parameterization(const TriangleMesh& mesh, const TriangleAdjacency& adjacency,
+                                                   const FaceFrames& frames, const CrossField& field,
+                                                   double target_edge_length, Progress& progress) {
+  const std::size_t faces = mesh.triangles.size(), vertices = mesh.positions.size();
+  SeamlessParameterization result;
+  std::vector<double> angle = field.angle;
+
+  // Comb over a spanning tree, cancel close pairs of opposite singularities,
+  // smooth the angles for the matchings left; then the singular vertices.
+  Matchings matching = nearest_matchings(adjacency, frames, angle);
+  auto in_tree = comb(adjacency, angle, matching, [](Index, int) { return true; });
+  auto rotation_across = [&](Index t, int i) { return mod4(-matching[t][i]); };
+  std::vector<Fan> fans(vertices);
+  for (std::size_t v = 0; v < vertices; ++v)
+    if (adjacency.vertex_start[v] != adjacency.vertex_start[v + 1]) fans[v] = fan_around(mesh, adjacency, Index(v));
+  auto fan_turns = [&](Index v) {
+    if (!fans[v].closed) return 0;
+    int turns = 0;
+    for (auto [t, k] : fans[v].faces) turns += rotation_across(t, (k + 2) % 3);
+    return mod4(turns);
+  };
+  std::vector<int> loop_turns(vertices, 0);
+  for (std::size_t v = 0; v < vertices; ++v) loop_turns[v] = fan_turns(Index(v));
+  const double reach = target_edge_length / std::max(mean_edge_length(mesh), 1e-300);
+  for (int pass = 0; pass < 4; ++pass) {
+    std::size_t moved = merge_close_singularities(mesh, adjacency, fans, matching, loop_turns,
+                                                  std::clamp(int(std::ceil(0.5 * reach)), 1, 8), fan_turns);
+    result.merged_singularities += moved;
+    if (moved == 0) break;
+  }
+  if (result.merged_singularities > 0) smooth_angles(mesh, adjacency, frames, field.constrained, matching, angle);
+  for (std::size_t v = 0; v < vertices; ++v)
+    if (loop_turns[v] != 0) {
+      ++result.singularities;
+      result.singular_vertices.push_back(Index(v));
+    }
+
+  // The cut graph: edges the tree does not cross, and the boundary, pruned
+  // of branches that end at a regular vertex.
+  std::vector<std::array<char, 3>> cut(faces, {0, 0, 0});
+  std::vector<int> cut_degree(vertices, 0);
+  for (std::size_t t = 0; t < faces; ++t)
+    for (int i = 0; i < 3; ++i) {
+      Index u = adjacency.neighbor[t][i];
+      if (in_tree[t][i] || (u >= 0 && u < Index(t))) continue;
+      cut[t][i] = 1;
+      if (u >= 0) cut[u][edge_towards(adjacency, u, Index(t))] = 1;
+      ++cut_degree[mesh.triangles[t][i]];
+      ++cut_degree[mesh.triangles[t][(i + 1) % 3]];
+    }
+  {
+    std::vector<Index> dangling;
+    for (std::size_t v = 0; v < vertices; ++v)
+      if (cut_degree[v] == 1 && loop_turns[v] == 0) dangling.push_back(Index(v));
+    while (!dangling.empty()) {
+      Index v = dangling.back();
+      dangling.pop_back();
+      if (cut_degree[v] != 1) continue;
+      for (auto [t, k] : fans[v].faces)
+        for (int i : {k, (k + 2) % 3}) {
+          if (!cut[t][i] || adjacency.neighbor[t][i] < 0) continue;
+          Index u = adjacency.neighbor[t][i];
+          cut[t][i] = cut[u][edge_towards(adjacency, u, t)] = 0;
+          Index other = mesh.triangles[t][i] == v ? mesh.triangles[t][(i + 1) % 3] : mesh.triangles[t][i];
+          --cut_degree[v];
+          if (--cut_degree[other] == 1 && loop_turns[other] == 0) dangling.push_back(other);
+          goto next_vertex;
+        }
+    next_vertex:;
+    }
+  }
+  // Re-comb over the uncut edges: the cut surface is a disk per component,
+  // so every uncut edge then has no turn.
+  comb(adjacency, angle, matching, [&](Index t, int i) { return !cut[t][i]; });
+
+  // Cut chains: runs of cut edges between nodes (singular vertices, branch
+  // points, boundary vertices). Each chain shares one rotation and one
+  // translation between its left faces' charts and its right faces'.
+  std::vector<int> interior_cut_degree(vertices, 0);
+  for (std::size_t t = 0; t < faces; ++t)
+    for (int i = 0; i < 3; ++i)
+      if (cut[t][i] && adjacency.neighbor[t][i] >= 0) ++interior_cut_degree[mesh.triangles[t][i]];
+  std::vector<char> node(vertices, 0);
+  for (std::size_t v = 0; v < vertices; ++v)
+    node[v] = interior_cut_degree[v] > 0 && (interior_cut_degree[v] != 2 || loop_turns[v] != 0 || !fans[v].closed);
+  std::vector<std::array<Index, 3>> chain_of(faces, {-1, -1, -1});
+  std::vector<char> left_side(faces * 3, 0);
+  std::vector<int> chain_rotation;
+  // Walks a chain from vertex `from` over the cut half-edge (t, i) leaving it.
+  auto trace = [&](Index t, int i) {
+    const Index chain = Index(chain_rotation.size());
+    chain_rotation.push_back(rotation_across(t, i));
+    while (true) {
+      Index u = adjacency.neighbor[t][i];
+      int j = edge_towards(adjacency, u, t);
+      chain_of[t][i] = chain_of[u][j] = chain;
+      left_side[3 * t + i] = 1;
+      ++result.cut_edges;
+      Index v = mesh.triangles[t][(i + 1) % 3];
+      if (node[v]) return;
+      // The other cut edge at v, leaving it.
+      bool found = false;
+      for (auto [f, k] : fans[v].faces) {
+        if (cut[f][k] && chain_of[f][k] < 0 && adjacency.neighbor[f][k] >= 0) {
+          t = f, i = k, found = true;
+          break;
+        }
+        int in = (k + 2) % 3;  // the edge arriving at v
+        if (cut[f][in] && chain_of[f][in] < 0 && adjacency.neighbor[f][in] >= 0) {
+          // Leave v over the same edge from the neighbour's side.
+          Index g = adjacency.neighbor[f][in];
+          t = g, i = edge_towards(adjacency, g, f), found = true;
+          break;
+        }
+      }
+      if (!found) return;
+    }
+  };
+  auto start_chains_at = [&](Index v) {
+    for (auto [f, k] : fans[v].faces) {
+      if (cut[f][k] && chain_of[f][k] < 0 && adjacency.neighbor[f][k] >= 0) trace(f, k);
+      int in = (k + 2) % 3;
+      if (cut[f][in] && chain_of[f][in] < 0 && adjacency.neighbor[f][in] >= 0) {
+        Index g = adjacency.neighbor[f][in];
+        trace(g, edge_towards(adjacency, g, f));
+      }
+    }
+  };
+  for (std::size_t v = 0; v < vertices; ++v)
+    if (node[v]) start_chains_at(Index(v));
+  for (std::size_t t = 0; t < faces; ++t)  // closed loops with no node on them
+    for (int i = 0; i < 3; ++i)
+      if (cut[t][i] && chain_of[t][i] < 0 && adjacency.neighbor[t][i] >= 0) {
+        node[mesh.triangles[t][i]] = 1;
+        start_chains_at(mesh.triangles[t][i]);
+      }
+  const Index chains = Index(chain_rotation.size());
+  result.chains = std::size_t(chains);
+
+  progress.report("cut graph", 0.1, {{"singularities", double(result.singularities)},
+                                     {"cut_edges", double(result.cut_edges)}, {"chains", double(chains)}});
+  // Every corner's value in terms of its vertex's (u, v) and the chain
+  // translations; closing the fan of a cut vertex gives its constraint.
+  auto crossing = [&](Index t, int i) {
+    Crossing c;
+    c.chain = chain_of[t][i];
+    if (c.chain < 0) return c;
+    c.rotation = chain_rotation[c.chain];
+    c.from_left = left_side[3 * t + i];
+    return c;
+  };
+  std::vector<std::array<CornerValue, 3>> corner(faces);
+  struct Closure {
+    Index vertex;
+    CornerValue value;  // rotate(x, turns) + terms = x
+  };
+  std::vector<Closure> closures;
+  for (std::size_t v = 0; v < vertices; ++v) {
+    if (fans[v].faces.empty()) continue;
+    CornerValue value;
+    for (auto [t, k] : fans[v].faces) {
+      corner[t][k] = value;
+      apply(value, crossing(t, (k + 2) % 3));
+    }
+    if (fans[v].closed && (value.turns != 0 || !value.terms.empty())) closures.push_back({Index(v), value});
+  }
+
+  // Special variables: chain translations, then singular vertices' (u, v);
+  // all of them must be integers. The closures, linear in them alone, are
+  // solved by Gauss-Jordan elimination, preferring unit pivots so that the
+  // eliminated ones stay integer combinations of the free ones.
+  std::vector<Index> singular_index(vertices, -1);
+  Index singular_count = 0;
+  for (std::size_t v = 0; v < vertices; ++v)
+    if (loop_turns[v] != 0) singular_index[v] = singular_count++;
+  const Index specials = 2 * (chains + singular_count);
+  auto singular_column = [&](Index v) { return 2 * (chains + singular_index[v]); };
+  std::vector<std::vector<double>> rows;
+  for (const Closure& c : closures) {
+    for (int r = 0; r < 2; ++r) {
+      std::vector<double> row(specials, 0.0);
+      if (c.value.turns != 0) {
+        if (singular_index[c.vertex] < 0) throw std::runtime_error("a turning fan at a regular vertex");
+        auto coefficients = rotation_row(c.value.turns, r);
+        Index col = singular_column(c.vertex);
+        row[col] += coefficients[0] - (r == 0);
+        row[col + 1] += coefficients[1] - (r == 1);
+      }
+      for (const Term& term : c.value.terms) {
+        auto coefficients = rotation_row(term.turns, r);
+        row[2 * term.chain] += term.sign * coefficients[0];
+        row[2 * term.chain + 1] += term.sign * coefficients[1];
+      }
+      rows.push_back(std::move(row));
+    }
+  }
+  std::vector<SparseForm> closure_rows;
+  for (const auto& row : rows) {
+    SparseForm sparse;
+    for (Index k = 0; k < specials; ++k)
+      if (row[k] != 0) sparse.push_back({k, row[k]});
+    closure_rows.push_back(std::move(sparse));
+  }
+  std::vector<Index> pivot_row(specials, -1);
+  std::vector<Index> pivots;
+  for (std::size_t r = 0; r < rows.size(); ++r) {
+    auto& row = rows[r];
+    Index best = -1;
+    int best_rank = -1;
+    for (Index col = 0; col < specials; ++col) {
+      double a = std::abs(row[col]);
+      if (a < 1e-9 || pivot_row[col] >= 0) continue;
+      int rank = std::abs(a - 1) < 1e-9 ? (col < 2 * chains ? 3 : 2) : 1;
+      if (rank > best_rank || (rank == best_rank && a > std::abs(row[best]))) best = col, best_rank = rank;
+    }
+    if (best < 0) continue;  // a dependent closure
+    const double a = row[best];
+    for (double& x : row) x /= a;
+    for (std::size_t s = 0; s < rows.size(); ++s) {
+      if (s == r || std::abs(rows[s][best]) < 1e-12) continue;
+      const double f = rows[s][best];
+      for (Index col = 0; col < specials; ++col) rows[s][col] -= f * row[col];
+    }
+    pivot_row[best] = Index(r);
+    pivots.push_back(best);
+  }
+  for (auto& row : rows)
+    for (double& x : row)
+      if (std::abs(x) < 1e-12) x = 0;
+
+  // Pivot specials as integer combinations of the free ones, sparse.
+  std::vector<SparseForm> pivot_form(specials);
+  for (Index col : pivots)
+    for (Index k = 0; k < specials; ++k)
+      if (k != col && rows[pivot_row[col]][k] != 0) pivot_form[col].push_back({k, -rows[pivot_row[col]][k]});
+
+  // Unknowns: (u, v) of every regular vertex, then every special variable.
+  // The closures hold through a stiff penalty while the continuous problem
+  // is solved (substituting the eliminated variables would fill the matrix);
+  // the final integer values come from the elimination, exactly.
+  std::vector<Index> vertex_unknown(vertices, -1);
+  Index unknowns = 0;
+  for (std::size_t v = 0; v < vertices; ++v)
+    if (singular_index[v] < 0 && !fans[v].faces.empty()) vertex_unknown[v] = unknowns, unknowns += 2;
+  const Index first_special = unknowns;
+  unknowns += specials;
+  result.integer_variables = std::size_t(specials) - pivots.size();
+
+  auto corner_form = [&](Index v, const CornerValue& value, int r) {
+    SparseForm form;
+    auto coefficients = rotation_row(value.turns, r);
+    Index x = vertex_unknown[v] >= 0 ? vertex_unknown[v] : first_special + singular_column(v);
+    if (coefficients[0] != 0) form.push_back({x, coefficients[0]});
+    if (coefficients[1] != 0) form.push_back({x + 1, coefficients[1]});
+    for (const Term& term : value.terms) {
+      auto c = rotation_row(term.turns, r);
+      if (c[0] != 0) form.push_back({first_special + 2 * term.chain, term.sign * c[0]});
+      if (c[1] != 0) form.push_back({first_special + 2 * term.chain + 1, term.sign * c[1]});
+    }
+    return form;
+  };
+
+  // sum_f area |grad X - g|^2 = X^T H X - 2 b^T X + const, with g the
+  // field's two directions over the target edge length. Each face's terms
+  // are kept apart so that its weight can change (stiffening, below).
+  std::vector<Eigen::Triplet<double>> face_entries;
+  std::vector<Index> entry_face;
+  std::vector<std::tuple<Index, double, Index>> face_rhs;  // (row, value, face)
+  std::vector<std::array<std::array<SparseForm, 2>, 3>> face_forms(faces);
+  std::vector<std::array<double, 4>> target_jacobian(faces);  // per face: s R(theta) in its frame, row-major
+  const double density = 1 / target_edge_length;
+  for (std::size_t t = 0; t < faces; ++t) {
+    const auto& tri = mesh.triangles[t];
+    auto& forms = face_forms[t];
+    for (int k = 0; k < 3; ++k)
+      for (int r = 0; r < 2; ++r) forms[k][r] = corner_form(tri[k], corner[t][k], r);
+    const double c = std::cos(angle[t]), sn = std::sin(angle[t]);
+    const Vector3 direction = add(scale(frames.first[t], c), scale(frames.second[t], sn));
+    const Vector3 gu = scale(direction, density), gv = scale(cross(frames.normal[t], direction), density);
+    target_jacobian[t] = {density * c, density * sn, -density * sn, density * c};
+    for (int k = 0; k < 3; ++k) {
+      const double w = half_cotangent(mesh, tri, k);
+      for (int r = 0; r < 2; ++r) {
+        SparseForm d = forms[(k + 1) % 3][r];
+        for (auto [col, coefficient] : forms[(k + 2) % 3][r]) d.push_back({col, -coefficient});
+        for (auto [i, ci] : d)
+          for (auto [j, cj] : d) face_entries.emplace_back(i, j, w * ci * cj), entry_face.push_back(Index(t));
+      }
+      Vector3 opposite = sub(mesh.positions[tri[(k + 2) % 3]], mesh.positions[tri[(k + 1) % 3]]);
+      Vector3 towards = cross(frames.normal[t], opposite);  // 2 area grad(hat_k)
+      const double cu = 0.5 * dot(towards, gu), cv = 0.5 * dot(towards, gv);
+      for (auto [col, coefficient] : forms[k][0]) face_rhs.emplace_back(col, coefficient * cu, Index(t));
+      for (auto [col, coefficient] : forms[k][1]) face_rhs.emplace_back(col, coefficient * cv, Index(t));
+    }
+  }
+  double diagonal = 0;
+  for (const auto& e : face_entries)
+    if (e.row() == e.col()) diagonal += std::abs(e.value());
+  diagonal /= double(std::max<Index>(unknowns, 1));
+  std::vector<Eigen::Triplet<double>> fixed_entries;  // the same whatever the face weights
+  for (Index i = 0; i < unknowns; ++i) fixed_entries.emplace_back(i, i, 1e-9 * diagonal);
+  const double stiff = 1e4 * diagonal;
+  for (const auto& row : closure_rows)
+    for (auto [i, ci] : row)
+      for (auto [j, cj] : row) fixed_entries.emplace_back(first_special + i, first_special + j, stiff * ci * cj);
+
+  // Creases and boundaries become isolines: along each such edge the
+  // coordinate across it (the one the field does not follow there) keeps
+  // one value, and that value is an integer, rounded once per chain of
+  // crease edges (its vertices with no cut, where the coordinate is a plain
+  // unknown).
+  struct CreaseEnd {
+    Index vertex;
+    int root_axis;  // the vertex's own coordinate that is constant along the crease
+  };
+  std::vector<CreaseEnd> crease_ends;
+  std::vector<Index> crease_integer;  // unknowns to round
+  {
+    std::vector<std::pair<Index, int>> crease_edges;
+    for (std::size_t t = 0; t < faces; ++t)
+      for (int i = 0; i < 3; ++i) {
+        Index u = adjacency.neighbor[t][i];
+        if (!field.feature[t][i] || (u >= 0 && u < Index(t))) continue;
+        crease_edges.push_back({Index(t), i});
+      }
+    std::vector<char> held(crease_edges.size(), 0);
+    std::vector<Index> group(crease_edges.size());
+    for (std::size_t e = 0; e < group.size(); ++e) group[e] = Index(e);
+    std::function<Index(Index)> find = [&](Index e) { return group[e] == e ? e : group[e] = find(group[e]); };
+    std::unordered_map<std::int64_t, Index> edge_at;  // (vertex, its coordinate) -> a crease edge holding it
+    for (std::size_t e = 0; e < crease_edges.size(); ++e) {
+      auto [t, i] = crease_edges[e];
+      const double across = frames.edge_angle[t][i] - angle[t];
+      // Along the field's u direction, v is constant: axis 1; else axis 0.
+      // A crease the field crosses at an angle (where creases meet at
+      // other than a right angle) cannot be an isoline.
+      const int axis = std::abs(std::cos(across)) > std::abs(std::sin(across)) ? 1 : 0;
+      if (std::max(std::abs(std::cos(across)), std::abs(std::sin(across))) < std::cos(kCreaseMisalignment)) continue;
+      held[e] = 1;
+      const Index a = mesh.triangles[t][i], b = mesh.triangles[t][(i + 1) % 3];
+      SparseForm d = corner_form(a, corner[t][i], axis);
+      for (auto [col, c] : corner_form(b, corner[t][(i + 1) % 3], axis)) d.push_back({col, -c});
+      for (auto [r, cr] : d)
+        for (auto [q, cq] : d) fixed_entries.emplace_back(r, q, stiff * cr * cq);
+      for (auto [v, k] : {std::pair{a, i}, std::pair{b, (i + 1) % 3}}) {
+        const int root_axis = axis ^ (corner[t][k].turns & 1);
+        if (vertex_unknown[v] >= 0) crease_ends.push_back({v, root_axis});
+        // Edges holding the same coordinate of a shared vertex hold one
+        // value: one integer for them all (a crease turning a corner
+        // changes coordinate and starts another).
+        auto [it, fresh] = edge_at.emplace(2 * std::int64_t(v) + root_axis, Index(e));
+        if (!fresh) group[find(Index(e))] = find(it->second);
+      }
+    }
+    // Only chains of a few quads' length get an integer: a short one is
+    // held straight by its equalities but may sit between isolines.
+    std::unordered_map<Index, double> chain_length;
+    for (std::size_t e = 0; e < crease_edges.size(); ++e) {
+      auto [t, i] = crease_edges[e];
+      if (held[e]) chain_length[find(Index(e))] += norm(sub(mesh.positions[mesh.triangles[t][(i + 1) % 3]], mesh.positions[mesh.triangles[t][i]]));
+    }
+    std::unordered_map<Index, std::size_t> chosen;  // chain -> its integer
+    for (std::size_t e = 0; e < crease_edges.size(); ++e) {
+      if (!held[e] || chosen.count(find(Index(e))) || chain_length[find(Index(e))] < 2 * target_edge_length) continue;
+      auto [t, i] = crease_edges[e];
+      for (int k : {i, (i + 1) % 3}) {
+        const Index v = mesh.triangles[t][k];
+        if (vertex_unknown[v] < 0 || interior_cut_degree[v] != 0) continue;
+        const double across = frames.edge_angle[t][i] - angle[t];
+        const int axis = std::abs(std::cos(across)) > std::abs(std::sin(across)) ? 1 : 0;
+        chosen[find(Index(e))] = crease_integer.size();
+        crease_integer.push_back(vertex_unknown[v] + axis);
+        break;
+      }
+    }
+  }
+  std::vector<double> crease_value(crease_integer.size(), std::nan(""));
+  result.integer_variables += crease_integer.size();
+
+  std::vector<double> face_weight(faces, 1.0);
+  Eigen::SparseMatrix<double> system(unknowns, unknowns);
+  Eigen::VectorXd b(unknowns), base_diagonal;
+  std::vector<Index> diagonal_entry(unknowns, -1);
+  Eigen::CholmodSupernodalLLT<Eigen::SparseMatrix<double>> cholesky;
+  bool analysed = false;
+  auto assemble = [&]() {
+    std::vector<Eigen::Triplet<double>> all(fixed_entries);
+    all.reserve(fixed_entries.size() + face_entries.size());
+    for (std::size_t e = 0; e < face_entries.size(); ++e) {
+      const auto& x = face_entries[e];
+      all.emplace_back(x.row(), x.col(), face_weight[entry_face[e]] * x.value());
+    }
+    system.setFromTriplets(all.begin(), all.end());
+    b.setZero();
+    for (auto [row, value, face] : face_rhs) b(row) += face_weight[face] * value;
+    // A fixed variable is pinned by a stiffer penalty on its diagonal: the
+    // pattern stays, so one symbolic factorisation serves every solve.
+    for (Index col = 0; col < unknowns; ++col)
+      for (Eigen::SparseMatrix<double>::InnerIterator it(system, col); it; ++it)
+        if (it.row() == col) diagonal_entry[col] = Index(&it.valueRef() - system.valuePtr());
+    base_diagonal = system.diagonal();
+    if (!analysed) cholesky.analyzePattern(system), analysed = true;
+  };
+  assemble();
+  const double pin = 1e7 * diagonal;
+
+  std::vector<double> fixed(specials, std::nan(""));
+  Eigen::VectorXd solution = Eigen::VectorXd::Zero(unknowns);
+  auto solve_with_fixed = [&]() {
+    Eigen::VectorXd rhs = b;
+    auto hold = [&](Index i, double value) {
+      system.valuePtr()[diagonal_entry[i]] = base_diagonal(i) + (std::isnan(value) ? 0 : pin);
+      if (!std::isnan(value)) rhs(i) += pin * value;
+    };
+    for (Index k = 0; k < specials; ++k) hold(first_special + k, fixed[k]);
+    for (std::size_t k = 0; k < crease_integer.size(); ++k) hold(crease_integer[k], crease_value[k]);
+    cholesky.factorize(system);
+    if (cholesky.info() == Eigen::Success) solution = cholesky.solve(rhs);
+    if (cholesky.info() != Eigen::Success || !solution.allFinite()) {
+      Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> ldlt(system);
+      solution = ldlt.solve(rhs);
+      if (ldlt.info() != Eigen::Success || !solution.allFinite())
+        throw std::runtime_error("the parameterization system could not be solved");
+    }
+  };
+  // Local stiffening (Bommes et al. 2009, section 4.2): faces whose (u, v)
+  // image is folded or far from the field's frame weigh more in the next
+  // solve, which pulls the image of a singularity's fan open. Returns the
+  // folded faces left.
+  auto stiffen = [&](int passes) {
+    std::size_t folded = 0;
+    for (int pass = 0; pass <= passes; ++pass) {
+      solve_with_fixed();
+      folded = 0;
+      bool changed = false;
+      for (std::size_t t = 0; t < faces; ++t) {
+        std::array<UV, 3> q;
+        for (int k = 0; k < 3; ++k)
+          for (int r = 0; r < 2; ++r) {
+            double x = 0;
+            for (auto [col, c] : face_forms[t][k][r]) x += c * solution(col);
+            q[k][r] = x;
+          }
+        // Jacobian of the (u, v) map in the face frame, against its target.
+        const auto& tri = mesh.triangles[t];
+        const Vector3 e1 = sub(mesh.positions[tri[1]], mesh.positions[tri[0]]), e2 = sub(mesh.positions[tri[2]], mesh.positions[tri[0]]);
+        const double x1 = dot(e1, frames.first[t]), x2 = dot(e2, frames.first[t]), y2 = dot(e2, frames.second[t]);
+        const double du1 = q[1][0] - q[0][0], du2 = q[2][0] - q[0][0], dv1 = q[1][1] - q[0][1], dv2 = q[2][1] - q[0][1];
+        // J [x1 x2; 0 y2] = [du1 du2; dv1 dv2]
+        const double j00 = du1 / x1, j01 = (du2 - j00 * x2) / y2, j10 = dv1 / x1, j11 = (dv2 - j10 * x2) / y2;
+        const auto& g = target_jacobian[t];
+        const double error = std::hypot(std::hypot(j00 - g[0], j01 - g[1]), std::hypot(j10 - g[2], j11 - g[3])) / density;
+        const bool fold = !(j00 * j11 - j01 * j10 > 0);
+        folded += fold;
+        if (pass < passes && (fold || error > 1)) {
+          face_weight[t] *= 1 + std::min(error, 4.0);
+          changed = true;
+        }
+      }
+      if (folded == 0 || !changed || pass == passes) break;
+      assemble();
+    }
+    return folded;
+  };
+  auto pivot_value = [&](Index col) {
+    double value = 0;
+    for (auto [k, c] : pivot_form[col]) value += c * fixed[k];
+    return value;
+  };
+  constexpr int kStiffeningPasses = 4;
+  stiffen(kStiffeningPasses);
+  // Greedy rounding: fix the free integer variables nearest to integers (a
+  // third of those left, at least), solve again.
+  while (true) {
+    ++result.rounding_rounds;
+    progress.check_cancelled();
+    std::vector<std::pair<double, Index>> open;  // (distance to an integer, special or specials + crease integer)
+    for (Index k = 0; k < specials; ++k)
+      if (pivot_row[k] < 0 && std::isnan(fixed[k])) {
+        double x = solution(first_special + k);
+        open.push_back({std::abs(x - std::round(x)), k});
+      }
+    for (std::size_t k = 0; k < crease_integer.size(); ++k)
+      if (std::isnan(crease_value[k])) {
+        double x = solution(crease_integer[k]);
+        open.push_back({std::abs(x - std::round(x)), specials + Index(k)});
+      }
+    progress.report("rounding", std::min(0.9, 0.2 + 0.1 * double(result.rounding_rounds)),
+                    {{"integer_variables", double(result.integer_variables)},
+                     {"rounded", double(result.integer_variables - open.size())}});
+    if (open.empty()) break;
+    std::sort(open.begin(), open.end());
+    std::size_t batch = std::max<std::size_t>((open.size() + 2) / 3, 1);
+    while (batch < open.size() && open[batch].first < 0.1) ++batch;
+    for (std::size_t k = 0; k < batch; ++k) {
+      const Index id = open[k].second;
+      if (id < specials) fixed[id] = std::round(solution(first_special + id));
+      else crease_value[id - specials] = std::round(solution(crease_integer[id - specials]));
+    }
+    solve_with_fixed();
+  }
+  // Eliminated variables with a fractional coefficient (a closure around a
+  // singular vertex with no chain left to absorb it) may come out fractional:
+  // move free variables by one until every one is an integer.
+  auto fractional_pivots = [&]() {
+    std::size_t count = 0;
+    for (Index col : pivots) count += !near_integer(pivot_value(col));
+    return count;
+  };
+  for (std::size_t left = fractional_pivots(), attempts = 0; left > 0 && attempts < 64; ++attempts) {
+    std::size_t best = left;
+    Index best_variable = -1;
+    double best_step = 0;
+    for (Index k = 0; k < specials && best > 0; ++k) {
+      if (pivot_row[k] >= 0) continue;
+      for (double step : {1.0, -1.0}) {
+        fixed[k] += step;
+        std::size_t now = fractional_pivots();
+        fixed[k] -= step;
+        if (now < best) best = now, best_variable = k, best_step = step;
+      }
+    }
+    if (best_variable < 0) break;
+    fixed[best_variable] += best_step;
+    left = best;
+  }
+  progress.report("parity", 0.95);
+  if (fractional_pivots() > 0) throw std::runtime_error("no integer translations close the cut graph");
+  for (Index col : pivots) fixed[col] = std::round(pivot_value(col));
+  // With every integer fixed, stiffen again: rounding folds faces too.
+  stiffen(kStiffeningPasses);
+  ++result.rounding_rounds;
+
+  // Values: vertex (u, v) and chain translations, then every corner.
+  std::vector<UV> vertex_uv(vertices, UV{0, 0});
+  std::vector<UV> translation(std::size_t(chains), UV{0, 0});
+  auto special_value = [&](Index col) { return fixed[col]; };
+  for (Index j = 0; j < chains; ++j) translation[j] = {special_value(2 * j), special_value(2 * j + 1)};
+  for (std::size_t v = 0; v < vertices; ++v) {
+    if (vertex_unknown[v] >= 0) vertex_uv[v] = {snap(solution(vertex_unknown[v])), snap(solution(vertex_unknown[v] + 1))};
+    else if (singular_index[v] >= 0) vertex_uv[v] = {special_value(singular_column(Index(v))), special_value(singular_column(Index(v)) + 1)};
+  }
+  // Crease vertices sit on their integer isoline exactly (the penalty holds
+  // them there to about 1e-4 of a quad).
+  for (const CreaseEnd& end : crease_ends) {
+    double& x = vertex_uv[end.vertex][end.root_axis];
+    if (std::abs(x - std::round(x)) < 1e-2) x = std::round(x);
+  }
+  result.potentials.pole_free_axis.assign(vertices, -1);
+  result.potentials.unknowns = std::size_t(unknowns);
+  result.potentials.corner_uv.resize(faces);
+  result.transitions.assign(faces, {});
+  for (std::size_t t = 0; t < faces; ++t) {
+    for (int k = 0; k < 3; ++k) {
+      const CornerValue& value = corner[t][k];
+      UV uv = rotate(vertex_uv[mesh.triangles[t][k]], value.turns);
+      for (const Term& term : value.terms) {
+        UV shift = rotate(translation[term.chain], term.turns);
+        uv = {uv[0] + term.sign * shift[0], uv[1] + term.sign * shift[1]};
+      }
+      result.potentials.corner_uv[t][k] = uv;
+      Crossing c = crossing(Index(t), k);
+      if (c.chain >= 0) {
+        Transition forward{c.rotation, translation[c.chain]};
+        result.transitions[t][k] = c.from_left ? forward : forward.inverse();
+      }
+    }
+    const auto& q = result.potentials.corner_uv[t];
+    double area = (q[1][0] - q[0][0]) * (q[2][1] - q[0][1]) - (q[2][0] - q[0][0]) * (q[1][1] - q[0][1]);
+    if (!(area > 0)) ++result.potentials.flipped_triangles;
+  }
+  return result;
+}
+
+}  // namespace varimesh::quadrangulate
