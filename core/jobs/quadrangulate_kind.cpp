@@ -32,6 +32,17 @@ int tag_from(const std::string& name) {
 
 vq::QuadrangulateOptions options_from(const json& params) {
   vq::QuadrangulateOptions o;
+  if (params.contains("target_edge_length")) o.target_edge_length = params["target_edge_length"].get<double>();
+  o.target_quads = params.value("target_quads", o.target_quads);
+  o.remove_degree_two = params.value("remove_degree_two", false);
+  if (params.value("mode", "designed") == "auto") {
+    o.mode = vq::QuadrangulateOptions::Mode::Automatic;
+    if (params.contains("graph"))
+      throw InputError("invalid_parameter", "auto mode places its own singularities: leave out the graph (or use mode designed)",
+                       at_field("params.graph"));
+    o.feature_angle_degrees = params.value("feature_angle", o.feature_angle_degrees);
+    return o;
+  }
   if (!params.contains("graph"))
     throw InputError("invalid_parameter", "designed mode needs a singularity graph", at_field("params.graph"));
   const json& graph = params["graph"];
@@ -50,9 +61,6 @@ vq::QuadrangulateOptions options_from(const json& params) {
   }
   if (graph.contains("poles"))
     for (const json& p : graph["poles"]) o.graph.pole_isolines.push_back({p.at("meta_vertex").get<Index>(), p.at("isolines").get<int>()});
-  if (params.contains("target_edge_length")) o.target_edge_length = params["target_edge_length"].get<double>();
-  o.target_quads = params.value("target_quads", o.target_quads);
-  o.remove_degree_two = params.value("remove_degree_two", false);
   return o;
 }
 
@@ -86,12 +94,21 @@ json statistics_of(const vq::Quadrangulation& q) {
     if (e >= q.graph.edge_path.size() || q.graph.edge_path[e].size() > 1) continuity[name] = continuity.value(name, 0) + 1;
   }
   std::size_t quads = t.faces_by_degree.count(4) ? t.faces_by_degree.at(4) : 0;
+  if (q.graph.face_cycle.empty()) {  // automatic mode
+    s["field"] = {{"singularities", q.singularities},
+                  {"merged_singularities", q.merged_singularities},
+                  {"feature_edges", q.feature_edges},
+                  {"cut_edges", q.cut_edges},
+                  {"integer_variables", q.integer_variables},
+                  {"target_edge_length", q.target_edge_length}};
+  } else {
   s["graph"] = {{"meta_faces", q.graph.face_cycle.size()},
                 {"meta_edges", q.graph.edge_path.size()},
                 {"continuity", continuity},
                 {"isolines", q.meta.isolines},
                 {"independent_meta_edges", q.meta.independent_edges},
                 {"target_edge_length", q.target_edge_length}};
+  }
   s["solve"] = {{"unknowns", q.potentials.unknowns}, {"flipped_triangles", q.potentials.flipped_triangles},
                 {"expected_quads", q.expected_quads}};
   s["contouring"] = {{"broken_isolines", q.broken_chains}, {"dropped_faces", q.dropped_faces},
@@ -114,7 +131,7 @@ json statistics_of(const vq::Quadrangulation& q) {
 JobKind quadrangulate_kind() {
   JobKind kind;
   kind.name = "quadrangulate";
-  kind.summary = "Quad tiling from two piecewise-harmonic potentials with line singularities along a designed singularity graph";
+  kind.summary = "Quad tiling from two potentials whose integer isolines close into quads: along a designed singularity graph, or automatic from a cross field";
   kind.admit = [](const Input& input, const json& params) {
     TriangleMesh mesh = read_surface(input);
     NullProgress progress;
@@ -127,7 +144,7 @@ JobKind quadrangulate_kind() {
     vq::Quadrangulation q = vq::quadrangulate(mesh, options_from(params), algorithm_progress);
     if (q.tiling.face_count() == 0)
       throw InputError("empty_tiling", "the isolines enclose no face: give more isolines or a smaller target_edge_length",
-                       at_field("params.graph"));
+                       at_field(params.value("mode", "designed") == "auto" ? "params.target_quads" : "params.graph"));
 
     Outcome outcome;
     outcome.statistics = statistics_of(q);

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <numbers>
+#include <stdexcept>
 #include <unordered_map>
 
 #include "common/error.h"
@@ -123,6 +124,7 @@ Quadrangulation quadrangulate(const TriangleMesh& mesh, const QuadrangulateOptio
     q.singular_vertices = std::move(seamless.singular_vertices);
     q.cut_edges = seamless.cut_edges;
     q.integer_variables = seamless.integer_variables;
+    q.merged_singularities = seamless.merged_singularities;
   } else {
     progress.report("harmonic solve", 0.3, {{"independent_meta_edges", double(q.meta.independent_edges)}});
     q.potentials = solve_potentials(working, q.graph, q.meta);
@@ -130,6 +132,19 @@ Quadrangulation quadrangulate(const TriangleMesh& mesh, const QuadrangulateOptio
   }
   progress.check_cancelled();
 
+  // The contouring walks every integer line across every triangle: a
+  // parameterization gone wrong (huge or non-finite values) must not turn
+  // into an endless walk.
+  double crossings = 0;
+  for (const auto& corners : q.potentials.corner_uv)
+    for (int axis = 0; axis < 2; ++axis) {
+      double lo = std::min({corners[0][axis], corners[1][axis], corners[2][axis]});
+      double hi = std::max({corners[0][axis], corners[1][axis], corners[2][axis]});
+      crossings += std::isfinite(hi - lo) ? hi - lo + 1 : INFINITY;
+    }
+  if (!(crossings < 20.0 * double(kMaxQuads) + 4.0 * double(working.triangles.size())))
+    throw std::runtime_error("the parameterization degenerated (its integer lines would cross the triangles " +
+                             std::to_string(crossings) + " times)");
   progress.report("contouring", 0.7, {{"unknowns", double(q.potentials.unknowns)}, {"singularities", double(q.singularities)}});
   Contouring contouring = contour_integer_isolines(working, adjacency, q.transitions, q.potentials);
   q.tiling = std::move(contouring.mesh);

@@ -56,7 +56,7 @@ struct Quadrangulation {
   // integer variables rounded.
   std::size_t singularities = 0, cut_edges = 0, integer_variables = 0;
   std::vector<Index> singular_vertices;
-  std::size_t feature_edges = 0;
+  std::size_t feature_edges = 0, merged_singularities = 0;
   std::size_t broken_chains = 0, dropped_faces = 0;
   std::size_t degree_two_removed = 0;
   double target_edge_length = 0;

@@ -128,95 +128,183 @@ double mean_edge_length(const TriangleMesh& mesh) {
   return sum / double(3 * std::max<std::size_t>(mesh.triangles.size(), 1));
 }
 
-// Size of a singularity of `turns` quarter turns: +-1/4 count 1, 1/2 counts 2.
-int weight_of(int turns) { return std::min(mod4(turns), 4 - mod4(turns)); }
+// Edits to the field's singularities by its matchings alone: raising the
+// matching across every edge of a vertex path by one quarter turn moves a
+// quarter of index from one end of the path to the other (the vertices in
+// between see the change twice, in opposite directions).
+class SingularityEditor {
+ public:
+  SingularityEditor(const TriangleMesh& mesh, const TriangleAdjacency& adjacency, const FaceFrames& frames,
+                    const std::vector<Fan>& fans, const std::vector<double>& angle, Matchings& matching)
+      : mesh_(mesh), adjacency_(adjacency), frames_(frames), fans_(fans), angle_(angle), matching_(matching),
+        quarters(mesh.positions.size(), 0), parent_(mesh.positions.size(), -1), depth_(mesh.positions.size(), -1) {
+    for (std::size_t v = 0; v < quarters.size(); ++v) quarters[v] = index_of(Index(v));
+  }
 
-// Singularities a few edges apart whose indices partly cancel (+1/4 and
-// -1/4, or 1/2 and -1/4) are noise at the quad scale: they would round to
-// the same or neighbouring integer points and fold the tiling. Changing the
-// matchings across the edges of a path between them by a quarter turn moves
-// one onto the other, leaving one smaller singularity or none. Returns the
-// singularities moved.
-template <typename FanTurns>
-std::size_t merge_close_singularities(const TriangleMesh& mesh, const TriangleAdjacency& adjacency, const std::vector<Fan>& fans,
-                                     Matchings& matching, std::vector<int>& loop_turns, int max_rings, FanTurns&& fan_turns) {
-  const std::size_t vertices = mesh.positions.size();
-  std::size_t cancelled = 0;
-  std::vector<Index> parent(vertices, -1);
-  std::vector<int> depth(vertices, -1);
-  std::vector<Index> touched;
-  auto merges_with = [&](Index s, Index w) {
-    return loop_turns[w] != 0 && weight_of(loop_turns[s] + loop_turns[w]) < weight_of(loop_turns[s]) + weight_of(loop_turns[w]);
-  };
-  for (std::size_t s = 0; s < vertices; ++s) {
-    if (loop_turns[s] == 0) continue;
-    touched.assign(1, Index(s));
-    depth[s] = 0;
-    std::vector<Index> frontier{Index(s)};
+  // The field's index at v in quarter turns, signed: its turn relative to
+  // parallel transport around v plus v's angle defect, over 2 pi / 4. Unlike
+  // the matchings' sum mod 4 it tells +1/4 from -3/4 and sees index 1.
+  int index_of(Index v) const {
+    if (!fans_[v].closed || fans_[v].faces.empty()) return 0;
+    double total = 2 * std::numbers::pi;
+    for (auto [t, k] : fans_[v].faces) {
+      const auto& tri = mesh_.triangles[t];
+      const Vector3 a = sub(mesh_.positions[tri[(k + 1) % 3]], mesh_.positions[tri[k]]);
+      const Vector3 b = sub(mesh_.positions[tri[(k + 2) % 3]], mesh_.positions[tri[k]]);
+      total -= std::atan2(norm(cross(a, b)), dot(a, b));
+      const int i = (k + 2) % 3;
+      const Index u = adjacency_.neighbor[t][i];
+      const double transported = angle_[t] - frames_.edge_angle[t][i] + frames_.edge_angle[u][edge_towards(adjacency_, u, t)] +
+                                 std::numbers::pi;
+      total += angle_[u] - transported - matching_[t][i] * kQuarter;
+    }
+    return int(std::lround(total / kQuarter));
+  }
+
+  // Close singularities of opposite sign are noise at the quad scale (they
+  // would round to the same or neighbouring integer points and fold the
+  // tiling): move each onto the nearest one within `rings` edges.
+  std::size_t merge_close(int rings) {
+    std::size_t moved = 0;
+    for (std::size_t s = 0; s < quarters.size(); ++s) {
+      if (quarters[s] == 0) continue;
+      Index w = nearest(Index(s), rings, [&](Index x) { return quarters[x] * quarters[s] < 0; });
+      if (w >= 0 && move_quarter(Index(s), w)) ++moved;
+    }
+    return moved;
+  }
+
+  // An index of +-1/2 or more would be a vertex of valence 2, 6, 0, 8...:
+  // keep a quarter where it is and move the others about `distance` away,
+  // to regular vertices spread around it.
+  std::size_t split_large(double distance) {
+    std::size_t moved = 0;
+    for (std::size_t s = 0; s < quarters.size(); ++s) {
+      std::vector<Index> placed;
+      while (std::abs(quarters[s]) >= 2) {
+        std::vector<Index> ring = shell_at(Index(s), distance);
+        Index best = -1;
+        double best_distance = -1;
+        for (Index x : ring) {
+          if (quarters[x] != 0) continue;
+          double closest = INFINITY;
+          for (Index p : placed) closest = std::min(closest, norm(sub(mesh_.positions[x], mesh_.positions[p])));
+          if (closest > best_distance) best = x, best_distance = closest;
+        }
+        if (best < 0 || !move_quarter(Index(s), best)) break;
+        placed.push_back(best);
+        ++moved;
+      }
+    }
+    return moved;
+  }
+
+  std::vector<int> quarters;
+
+ private:
+  template <typename Accept>
+  Index nearest(Index s, int rings, Accept&& accept) {
     Index found = -1;
-    for (int ring = 1; ring <= max_rings && found < 0 && !frontier.empty(); ++ring) {
+    search(s, rings, [&](Index x, int) {
+      if (found < 0 && accept(x)) found = x;
+      return found >= 0;
+    });
+    return found;
+  }
+
+  // The vertices first reached at `distance` or more from s.
+  std::vector<Index> shell_at(Index s, double distance) {
+    std::vector<Index> shell;
+    const Point3& centre = mesh_.positions[s];
+    search(s, 256, [&](Index x, int) {
+      if (norm(sub(mesh_.positions[x], centre)) >= distance) shell.push_back(x);
+      return false;
+    }, [&](Index x) { return norm(sub(mesh_.positions[x], centre)) < distance; });
+    return shell;
+  }
+
+  // Breadth-first over interior vertices from s, going on from those
+  // `expand` accepts; visit(x, depth) returns true to stop. Leaves parent_
+  // set for move_quarter().
+  template <typename Visit, typename Expand = bool (*)(Index)>
+  void search(Index s, int rings, Visit&& visit, Expand expand = [](Index) { return true; }) {
+    for (Index v : touched_) depth_[v] = -1, parent_[v] = -1;
+    touched_.assign(1, s);
+    depth_[s] = 0;
+    std::vector<Index> frontier{s};
+    for (int ring = 1; ring <= rings && !frontier.empty(); ++ring) {
       std::vector<Index> next;
       for (Index v : frontier)
-        for (auto [t, k] : fans[v].faces) {
-          Index w = mesh.triangles[t][(k + 1) % 3];
-          if (depth[w] >= 0 || !fans[w].closed) continue;
-          depth[w] = ring, parent[w] = v;
-          touched.push_back(w), next.push_back(w);
-          if (found < 0 && merges_with(Index(s), w)) found = w;
+        for (auto [t, k] : fans_[v].faces) {
+          Index x = mesh_.triangles[t][(k + 1) % 3];
+          if (depth_[x] >= 0 || !fans_[x].closed) continue;
+          depth_[x] = ring, parent_[x] = v;
+          touched_.push_back(x);
+          if (expand(x)) next.push_back(x);
+          if (visit(x, ring)) return;
         }
       frontier.swap(next);
     }
-    if (found >= 0) {
-      std::vector<std::pair<Index, int>> path;  // half-edges a -> b from s to found
-      std::vector<Index> inner;
-      for (Index b = found; b != Index(s); b = parent[b]) {
-        Index a = parent[b];
-        if (a != Index(s)) inner.push_back(a);
-        for (auto [t, k] : fans[a].faces)
-          if (mesh.triangles[t][(k + 1) % 3] == b) path.push_back({t, k});
-      }
-      auto shift = [&](int delta) {
-        for (auto [t, i] : path) {
-          Index u = adjacency.neighbor[t][i];
-          matching[t][i] += delta;
-          matching[u][edge_towards(adjacency, u, t)] -= delta;
-        }
-      };
-      const int merged = mod4(loop_turns[s] + loop_turns[found]);
-      for (int delta : {1, -1}) {
-        shift(delta);
-        bool moved = fan_turns(Index(s)) == 0 && fan_turns(found) == merged;
-        for (Index x : inner) moved = moved && fan_turns(x) == loop_turns[x];
-        if (moved) {
-          loop_turns[s] = 0;
-          loop_turns[found] = merged;
-          ++cancelled;
-          break;
-        }
-        shift(-delta);
-      }
-    }
-    for (Index v : touched) depth[v] = -1, parent[v] = -1;
   }
-  return cancelled;
-}
+
+  // Moves a quarter of s's index to w along the search tree's path; keeps
+  // the change only if it did exactly that.
+  bool move_quarter(Index s, Index w) {
+    std::vector<std::pair<Index, int>> path;  // half-edges a -> b from s to w
+    std::vector<Index> inner;
+    for (Index b = w; b != s; b = parent_[b]) {
+      Index a = parent_[b];
+      if (a != s) inner.push_back(a);
+      for (auto [t, k] : fans_[a].faces)
+        if (mesh_.triangles[t][(k + 1) % 3] == b) path.push_back({t, k});
+    }
+    auto shift = [&](int delta) {
+      for (auto [t, i] : path) {
+        Index u = adjacency_.neighbor[t][i];
+        matching_[t][i] += delta;
+        matching_[u][edge_towards(adjacency_, u, t)] -= delta;
+      }
+    };
+    const int step = quarters[s] > 0 ? 1 : -1;
+    for (int delta : {1, -1}) {
+      shift(delta);
+      bool moved = index_of(s) == quarters[s] - step && index_of(w) == quarters[w] + step;
+      for (Index x : inner) moved = moved && index_of(x) == quarters[x];
+      if (moved) {
+        quarters[s] -= step;
+        quarters[w] += step;
+        return true;
+      }
+      shift(-delta);
+    }
+    return false;
+  }
+
+  const TriangleMesh& mesh_;
+  const TriangleAdjacency& adjacency_;
+  const FaceFrames& frames_;
+  const std::vector<Fan>& fans_;
+  const std::vector<double>& angle_;
+  Matchings& matching_;
+  std::vector<Index> parent_, touched_;
+  std::vector<int> depth_;
+};
 
 // The smoothest angles for fixed matchings: least squares on the
 // differences across edges, a weak pull towards the angles as they were,
 // crease and boundary faces held.
 void smooth_angles(const TriangleMesh& mesh, const TriangleAdjacency& adjacency, const FaceFrames& frames,
-                   const std::vector<char>& held, const Matchings& matching, std::vector<double>& angle) {
+                   const std::vector<char>& held, const Matchings& matching, std::vector<double>& angle, double pull) {
   const std::size_t n = mesh.triangles.size();
   std::vector<Index> unknown(n, -1);
   Index unknowns = 0;
   for (std::size_t t = 0; t < n; ++t)
     if (!held[t]) unknown[t] = unknowns++;
   if (unknowns == 0) return;
-  constexpr double kPull = 0.05;
   std::vector<Eigen::Triplet<double>> entries;
   Eigen::VectorXd rhs = Eigen::VectorXd::Zero(unknowns);
   for (std::size_t t = 0; t < n; ++t) {
-    if (unknown[t] >= 0) entries.emplace_back(unknown[t], unknown[t], kPull), rhs(unknown[t]) += kPull * angle[t];
+    if (unknown[t] >= 0) entries.emplace_back(unknown[t], unknown[t], pull), rhs(unknown[t]) += pull * angle[t];
     for (int i = 0; i < 3; ++i) {
       Index u = adjacency.neighbor[t][i];
       if (u < Index(t)) continue;  // each edge once; skips the boundary
@@ -330,16 +418,23 @@ SeamlessParameterization seamless_parameterization(const TriangleMesh& mesh, con
     for (auto [t, k] : fans[v].faces) turns += rotation_across(t, (k + 2) % 3);
     return mod4(turns);
   };
-  std::vector<int> loop_turns(vertices, 0);
-  for (std::size_t v = 0; v < vertices; ++v) loop_turns[v] = fan_turns(Index(v));
   const double reach = target_edge_length / std::max(mean_edge_length(mesh), 1e-300);
+  SingularityEditor editor(mesh, adjacency, frames, fans, angle, matching);
+  result.split_singularities = editor.split_large(target_edge_length);
   for (int pass = 0; pass < 4; ++pass) {
-    std::size_t moved = merge_close_singularities(mesh, adjacency, fans, matching, loop_turns,
-                                                  std::clamp(int(std::ceil(0.5 * reach)), 1, 8), fan_turns);
+    std::size_t moved = editor.merge_close(std::clamp(int(std::ceil(0.5 * reach)), 1, 8));
     result.merged_singularities += moved;
     if (moved == 0) break;
   }
-  if (result.merged_singularities > 0) smooth_angles(mesh, adjacency, frames, field.constrained, matching, angle);
+  // After a split the old angles wind the wrong way around the new
+  // singularities: pull towards them only a little then.
+  if (result.merged_singularities + result.split_singularities > 0)
+    smooth_angles(mesh, adjacency, frames, field.constrained, matching, angle, result.split_singularities > 0 ? 1e-3 : 0.05);
+  std::vector<int> loop_turns(vertices, 0);  // the index mod 1, in quarter turns: what the cut graph sees
+  for (std::size_t v = 0; v < vertices; ++v) {
+    loop_turns[v] = fan_turns(Index(v));
+    if (loop_turns[v] != mod4(editor.quarters[v])) throw std::runtime_error("matchings and field index disagree");
+  }
   for (std::size_t v = 0; v < vertices; ++v)
     if (loop_turns[v] != 0) {
       ++result.singularities;

@@ -25,7 +25,8 @@ struct SeamlessParameterization {
   Potentials potentials;        // corner (u, v) in each face's chart; no poles
   EdgeTransitions transitions;  // chart changes across the cut graph
   std::size_t singularities = 0, cut_edges = 0, chains = 0;
-  std::size_t merged_singularities = 0;  // moved onto a close one of partly opposite index
+  std::size_t merged_singularities = 0;  // moved onto a close one of opposite sign
+  std::size_t split_singularities = 0;   // quarters of index moved off a vertex of index +-1/2 or more
   std::size_t integer_variables = 0, rounding_rounds = 0;
   std::vector<Index> singular_vertices;
 };

@@ -373,6 +373,33 @@ TEST_F(Service, QuadrangulateJobTilesATorusAndReturnsQuadsAndItsParameterization
   EXPECT_EQ(non_manifold.status, 422) << non_manifold.body;
 }
 
+TEST_F(Service, QuadrangulateAutoModeTilesATorusWithoutAGraph) {
+  start();
+  auto c = daemon->client();
+  Geometry torus;
+  torus.surface = fixtures::torus(48, 24);
+  std::string input = upload(c, write_geometry(torus, Format::Off));
+  std::string job = submit_ok(c, "quadrangulate", input, {{"mode", "auto"}, {"target_quads", 400}});
+  json done = wait_state(c, job, {"succeeded", "failed"});
+  ASSERT_EQ(done["state"], "succeeded") << done.dump();
+  const json& s = done["statistics"];
+  EXPECT_EQ(s["output"]["quad_fraction"], 1.0);
+  EXPECT_EQ(s["output"]["irregular_vertices"], 0);
+  EXPECT_EQ(s["field"]["singularities"], 0);
+  EXPECT_EQ(s["solve"]["flipped_triangles"], 0);
+  EXPECT_GT(s["output"]["faces"].get<int>(), 300);
+  EXPECT_TRUE(done["timings"]["stages"].contains("cross field")) << done["timings"].dump();
+  // A graph has no place in auto mode.
+  json graph = {{"meta_vertices", {0}}, {"meta_edges", {{{"from", 0}, {"to", 0}}}}};
+  auto with_graph = submit(c, "quadrangulate", input, {{"mode", "auto"}, {"graph", graph}});
+  EXPECT_EQ(with_graph.status, 422);
+  EXPECT_EQ(problem_of(with_graph)["field"], "params.graph");
+  auto bad_angle = submit(c, "quadrangulate", input, {{"mode", "auto"}, {"feature_angle", 0}});
+  EXPECT_EQ(bad_angle.status, 422);
+  auto bad_mode = submit(c, "quadrangulate", input, {{"mode", "automatic"}});
+  EXPECT_EQ(bad_mode.status, 422);
+}
+
 TEST_F(Service, ApproximateJobGivesADracoMeshWithPartitionLabels) {
   start();
   auto c = daemon->client();

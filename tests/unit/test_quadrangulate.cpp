@@ -504,3 +504,92 @@ TEST(Quadrangulate, ATrisectorGivesAValenceSixVertexInAPureQuadTiling) {
     EXPECT_GT(area[2], 0.1) << "face " << f;  // counter-clockwise, like the input
   }
 }
+
+namespace {
+
+vq::Quadrangulation automatic(const TriangleMesh& mesh, std::size_t quads) {
+  vq::QuadrangulateOptions options;
+  options.mode = vq::QuadrangulateOptions::Mode::Automatic;
+  options.target_quads = quads;
+  NullProgress progress;
+  return vq::quadrangulate(mesh, options, progress);
+}
+
+// Euler characteristic of a polygon mesh: V - E + F.
+long euler_characteristic(const PolygonMesh& m) {
+  std::set<std::pair<Index, Index>> edges;
+  for (std::size_t f = 0; f < m.face_count(); ++f)
+    for (std::size_t i = 0; i < m.degree(f); ++i) {
+      Index a = m.face(f)[i], b = m.face(f)[(i + 1) % m.degree(f)];
+      edges.insert({std::min(a, b), std::max(a, b)});
+    }
+  return long(m.positions.size()) - long(edges.size()) + long(m.face_count());
+}
+
+}  // namespace
+
+// Automatic mode on a torus: the field follows the two principal directions,
+// which have no singularity, so the tiling is a regular grid of about the
+// quads asked for, still a torus.
+TEST(Quadrangulate, TorusInAutomaticModeIsAFullyRegularGrid) {
+  vq::Quadrangulation q = automatic(triangulate(fixtures::torus(48, 24)), 400);
+  EXPECT_EQ(q.singularities, 0u);
+  EXPECT_EQ(q.potentials.flipped_triangles, 0u);
+  EXPECT_EQ(q.broken_chains, 0u);
+  ASSERT_EQ(q.statistics.faces_by_degree.size(), 1u);
+  const std::size_t quads = q.statistics.faces_by_degree.at(4);
+  EXPECT_GT(quads, 300u);
+  EXPECT_LT(quads, 500u);
+  EXPECT_TRUE(q.statistics.irregular_by_valence.empty());
+  EXPECT_EQ(q.statistics.degenerate_faces, 0u);
+  EXPECT_EQ(euler_characteristic(q.tiling), 0);
+  EXPECT_LT(q.statistics.angle_deviation_mean, 5.0);
+}
+
+// On a sphere the field needs singularities of total index 2: valence-3 and
+// valence-5 vertices of the tiling, one per singular vertex of the field,
+// and the tiling is all quads and still a sphere.
+TEST(Quadrangulate, SphereInAutomaticModeHasItsSingularitiesAsItsOnlyIrregularVertices) {
+  // A 6 x 6 x 6 block of voxels blown up onto the unit sphere.
+  std::vector<std::array<int, 3>> cells;
+  for (int x = 0; x < 6; ++x)
+    for (int y = 0; y < 6; ++y)
+      for (int z = 0; z < 6; ++z) cells.push_back({x, y, z});
+  TriangleMesh sphere = triangulate(fixtures::voxel_surface(cells));
+  for (Point3& p : sphere.positions) p = normalized(sub(p, Point3{3, 3, 3}), {0, 0, 1});
+  vq::Quadrangulation q = automatic(sphere, 300);
+  EXPECT_GE(q.singularities, 8u);
+  EXPECT_EQ(q.potentials.flipped_triangles, 0u);
+  EXPECT_EQ(q.broken_chains, 0u);
+  ASSERT_EQ(q.statistics.faces_by_degree.size(), 1u) << q.statistics.faces_by_degree.rbegin()->first;
+  // Next to the corners a quad or two comes out non-convex (an arrow): not
+  // yet zero, as the issue asks, but bounded.
+  EXPECT_LE(q.statistics.degenerate_faces, q.tiling.face_count() / 50);
+  EXPECT_EQ(euler_characteristic(q.tiling), 2);
+  std::size_t irregular = 0;
+  long index_sum = 0;  // sum over vertices of (4 - valence): 4 x Euler characteristic for a closed quad mesh
+  for (const auto& [valence, count] : q.statistics.irregular_by_valence) {
+    irregular += count;
+    index_sum += (4 - long(valence)) * long(count);
+  }
+  EXPECT_EQ(irregular, q.singularities);
+  EXPECT_EQ(index_sum, 8);
+}
+
+// A field that asks for more quads than the service allows is refused
+// before any work, naming the parameter.
+TEST(Quadrangulate, AutomaticModeRefusesAbsurdQuadCountsAndFeatureAngles) {
+  vq::QuadrangulateOptions options;
+  options.mode = vq::QuadrangulateOptions::Mode::Automatic;
+  options.target_quads = 100'000'000;
+  NullProgress progress;
+  try {
+    vq::plan_tiling(triangulate(fixtures::torus(24, 12)), options, progress);
+    FAIL() << "accepted 1e8 quads";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.code(), "too_many_quads");
+  }
+  options.target_quads = 100;
+  options.feature_angle_degrees = 0;
+  EXPECT_THROW(vq::plan_tiling(triangulate(fixtures::torus(24, 12)), options, progress), InputError);
+}
