@@ -15,3 +15,8 @@ add_executable(bench_tetmesh tetmesh.cpp bench_common.cpp)
 target_link_libraries(bench_tetmesh PRIVATE varimesh_core CGAL::CGAL Eigen3::Eigen TBB::tbb)
 target_compile_definitions(bench_tetmesh PRIVATE CGAL_EIGEN3_ENABLED)
 target_compile_definitions(bench_tetmesh PRIVATE VARIMESH_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data")
+
+# The peer, Gmsh, runs as a command (Debian `gmsh`); nothing heavy to compile.
+add_executable(bench_quadrangulate quadrangulate.cpp bench_common.cpp)
+target_link_libraries(bench_quadrangulate PRIVATE varimesh_core)
+target_compile_definitions(bench_quadrangulate PRIVATE VARIMESH_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data")

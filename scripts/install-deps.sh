@@ -17,6 +17,7 @@ packages=(
   libssl-dev
   curl python3
   tetgen  # bench/tetmesh's peer (a small command-line tool)
+  gmsh    # bench/quadrangulate's peer (a command; only the benchmark runs it)
 )
 
 SUDO=""
