@@ -195,6 +195,15 @@ Row run_gmsh(const TriangleMesh& input, std::size_t quads) {
   PolygonMesh tiling = read_msh2(dir / "output.msh");
   std::filesystem::remove_all(dir);
   if (tiling.face_count() == 0) return {{"failed", 1}};
+  // Gmsh 4.8 sometimes writes vertices at 1e21 (a failed reparameterisation
+  // of a classified patch) and says nothing: that output is a failure too.
+  Point3 lo = input.positions[0], hi = lo;
+  for (const Point3& p : input.positions)
+    for (int k = 0; k < 3; ++k) lo[k] = std::min(lo[k], p[k]), hi[k] = std::max(hi[k], p[k]);
+  const double margin = bounding_box_diagonal(input.positions);
+  for (const Point3& p : tiling.positions)
+    for (int k = 0; k < 3; ++k)
+      if (!(p[k] > lo[k] - margin && p[k] < hi[k] + margin)) return {{"failed", 2}};
   return quality(tiling, input, seconds);
 }
 
@@ -239,7 +248,7 @@ int main(int argc, char** argv) {
       for (const auto& [tool, r] : rows) {
         const std::string name = tool == "ours" ? "varimesh auto" : "Gmsh 4.8 recombine";
         if (r.count("failed")) {
-          table.push_back({model, size, name, "failed", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-"});
+          table.push_back({model, size, name, r.at("failed") == 2 ? "garbage" : "failed", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-"});
           continue;
         }
         auto ratio = [&](const char* key) {
@@ -258,7 +267,8 @@ int main(int argc, char** argv) {
               "in degrees; 80-100: share of quad corners within [80, 100] degrees; H: symmetric Hausdorff distance to the input,\n"
               "%% of the bbox diagonal; degen.: faces with zero area or a corner turning the wrong way; topology: Euler\n"
               "characteristic and components equal to the input's. MiB: peak of the measuring process (Gmsh runs in a\n"
-              "grandchild, so its figure is the bench's own).\n\n");
+              "grandchild, so its figure is the bench's own). failed: the tool crashed or wrote nothing; garbage: it wrote\n"
+              "vertices far outside the input's bounding box.\n\n");
   print_table({"model", "quads", "tool", "s", "s/ours", "MiB", "faces", "quads %", "irr/1000", "irr/ours", "angle", "80-100 %",
                "H %", "H/ours", "degen.", "topology"},
               table);
