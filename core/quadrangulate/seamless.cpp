@@ -393,7 +393,182 @@ double snap(double x) {
 }
 bool near_integer(double x) { return std::abs(x - std::round(x)) < 1e-6; }
 
+// The cut graph: the edges a spanning tree of the faces does not cross, and
+// the boundary, pruned of branches that end at a regular vertex. Per face
+// edge: cut or not.
+std::vector<std::array<char, 3>> cut_graph(const TriangleMesh& mesh, const TriangleAdjacency& adjacency,
+                                           const std::vector<Fan>& fans, const std::vector<std::array<char, 3>>& in_tree,
+                                           const std::vector<int>& loop_turns) {
+  const std::size_t faces = mesh.triangles.size(), vertices = mesh.positions.size();
+  std::vector<std::array<char, 3>> cut(faces, {0, 0, 0});
+  std::vector<int> cut_degree(vertices, 0);
+  for (std::size_t t = 0; t < faces; ++t)
+    for (int i = 0; i < 3; ++i) {
+      Index u = adjacency.neighbor[t][i];
+      if (in_tree[t][i] || (u >= 0 && u < Index(t))) continue;
+      cut[t][i] = 1;
+      if (u >= 0) cut[u][edge_towards(adjacency, u, Index(t))] = 1;
+      ++cut_degree[mesh.triangles[t][i]];
+      ++cut_degree[mesh.triangles[t][(i + 1) % 3]];
+    }
+  {
+    std::vector<Index> dangling;
+    for (std::size_t v = 0; v < vertices; ++v)
+      if (cut_degree[v] == 1 && loop_turns[v] == 0) dangling.push_back(Index(v));
+    while (!dangling.empty()) {
+      Index v = dangling.back();
+      dangling.pop_back();
+      if (cut_degree[v] != 1) continue;
+      for (auto [t, k] : fans[v].faces)
+        for (int i : {k, (k + 2) % 3}) {
+          if (!cut[t][i] || adjacency.neighbor[t][i] < 0) continue;
+          Index u = adjacency.neighbor[t][i];
+          cut[t][i] = cut[u][edge_towards(adjacency, u, t)] = 0;
+          Index other = mesh.triangles[t][i] == v ? mesh.triangles[t][(i + 1) % 3] : mesh.triangles[t][i];
+          --cut_degree[v];
+          if (--cut_degree[other] == 1 && loop_turns[other] == 0) dangling.push_back(other);
+          goto next_vertex;
+        }
+    next_vertex:;
+    }
+  }
+  return cut;
+}
+
+// Cut chains: runs of cut edges between nodes (singular vertices, branch
+// points, boundary vertices). Each chain shares one rotation and one
+// translation between its left faces' charts and its right faces'.
+struct CutChains {
+  std::vector<std::array<Index, 3>> chain_of;  // per face edge, -1 off the cut
+  std::vector<char> left_side;                 // per face edge (3 t + i): the chain runs along it, t on its left
+  std::vector<int> rotation;                   // per chain: quarter turns from its left charts to its right ones
+  std::vector<int> interior_cut_degree;        // per vertex: cut edges at it, boundary edges not counted
+  std::size_t cut_edges = 0;
+};
+
+CutChains trace_chains(const TriangleMesh& mesh, const TriangleAdjacency& adjacency, const std::vector<Fan>& fans,
+                       const std::vector<std::array<char, 3>>& cut, const std::vector<int>& loop_turns,
+                       const Matchings& matching) {
+  const std::size_t faces = mesh.triangles.size(), vertices = mesh.positions.size();
+  CutChains chains;
+  std::vector<int>& interior_cut_degree = chains.interior_cut_degree;
+  interior_cut_degree.assign(vertices, 0);
+  for (std::size_t t = 0; t < faces; ++t)
+    for (int i = 0; i < 3; ++i)
+      if (cut[t][i] && adjacency.neighbor[t][i] >= 0) ++interior_cut_degree[mesh.triangles[t][i]];
+  std::vector<char> node(vertices, 0);
+  for (std::size_t v = 0; v < vertices; ++v)
+    node[v] = interior_cut_degree[v] > 0 && (interior_cut_degree[v] != 2 || loop_turns[v] != 0 || !fans[v].closed);
+  auto& chain_of = chains.chain_of;
+  auto& left_side = chains.left_side;
+  auto& chain_rotation = chains.rotation;
+  chain_of.assign(faces, {-1, -1, -1});
+  left_side.assign(faces * 3, 0);
+  // Walks a chain from vertex `from` over the cut half-edge (t, i) leaving it.
+  auto trace = [&](Index t, int i) {
+    const Index chain = Index(chain_rotation.size());
+    chain_rotation.push_back(mod4(-matching[t][i]));
+    while (true) {
+      Index u = adjacency.neighbor[t][i];
+      int j = edge_towards(adjacency, u, t);
+      chain_of[t][i] = chain_of[u][j] = chain;
+      left_side[3 * t + i] = 1;
+      ++chains.cut_edges;
+      Index v = mesh.triangles[t][(i + 1) % 3];
+      if (node[v]) return;
+      // The other cut edge at v, leaving it.
+      bool found = false;
+      for (auto [f, k] : fans[v].faces) {
+        if (cut[f][k] && chain_of[f][k] < 0 && adjacency.neighbor[f][k] >= 0) {
+          t = f, i = k, found = true;
+          break;
+        }
+        int in = (k + 2) % 3;  // the edge arriving at v
+        if (cut[f][in] && chain_of[f][in] < 0 && adjacency.neighbor[f][in] >= 0) {
+          // Leave v over the same edge from the neighbour's side.
+          Index g = adjacency.neighbor[f][in];
+          t = g, i = edge_towards(adjacency, g, f), found = true;
+          break;
+        }
+      }
+      if (!found) return;
+    }
+  };
+  auto start_chains_at = [&](Index v) {
+    for (auto [f, k] : fans[v].faces) {
+      if (cut[f][k] && chain_of[f][k] < 0 && adjacency.neighbor[f][k] >= 0) trace(f, k);
+      int in = (k + 2) % 3;
+      if (cut[f][in] && chain_of[f][in] < 0 && adjacency.neighbor[f][in] >= 0) {
+        Index g = adjacency.neighbor[f][in];
+        trace(g, edge_towards(adjacency, g, f));
+      }
+    }
+  };
+  for (std::size_t v = 0; v < vertices; ++v)
+    if (node[v]) start_chains_at(Index(v));
+  for (std::size_t t = 0; t < faces; ++t)  // closed loops with no node on them
+    for (int i = 0; i < 3; ++i)
+      if (cut[t][i] && chain_of[t][i] < 0 && adjacency.neighbor[t][i] >= 0) {
+        node[mesh.triangles[t][i]] = 1;
+        start_chains_at(mesh.triangles[t][i]);
+      }
+  return chains;
+}
+
 using SparseForm = std::vector<std::pair<Index, double>>;
+
+// The fan closures, linear in the special variables alone (chain
+// translations in the first `translation_columns` columns, then singular
+// vertices' (u, v)), solved by Gauss-Jordan elimination. Unit pivots come
+// first, translations before vertices, so that eliminated variables stay
+// integer combinations of the free ones wherever the closures allow.
+struct ClosureElimination {
+  std::vector<SparseForm> closure_rows;    // the closures as they were
+  std::vector<std::vector<double>> reduced;  // after elimination: x_pivot + sum row[k] x_k = 0
+  std::vector<Index> pivot_row;            // per column: its row, or -1 for a free variable
+  std::vector<Index> pivots;
+};
+
+ClosureElimination eliminate_closures(std::vector<std::vector<double>> rows, Index specials, Index translation_columns) {
+  ClosureElimination e;
+  std::vector<SparseForm>& closure_rows = e.closure_rows;
+  for (const auto& row : rows) {
+    SparseForm sparse;
+    for (Index k = 0; k < specials; ++k)
+      if (row[k] != 0) sparse.push_back({k, row[k]});
+    closure_rows.push_back(std::move(sparse));
+  }
+  std::vector<Index>& pivot_row = e.pivot_row;
+  std::vector<Index>& pivots = e.pivots;
+  pivot_row.assign(std::size_t(specials), -1);
+  for (std::size_t r = 0; r < rows.size(); ++r) {
+    auto& row = rows[r];
+    Index best = -1;
+    int best_rank = -1;
+    for (Index col = 0; col < specials; ++col) {
+      double a = std::abs(row[col]);
+      if (a < 1e-9 || pivot_row[col] >= 0) continue;
+      int rank = std::abs(a - 1) < 1e-9 ? (col < translation_columns ? 3 : 2) : 1;
+      if (rank > best_rank || (rank == best_rank && a > std::abs(row[best]))) best = col, best_rank = rank;
+    }
+    if (best < 0) continue;  // a dependent closure
+    const double a = row[best];
+    for (double& x : row) x /= a;
+    for (std::size_t s = 0; s < rows.size(); ++s) {
+      if (s == r || std::abs(rows[s][best]) < 1e-12) continue;
+      const double f = rows[s][best];
+      for (Index col = 0; col < specials; ++col) rows[s][col] -= f * row[col];
+    }
+    pivot_row[best] = Index(r);
+    pivots.push_back(best);
+  }
+  for (auto& row : rows)
+    for (double& x : row)
+      if (std::abs(x) < 1e-12) x = 0;
+
+  e.reduced = std::move(rows);
+  return e;
+}
 
 }  // namespace
 
@@ -441,105 +616,17 @@ SeamlessParameterization seamless_parameterization(const TriangleMesh& mesh, con
       result.singular_vertices.push_back(Index(v));
     }
 
-  // The cut graph: edges the tree does not cross, and the boundary, pruned
-  // of branches that end at a regular vertex.
-  std::vector<std::array<char, 3>> cut(faces, {0, 0, 0});
-  std::vector<int> cut_degree(vertices, 0);
-  for (std::size_t t = 0; t < faces; ++t)
-    for (int i = 0; i < 3; ++i) {
-      Index u = adjacency.neighbor[t][i];
-      if (in_tree[t][i] || (u >= 0 && u < Index(t))) continue;
-      cut[t][i] = 1;
-      if (u >= 0) cut[u][edge_towards(adjacency, u, Index(t))] = 1;
-      ++cut_degree[mesh.triangles[t][i]];
-      ++cut_degree[mesh.triangles[t][(i + 1) % 3]];
-    }
-  {
-    std::vector<Index> dangling;
-    for (std::size_t v = 0; v < vertices; ++v)
-      if (cut_degree[v] == 1 && loop_turns[v] == 0) dangling.push_back(Index(v));
-    while (!dangling.empty()) {
-      Index v = dangling.back();
-      dangling.pop_back();
-      if (cut_degree[v] != 1) continue;
-      for (auto [t, k] : fans[v].faces)
-        for (int i : {k, (k + 2) % 3}) {
-          if (!cut[t][i] || adjacency.neighbor[t][i] < 0) continue;
-          Index u = adjacency.neighbor[t][i];
-          cut[t][i] = cut[u][edge_towards(adjacency, u, t)] = 0;
-          Index other = mesh.triangles[t][i] == v ? mesh.triangles[t][(i + 1) % 3] : mesh.triangles[t][i];
-          --cut_degree[v];
-          if (--cut_degree[other] == 1 && loop_turns[other] == 0) dangling.push_back(other);
-          goto next_vertex;
-        }
-    next_vertex:;
-    }
-  }
+  std::vector<std::array<char, 3>> cut = cut_graph(mesh, adjacency, fans, in_tree, loop_turns);
   // Re-comb over the uncut edges: the cut surface is a disk per component,
   // so every uncut edge then has no turn.
   comb(adjacency, angle, matching, [&](Index t, int i) { return !cut[t][i]; });
 
-  // Cut chains: runs of cut edges between nodes (singular vertices, branch
-  // points, boundary vertices). Each chain shares one rotation and one
-  // translation between its left faces' charts and its right faces'.
-  std::vector<int> interior_cut_degree(vertices, 0);
-  for (std::size_t t = 0; t < faces; ++t)
-    for (int i = 0; i < 3; ++i)
-      if (cut[t][i] && adjacency.neighbor[t][i] >= 0) ++interior_cut_degree[mesh.triangles[t][i]];
-  std::vector<char> node(vertices, 0);
-  for (std::size_t v = 0; v < vertices; ++v)
-    node[v] = interior_cut_degree[v] > 0 && (interior_cut_degree[v] != 2 || loop_turns[v] != 0 || !fans[v].closed);
-  std::vector<std::array<Index, 3>> chain_of(faces, {-1, -1, -1});
-  std::vector<char> left_side(faces * 3, 0);
-  std::vector<int> chain_rotation;
-  // Walks a chain from vertex `from` over the cut half-edge (t, i) leaving it.
-  auto trace = [&](Index t, int i) {
-    const Index chain = Index(chain_rotation.size());
-    chain_rotation.push_back(rotation_across(t, i));
-    while (true) {
-      Index u = adjacency.neighbor[t][i];
-      int j = edge_towards(adjacency, u, t);
-      chain_of[t][i] = chain_of[u][j] = chain;
-      left_side[3 * t + i] = 1;
-      ++result.cut_edges;
-      Index v = mesh.triangles[t][(i + 1) % 3];
-      if (node[v]) return;
-      // The other cut edge at v, leaving it.
-      bool found = false;
-      for (auto [f, k] : fans[v].faces) {
-        if (cut[f][k] && chain_of[f][k] < 0 && adjacency.neighbor[f][k] >= 0) {
-          t = f, i = k, found = true;
-          break;
-        }
-        int in = (k + 2) % 3;  // the edge arriving at v
-        if (cut[f][in] && chain_of[f][in] < 0 && adjacency.neighbor[f][in] >= 0) {
-          // Leave v over the same edge from the neighbour's side.
-          Index g = adjacency.neighbor[f][in];
-          t = g, i = edge_towards(adjacency, g, f), found = true;
-          break;
-        }
-      }
-      if (!found) return;
-    }
-  };
-  auto start_chains_at = [&](Index v) {
-    for (auto [f, k] : fans[v].faces) {
-      if (cut[f][k] && chain_of[f][k] < 0 && adjacency.neighbor[f][k] >= 0) trace(f, k);
-      int in = (k + 2) % 3;
-      if (cut[f][in] && chain_of[f][in] < 0 && adjacency.neighbor[f][in] >= 0) {
-        Index g = adjacency.neighbor[f][in];
-        trace(g, edge_towards(adjacency, g, f));
-      }
-    }
-  };
-  for (std::size_t v = 0; v < vertices; ++v)
-    if (node[v]) start_chains_at(Index(v));
-  for (std::size_t t = 0; t < faces; ++t)  // closed loops with no node on them
-    for (int i = 0; i < 3; ++i)
-      if (cut[t][i] && chain_of[t][i] < 0 && adjacency.neighbor[t][i] >= 0) {
-        node[mesh.triangles[t][i]] = 1;
-        start_chains_at(mesh.triangles[t][i]);
-      }
+  const CutChains cut_chains = trace_chains(mesh, adjacency, fans, cut, loop_turns, matching);
+  const auto& chain_of = cut_chains.chain_of;
+  const auto& left_side = cut_chains.left_side;
+  const auto& chain_rotation = cut_chains.rotation;
+  const auto& interior_cut_degree = cut_chains.interior_cut_degree;
+  result.cut_edges = cut_chains.cut_edges;
   const Index chains = Index(chain_rotation.size());
   result.chains = std::size_t(chains);
 
@@ -600,40 +687,11 @@ SeamlessParameterization seamless_parameterization(const TriangleMesh& mesh, con
       rows.push_back(std::move(row));
     }
   }
-  std::vector<SparseForm> closure_rows;
-  for (const auto& row : rows) {
-    SparseForm sparse;
-    for (Index k = 0; k < specials; ++k)
-      if (row[k] != 0) sparse.push_back({k, row[k]});
-    closure_rows.push_back(std::move(sparse));
-  }
-  std::vector<Index> pivot_row(specials, -1);
-  std::vector<Index> pivots;
-  for (std::size_t r = 0; r < rows.size(); ++r) {
-    auto& row = rows[r];
-    Index best = -1;
-    int best_rank = -1;
-    for (Index col = 0; col < specials; ++col) {
-      double a = std::abs(row[col]);
-      if (a < 1e-9 || pivot_row[col] >= 0) continue;
-      int rank = std::abs(a - 1) < 1e-9 ? (col < 2 * chains ? 3 : 2) : 1;
-      if (rank > best_rank || (rank == best_rank && a > std::abs(row[best]))) best = col, best_rank = rank;
-    }
-    if (best < 0) continue;  // a dependent closure
-    const double a = row[best];
-    for (double& x : row) x /= a;
-    for (std::size_t s = 0; s < rows.size(); ++s) {
-      if (s == r || std::abs(rows[s][best]) < 1e-12) continue;
-      const double f = rows[s][best];
-      for (Index col = 0; col < specials; ++col) rows[s][col] -= f * row[col];
-    }
-    pivot_row[best] = Index(r);
-    pivots.push_back(best);
-  }
-  for (auto& row : rows)
-    for (double& x : row)
-      if (std::abs(x) < 1e-12) x = 0;
-
+  const ClosureElimination elimination = eliminate_closures(std::move(rows), specials, 2 * chains);
+  const auto& closure_rows = elimination.closure_rows;
+  const auto& pivot_row = elimination.pivot_row;
+  const auto& pivots = elimination.pivots;
+  rows = elimination.reduced;
   // Pivot specials as integer combinations of the free ones, sparse.
   std::vector<SparseForm> pivot_form(specials);
   for (Index col : pivots)
