@@ -96,4 +96,12 @@ void print_table(const std::vector<std::string>& columns, const std::vector<std:
   std::fflush(stdout);
 }
 
+std::vector<std::string> split_list(const std::string& list) {
+  std::vector<std::string> out;
+  std::stringstream stream(list);
+  for (std::string item; std::getline(stream, item, ',');)
+    if (!item.empty()) out.push_back(item);
+  return out;
+}
+
 }  // namespace varimesh::bench

@@ -28,4 +28,7 @@ TriangleMesh subdivide(const TriangleMesh& mesh);
 void print_table(const std::vector<std::string>& columns, const std::vector<std::vector<std::string>>& rows);
 std::string fixed(double value, int decimals);
 
+// "a,b,c" -> {"a", "b", "c"}: the benchmarks' list arguments.
+std::vector<std::string> split_list(const std::string& list);
+
 }  // namespace varimesh::bench

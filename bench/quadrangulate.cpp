@@ -207,13 +207,6 @@ Row run_gmsh(const TriangleMesh& input, std::size_t quads) {
   return quality(tiling, input, seconds);
 }
 
-std::vector<std::string> split(const std::string& s) {
-  std::vector<std::string> out;
-  std::stringstream stream(s);
-  for (std::string item; std::getline(stream, item, ',');) out.push_back(item);
-  return out;
-}
-
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -224,9 +217,9 @@ int main(int argc, char** argv) {
   for (int i = 1; i < argc; ++i) {
     std::string arg = argv[i];
     auto value = [&] { return i + 1 < argc ? std::string(argv[++i]) : std::string(); };
-    if (arg == "--models") models = split(value());
-    else if (arg == "--quads") sizes = split(value());
-    else if (arg == "--tools") tools = split(value());
+    if (arg == "--models") models = split_list(value());
+    else if (arg == "--quads") sizes = split_list(value());
+    else if (arg == "--tools") tools = split_list(value());
     else {
       std::fprintf(stderr, "unknown argument %s\n", arg.c_str());
       return 2;

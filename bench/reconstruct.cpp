@@ -260,14 +260,6 @@ Row run_poisson(const Case& c, Normals normals) {
   return row;
 }
 
-std::vector<std::string> split(const std::string& list) {
-  std::vector<std::string> out;
-  std::stringstream in(list);
-  for (std::string item; std::getline(in, item, ',');)
-    if (!item.empty()) out.push_back(item);
-  return out;
-}
-
 PointSet read_points(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
@@ -306,12 +298,12 @@ int main(int argc, char** argv) {
     auto value = [&] { return i + 1 < argc ? std::string(argv[++i]) : std::string(); };
     if (arg == "--sizes") {
       sizes.clear();
-      for (const auto& s : split(value())) sizes.push_back(std::stoul(s));
+      for (const auto& s : split_list(value())) sizes.push_back(std::stoul(s));
     } else if (arg == "--noise") noise = std::stod(value());
     else if (arg == "--large") large = std::stoul(value());
-    else if (arg == "--models") models = split(value());
-    else if (arg == "--points") point_files = split(value());
-    else if (arg == "--tools") tools = split(value());
+    else if (arg == "--models") models = split_list(value());
+    else if (arg == "--points") point_files = split_list(value());
+    else if (arg == "--tools") tools = split_list(value());
     else {
       std::fprintf(stderr, "unknown argument %s\n", arg.c_str());
       return 2;

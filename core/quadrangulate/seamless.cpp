@@ -13,6 +13,7 @@
 #include <unordered_map>
 
 #include "mesh/vector_math.h"
+#include "quadrangulate/weights.h"
 
 namespace varimesh::quadrangulate {
 namespace {
@@ -379,18 +380,6 @@ std::array<double, 2> rotation_row(int turns, int r) {
   return {r == 0 ? x[0] : x[1], r == 0 ? y[0] : y[1]};
 }
 
-double half_cotangent(const TriangleMesh& mesh, const std::array<Index, 3>& t, int k) {
-  const Point3& p = mesh.positions[t[k]];
-  Vector3 a = sub(mesh.positions[t[(k + 1) % 3]], p), b = sub(mesh.positions[t[(k + 2) % 3]], p);
-  double sine = norm(cross(a, b));
-  return 0.5 * std::clamp(dot(a, b) / std::max(sine, 1e-300), -1e4, 1e4);
-}
-
-constexpr double kSnap = 1e-9;
-double snap(double x) {
-  double r = std::round(x);
-  return std::abs(x - r) < kSnap ? r : x;
-}
 bool near_integer(double x) { return std::abs(x - std::round(x)) < 1e-6; }
 
 // The cut graph: the edges a spanning tree of the faces does not cross, and
