@@ -20,6 +20,13 @@ namespace {
 
 constexpr double kQuarter = std::numbers::pi / 2;
 constexpr double kCreaseMisalignment = std::numbers::pi / 180;  // 1 degree
+// Weight of a crease edge's equality, relative to a typical diagonal entry
+// of the energy: soft. Held stiffly (1e4), creases that cannot all be
+// isolines (a loop around a flat cap, chains that meet at odd angles) fold
+// faces far from any singularity: 35 flipped triangles on the Max Planck
+// head against 7, 2 on fandisk against 0, and the tiling follows the creases
+// as closely (bench_quadrangulate's Hausdorff within 10%).
+constexpr double kCreaseWeight = 1;
 
 int mod4(int r) { return ((r % 4) + 4) % 4; }
 
@@ -758,10 +765,10 @@ SeamlessParameterization seamless_parameterization(const TriangleMesh& mesh, con
       for (auto [j, cj] : row) fixed_entries.emplace_back(first_special + i, first_special + j, stiff * ci * cj);
 
   // Creases and boundaries become isolines: along each such edge the
-  // coordinate across it (the one the field does not follow there) keeps
-  // one value, and that value is an integer, rounded once per chain of
-  // crease edges (its vertices with no cut, where the coordinate is a plain
-  // unknown).
+  // coordinate across it (the one the field does not follow there) is pulled
+  // to one value (softly, see kCreaseWeight), and that value is an integer,
+  // rounded once per chain of crease edges (its vertices with no cut, where
+  // the coordinate is a plain unknown).
   struct CreaseEnd {
     Index vertex;
     int root_axis;  // the vertex's own coordinate that is constant along the crease
@@ -794,7 +801,7 @@ SeamlessParameterization seamless_parameterization(const TriangleMesh& mesh, con
       SparseForm d = corner_form(a, corner[t][i], axis);
       for (auto [col, c] : corner_form(b, corner[t][(i + 1) % 3], axis)) d.push_back({col, -c});
       for (auto [r, cr] : d)
-        for (auto [q, cq] : d) fixed_entries.emplace_back(r, q, stiff * cr * cq);
+        for (auto [q, cq] : d) fixed_entries.emplace_back(r, q, kCreaseWeight * diagonal * cr * cq);
       for (auto [v, k] : {std::pair{a, i}, std::pair{b, (i + 1) % 3}}) {
         const int root_axis = axis ^ (corner[t][k].turns & 1);
         if (vertex_unknown[v] >= 0) crease_ends.push_back({v, root_axis});
@@ -993,8 +1000,8 @@ SeamlessParameterization seamless_parameterization(const TriangleMesh& mesh, con
     if (vertex_unknown[v] >= 0) vertex_uv[v] = {snap(solution(vertex_unknown[v])), snap(solution(vertex_unknown[v] + 1))};
     else if (singular_index[v] >= 0) vertex_uv[v] = {special_value(singular_column(Index(v))), special_value(singular_column(Index(v)) + 1)};
   }
-  // Crease vertices sit on their integer isoline exactly (the penalty holds
-  // them there to about 1e-4 of a quad).
+  // Crease vertices the pull brought within 1e-2 of a quad of their integer
+  // isoline sit on it exactly.
   for (const CreaseEnd& end : crease_ends) {
     double& x = vertex_uv[end.vertex][end.root_axis];
     if (std::abs(x - std::round(x)) < 1e-2) x = std::round(x);
