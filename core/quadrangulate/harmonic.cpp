@@ -102,9 +102,10 @@ Potentials solve_potentials(const TriangleMesh& mesh, const MetaGraph& g, const 
   // Dirichlet energy sum over triangle edges c |X_i - X_j|^2, X = A x + d.
   std::vector<Eigen::Triplet<double>> entries;
   Eigen::VectorXd rhs = Eigen::VectorXd::Zero(2 * unknowns);
-  for (std::size_t t = 0; t < mesh.triangles.size(); ++t)
+  for (std::size_t t = 0; t < mesh.triangles.size(); ++t) {
+    const std::array<double, 3> weight = half_cotangents(mesh, mesh.triangles[t]);
     for (int k = 0; k < 3; ++k) {
-      const double c = half_cotangent(mesh, mesh.triangles[t], k);
+      const double c = weight[k];
       const WedgeValue& wi = value[g.corner_wedge[t][(k + 1) % 3]];
       const WedgeValue& wj = value[g.corner_wedge[t][(k + 2) % 3]];
       Eigen::Vector2d d(wi.offset[0] - wj.offset[0], wi.offset[1] - wj.offset[1]);
@@ -132,6 +133,7 @@ Potentials solve_potentials(const TriangleMesh& mesh, const MetaGraph& g, const 
         add_block(wj.unknown, wi.unknown, -c * aj.transpose() * ai);
       }
     }
+  }
   Eigen::VectorXd x = Eigen::VectorXd::Zero(2 * unknowns);
   if (unknowns > 0) {
     // With poles a coordinate may have no fixed value anywhere (only jumps):

@@ -738,8 +738,9 @@ SeamlessParameterization seamless_parameterization(const TriangleMesh& mesh, con
     const Vector3 direction = add(scale(frames.first[t], c), scale(frames.second[t], sn));
     const Vector3 gu = scale(direction, density), gv = scale(cross(frames.normal[t], direction), density);
     target_jacobian[t] = {density * c, density * sn, -density * sn, density * c};
+    const std::array<double, 3> weight = half_cotangents(mesh, tri);
     for (int k = 0; k < 3; ++k) {
-      const double w = half_cotangent(mesh, tri, k);
+      const double w = weight[k];
       for (int r = 0; r < 2; ++r) {
         SparseForm d = forms[(k + 1) % 3][r];
         for (auto [col, coefficient] : forms[(k + 2) % 3][r]) d.push_back({col, -coefficient});

@@ -9,12 +9,23 @@
 
 namespace varimesh::quadrangulate {
 
-// Half of the cotangent of the angle at corner k, the weight of the opposite edge.
-inline double half_cotangent(const TriangleMesh& mesh, const std::array<Index, 3>& t, int k) {
-  const Point3& p = mesh.positions[t[k]];
-  Vector3 a = sub(mesh.positions[t[(k + 1) % 3]], p), b = sub(mesh.positions[t[(k + 2) % 3]], p);
-  double sine = norm(cross(a, b));
-  return 0.5 * std::clamp(dot(a, b) / std::max(sine, 1e-300), -1e4, 1e4);
+// The three half cotangents of a triangle. A nearly degenerate triangle has
+// huge ones of both signs; clamping each alone would make the triangle's
+// stiffness matrix indefinite (and the system with it), so all three are
+// scaled down together, which keeps it positive semi-definite.
+inline std::array<double, 3> half_cotangents(const TriangleMesh& mesh, const std::array<Index, 3>& t) {
+  std::array<double, 3> w;
+  double largest = 0;
+  for (int k = 0; k < 3; ++k) {
+    const Point3& p = mesh.positions[t[k]];
+    Vector3 a = sub(mesh.positions[t[(k + 1) % 3]], p), b = sub(mesh.positions[t[(k + 2) % 3]], p);
+    w[k] = 0.5 * dot(a, b) / std::max(norm(cross(a, b)), 1e-300);
+    largest = std::max(largest, std::abs(w[k]));
+  }
+  constexpr double kLargest = 1e4;
+  if (largest > kLargest)
+    for (double& x : w) x *= kLargest / largest;
+  return w;
 }
 
 // Values within this of an integer are that integer, so that isolines
