@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numbers>
 #include <unordered_map>
 #include <unordered_set>
 
@@ -404,7 +405,26 @@ Contouring contour_integer_isolines(const TriangleMesh& mesh, const TriangleAdja
   }
 
   // Faces: from each chain, turn to the clockwise next chain at its end
-  // (the face lies on the left).
+  // (the face lies on the left). On a surface with boundaries the traced
+  // faces include each boundary loop, seen from outside. The area test
+  // below drops those of a flat border; a loop around a tube (a cylinder's
+  // rim) is planar across the normals, so the sign of its area is noise,
+  // but it does not turn in the surface (it is nearly geodesic) where a face
+  // turns by a full circle: that tells them apart.
+  bool open_surface = false;
+  for (const auto& n : adjacency.neighbor)
+    for (Index u : n) open_surface = open_surface || u < 0;
+  auto turning = [&](const std::vector<Index>& face) {
+    double total = 0;
+    const std::size_t n = face.size();
+    for (std::size_t i = 0; i < n; ++i) {
+      const Point3& p = nodes[face[i]].position;
+      const Vector3 in = sub(p, nodes[face[(i + n - 1) % n]].position), out = sub(nodes[face[(i + 1) % n]].position, p);
+      const Vector3 normal = normalized(nodes[face[i]].normal, {0, 0, 0});
+      total += std::atan2(dot(cross(in, out), normal), dot(in, out));
+    }
+    return total;
+  };
   std::vector<Index> output_index(nodes.size(), -1);
   std::vector<char> used(chains.size(), 0);
   for (std::size_t c0 = 0; c0 < chains.size(); ++c0) {
@@ -431,7 +451,7 @@ Contouring contour_integer_isolines(const TriangleMesh& mesh, const TriangleAdja
       area = add(area, cross(nodes[face[i]].position, nodes[face[(i + 1) % face.size()]].position));
       normal = add(normal, nodes[face[i]].normal);
     }
-    if (!(dot(area, normal) > 0)) {
+    if (!(dot(area, normal) > 0) || (open_surface && !(turning(face) > std::numbers::pi))) {
       ++result.dropped_faces;
       continue;
     }

@@ -27,6 +27,10 @@ constexpr double kCreaseMisalignment = std::numbers::pi / 180;  // 1 degree
 // head against 7, 2 on fandisk against 0, and the tiling follows the creases
 // as closely (bench_quadrangulate's Hausdorff within 10%).
 constexpr double kCreaseWeight = 1;
+// A mesh boundary is held stiffly: a soft pull leaves its vertices between
+// integers and the last row of quads along it open (an open cylinder at 200
+// quads: 58 broken isolines and 6.6% Hausdorff, against none and 0.33%).
+constexpr double kBoundaryWeight = 1e4;
 
 int mod4(int r) { return ((r % 4) + 4) % 4; }
 
@@ -802,7 +806,7 @@ SeamlessParameterization seamless_parameterization(const TriangleMesh& mesh, con
       SparseForm d = corner_form(a, corner[t][i], axis);
       for (auto [col, c] : corner_form(b, corner[t][(i + 1) % 3], axis)) d.push_back({col, -c});
       for (auto [r, cr] : d)
-        for (auto [q, cq] : d) fixed_entries.emplace_back(r, q, kCreaseWeight * diagonal * cr * cq);
+        for (auto [q, cq] : d) fixed_entries.emplace_back(r, q, (adjacency.neighbor[t][i] < 0 ? kBoundaryWeight : kCreaseWeight) * diagonal * cr * cq);
       for (auto [v, k] : {std::pair{a, i}, std::pair{b, (i + 1) % 3}}) {
         const int root_axis = axis ^ (corner[t][k].turns & 1);
         if (vertex_unknown[v] >= 0) crease_ends.push_back({v, root_axis});

@@ -593,3 +593,22 @@ TEST(Quadrangulate, AutomaticModeRefusesAbsurdQuadCountsAndFeatureAngles) {
   options.feature_angle_degrees = 0;
   EXPECT_THROW(vq::plan_tiling(triangulate(fixtures::torus(24, 12)), options, progress), InputError);
 }
+
+// Auto mode on an open cylinder: its two rims are isolines, so the tiling is
+// a regular grid out to the boundary, with no quad cut open and no
+// boundary loop mistaken for a face.
+TEST(Quadrangulate, OpenCylinderInAutomaticModeIsARegularGridUpToItsRims) {
+  vq::Quadrangulation q = automatic(triangulate(fixtures::open_cylinder(32, 12)), 200);
+  EXPECT_EQ(q.singularities, 0u);
+  EXPECT_EQ(q.broken_chains, 0u);
+  ASSERT_EQ(q.statistics.faces_by_degree.size(), 1u) << q.statistics.faces_by_degree.rbegin()->first;
+  EXPECT_GT(q.statistics.faces_by_degree.at(4), 150u);
+  EXPECT_TRUE(q.statistics.irregular_by_valence.empty());
+  EXPECT_EQ(q.statistics.boundary_irregular, 0u);
+  EXPECT_EQ(q.statistics.degenerate_faces, 0u);
+  EXPECT_EQ(euler_characteristic(q.tiling), 0);
+  // Every tiling vertex on a rim lies on the input's rim circle (z = 0 or 1).
+  std::size_t on_rims = 0;
+  for (const Point3& p : q.tiling.positions) on_rims += std::abs(p[2]) < 1e-6 || std::abs(p[2] - 1) < 1e-6;
+  EXPECT_GT(on_rims, 2u * 10u);
+}
