@@ -597,7 +597,10 @@ SeamlessParameterization seamless_parameterization(const TriangleMesh& mesh, con
   SingularityEditor editor(mesh, adjacency, frames, fans, angle, matching);
   result.split_singularities = editor.split_large(target_edge_length);
   for (int pass = 0; pass < 4; ++pass) {
-    std::size_t moved = editor.merge_close(std::clamp(int(std::ceil(0.5 * reach)), 1, 8));
+    // Within a quad's width in edges (half a quad left 80 on the bunny at
+    // 5,000 quads and 2 folded triangles; one quad 76 and none; two quads
+    // fewer still but faces of 8 and 12 sides on fandisk and the head).
+    std::size_t moved = editor.merge_close(std::clamp(int(std::ceil(reach)), 1, 16));
     result.merged_singularities += moved;
     if (moved == 0) break;
   }
