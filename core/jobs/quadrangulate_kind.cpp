@@ -102,12 +102,12 @@ json statistics_of(const vq::Quadrangulation& q) {
                   {"integer_variables", q.integer_variables},
                   {"target_edge_length", q.target_edge_length}};
   } else {
-  s["graph"] = {{"meta_faces", q.graph.face_cycle.size()},
-                {"meta_edges", q.graph.edge_path.size()},
-                {"continuity", continuity},
-                {"isolines", q.meta.isolines},
-                {"independent_meta_edges", q.meta.independent_edges},
-                {"target_edge_length", q.target_edge_length}};
+    s["graph"] = {{"meta_faces", q.graph.face_cycle.size()},
+                  {"meta_edges", q.graph.edge_path.size()},
+                  {"continuity", continuity},
+                  {"isolines", q.meta.isolines},
+                  {"independent_meta_edges", q.meta.independent_edges},
+                  {"target_edge_length", q.target_edge_length}};
   }
   s["solve"] = {{"unknowns", q.potentials.unknowns}, {"flipped_triangles", q.potentials.flipped_triangles},
                 {"expected_quads", q.expected_quads}};
