@@ -1,7 +1,5 @@
 #include "bench_common.h"
 
-#include "mesh/subdivide.h"
-
 #include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -69,7 +67,28 @@ TriangleMesh read_triangle_mesh(const std::string& path) {
   return triangulate(read_geometry(s.str()).surface);
 }
 
-TriangleMesh subdivide(const TriangleMesh& mesh) { return subdivide_midpoints(mesh); }
+TriangleMesh subdivide(const TriangleMesh& mesh) {
+  TriangleMesh out;
+  out.positions = mesh.positions;
+  std::unordered_map<std::uint64_t, Index> midpoint;
+  auto mid = [&](Index a, Index b) {
+    std::uint64_t key = (std::uint64_t(std::min(a, b)) << 32) | std::uint64_t(std::max(a, b));
+    auto [it, inserted] = midpoint.try_emplace(key, Index(out.positions.size()));
+    if (inserted) {
+      const Point3 &p = out.positions[a], &q = out.positions[b];
+      out.positions.push_back({(p[0] + q[0]) / 2, (p[1] + q[1]) / 2, (p[2] + q[2]) / 2});
+    }
+    return it->second;
+  };
+  for (const auto& t : mesh.triangles) {
+    Index ab = mid(t[0], t[1]), bc = mid(t[1], t[2]), ca = mid(t[2], t[0]);
+    out.triangles.push_back({t[0], ab, ca});
+    out.triangles.push_back({ab, t[1], bc});
+    out.triangles.push_back({ca, bc, t[2]});
+    out.triangles.push_back({ab, bc, ca});
+  }
+  return out;
+}
 
 std::string fixed(double value, int decimals) {
   char buffer[64];

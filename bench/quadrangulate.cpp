@@ -16,7 +16,6 @@
 #include <filesystem>
 #include <fstream>
 #include <numbers>
-#include <set>
 #include <sstream>
 #include <unistd.h>
 
@@ -25,6 +24,7 @@
 #include "mesh/convert.h"
 #include "mesh/distance.h"
 #include "mesh/io.h"
+#include "mesh/statistics.h"
 #include "mesh/vector_math.h"
 #include "quadrangulate/quadrangulate.h"
 
@@ -34,33 +34,11 @@ namespace vq = varimesh::quadrangulate;
 
 namespace {
 
-double surface_area(const TriangleMesh& mesh) {
-  double area = 0;
-  for (const auto& t : mesh.triangles)
-    area += 0.5 * norm(cross(sub(mesh.positions[t[1]], mesh.positions[t[0]]), sub(mesh.positions[t[2]], mesh.positions[t[0]])));
-  return area;
-}
-
-// Euler characteristic and connected components of a polygon mesh.
-std::pair<long, long> topology(const PolygonMesh& m) {
-  std::set<std::pair<Index, Index>> edges;
-  std::vector<Index> parent(m.positions.size());
-  for (std::size_t v = 0; v < parent.size(); ++v) parent[v] = Index(v);
-  auto find = [&](Index v) {
-    while (parent[v] != v) v = parent[v] = parent[parent[v]];
-    return v;
-  };
-  std::set<Index> used;
-  for (std::size_t f = 0; f < m.face_count(); ++f)
-    for (std::size_t i = 0; i < m.degree(f); ++i) {
-      Index a = m.face(f)[i], b = m.face(f)[(i + 1) % m.degree(f)];
-      edges.insert({std::min(a, b), std::max(a, b)});
-      parent[find(a)] = find(b);
-      used.insert(a);
-    }
-  std::set<Index> roots;
-  for (Index v : used) roots.insert(find(v));
-  return {long(used.size()) - long(edges.size()) + long(m.face_count()), long(roots.size())};
+SurfaceStatistics statistics_of(const PolygonMesh& mesh) {
+  NullProgress progress;
+  StatisticsOptions options;
+  options.self_intersections = false;
+  return surface_statistics(mesh, options, progress);
 }
 
 // The figures both tools are judged by, from the tiling alone.
@@ -90,9 +68,9 @@ Row quality(const PolygonMesh& tiling, const TriangleMesh& input, double seconds
     }
   }
   r["corners_80_100"] = corners > 0 ? double(good) / double(corners) : 0;
-  auto [euler, components] = topology(tiling);
-  auto [input_euler, input_components] = topology(to_polygon_mesh(input));
-  r["same_topology"] = euler == input_euler && components == input_components;
+  const SurfaceStatistics output = statistics_of(tiling), original = statistics_of(to_polygon_mesh(input));
+  r["same_topology"] = output.euler_characteristic == original.euler_characteristic &&
+                       output.connected_components == original.connected_components;
   NullProgress progress;
   const double diagonal = bounding_box_diagonal(input.positions);
   r["hausdorff"] = faces > 0 ? surface_distance(triangulate(tiling), input, progress).hausdorff() / diagonal : INFINITY;
@@ -171,7 +149,7 @@ Row run_gmsh(const TriangleMesh& input, std::size_t quads) {
   Geometry g;
   g.surface = to_polygon_mesh(input);
   std::ofstream(dir / "input.stl") << write_geometry(g, Format::Stl);
-  const double size = 2 * std::sqrt(surface_area(input) / double(quads));
+  const double size = 2 * std::sqrt(statistics_of(to_polygon_mesh(input)).area / double(quads));
   std::ofstream(dir / "remesh.geo") << "Merge \"input.stl\";\n"
                                        "ClassifySurfaces{40 * Pi / 180, 1, 1, Pi};\n"
                                        "CreateGeometry;\n"

@@ -13,6 +13,7 @@
 #include "fixtures/shapes.h"
 #include "mesh/convert.h"
 #include "mesh/io.h"
+#include "mesh/statistics.h"
 #include "mesh/vector_math.h"
 #include "quadrangulate/quadrangulate.h"
 
@@ -517,13 +518,8 @@ vq::Quadrangulation automatic(const TriangleMesh& mesh, std::size_t quads) {
 
 // Euler characteristic of a polygon mesh: V - E + F.
 long euler_characteristic(const PolygonMesh& m) {
-  std::set<std::pair<Index, Index>> edges;
-  for (std::size_t f = 0; f < m.face_count(); ++f)
-    for (std::size_t i = 0; i < m.degree(f); ++i) {
-      Index a = m.face(f)[i], b = m.face(f)[(i + 1) % m.degree(f)];
-      edges.insert({std::min(a, b), std::max(a, b)});
-    }
-  return long(m.positions.size()) - long(edges.size()) + long(m.face_count());
+  NullProgress progress;
+  return surface_statistics(m, {.self_intersections = false}, progress).euler_characteristic;
 }
 
 }  // namespace
