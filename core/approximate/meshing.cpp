@@ -19,6 +19,9 @@ namespace varimesh::approximate {
 namespace {
 
 constexpr Index kBorder = -1;  // the "region" beyond a mesh boundary
+// Regions are meshed in parallel from this many input faces: each round of
+// flooding and extraction is milliseconds of work even on small meshes.
+constexpr std::size_t kParallelMeshingFaces = 2000;
 
 
 double distance_to_segment(const Point3& p, const Point3& a, const Point3& b) {
@@ -315,7 +318,7 @@ void color_vertices(const Context& c, const std::vector<Arc>& arcs, const std::v
   // Interior: multi-source Dijkstra from each dirty region's coloured boundary
   // and interior anchors (sources of their own colour). Regions write disjoint
   // vertices, so they flood in parallel.
-  parallel_for_if(c.label.size() >= kParallelFaces, dirty.size(), [&](std::size_t r) {
+  parallel_for_if(c.label.size() >= kParallelMeshingFaces, dirty.size(), [&](std::size_t r) {
     if (!dirty[r]) return;
     using Item = std::pair<double, Index>;
     std::priority_queue<Item, std::vector<Item>, std::greater<>> queue;
@@ -881,7 +884,7 @@ std::vector<std::vector<Index>> add_interior_anchors(const Context& c, const std
                                                      std::vector<bool>& anchor) {
   const auto& p = c.mesh.positions;
   std::vector<std::vector<Index>> added(region_triangles.size());
-  parallel_for_if(c.label.size() >= kParallelFaces, region_triangles.size(), [&](std::size_t r) {
+  parallel_for_if(c.label.size() >= kParallelMeshingFaces, region_triangles.size(), [&](std::size_t r) {
     if (limit[r] == 0) return;
     std::unordered_map<Index, std::vector<const std::array<Index, 3>*>> around;  // anchor -> its triangles
     for (const auto& t : region_triangles[r])
@@ -1059,7 +1062,7 @@ std::vector<std::vector<std::array<Index, 3>>> triangulate_regions(
     polygons = region_polygons(c, loops, anchor, regions);
     progress.report("flooding", 0.3 + 0.6 * std::min(1.0, round / double(2 * (kRefinementRounds + kInteriorRounds))));
     color_vertices(c, arcs, anchor, interior_region, region_interior, dirty, coloring);
-    parallel_for_if(c.label.size() >= kParallelFaces, regions, [&](std::size_t r) {
+    parallel_for_if(c.label.size() >= kParallelMeshingFaces, regions, [&](std::size_t r) {
       if (!dirty[r]) return;
       interior_unchecked[r] = 1;
       std::vector<Index> source_face;

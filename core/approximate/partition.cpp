@@ -98,12 +98,17 @@ struct State {
   const TriangleAdjacency& adjacency;
   Metric metric;
   int boundary_passes;
-  std::vector<Index> label;
-  std::vector<Proxy> proxies;
-  std::vector<ProxyMoments> moments;
-  std::vector<double> region_error;
-  std::vector<double> face_error_cache;  // error of each face against its own region's proxy
+  std::vector<Index> label{};
+  std::vector<Proxy> proxies{};
+  std::vector<ProxyMoments> moments{};
+  std::vector<double> region_error{};
+  std::vector<double> face_error_cache{};  // error of each face against its own region's proxy
   double energy = 0;
+  // refine_boundaries: the pass that last listed each face for the next pass,
+  // and whether it waits in the current pass's list.
+  std::vector<std::uint32_t> listed{};
+  std::vector<char> pending{};
+  std::uint32_t pass_stamp = 0;
 
   std::size_t face_count() const { return label.size(); }
 };
@@ -277,32 +282,44 @@ bool fan_keeps_region_connected(const State& s, Index v, Index f, Index region) 
 // that reached it first rather than the one whose proxy fits it best. With the
 // proxies fixed, move such faces across when the donor region stays connected;
 // every move lowers the energy.
-// `candidates`: the faces to try; empty means all faces, and is then filled
-// with the faces found on a region boundary. Later passes revisit those, and
-// the neighbours of every face that moved are appended as the pass goes.
+// `candidates`: the faces to try; empty means all faces. The neighbours of a
+// face that moves are tried again later in the pass. On return `candidates`
+// holds the faces found on a region boundary, each once: the next pass's.
 // `update_moments`: keep s.moments in step with the moves.
 void refine_boundaries(State& s, std::vector<Index>& candidates, bool update_moments) {
-  const bool all_faces = candidates.empty();
-  for (std::size_t c = 0; c < (all_faces ? s.face_count() : candidates.size()); ++c) {
-    const std::size_t f = all_faces ? c : std::size_t(candidates[c]);
+  if (s.listed.size() != s.face_count()) {
+    s.listed.assign(s.face_count(), 0);
+    s.pending.assign(s.face_count(), 0);
+  }
+  const std::uint32_t stamp = ++s.pass_stamp;
+  std::vector<Index> next;
+  if (candidates.empty()) {
+    candidates.resize(s.face_count());
+    std::iota(candidates.begin(), candidates.end(), Index(0));
+  }
+  for (Index f : candidates) s.pending[f] = 1;
+  for (std::size_t c = 0; c < candidates.size(); ++c) {
+    const Index f = candidates[c];
+    s.pending[f] = 0;
     const Index own = s.label[f];
     const auto& around = s.adjacency.neighbor[f];
     auto inside = [&](Index g) { return g < 0 || s.label[g] == own; };
     if (inside(around[0]) && inside(around[1]) && inside(around[2])) continue;  // not on a region boundary
-    if (all_faces) candidates.push_back(Index(f));
-    if (candidates.size() > 4 * s.face_count()) return;  // bounded work, even if moves keep cascading
+    if (s.listed[f] != stamp) {
+      s.listed[f] = stamp;
+      next.push_back(f);
+    }
     int same = 0;
     Index best = -1;
-    double best_error = face_error(s.faces, Index(f), s.proxies[own], s.metric);
+    double best_error = face_error(s.faces, f, s.proxies[own], s.metric);
     const double own_error = best_error;
-    for (int i = 0; i < 3; ++i) {
-      Index g = s.adjacency.neighbor[f][i];
+    for (Index g : around) {
       if (g < 0) continue;
       if (s.label[g] == own) {
         ++same;
         continue;
       }
-      double e = face_error(s.faces, Index(f), s.proxies[s.label[g]], s.metric);
+      double e = face_error(s.faces, f, s.proxies[s.label[g]], s.metric);
       if (e < best_error) {
         best_error = e;
         best = s.label[g];
@@ -312,22 +329,24 @@ void refine_boundaries(State& s, std::vector<Index>& candidates, bool update_mom
     if (same == 2) {
       // The two same-region neighbours share the corner opposite the other edge.
       int lonely = 0;
-      for (int i = 0; i < 3; ++i) {
-        Index g = s.adjacency.neighbor[f][i];
-        if (g < 0 || s.label[g] != own) lonely = i;
-      }
+      for (int i = 0; i < 3; ++i)
+        if (around[i] < 0 || s.label[around[i]] != own) lonely = i;
       Index corner = s.faces.vertices[f][(lonely + 2) % 3];
-      if (!fan_keeps_region_connected(s, corner, Index(f), own)) continue;
+      if (!fan_keeps_region_connected(s, corner, f, own)) continue;
     }
     s.label[f] = best;
-    if (!all_faces)  // a move can put the neighbours on a boundary: try them later in this pass
-      for (Index g : around)
-        if (g >= 0) candidates.push_back(g);
+    // A move can put the neighbours on a boundary: try them later in this pass.
+    for (Index g : around)
+      if (g >= 0 && !s.pending[g]) {
+        s.pending[g] = 1;
+        candidates.push_back(g);
+      }
     if (update_moments) {
-      s.moments[own].remove(s.faces, Index(f), s.metric == Metric::L2);
-      s.moments[best].add(s.faces, Index(f), s.metric == Metric::L2);
+      s.moments[own].remove(s.faces, f, s.metric == Metric::L2);
+      s.moments[best].add(s.faces, f, s.metric == Metric::L2);
     }
   }
+  candidates = std::move(next);
 }
 
 void reflood(State& s, const std::vector<Index>& seeds, CancelPoller& poller) {
@@ -389,17 +408,18 @@ void apply_merge(State& s, const Merge& m) {
   fit_and_measure(s);
 }
 
-// Teleportation (2.3.2.7): delete the cheapest region and reinsert it where the
-// error is worst, when the deletion costs less than half the worst region's error.
-bool teleport(State& s, CancelPoller& poller) {
-  if (s.proxies.size() < 2) return false;
+// Teleportation (2.3.2.7): delete the cheapest region and reinsert its proxy
+// at the worst face, when the deletion costs less than half the worst region's
+// error. Returns the seeds to flood from next (empty when nothing moved): that
+// flooding is the next Lloyd step's.
+std::vector<Index> teleport(State& s) {
+  if (s.proxies.size() < 2) return {};
   Merge m = cheapest_merge(s);
-  if (m.keep < 0) return false;
+  if (m.keep < 0) return {};
   double worst = *std::max_element(s.region_error.begin(), s.region_error.end());
-  if (!(m.added_error < 0.5 * worst)) return false;
+  if (!(m.added_error < 0.5 * worst)) return {};
   apply_merge(s, m);
-  reflood(s, insert_proxies(s, 1), poller);
-  return true;
+  return insert_proxies(s, 1);
 }
 
 double normalize(double energy, double area, double diagonal, Metric metric) {
@@ -456,7 +476,7 @@ Partition partition_mesh(const FaceGeometry& faces, const TriangleAdjacency& adj
   CancelPoller poller(progress);
   const std::size_t face_count = faces.area.size();
   const double total_area = std::accumulate(faces.area.begin(), faces.area.end(), 0.0);
-  State s{faces, adjacency, options.metric, options.boundary_refinement_passes, {}, {}, {}, {}, {}, 0};
+  State s{.faces = faces, .adjacency = adjacency, .metric = options.metric, .boundary_passes = options.boundary_refinement_passes};
   auto normalized = [&] { return normalize(s.energy, total_area, bbox_diagonal, options.metric); };
 
   // One proxy per connected component, seeded at its first face.
@@ -496,34 +516,64 @@ Partition partition_mesh(const FaceGeometry& faces, const TriangleAdjacency& adj
   // Lloyd iterations. Flooding does not guarantee descent: a step that raises
   // the energy is undone and counts as settled. A settled partition gets a
   // teleportation attempt (as do regular intervals); when none is worth it, stop.
+  // A teleportation is followed by a flooding that counts as the next
+  // iteration; that flooding is kept even when the energy rose, since the
+  // teleported proxy takes a few Lloyd steps to pay (the best partition seen is
+  // what is returned).
   Partition best = to_partition(s);
   std::vector<double> history{s.energy};
   int teleports = 0, iteration = 0;
+  std::vector<Index> teleport_seeds;  // set: the last step teleported, flood from these
   for (iteration = 1; iteration <= options.max_iterations; ++iteration) {
     const double previous = s.energy;
-    std::vector<Index> saved_label = s.label;
-    std::vector<Proxy> saved_proxies = s.proxies;
-    reflood(s, best_seeds(s), poller);
     bool settled = false;
-    if (s.energy > previous) {
-      s.label = std::move(saved_label);
-      s.proxies = std::move(saved_proxies);
-      fit_and_measure(s);
-      settled = true;
-    } else {
+    if (!teleport_seeds.empty()) {
+      reflood(s, teleport_seeds, poller);
+      teleport_seeds.clear();
       history.push_back(s.energy);
-      settled = previous == 0 || (previous - s.energy) / previous < options.convergence;
-    }
-    bool due = options.teleportation && (settled || (options.teleport_interval > 0 && iteration % options.teleport_interval == 0));
-    if (due && teleport(s, poller)) {
       ++teleports;
-      history.push_back(s.energy);
-      settled = false;
+    } else {
+      std::vector<Index> saved_label = s.label;
+      std::vector<Proxy> saved_proxies = s.proxies;
+      reflood(s, best_seeds(s), poller);
+      if (s.energy > previous) {
+        s.label = std::move(saved_label);
+        s.proxies = std::move(saved_proxies);
+        fit_and_measure(s);
+        settled = true;
+      } else {
+        history.push_back(s.energy);
+        settled = previous == 0 || (previous - s.energy) / previous < options.convergence;
+      }
     }
-    if (s.energy <= best.energy) best = to_partition(s);
+    const bool due = options.teleportation && iteration < options.max_iterations &&
+                     (settled || (options.teleport_interval > 0 && iteration % options.teleport_interval == 0));
+    if (due) {
+      teleport_seeds = teleport(s);
+      if (!teleport_seeds.empty()) settled = false;
+    }
+    if (teleport_seeds.empty() && s.energy <= best.energy) best = to_partition(s);
     progress.report("lloyd", 0.3 + 0.7 * double(iteration) / double(std::max(1, options.max_iterations)),
                     {{"iteration", double(iteration)}, {"energy", s.energy}, {"proxies", double(s.proxies.size())}});
     if (settled) break;
+  }
+  // Polish: boundary passes on the best partition until faces stop moving.
+  // Each pass lowers the energy (moves with fixed proxies, then refitting),
+  // at a fraction of a flooding's cost.
+  if (options.polish_passes > 0) {
+    s.label = best.face_label;
+    s.proxies = best.proxies;
+    accumulate_moments(s);
+    std::vector<Index> boundary_faces;
+    for (int pass = 0; pass < options.polish_passes; ++pass) {
+      refine_boundaries(s, boundary_faces, true);
+      fit_proxies(s);
+    }
+    measure(s);
+    if (s.energy < best.energy) {
+      best = to_partition(s);
+      history.push_back(s.energy);
+    }
   }
   best.energy_per_iteration = std::move(history);
   best.iterations = std::min(iteration, options.max_iterations);

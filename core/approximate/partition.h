@@ -19,8 +19,9 @@ struct PartitionOptions {
   double convergence = 1e-4;           // stop when the relative energy change is below this
   bool teleportation = true;
   int teleport_interval = 5;           // iterations between teleportation attempts
-  int seeding_relaxations = 3;         // Lloyd steps after each round of proxy insertion
+  int seeding_relaxations = 2;         // Lloyd steps after each round of proxy insertion
   int boundary_refinement_passes = 3;  // after each flooding: move boundary faces to a better-fitting neighbour
+  int polish_passes = 10;              // boundary passes on the final partition
 };
 
 struct Partition {
