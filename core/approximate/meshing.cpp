@@ -873,11 +873,16 @@ bool unfold_by_flips(const Context& c, const FaceGeometry& faces, Index region,
 // region, the input vertex farthest from the region's triangles becomes an
 // anchor when that distance exceeds the tolerance, so curved regions get
 // interior vertices where the flat triangulation strays from the surface.
-// A vertex is measured against the triangles around the anchors of its own
-// and its neighbours' colours, which cover it. A region gets at most
-// `limit[r]` anchors, the farthest first (none when the limit is 0). Returns
-// the vertices added in each region.
+// The centroids of the region's input faces are measured too (on coarse
+// inputs a face can stray from the output by more than its corners do): a
+// straying face offers one of its corners off the region's boundary.
+// A point is measured against the triangles around the anchors of the
+// colours in the rings of its vertices, which cover it. A region gets at most `limit[r]` anchors,
+// the farthest first (none when the limit is 0). Returns the vertices added in
+// each region.
 std::vector<std::vector<Index>> add_interior_anchors(const Context& c, const std::vector<std::vector<Index>>& region_interior,
+                                                     const std::vector<std::vector<Index>>& region_faces,
+                                                     const std::vector<Index>& interior_region,
                                                      const std::vector<Index>& color,
                                                      const std::vector<std::vector<std::array<Index, 3>>>& region_triangles,
                                                      const std::vector<std::size_t>& limit, double tolerance,
@@ -889,27 +894,53 @@ std::vector<std::vector<Index>> add_interior_anchors(const Context& c, const std
     std::unordered_map<Index, std::vector<const std::array<Index, 3>*>> around;  // anchor -> its triangles
     for (const auto& t : region_triangles[r])
       for (Index v : t) around[v].push_back(&t);
-    std::map<Index, std::pair<double, Index>> worst;  // anchor -> farthest vertex of its cell
-    std::vector<Index> colours;
-    for (Index v : region_interior[r]) {
-      if (anchor[v] || color[v] < 0) continue;
-      colours.assign(1, color[v]);
-      for (Index k = c.adjacency.vertex_start[v]; k < c.adjacency.vertex_start[v + 1]; ++k)
-        for (Index u : c.mesh.triangles[c.adjacency.vertex_faces[k]])
-          if (color[u] >= 0 && std::find(colours.begin(), colours.end(), color[u]) == colours.end()) colours.push_back(color[u]);
+    // The distance from q to the triangles around the given colours, once it
+    // is known to exceed the tolerance (else some value at most the tolerance).
+    auto distance_above_tolerance = [&](const Point3& q, const std::vector<Index>& colours) {
       double d = INFINITY;
       for (Index a : colours) {
         auto it = around.find(a);
         if (it == around.end()) continue;
         for (const auto* t : it->second) {
-          d = std::min(d, distance_to_triangle(p[v], p[(*t)[0]], p[(*t)[1]], p[(*t)[2]]));
-          if (d <= tolerance) break;  // only distances above the tolerance matter
+          d = std::min(d, distance_to_triangle(q, p[(*t)[0]], p[(*t)[1]], p[(*t)[2]]));
+          if (d <= tolerance) return d;
         }
-        if (d <= tolerance) break;
       }
-      if (!(d > tolerance) || !std::isfinite(d)) continue;
+      return d;
+    };
+    std::map<Index, std::pair<double, Index>> worst;  // anchor -> farthest vertex of its cell
+    auto offer = [&](Index v, double d) {
+      if (!(d > tolerance) || !std::isfinite(d)) return;
       auto& w = worst.try_emplace(color[v], tolerance, Index(-1)).first->second;
       if (d > w.first) w = {d, v};
+    };
+    std::vector<Index> colours;
+    auto add_colour = [&](Index u) {
+      if (color[u] >= 0 && std::find(colours.begin(), colours.end(), color[u]) == colours.end()) colours.push_back(color[u]);
+    };
+    auto add_ring_colours = [&](Index v) {
+      for (Index k = c.adjacency.vertex_start[v]; k < c.adjacency.vertex_start[v + 1]; ++k)
+        for (Index u : c.mesh.triangles[c.adjacency.vertex_faces[k]]) add_colour(u);
+    };
+    for (Index v : region_interior[r]) {
+      if (anchor[v] || color[v] < 0) continue;
+      colours.assign(1, color[v]);
+      add_ring_colours(v);
+      offer(v, distance_above_tolerance(p[v], colours));
+    }
+    for (Index f : region_faces[r]) {
+      const auto& t = c.mesh.triangles[f];
+      // A corner off the region's boundary, else one on it (which changes the
+      // neighbouring region too: a region of a few faces may have no other).
+      Index candidate = -1;
+      for (Index v : t)
+        if (!anchor[v] && color[v] >= 0 && (candidate < 0 || interior_region[v] == Index(r))) candidate = v;
+      if (candidate < 0) continue;
+      colours.clear();
+      for (Index v : t) add_ring_colours(v);
+      const Point3 centroid{(p[t[0]][0] + p[t[1]][0] + p[t[2]][0]) / 3, (p[t[0]][1] + p[t[1]][1] + p[t[2]][1]) / 3,
+                            (p[t[0]][2] + p[t[1]][2] + p[t[2]][2]) / 3};
+      offer(candidate, distance_above_tolerance(centroid, colours));
     }
     std::vector<std::pair<double, Index>> candidates;
     for (const auto& [cell, farthest] : worst)
@@ -917,8 +948,10 @@ std::vector<std::vector<Index>> add_interior_anchors(const Context& c, const std
     std::sort(candidates.begin(), candidates.end(), std::greater<>());
     for (std::size_t k = 0; k < std::min(limit[r], candidates.size()); ++k) added[r].push_back(candidates[k].second);
   });
-  for (const auto& vertices : added)
+  for (auto& vertices : added) {  // a boundary vertex two regions chose counts for the first
+    std::erase_if(vertices, [&](Index v) { return anchor[v]; });
     for (Index v : vertices) anchor[v] = true;
+  }
   return added;
 }
 
@@ -1090,15 +1123,21 @@ std::vector<std::vector<std::array<Index, 3>>> triangulate_regions(
       changed[r] = 1;
       any_change = true;
     };
+    auto mark_around = [&](Index v) {  // every region an anchor at v changes
+      for (Index k = c.adjacency.vertex_start[v]; k < c.adjacency.vertex_start[v + 1]; ++k)
+        mark(c.label[c.adjacency.vertex_faces[k]]);
+    };
 
     // Interior anchors that broke their region's triangulation are taken back.
     for (std::size_t r = 0; r < regions; ++r) {
       if (dirty[r] && (failing[r] || clipped[r]) && !interior_added[r].empty()) {
-        for (Index v : interior_added[r]) anchor[v] = false;
+        for (Index v : interior_added[r]) {
+          anchor[v] = false;
+          mark_around(v);
+        }
         result.interior_anchors -= interior_added[r].size();
         interior_limit[r] = interior_added[r].size() > 1 ? 1 : 0;
         interior_unchecked[r] = 1;
-        mark(Index(r));
       }
       interior_added[r].clear();
     }
@@ -1111,12 +1150,13 @@ std::vector<std::vector<std::array<Index, 3>>> triangulate_regions(
       std::vector<std::size_t> limit(regions, 0);
       for (std::size_t r = 0; r < regions; ++r)
         if (interior_unchecked[r] && !failing[r] && !clipped[r]) limit[r] = interior_limit[r];
-      interior_added = add_interior_anchors(c, region_interior, coloring.color, region_triangles, limit, tolerance, anchor);
+      interior_added = add_interior_anchors(c, region_interior, region_faces, interior_region, coloring.color, region_triangles,
+                                            limit, tolerance, anchor);
       std::fill(interior_unchecked.begin(), interior_unchecked.end(), 0);
       for (std::size_t r = 0; r < regions; ++r)
         if (!interior_added[r].empty()) {
           result.interior_anchors += interior_added[r].size();
-          mark(Index(r));
+          for (Index v : interior_added[r]) mark_around(v);
         }
     }
     if (any_change) {

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <numbers>
 #include <sstream>
 #include <random>
 #include <set>
@@ -17,6 +18,7 @@
 #include "mesh/io.h"
 #include "mesh/statistics.h"
 #include "mesh/validate.h"
+#include "mesh/vector_math.h"
 
 namespace varimesh::approximate {
 namespace {
@@ -291,6 +293,40 @@ TEST(Approximate, CurvedRegionsGetInteriorAnchorsUntilCloseToTheSurface) {
     SurfaceStatistics s = surface_statistics(a.meshing->mesh, {.self_intersections = false}, progress);
     EXPECT_TRUE(s.closed && s.manifold) << tolerance;
   }
+}
+
+// A twisted band has every vertex on its boundary: no region has interior
+// vertices, and its boundary arcs can be close to their chords while the band
+// between them twists away from the output triangles. The faces themselves
+// must be measured, and their corners become anchors.
+TEST(Approximate, RegionsWithoutInteriorVerticesStillMeetTheTolerance) {
+  auto band = [](int cells, double half_width, double turns) {
+    TriangleMesh t;
+    for (int i = 0; i <= cells; ++i) {
+      double x = double(i) / cells, angle = 2 * std::numbers::pi * turns * x;
+      t.positions.push_back({x, -half_width * std::cos(angle), -half_width * std::sin(angle)});
+      t.positions.push_back({x, half_width * std::cos(angle), half_width * std::sin(angle)});
+    }
+    for (int i = 0; i < cells; ++i) {
+      Index a = 2 * i, b = a + 1, c = a + 2, d = a + 3;
+      t.triangles.push_back({a, c, d});
+      t.triangles.push_back({a, d, b});
+    }
+    return t;
+  };
+  const double tolerance = 0.002;
+  for (int cells : {24, 48})
+    for (std::size_t k : {1, 2, 4}) {
+      TriangleMesh strip = band(cells, 0.15, 0.25);
+      ApproximateOptions o;
+      o.partition.proxies = k;
+      o.meshing.chord_tolerance = tolerance;
+      NullProgress progress;
+      Approximation a = approximate(strip, o, progress);
+      TriangleMesh out = triangulate(a.meshing->mesh);
+      double hausdorff = surface_distance(out, strip, progress, 20'000).hausdorff() / bounding_box_diagonal(strip.positions);
+      EXPECT_LT(hausdorff, 3 * tolerance) << cells << " cells, k = " << k;
+    }
 }
 
 // Above the parallel threshold the regions are flooded and checked in
