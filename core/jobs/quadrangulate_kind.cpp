@@ -113,6 +113,9 @@ json statistics_of(const vq::Quadrangulation& q) {
                 {"expected_quads", q.expected_quads}};
   s["contouring"] = {{"broken_isolines", q.broken_chains}, {"dropped_faces", q.dropped_faces},
                      {"degree_two_removed", q.degree_two_removed}};
+  s["untangling"] = {{"folded_faces_found", q.folded_faces_found},
+                     {"folded_faces_left", q.folded_faces_left},
+                     {"vertex_moves", q.untangling_moves}};
   s["output"] = {{"vertices", q.tiling.positions.size()},
                  {"faces", faces},
                  {"faces_by_degree", by_degree},

@@ -16,7 +16,7 @@ using Kernel = CGAL::Simple_cartesian<double>;
 using Triangle = Kernel::Triangle_3;
 using Iterator = std::vector<Triangle>::const_iterator;
 using Primitive = CGAL::AABB_triangle_primitive<Kernel, Iterator>;
-using Tree = CGAL::AABB_tree<CGAL::AABB_traits<Kernel, Primitive>>;
+using AabbTree = CGAL::AABB_tree<CGAL::AABB_traits<Kernel, Primitive>>;
 
 Kernel::Point_3 point(const Point3& p) { return {p[0], p[1], p[2]}; }
 
@@ -62,7 +62,7 @@ std::vector<double> distances(const std::vector<Point3>& points, const TriangleM
   std::vector<Triangle> triangles = triangles_of(surface);
   std::vector<double> d(points.size(), 0.0);
   if (triangles.empty()) return d;
-  Tree tree(triangles.begin(), triangles.end());
+  AabbTree tree(triangles.begin(), triangles.end());
   tree.accelerate_distance_queries();
   CancelPoller poller(progress, 1024);
   for (std::size_t i = 0; i < points.size(); ++i) {
@@ -105,6 +105,29 @@ PointDistance point_distance(const std::vector<Point3>& points, const TriangleMe
   std::nth_element(d.begin(), d.begin() + std::ptrdiff_t(k), d.end());
   out.p95 = d[k];
   return out;
+}
+
+struct ClosestPoints::Tree {
+  std::vector<Triangle> triangles;
+  AabbTree tree;
+};
+
+ClosestPoints::ClosestPoints(const TriangleMesh& surface) : tree_(std::make_unique<Tree>()) {
+  tree_->triangles = triangles_of(surface);
+  if (tree_->triangles.empty()) return;
+  tree_->tree.insert(tree_->triangles.begin(), tree_->triangles.end());
+  tree_->tree.accelerate_distance_queries();
+}
+
+ClosestPoints::~ClosestPoints() = default;
+
+ClosestPoints::Hit ClosestPoints::operator()(const Point3& p) const {
+  if (tree_->triangles.empty()) return {p, {0, 0, 0}};
+  auto [q, primitive] = tree_->tree.closest_point_and_primitive(point(p));
+  Kernel::Vector_3 n = primitive->supporting_plane().orthogonal_vector();
+  double length = std::sqrt(n.squared_length());
+  Vector3 normal = length > 0 ? Vector3{n.x() / length, n.y() / length, n.z() / length} : Vector3{0, 0, 0};
+  return {{q.x(), q.y(), q.z()}, normal};
 }
 
 }  // namespace varimesh

@@ -1,6 +1,8 @@
 #pragma once
 // Distances between two surfaces, measured by sampling one and querying the
 // closest point on the other (CGAL AABB tree).
+#include <memory>
+
 #include "common/progress.h"
 #include "mesh/types.h"
 
@@ -27,5 +29,26 @@ struct PointDistance {
   double mean = 0, p95 = 0, max = 0;
 };
 PointDistance point_distance(const std::vector<Point3>& points, const TriangleMesh& surface, Progress& progress);
+
+// Closest points on a fixed triangle surface (a CGAL AABB tree behind a plain
+// interface, so callers stay free of CGAL headers).
+class ClosestPoints {
+ public:
+  explicit ClosestPoints(const TriangleMesh& surface);
+  ~ClosestPoints();
+  ClosestPoints(const ClosestPoints&) = delete;
+  ClosestPoints& operator=(const ClosestPoints&) = delete;
+
+  struct Hit {
+    Point3 point;
+    Vector3 normal;  // unit normal of the triangle the point lies on
+  };
+  // The closest point to p; p itself with a zero normal when the surface has no triangle.
+  Hit operator()(const Point3& p) const;
+
+ private:
+  struct Tree;
+  std::unique_ptr<Tree> tree_;
+};
 
 }  // namespace varimesh

@@ -11,6 +11,7 @@
 #include "mesh/convert.h"
 #include "mesh/validate.h"
 #include "mesh/vector_math.h"
+#include "quadrangulate/untangle.h"
 
 namespace varimesh::quadrangulate {
 namespace {
@@ -151,6 +152,11 @@ Quadrangulation quadrangulate(const TriangleMesh& mesh, const QuadrangulateOptio
   q.broken_chains = contouring.broken_chains;
   q.dropped_faces = contouring.dropped_faces;
   if (options.remove_degree_two) q.degree_two_removed = remove_degree_two_vertices(q.tiling);
+  progress.report("untangling", 0.95);
+  const Untangling untangling = untangle_faces(q.tiling, working);
+  q.folded_faces_found = untangling.bad_before;
+  q.folded_faces_left = untangling.bad_after;
+  q.untangling_moves = untangling.moves;
   q.statistics = tiling_statistics(q.tiling);
   progress.report("done", 1.0, {{"faces", double(q.tiling.face_count())}});
   return q;

@@ -59,6 +59,9 @@ struct Quadrangulation {
   std::size_t feature_edges = 0, merged_singularities = 0;
   std::size_t broken_chains = 0, dropped_faces = 0;
   std::size_t degree_two_removed = 0;
+  // Untangling: faces with a corner under about 3 degrees (or turning the
+  // wrong way) or folded against the surface, before and after, and vertex moves.
+  std::size_t folded_faces_found = 0, folded_faces_left = 0, untangling_moves = 0;
   double target_edge_length = 0;
   std::size_t expected_quads = 0;  // from the meta-parameters
   TilingStatistics statistics;

@@ -16,6 +16,7 @@
 #include "mesh/statistics.h"
 #include "mesh/vector_math.h"
 #include "quadrangulate/quadrangulate.h"
+#include "quadrangulate/untangle.h"
 
 using namespace varimesh;
 namespace vq = varimesh::quadrangulate;
@@ -608,3 +609,59 @@ TEST(Quadrangulate, OpenCylinderInAutomaticModeIsARegularGridUpToItsRims) {
   for (const Point3& p : q.tiling.positions) on_rims += std::abs(p[2]) < 1e-6 || std::abs(p[2] - 1) < 1e-6;
   EXPECT_GT(on_rims, 2u * 10u);
 }
+
+namespace varimesh::quadrangulate {
+namespace {
+
+// An n x n grid of unit-square quads in the plane z = 0.
+PolygonMesh planar_quad_grid(int n) {
+  PolygonMesh grid;
+  for (int i = 0; i <= n; ++i)
+    for (int j = 0; j <= n; ++j) grid.positions.push_back({double(i), double(j), 0.0});
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j) {
+      Index a = i * (n + 1) + j, b = a + n + 1;
+      Index quad[4] = {a, b, b + 1, a + 1};
+      grid.add_face(quad, 4);
+    }
+  return grid;
+}
+
+TEST(Untangle, AFoldedGridVertexIsMovedBackOntoTheSurface) {
+  PolygonMesh grid = planar_quad_grid(6);
+  const TriangleMesh surface = triangulate(grid);
+  ASSERT_EQ(tiling_statistics(grid).degenerate_faces, 0u);
+  // Drag an interior vertex past its neighbour and off the plane: its quads
+  // get reflex corners or flip.
+  const Index dragged = 3 * 7 + 3;
+  grid.positions[dragged] = {4.6, 3.2, 0.3};
+  ASSERT_GT(tiling_statistics(grid).degenerate_faces, 0u);
+  const PolygonMesh before = grid;
+
+  Untangling u = untangle_faces(grid, surface);
+  EXPECT_GT(u.bad_before, 0u);
+  EXPECT_EQ(u.bad_after, 0u);
+  EXPECT_GT(u.moves, 0u);
+  EXPECT_EQ(tiling_statistics(grid).degenerate_faces, 0u);
+  EXPECT_EQ(grid.face_vertices, before.face_vertices);  // connectivity unchanged
+  for (std::size_t v = 0; v < grid.positions.size(); ++v) {
+    EXPECT_NEAR(grid.positions[v][2], 0.0, 1e-12) << v;  // the dragged vertex too: moves stay on the surface
+    const auto& p = before.positions[v];
+    if (p[0] == 0 || p[0] == 6 || p[1] == 0 || p[1] == 6) {
+      EXPECT_EQ(grid.positions[v], p) << "boundary vertex " << v << " moved";
+    }
+  }
+}
+
+TEST(Untangle, ASoundTilingIsLeftAsItIs) {
+  PolygonMesh grid = planar_quad_grid(4);
+  const TriangleMesh surface = triangulate(grid);
+  const PolygonMesh before = grid;
+  Untangling u = untangle_faces(grid, surface);
+  EXPECT_EQ(u.bad_before, 0u);
+  EXPECT_EQ(u.moves, 0u);
+  EXPECT_EQ(grid.positions, before.positions);
+}
+
+}  // namespace
+}  // namespace varimesh::quadrangulate

@@ -1,0 +1,28 @@
+#pragma once
+// Last stage of the tiling: near singularities the integer grid can fold, which
+// leaves a few quads with a reflex or flat corner, no area, or facing against
+// the surface. Their vertices (and, if needed, the rings around them) are
+// moved on the input surface, each move raising the worst corner around the
+// vertex without adding a bad quad there, until every corner turns the right
+// way. Connectivity is unchanged.
+#include <cstddef>
+
+#include "mesh/types.h"
+
+namespace varimesh::quadrangulate {
+
+struct Untangling {
+  std::size_t bad_before = 0;  // faces with a corner sine below the target, or facing against the surface
+  std::size_t bad_after = 0;
+  std::size_t moves = 0;
+};
+
+// The worst corner of each face: the sine of its angle, signed by the face's
+// own (Newell) normal; -1 for a face without area. Exposed for tests.
+double worst_corner_sine(const PolygonMesh& tiling, std::size_t face);
+
+// `surface`: the input the tiling approximates; moved vertices stay on it.
+// Boundary vertices do not move.
+Untangling untangle_faces(PolygonMesh& tiling, const TriangleMesh& surface, int max_rounds = 40);
+
+}  // namespace varimesh::quadrangulate
