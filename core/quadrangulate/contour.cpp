@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <numbers>
+#include <optional>
 #include <unordered_map>
 #include <unordered_set>
 
@@ -53,6 +54,18 @@ struct Node {
   Point3 position;
   Vector3 normal{0, 0, 0};  // sum of the normals of the triangles that saw it
   bool integer_point = false;
+  // Where it lies: inside `triangle` (face point), at mesh vertex `vertex`, or
+  // on edge `edge` of `triangle` (the first triangle that named it).
+  enum class Place { Face, Vertex, Edge } place = Place::Face;
+  Index triangle = -1, vertex = -1;
+  int edge = -1;
+};
+
+// The direction of an isoline segment leaving a node, in the chart of the
+// triangle it crosses: one of (±1, 0), (0, ±1).
+struct LinkDirection {
+  Index triangle = -1;
+  UV direction{0, 0};
 };
 
 // Exact tests throughout: vertex values near integers were snapped to them,
@@ -90,6 +103,108 @@ class IsolineGraph {
 
   std::vector<Node> nodes;
   std::unordered_set<std::uint64_t> links;  // node pairs, lower id in the high bits
+  std::unordered_map<std::uint64_t, LinkDirection> directions;  // by directed_key(from, to)
+
+  static std::uint64_t directed_key(Index from, Index to) {
+    return (std::uint64_t(std::uint32_t(from)) << 32) | std::uint64_t(std::uint32_t(to));
+  }
+
+  // The angle, counter-clockwise around integer node g, of its segment to
+  // `next`, read from the (u, v) charts of the triangles around g: exact
+  // where a 3D tangent plane is not (at a crease, on slivers). Triangles are
+  // taken counter-clockwise around g, and within each the angle from its first
+  // edge at g. Unset when the charts cannot tell: a pole, a flipped chart.
+  std::optional<double> parameter_angle(Index g, Index next) const {
+    auto it = directions.find(directed_key(g, next));
+    if (it == directions.end()) return std::nullopt;
+    const Index t = it->second.triangle;
+    const UV d = it->second.direction;
+    const Node& n = nodes[g];
+    auto angle_from = [&](const UV& ray) {
+      return std::atan2(ray[0] * d[1] - ray[1] * d[0], ray[0] * d[0] + ray[1] * d[1]);
+    };
+    auto edge_ray = [&](Index triangle, int k) {  // along edge k of the triangle, in its chart
+      const auto& q = uv_[triangle];
+      return UV{q[(k + 1) % 3][0] - q[k][0], q[(k + 1) % 3][1] - q[k][1]};
+    };
+    constexpr double pi = std::numbers::pi;
+    switch (n.place) {
+      case Node::Place::Face:
+        if (t != n.triangle) return std::nullopt;
+        return std::atan2(d[1], d[0]);
+      case Node::Place::Edge: {
+        // The wedge of each triangle on the edge starts along its own copy of the edge.
+        const Index first = n.triangle, second = adjacency_.neighbor[first][n.edge];
+        int wedge = -1, k = -1;
+        if (t == first) {
+          wedge = 0;
+          k = n.edge;
+        } else if (t == second) {
+          wedge = 1;
+          k = local_edge(second, mesh_.triangles[first][(n.edge + 1) % 3], mesh_.triangles[first][n.edge]);
+        }
+        if (k < 0) return std::nullopt;
+        double a = angle_from(edge_ray(t, k));
+        if (a < 0 || a > pi) return std::nullopt;
+        return wedge * pi + a;
+      }
+      case Node::Place::Vertex: {
+        const Index v = n.vertex;
+        if (pole_free_axis_[v] >= 0) return std::nullopt;
+        auto corner_of = [&](Index triangle) {
+          const auto& tri = mesh_.triangles[triangle];
+          return tri[0] == v ? 0 : tri[1] == v ? 1 : 2;
+        };
+        // Back to the first triangle after a mesh boundary (any one on a closed fan).
+        Index start = n.triangle;
+        const std::size_t valence = std::size_t(adjacency_.vertex_start[v + 1] - adjacency_.vertex_start[v]);
+        for (std::size_t step = 0; step < valence; ++step) {
+          Index previous = adjacency_.neighbor[start][corner_of(start)];  // across the edge v -> next corner
+          if (previous < 0 || previous == n.triangle) break;
+          start = previous;
+        }
+        Index current = start;
+        for (std::size_t position = 0; position < valence && current >= 0; ++position) {
+          const int k = corner_of(current);
+          if (current == t) {
+            const UV ray = edge_ray(current, k), other = edge_ray(current, (k + 2) % 3);
+            const double corner = std::atan2(ray[0] * -other[1] - ray[1] * -other[0], ray[0] * -other[0] + ray[1] * -other[1]);
+            double a = angle_from(ray);
+            if (!(corner > 0) || a < 0 || a > corner) return std::nullopt;
+            return double(position) * 2 * pi + a;
+          }
+          current = adjacency_.neighbor[current][(k + 2) % 3];  // across the edge from the far corner back to v
+          if (current == start) break;
+        }
+        return std::nullopt;
+      }
+    }
+    return std::nullopt;
+  }
+
+  // True when the segment between nodes a and b runs along a mesh boundary
+  // edge (both lie on one).
+  bool along_boundary(Index a, Index b) const {
+    auto edges_of = [&](const Node& n) {  // the boundary edges the node lies on, as (min, max) vertex pairs
+      std::vector<std::pair<Index, Index>> edges;
+      auto add_if_boundary = [&](Index t, int k) {
+        if (adjacency_.neighbor[t][k] < 0)
+          edges.push_back(std::minmax(mesh_.triangles[t][k], mesh_.triangles[t][(k + 1) % 3]));
+      };
+      if (n.place == Node::Place::Edge) add_if_boundary(n.triangle, n.edge);
+      if (n.place == Node::Place::Vertex)
+        for (Index i = adjacency_.vertex_start[n.vertex]; i < adjacency_.vertex_start[n.vertex + 1]; ++i) {
+          Index t = adjacency_.vertex_faces[i];
+          for (int k = 0; k < 3; ++k)
+            if (mesh_.triangles[t][k] == n.vertex || mesh_.triangles[t][(k + 1) % 3] == n.vertex) add_if_boundary(t, k);
+        }
+      return edges;
+    };
+    const auto ea = edges_of(nodes[a]), eb = edges_of(nodes[b]);
+    for (const auto& e : ea)
+      if (std::find(eb.begin(), eb.end(), e) != eb.end()) return true;
+    return false;
+  }
 
  private:
   void cut_line(Index t, int axis, int other, double c) {
@@ -145,11 +260,22 @@ class IsolineGraph {
       std::vector<Index> chain{points.front().second};
       for (const auto& [d, n] : inner) chain.push_back(n);
       chain.push_back(points.back().second);
-      for (std::size_t i = 0; i + 1 < chain.size(); ++i) link(chain[i], chain[i + 1]);
+      for (std::size_t i = 0; i + 1 < chain.size(); ++i) link(chain[i], chain[i + 1], t, unit(other, 1));
       return;
     }
     std::sort(points.begin(), points.end());
-    for (std::size_t i = 0; i + 1 < points.size(); ++i) link(points[i].second, points[i + 1].second);
+    for (std::size_t i = 0; i + 1 < points.size(); ++i) link(points[i].second, points[i + 1].second, t, unit(other, 1));
+  }
+
+  static UV unit(int axis, double sign) { return axis == 0 ? UV{sign, 0} : UV{0, sign}; }
+
+  // The local index of the edge a -> b in triangle t, or -1.
+  int local_edge(Index t, Index a, Index b) const {
+    if (t < 0) return -1;
+    const auto& tri = mesh_.triangles[t];
+    for (int k = 0; k < 3; ++k)
+      if (tri[k] == a && tri[(k + 1) % 3] == b) return k;
+    return -1;
   }
 
   // Which side of t's edge k the point p (in t's chart) lies on: +1 inside,
@@ -215,7 +341,7 @@ class IsolineGraph {
           const int edge = corner == a ? k : b;  // local edge P -> a is k, b -> P is b
           start = q[corner][fixed];
           chain.push_back(vertex_node(t, corner));
-          for (double c : integers_between(start, pole)) {
+          for (double c : integers_between(start, pole, pole)) {
             double lambda = (c - q[edge][fixed]) / (q[(edge + 1) % 3][fixed] - q[edge][fixed]);
             chain.push_back(edge_node(t, edge, lambda, fixed, c, true, uv_of(c, d)));
           }
@@ -223,10 +349,10 @@ class IsolineGraph {
           double lambda = (d - ya) / (yb - ya);
           start = ua + lambda * (ub - ua);
           chain.push_back(edge_node(t, a, lambda, free, d, is_integer(start), uv_of(std::round(start), d)));
-          for (double c : integers_between(start, pole)) chain.push_back(face_node_at(t, uv_of(c, d), inside(c, d)));
+          for (double c : integers_between(start, pole, pole)) chain.push_back(face_node_at(t, uv_of(c, d), inside(c, d)));
         }
         chain.push_back(pole_node);
-        for (std::size_t i = 0; i + 1 < chain.size(); ++i) link(chain[i], chain[i + 1]);
+        for (std::size_t i = 0; i + 1 < chain.size(); ++i) link(chain[i], chain[i + 1], t, unit(fixed, pole > start ? 1 : -1));
       }
     // Isolines of the fixed coordinate: across the trapezoid, short of P.
     for (double c = std::ceil(std::min({ua, ub, pole})); c <= std::max({ua, ub, pole}); c += 1) {
@@ -252,27 +378,34 @@ class IsolineGraph {
       double lo = points.front().first, hi = points.back().first;
       for (double d : integers_between(lo, hi)) points.push_back({d, face_node_at(t, uv_of(c, d), inside(c, d))});
       std::sort(points.begin(), points.end());
-      for (std::size_t i = 0; i + 1 < points.size(); ++i) link(points[i].second, points[i + 1].second);
+      for (std::size_t i = 0; i + 1 < points.size(); ++i) link(points[i].second, points[i + 1].second, t, unit(free, 1));
     }
   }
 
-  // The integers strictly between a and b (either order).
-  static std::vector<double> integers_between(double a, double b) {
+  // The integers strictly between a and b, ascending; or, when `towards` is
+  // given, ordered from a towards it (a chain from a to the pole).
+  static std::vector<double> integers_between(double a, double b, std::optional<double> towards = std::nullopt) {
     std::vector<double> values;
     for (double d = std::ceil(std::min(a, b)); d < std::max(a, b); d += 1)
       if (d > std::min(a, b)) values.push_back(d);
+    if (towards && *towards < a) std::reverse(values.begin(), values.end());
     return values;
   }
 
-  void link(Index a, Index b) {
+  // A segment from a to b inside triangle t (or along its edge), running
+  // along `direction` in t's chart.
+  void link(Index a, Index b, Index t, UV direction) {
     if (a == b) return;
     auto lo = std::uint64_t(std::min(a, b)), hi = std::uint64_t(std::max(a, b));
     links.insert((lo << 32) | hi);
+    directions.try_emplace(directed_key(a, b), LinkDirection{t, direction});
+    directions.try_emplace(directed_key(b, a), LinkDirection{t, {-direction[0], -direction[1]}});
   }
 
-  Index node(const NodeKey& key, const Point3& position, bool integer_point) {
+  Index node(const NodeKey& key, const Point3& position, bool integer_point, Node::Place place, Index t, int edge = -1,
+             Index vertex = -1) {
     auto [it, fresh] = index_.emplace(key, Index(nodes.size()));
-    if (fresh) nodes.push_back({position, {0, 0, 0}, integer_point});
+    if (fresh) nodes.push_back({position, {0, 0, 0}, integer_point, place, t, vertex, edge});
     Node& n = nodes[it->second];
     n.normal = add(n.normal, normal_);
     return it->second;
@@ -281,7 +414,8 @@ class IsolineGraph {
   Index vertex_node(Index t, int k, bool integer_point = false) {
     const UV& p = uv_[t][k];
     Index v = mesh_.triangles[t][k];
-    return node({1, v, 0, 0, 0}, mesh_.positions[v], integer_point || (p[0] == std::round(p[0]) && p[1] == std::round(p[1])));
+    return node({1, v, 0, 0, 0}, mesh_.positions[v], integer_point || (p[0] == std::round(p[0]) && p[1] == std::round(p[1])),
+                Node::Place::Vertex, t, -1, v);
   }
 
   // A point on the inside of edge k of t, `lambda` of the way along it: on
@@ -303,11 +437,11 @@ class IsolineGraph {
     Point3 position = add(mesh_.positions[a], scale(sub(mesh_.positions[b], mesh_.positions[a]), lambda));
     NodeKey key = grid ? NodeKey{3, std::min(a, b), std::max(a, b), std::llround(p[0]), std::llround(p[1])}
                        : NodeKey{2, std::min(a, b), std::max(a, b), axis, std::llround(c)};
-    return node(key, position, grid);
+    return node(key, position, grid, Node::Place::Edge, t, k);
   }
 
   Index face_node_at(Index t, const UV& p, const Point3& position) {
-    return node({0, t, std::llround(p[0]), std::llround(p[1]), 0}, position, true);
+    return node({0, t, std::llround(p[0]), std::llround(p[1]), 0}, position, true, Node::Place::Face, t);
   }
 
   Index face_node(Index t, const UV& p) {
@@ -319,7 +453,7 @@ class IsolineGraph {
     double l1 = (pu * e2v - e2u * pv) / det, l2 = (e1u * pv - pu * e1v) / det;
     Point3 position = add(add(scale(mesh_.positions[tri[0]], 1 - l1 - l2), scale(mesh_.positions[tri[1]], l1)),
                           scale(mesh_.positions[tri[2]], l2));
-    return node({0, t, std::llround(p[0]), std::llround(p[1]), 0}, position, true);
+    return node({0, t, std::llround(p[0]), std::llround(p[1]), 0}, position, true, Node::Place::Face, t);
   }
 
   const TriangleMesh& mesh_;
@@ -334,8 +468,9 @@ class IsolineGraph {
 // A chain of isoline segments from one integer point to the next.
 struct Chain {
   Index start = -1, end = -1, first = -1, last = -1;  // first/last: the nodes after start and before end
-  double angle = 0;                                   // direction at the start, in its tangent plane
+  double angle = 0;                                   // direction at the start, counter-clockwise
   Index twin = -1;
+  bool along_boundary = false;                        // every segment on a mesh boundary edge
 };
 
 }  // namespace
@@ -358,6 +493,10 @@ Contouring contour_integer_isolines(const TriangleMesh& mesh, const TriangleAdja
   std::unordered_map<std::uint64_t, Index> chain_of;  // (start, first) -> chain
   auto pair_key = [](Index a, Index b) { return (std::uint64_t(a) << 32) | std::uint64_t(std::uint32_t(b)); };
   std::vector<std::vector<Index>> outgoing(nodes.size());
+  std::vector<char> chart_ordered(nodes.size(), 0);
+  bool open_surface = false;
+  for (const auto& n : adjacency.neighbor)
+    for (Index u : n) open_surface = open_surface || u < 0;
   for (std::size_t g = 0; g < nodes.size(); ++g) {
     if (!nodes[g].integer_point) continue;
     Vector3 n = nodes[g].normal;
@@ -392,10 +531,24 @@ Contouring contour_integer_isolines(const TriangleMesh& mesh, const TriangleAdja
           break;
         }
       Vector3 d = sub(nodes[toward].position, origin);
-      Chain c{Index(g), path.back(), first, path[path.size() - 2], std::atan2(dot(d, e2), dot(d, e1)), -1};
+      Chain c{Index(g), path.back(), first, path[path.size() - 2], std::atan2(dot(d, e2), dot(d, e1)), -1, open_surface};
+      for (std::size_t i = 0; c.along_boundary && i + 1 < path.size(); ++i)
+        c.along_boundary = isolines.along_boundary(path[i], path[i + 1]);
       chain_of[pair_key(c.start, c.first)] = Index(chains.size());
       outgoing[g].push_back(Index(chains.size()));
       chains.push_back(c);
+    }
+    // The charts' order when they all tell it (distinct angles), else the
+    // tangent plane's.
+    std::vector<double> chart_angles;
+    for (Index c : outgoing[g])
+      if (auto angle = isolines.parameter_angle(Index(g), chains[c].first)) chart_angles.push_back(*angle);
+    std::vector<double> sorted = chart_angles;
+    std::sort(sorted.begin(), sorted.end());
+    if (chart_angles.size() == outgoing[g].size() && std::adjacent_find(sorted.begin(), sorted.end()) == sorted.end()) {
+      for (std::size_t i = 0; i < chart_angles.size(); ++i) chains[outgoing[g][i]].angle = chart_angles[i];
+      chart_ordered[g] = 1;
+      ++result.chart_ordered_points;
     }
     std::sort(outgoing[g].begin(), outgoing[g].end(), [&](Index a, Index b) { return chains[a].angle < chains[b].angle; });
   }
@@ -411,9 +564,6 @@ Contouring contour_integer_isolines(const TriangleMesh& mesh, const TriangleAdja
   // rim) is planar across the normals, so the sign of its area is noise,
   // but it does not turn in the surface (it is nearly geodesic) where a face
   // turns by a full circle: that tells them apart.
-  bool open_surface = false;
-  for (const auto& n : adjacency.neighbor)
-    for (Index u : n) open_surface = open_surface || u < 0;
   auto turning = [&](const std::vector<Index>& face) {
     double total = 0;
     const std::size_t n = face.size();
@@ -430,10 +580,12 @@ Contouring contour_integer_isolines(const TriangleMesh& mesh, const TriangleAdja
   for (std::size_t c0 = 0; c0 < chains.size(); ++c0) {
     if (used[c0] || chains[c0].twin < 0) continue;
     std::vector<Index> face;
-    bool closed = false;
+    bool closed = false, all_chart_ordered = true, all_along_boundary = true;
     for (Index c = Index(c0); c >= 0 && !used[c];) {
       used[c] = 1;
       face.push_back(chains[c].start);
+      all_chart_ordered = all_chart_ordered && chart_ordered[chains[c].start];
+      all_along_boundary = all_along_boundary && chains[c].along_boundary;
       Index twin = chains[c].twin;
       if (twin < 0) break;
       const auto& out = outgoing[chains[c].end];
@@ -445,13 +597,19 @@ Contouring contour_integer_isolines(const TriangleMesh& mesh, const TriangleAdja
       ++result.dropped_faces;
       continue;
     }
-    // Faces traced the wrong way round lie outside a mesh boundary.
-    Vector3 area{0, 0, 0}, normal{0, 0, 0};
-    for (std::size_t i = 0; i < face.size(); ++i) {
-      area = add(area, cross(nodes[face[i]].position, nodes[face[(i + 1) % face.size()]].position));
-      normal = add(normal, nodes[face[i]].normal);
+    // Faces traced the wrong way round lie outside a mesh boundary. Where
+    // the charts ordered every corner the tracing is exact, and only a loop
+    // all along the boundary is one; elsewhere the 3D shape has to tell.
+    bool outside = all_along_boundary && open_surface;
+    if (!all_chart_ordered && !outside) {
+      Vector3 area{0, 0, 0}, normal{0, 0, 0};
+      for (std::size_t i = 0; i < face.size(); ++i) {
+        area = add(area, cross(nodes[face[i]].position, nodes[face[(i + 1) % face.size()]].position));
+        normal = add(normal, nodes[face[i]].normal);
+      }
+      outside = !(dot(area, normal) > 0) || (open_surface && !(turning(face) > std::numbers::pi));
     }
-    if (!(dot(area, normal) > 0) || (open_surface && !(turning(face) > std::numbers::pi))) {
+    if (outside) {
       ++result.dropped_faces;
       continue;
     }

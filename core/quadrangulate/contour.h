@@ -35,6 +35,9 @@ struct Contouring {
   PolygonMesh mesh;               // the tiling; faces counter-clockwise like the input's
   std::size_t broken_chains = 0;  // isolines that end away from an integer point (should be 0)
   std::size_t dropped_faces = 0;  // faces traced outside a mesh boundary
+  // Integer points whose isolines were ordered by the (u, v) charts; the
+  // others (poles, flipped charts) by their directions in the tangent plane.
+  std::size_t chart_ordered_points = 0;
 };
 
 Contouring contour_integer_isolines(const TriangleMesh& mesh, const TriangleAdjacency& adjacency,

@@ -591,6 +591,41 @@ TEST(Quadrangulate, AutomaticModeRefusesAbsurdQuadCountsAndFeatureAngles) {
   EXPECT_THROW(vq::plan_tiling(triangulate(fixtures::torus(24, 12)), options, progress), InputError);
 }
 
+// A sheet pleated like an accordion: at its sharp folds the tangent plane of
+// an integer point cannot order its isolines (it merged quads into 12-gons and
+// cut holes before); the (u, v) charts order them exactly.
+TEST(Quadrangulate, AnAccordionSheetTilesWithQuadsOnlyAcrossItsSharpFolds) {
+  auto accordion = [](int folds, double depth) {
+    const int nx = 12 * folds, ny = 24;
+    TriangleMesh m;
+    for (int i = 0; i <= nx; ++i)
+      for (int j = 0; j <= ny; ++j) {
+        double phase = double(i) / nx * folds;
+        m.positions.push_back({double(i) / nx, double(j) / ny, depth * 2 * std::abs(phase - std::floor(phase) - 0.5)});
+      }
+    for (int i = 0; i < nx; ++i)
+      for (int j = 0; j < ny; ++j) {
+        Index a = i * (ny + 1) + j, b = a + ny + 1;
+        m.triangles.push_back({a, b, b + 1});
+        m.triangles.push_back({a, b + 1, a + 1});
+      }
+    return m;
+  };
+  for (int folds : {2, 4, 6})
+    for (std::size_t quads : {100u, 400u}) {
+      vq::Quadrangulation q = automatic(accordion(folds, 1.0), quads);
+      const std::string where = std::to_string(folds) + " folds, " + std::to_string(quads) + " quads";
+      EXPECT_EQ(q.statistics.faces_by_degree.size(), 1u) << where;
+      EXPECT_GT(q.statistics.faces_by_degree[4], quads / 2) << where;
+      EXPECT_EQ(q.statistics.degenerate_faces, 0u) << where;
+      NullProgress progress;
+      SurfaceStatistics s = surface_statistics(q.tiling, {.self_intersections = false}, progress);
+      EXPECT_TRUE(s.manifold) << where;
+      EXPECT_EQ(s.euler_characteristic, 1) << where;  // a disk: no hole cut
+      EXPECT_EQ(s.boundary_loops, 1u) << where;
+    }
+}
+
 // Auto mode on an open cylinder: its two rims are isolines, so the tiling is
 // a regular grid out to the boundary, with no quad cut open and no
 // boundary loop mistaken for a face.
