@@ -8,11 +8,13 @@
 #include <functional>
 #include <cmath>
 #include <numbers>
+#include <optional>
 #include <queue>
 #include <stdexcept>
 #include <unordered_map>
 
 #include "mesh/vector_math.h"
+#include "quadrangulate/pinned_solver.h"
 #include "quadrangulate/weights.h"
 
 namespace varimesh::quadrangulate {
@@ -148,8 +150,8 @@ class SingularityEditor {
  public:
   SingularityEditor(const TriangleMesh& mesh, const TriangleAdjacency& adjacency, const FaceFrames& frames,
                     const std::vector<Fan>& fans, const std::vector<double>& angle, Matchings& matching)
-      : mesh_(mesh), adjacency_(adjacency), frames_(frames), fans_(fans), angle_(angle), matching_(matching),
-        quarters(mesh.positions.size(), 0), parent_(mesh.positions.size(), -1), depth_(mesh.positions.size(), -1) {
+      : quarters(mesh.positions.size(), 0), mesh_(mesh), adjacency_(adjacency), frames_(frames), fans_(fans),
+        angle_(angle), matching_(matching), parent_(mesh.positions.size(), -1), depth_(mesh.positions.size(), -1) {
     for (std::size_t v = 0; v < quarters.size(); ++v) quarters[v] = index_of(Index(v));
   }
 
@@ -895,10 +897,13 @@ SeamlessParameterization seamless_parameterization(const TriangleMesh& mesh, con
   // image is folded or far from the field's frame weigh more in the next
   // solve, which pulls the image of a singularity's fan open. Returns the
   // folded faces left.
-  auto stiffen = [&](int passes) {
+  // `first_solve`: how the first pass solves (the final stiffening starts
+  // from the rounding's updated factor).
+  auto stiffen = [&](int passes, const std::function<void()>& first_solve) {
     std::size_t folded = 0;
     for (int pass = 0; pass <= passes; ++pass) {
-      solve_with_fixed();
+      if (pass == 0) first_solve();
+      else solve_with_fixed();
       folded = 0;
       bool changed = false;
       for (std::size_t t = 0; t < faces; ++t) {
@@ -936,9 +941,29 @@ SeamlessParameterization seamless_parameterization(const TriangleMesh& mesh, con
     return value;
   };
   constexpr int kStiffeningPasses = 4;
-  stiffen(kStiffeningPasses);
+  stiffen(kStiffeningPasses, solve_with_fixed);
   // Greedy rounding: fix the free integer variables nearest to integers (a
-  // third of those left, at least), solve again.
+  // third of those left, at least), solve again. The system only gains pins
+  // now: each batch updates the factor of the last solve's system.
+  // (A system CHOLMOD's supernodal factorization refused goes the slow way.)
+  std::optional<PinnedSolver> rounding_solver;
+  try {
+    rounding_solver.emplace(system);
+  } catch (const std::runtime_error&) {
+  }
+  auto solve_with_new_pins = [&](const std::vector<Index>& pinned) {
+    if (!rounding_solver) return solve_with_fixed();
+    std::vector<std::pair<Index, double>> increments;
+    for (Index i : pinned) increments.push_back({i, pin});
+    rounding_solver->add_to_diagonal(increments);
+    Eigen::VectorXd rhs = b;
+    for (Index k = 0; k < specials; ++k)
+      if (!std::isnan(fixed[k])) rhs(first_special + k) += pin * fixed[k];
+    for (std::size_t k = 0; k < crease_integer.size(); ++k)
+      if (!std::isnan(crease_value[k])) rhs(crease_integer[k]) += pin * crease_value[k];
+    solution = rounding_solver->solve(rhs);
+    if (!solution.allFinite()) throw std::runtime_error("the parameterization system could not be solved");
+  };
   while (true) {
     ++result.rounding_rounds;
     progress.check_cancelled();
@@ -960,12 +985,18 @@ SeamlessParameterization seamless_parameterization(const TriangleMesh& mesh, con
     std::sort(open.begin(), open.end());
     std::size_t batch = std::max<std::size_t>((open.size() + 2) / 3, 1);
     while (batch < open.size() && open[batch].first < 0.1) ++batch;
+    std::vector<Index> pinned;
     for (std::size_t k = 0; k < batch; ++k) {
       const Index id = open[k].second;
-      if (id < specials) fixed[id] = std::round(solution(first_special + id));
-      else crease_value[id - specials] = std::round(solution(crease_integer[id - specials]));
+      if (id < specials) {
+        fixed[id] = std::round(solution(first_special + id));
+        pinned.push_back(first_special + id);
+      } else {
+        crease_value[id - specials] = std::round(solution(crease_integer[id - specials]));
+        pinned.push_back(crease_integer[id - specials]);
+      }
     }
-    solve_with_fixed();
+    solve_with_new_pins(pinned);
   }
   // Eliminated variables with a fractional coefficient (a closure around a
   // singular vertex with no chain left to absorb it) may come out fractional:
@@ -994,9 +1025,13 @@ SeamlessParameterization seamless_parameterization(const TriangleMesh& mesh, con
   }
   progress.report("parity", 0.95);
   if (fractional_pivots() > 0) throw std::runtime_error("no integer translations close the cut graph");
-  for (Index col : pivots) fixed[col] = std::round(pivot_value(col));
+  std::vector<Index> pivot_columns;
+  for (Index col : pivots) {
+    fixed[col] = std::round(pivot_value(col));
+    pivot_columns.push_back(first_special + col);
+  }
   // With every integer fixed, stiffen again: rounding folds faces too.
-  stiffen(kStiffeningPasses);
+  stiffen(kStiffeningPasses, [&] { solve_with_new_pins(pivot_columns); });
   ++result.rounding_rounds;
 
   // Values: vertex (u, v) and chain translations, then every corner.

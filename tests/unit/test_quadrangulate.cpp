@@ -8,6 +8,7 @@
 #include <set>
 
 #include <Eigen/Dense>
+#include <Eigen/SparseCholesky>
 
 #include "common/error.h"
 #include "fixtures/shapes.h"
@@ -16,6 +17,7 @@
 #include "mesh/statistics.h"
 #include "mesh/vector_math.h"
 #include "quadrangulate/quadrangulate.h"
+#include "quadrangulate/pinned_solver.h"
 #include "quadrangulate/untangle.h"
 
 using namespace varimesh;
@@ -696,6 +698,49 @@ TEST(Untangle, ASoundTilingIsLeftAsItIs) {
   EXPECT_EQ(u.bad_before, 0u);
   EXPECT_EQ(u.moves, 0u);
   EXPECT_EQ(grid.positions, before.positions);
+}
+
+}  // namespace
+}  // namespace varimesh::quadrangulate
+
+namespace varimesh::quadrangulate {
+namespace {
+
+// Pins added as factor updates must give what a fresh factorization of the
+// pinned system gives (the update works in the factor's permuted ordering).
+TEST(PinnedSolver, UpdatedFactorSolvesLikeAFreshOne) {
+  const int n = 30;  // a 30 x 30 grid Laplacian plus a small mass term
+  auto index = [&](int i, int j) { return i * n + j; };
+  std::vector<Eigen::Triplet<double>> entries;
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j) {
+      double degree = 0.01;
+      for (auto [di, dj] : {std::pair{1, 0}, {-1, 0}, {0, 1}, {0, -1}}) {
+        if (i + di < 0 || i + di >= n || j + dj < 0 || j + dj >= n) continue;
+        entries.emplace_back(index(i, j), index(i + di, j + dj), -1.0);
+        degree += 1;
+      }
+      entries.emplace_back(index(i, j), index(i, j), degree);
+    }
+  Eigen::SparseMatrix<double> system(n * n, n * n);
+  system.setFromTriplets(entries.begin(), entries.end());
+  Eigen::VectorXd rhs = Eigen::VectorXd::LinSpaced(n * n, -1.0, 2.0);
+
+  PinnedSolver solver(system);
+  Eigen::SparseMatrix<double> pinned = system;
+  for (const std::vector<Index>& batch : {std::vector<Index>{0, 17, 450}, std::vector<Index>{899, 3, 600, 601}}) {
+    std::vector<std::pair<Index, double>> increments;
+    for (Index i : batch) {
+      increments.push_back({i, 1e6});
+      pinned.coeffRef(i, i) += 1e6;
+      rhs(i) += 1e6 * 2.0;  // pinned to 2
+    }
+    solver.add_to_diagonal(increments);
+    Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> fresh(pinned);
+    Eigen::VectorXd expected = fresh.solve(rhs), got = solver.solve(rhs);
+    EXPECT_LT((got - expected).norm(), 1e-8 * expected.norm());
+    for (Index i : batch) EXPECT_NEAR(got(i), 2.0, 1e-3);
+  }
 }
 
 }  // namespace
