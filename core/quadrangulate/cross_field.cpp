@@ -224,18 +224,17 @@ CrossField smooth_cross_field(const TriangleMesh& mesh, const TriangleAdjacency&
   Index unknowns = 0;
   for (std::size_t t = 0; t < n; ++t)
     if (!field.constrained[t]) unknown[t] = unknowns++;
-  std::vector<Eigen::Triplet<double>> entries;
-  Eigen::VectorXd rhs = Eigen::VectorXd::Zero(2 * unknowns);
-  auto entry = [&](Index row, Index col, double value) { entries.emplace_back(row, col, value); };
+  // The smoothness energy sum |rho z_t - z_u|^2 plus the pull
+  // sum w |z_t - target_t|^2, as the Hermitian system A z = b over the free
+  // faces (half the size, and less fill, than its real 2 x 2 block form).
+  std::vector<Eigen::Triplet<Complex>> entries;
+  Eigen::VectorXcd rhs = Eigen::VectorXcd::Zero(unknowns);
   const double mean_area = total_area / double(n);
   for (std::size_t t = 0; t < n; ++t) {
     if (unknown[t] >= 0) {
       double w = weight[t] * area[t] / mean_area;
-      Index r = unknown[t];
-      entry(2 * r, 2 * r, w + 1e-9);
-      entry(2 * r + 1, 2 * r + 1, w + 1e-9);
-      rhs(2 * r) += w * target[t].real();
-      rhs(2 * r + 1) += w * target[t].imag();
+      entries.emplace_back(unknown[t], unknown[t], Complex(w + 1e-9, 0));
+      rhs(unknown[t]) += w * target[t];
     }
     for (int i = 0; i < 3; ++i) {
       Index u = adjacency.neighbor[t][i];
@@ -244,39 +243,32 @@ CrossField smooth_cross_field(const TriangleMesh& mesh, const TriangleAdjacency&
       while (adjacency.neighbor[u][j] != Index(t)) ++j;
       // The edge has angle a in t and (reversed, which a cross ignores) b in
       // u: transport from t to u multiplies z by exp(4 i (b - a)).
-      Complex rho = fourfold(frames.edge_angle[u][j] - frames.edge_angle[t][i]);
-      constexpr double we = 1;  // uniform: cotangent-like weights gave the same singularities
-      // |rho z_t - z_u|^2 with rho as the matrix [c -s; s c].
-      const double c = we * rho.real(), s = we * rho.imag();
+      // (Uniform weights: cotangent-like ones gave the same singularities.)
+      const Complex rho = fourfold(frames.edge_angle[u][j] - frames.edge_angle[t][i]);
       const Index a = unknown[t], b = unknown[u];
-      if (a >= 0) entry(2 * a, 2 * a, we), entry(2 * a + 1, 2 * a + 1, we);
-      if (b >= 0) entry(2 * b, 2 * b, we), entry(2 * b + 1, 2 * b + 1, we);
+      if (a >= 0) entries.emplace_back(a, a, Complex(1, 0));
+      if (b >= 0) entries.emplace_back(b, b, Complex(1, 0));
       if (a >= 0 && b >= 0) {
-        // -R^T in block (a, b), -R in block (b, a).
-        entry(2 * a, 2 * b, -c), entry(2 * a, 2 * b + 1, -s), entry(2 * a + 1, 2 * b, s), entry(2 * a + 1, 2 * b + 1, -c);
-        entry(2 * b, 2 * a, -c), entry(2 * b, 2 * a + 1, s), entry(2 * b + 1, 2 * a, -s), entry(2 * b + 1, 2 * a + 1, -c);
+        entries.emplace_back(a, b, -std::conj(rho));
+        entries.emplace_back(b, a, -rho);
       } else if (a >= 0) {
-        Complex zb = known[u];  // R^T z_u
-        rhs(2 * a) += c * zb.real() + s * zb.imag();
-        rhs(2 * a + 1) += -s * zb.real() + c * zb.imag();
+        rhs(a) += std::conj(rho) * known[u];
       } else if (b >= 0) {
-        Complex rz = we * rho * known[t];
-        rhs(2 * b) += rz.real();
-        rhs(2 * b + 1) += rz.imag();
+        rhs(b) += rho * known[t];
       }
     }
   }
-  Eigen::VectorXd z = Eigen::VectorXd::Zero(2 * unknowns);
+  Eigen::VectorXcd z = Eigen::VectorXcd::Zero(unknowns);
   if (unknowns > 0) {
-    Eigen::SparseMatrix<double> system(2 * unknowns, 2 * unknowns);
+    Eigen::SparseMatrix<Complex> system(unknowns, unknowns);
     system.setFromTriplets(entries.begin(), entries.end());
-    Eigen::CholmodSupernodalLLT<Eigen::SparseMatrix<double>> cholesky(system);
+    Eigen::CholmodSupernodalLLT<Eigen::SparseMatrix<Complex>> cholesky(system);
     if (cholesky.info() != Eigen::Success) throw std::runtime_error("the cross field system could not be factorised");
     z = cholesky.solve(rhs);
     if (!z.allFinite()) throw std::runtime_error("the cross field system could not be solved");
   }
   for (std::size_t t = 0; t < n; ++t) {
-    Complex value = unknown[t] >= 0 ? Complex(z(2 * unknown[t]), z(2 * unknown[t] + 1)) : known[t];
+    Complex value = unknown[t] >= 0 ? z(unknown[t]) : known[t];
     field.angle[t] = std::arg(value) / 4;
   }
   return field;

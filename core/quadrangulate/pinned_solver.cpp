@@ -10,32 +10,48 @@ namespace varimesh::quadrangulate {
 
 struct PinnedSolver::Factor {
   cholmod_common common;
-  cholmod_factor* factor = nullptr;
-  std::vector<Index> permuted_row;  // row of the permuted system holding each variable
+  cholmod_factor* symbolic = nullptr;  // the analysis, kept for every factorization
+  cholmod_factor* numeric = nullptr;   // the current factor
+  std::vector<Index> permuted_row;     // row of the permuted system holding each variable
 
-  Factor() { cholmod_start(&common); }
+  Factor() {
+    cholmod_start(&common);
+    common.print = 0;  // failures are reported by return value, not on stderr
+  }
   ~Factor() {
-    if (factor) cholmod_free_factor(&factor, &common);
+    if (numeric) cholmod_free_factor(&numeric, &common);
+    if (symbolic) cholmod_free_factor(&symbolic, &common);
     cholmod_finish(&common);
   }
 };
 
-PinnedSolver::PinnedSolver(const Eigen::SparseMatrix<double>& system) : factor_(std::make_unique<Factor>()) {
+PinnedSolver::PinnedSolver(const Eigen::SparseMatrix<double>& pattern) : factor_(std::make_unique<Factor>()) {
   cholmod_common& c = factor_->common;
-  cholmod_sparse a = Eigen::viewAsCholmod(system.selfadjointView<Eigen::Lower>());
-  factor_->factor = cholmod_analyze(&a, &c);
-  if (!factor_->factor || !cholmod_factorize(&a, factor_->factor, &c) || c.status != CHOLMOD_OK ||
-      factor_->factor->minor < factor_->factor->n)
-    throw std::runtime_error("the parameterization system is not positive definite");
-  const int* permutation = static_cast<const int*>(factor_->factor->Perm);
-  factor_->permuted_row.resize(std::size_t(system.rows()));
-  for (Index k = 0; k < Index(system.rows()); ++k) factor_->permuted_row[std::size_t(permutation[k])] = k;
+  cholmod_sparse a = Eigen::viewAsCholmod(pattern.selfadjointView<Eigen::Lower>());
+  factor_->symbolic = cholmod_analyze(&a, &c);
+  if (!factor_->symbolic) throw std::runtime_error("the parameterization system could not be analysed");
+  const int* permutation = static_cast<const int*>(factor_->symbolic->Perm);
+  factor_->permuted_row.resize(std::size_t(pattern.rows()));
+  for (Index k = 0; k < Index(pattern.rows()); ++k) factor_->permuted_row[std::size_t(permutation[k])] = k;
 }
 
 PinnedSolver::~PinnedSolver() = default;
 
+bool PinnedSolver::factorize(const Eigen::SparseMatrix<double>& system) {
+  cholmod_common& c = factor_->common;
+  if (factor_->numeric) cholmod_free_factor(&factor_->numeric, &c);
+  factor_->numeric = cholmod_copy_factor(factor_->symbolic, &c);
+  if (!factor_->numeric) return false;
+  cholmod_sparse a = Eigen::viewAsCholmod(system.selfadjointView<Eigen::Lower>());
+  const bool ok = cholmod_factorize(&a, factor_->numeric, &c) && c.status == CHOLMOD_OK &&
+                  factor_->numeric->minor >= factor_->numeric->n;
+  if (!ok) cholmod_free_factor(&factor_->numeric, &c);
+  return ok;
+}
+
 void PinnedSolver::add_to_diagonal(const std::vector<std::pair<Index, double>>& increments) {
   if (increments.empty()) return;
+  if (!factor_->numeric) throw std::logic_error("PinnedSolver: no factor to update");
   cholmod_common& c = factor_->common;
   const std::size_t n = factor_->permuted_row.size(), k = increments.size();
   // C: one column per increment, sqrt(weight) in the variable's permuted row
@@ -51,16 +67,17 @@ void PinnedSolver::add_to_diagonal(const std::vector<std::pair<Index, double>>& 
     value[j] = std::sqrt(increments[j].second);
   }
   column_start[k] = int(k);
-  const bool ok = cholmod_updown(/*update=*/1, update, factor_->factor, &c);
+  const bool ok = cholmod_updown(/*update=*/1, update, factor_->numeric, &c);
   cholmod_free_sparse(&update, &c);
   if (!ok || c.status != CHOLMOD_OK) throw std::runtime_error("the factor update failed");
 }
 
 Eigen::VectorXd PinnedSolver::solve(const Eigen::VectorXd& rhs) {
+  if (!factor_->numeric) throw std::logic_error("PinnedSolver: no factor to solve with");
   cholmod_common& c = factor_->common;
   Eigen::VectorXd b = rhs;
   cholmod_dense right = Eigen::viewAsCholmod(b);
-  cholmod_dense* x = cholmod_solve(CHOLMOD_A, factor_->factor, &right, &c);
+  cholmod_dense* x = cholmod_solve(CHOLMOD_A, factor_->numeric, &right, &c);
   if (!x) throw std::runtime_error("the parameterization system could not be solved");
   Eigen::VectorXd solution = Eigen::Map<Eigen::VectorXd>(static_cast<double*>(x->x), rhs.size());
   cholmod_free_dense(&x, &c);

@@ -1,10 +1,11 @@
 #pragma once
-// A symmetric positive definite system solved again and again while more of
-// its variables get pinned (a stiff penalty added to their diagonal, as the
-// greedy rounding does). Each batch of pins is a low-rank update of the
-// existing Cholesky factor (CHOLMOD's update), not a new factorization: on
-// the bunny's 70K unknowns a rounding step drops from a refactorization to a
-// few milliseconds of updating.
+// A sparse symmetric positive definite system of fixed pattern, factorized
+// again and again (one symbolic analysis serves every numeric factorization)
+// and solved while more of its variables get pinned: a stiff penalty added to
+// their diagonal, as the greedy rounding does. A batch of pins is a low-rank
+// update of the current factor (CHOLMOD's update), not a new factorization:
+// on the bunny's 70K unknowns a rounding step drops from a third of a second
+// to a few milliseconds.
 #include <memory>
 #include <utility>
 #include <vector>
@@ -17,16 +18,21 @@ namespace varimesh::quadrangulate {
 
 class PinnedSolver {
  public:
-  // `system`: symmetric, its lower triangle used. Throws std::runtime_error
-  // when it is not positive definite.
-  explicit PinnedSolver(const Eigen::SparseMatrix<double>& system);
+  // Analyses the pattern of `system` (symmetric, lower triangle used).
+  explicit PinnedSolver(const Eigen::SparseMatrix<double>& pattern);
   ~PinnedSolver();
   PinnedSolver(const PinnedSolver&) = delete;
   PinnedSolver& operator=(const PinnedSolver&) = delete;
 
-  // system += Σ weight e_i e_iᵀ for each (i, weight), weight > 0.
+  // A new numeric factorization of `system` (the analysed pattern). False
+  // when it is singular (CHOLMOD may take a small indefinite system as LDLᵀ,
+  // which still solves it).
+  bool factorize(const Eigen::SparseMatrix<double>& system);
+
+  // The factorized system += Σ weight e_i e_iᵀ for each (i, weight), weight > 0.
   void add_to_diagonal(const std::vector<std::pair<Index, double>>& increments);
 
+  // Needs a successful factorize().
   Eigen::VectorXd solve(const Eigen::VectorXd& rhs);
 
  private:

@@ -851,8 +851,7 @@ SeamlessParameterization seamless_parameterization(const TriangleMesh& mesh, con
   Eigen::SparseMatrix<double> system(unknowns, unknowns);
   Eigen::VectorXd b(unknowns), base_diagonal;
   std::vector<Index> diagonal_entry(unknowns, -1);
-  Eigen::CholmodSupernodalLLT<Eigen::SparseMatrix<double>> cholesky;
-  bool analysed = false;
+  std::optional<PinnedSolver> solver;  // one analysis for every solve
   auto assemble = [&]() {
     std::vector<Eigen::Triplet<double>> all(fixed_entries);
     all.reserve(fixed_entries.size() + face_entries.size());
@@ -869,13 +868,14 @@ SeamlessParameterization seamless_parameterization(const TriangleMesh& mesh, con
       for (Eigen::SparseMatrix<double>::InnerIterator it(system, col); it; ++it)
         if (it.row() == col) diagonal_entry[col] = Index(&it.valueRef() - system.valuePtr());
     base_diagonal = system.diagonal();
-    if (!analysed) cholesky.analyzePattern(system), analysed = true;
+    if (!solver) solver.emplace(system);
   };
   assemble();
   const double pin = 1e7 * diagonal;
 
   std::vector<double> fixed(specials, std::nan(""));
   Eigen::VectorXd solution = Eigen::VectorXd::Zero(unknowns);
+  bool factorized = false;  // the solver holds the factor of the last solve's system
   auto solve_with_fixed = [&]() {
     Eigen::VectorXd rhs = b;
     auto hold = [&](Index i, double value) {
@@ -884,9 +884,10 @@ SeamlessParameterization seamless_parameterization(const TriangleMesh& mesh, con
     };
     for (Index k = 0; k < specials; ++k) hold(first_special + k, fixed[k]);
     for (std::size_t k = 0; k < crease_integer.size(); ++k) hold(crease_integer[k], crease_value[k]);
-    cholesky.factorize(system);
-    if (cholesky.info() == Eigen::Success) solution = cholesky.solve(rhs);
-    if (cholesky.info() != Eigen::Success || !solution.allFinite()) {
+    factorized = solver->factorize(system);
+    if (factorized) solution = solver->solve(rhs);
+    if (!factorized || !solution.allFinite()) {
+      factorized = false;
       Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> ldlt(system);
       solution = ldlt.solve(rhs);
       if (ldlt.info() != Eigen::Success || !solution.allFinite())
@@ -945,23 +946,18 @@ SeamlessParameterization seamless_parameterization(const TriangleMesh& mesh, con
   // Greedy rounding: fix the free integer variables nearest to integers (a
   // third of those left, at least), solve again. The system only gains pins
   // now: each batch updates the factor of the last solve's system.
-  // (A system CHOLMOD's supernodal factorization refused goes the slow way.)
-  std::optional<PinnedSolver> rounding_solver;
-  try {
-    rounding_solver.emplace(system);
-  } catch (const std::runtime_error&) {
-  }
+  // (A system the factorization refused goes the slow way.)
   auto solve_with_new_pins = [&](const std::vector<Index>& pinned) {
-    if (!rounding_solver) return solve_with_fixed();
+    if (!factorized) return solve_with_fixed();
     std::vector<std::pair<Index, double>> increments;
     for (Index i : pinned) increments.push_back({i, pin});
-    rounding_solver->add_to_diagonal(increments);
+    solver->add_to_diagonal(increments);
     Eigen::VectorXd rhs = b;
     for (Index k = 0; k < specials; ++k)
       if (!std::isnan(fixed[k])) rhs(first_special + k) += pin * fixed[k];
     for (std::size_t k = 0; k < crease_integer.size(); ++k)
       if (!std::isnan(crease_value[k])) rhs(crease_integer[k]) += pin * crease_value[k];
-    solution = rounding_solver->solve(rhs);
+    solution = solver->solve(rhs);
     if (!solution.allFinite()) throw std::runtime_error("the parameterization system could not be solved");
   };
   while (true) {

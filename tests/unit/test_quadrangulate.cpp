@@ -727,6 +727,7 @@ TEST(PinnedSolver, UpdatedFactorSolvesLikeAFreshOne) {
   Eigen::VectorXd rhs = Eigen::VectorXd::LinSpaced(n * n, -1.0, 2.0);
 
   PinnedSolver solver(system);
+  ASSERT_TRUE(solver.factorize(system));
   Eigen::SparseMatrix<double> pinned = system;
   for (const std::vector<Index>& batch : {std::vector<Index>{0, 17, 450}, std::vector<Index>{899, 3, 600, 601}}) {
     std::vector<std::pair<Index, double>> increments;
@@ -741,6 +742,18 @@ TEST(PinnedSolver, UpdatedFactorSolvesLikeAFreshOne) {
     EXPECT_LT((got - expected).norm(), 1e-8 * expected.norm());
     for (Index i : batch) EXPECT_NEAR(got(i), 2.0, 1e-3);
   }
+  // A new factorization from the kept analysis drops the updates.
+  ASSERT_TRUE(solver.factorize(system));
+  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> plain(system);
+  Eigen::VectorXd expected = plain.solve(rhs);
+  EXPECT_LT((solver.solve(rhs) - expected).norm(), 1e-8 * expected.norm());
+  // Singular (variable 5 cut loose: its row and column zero): refused, not a crash.
+  Eigen::SparseMatrix<double> singular = system;
+  for (Eigen::SparseMatrix<double>::InnerIterator it(singular, 5); it; ++it) {
+    it.valueRef() = 0;
+    singular.coeffRef(5, it.row()) = 0;  // the symmetric entry, already in the pattern
+  }
+  EXPECT_FALSE(solver.factorize(singular));
 }
 
 }  // namespace
