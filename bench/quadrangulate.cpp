@@ -2,7 +2,9 @@
 // quad remeshing of the same surface, on bunny, fandisk, a genus-1 and a
 // genus-2 model and a smooth head, at about 1,000 and 5,000 quads.
 //
-// usage: bench_quadrangulate [--models a.off,b.obj] [--quads 1000,5000] [--tools ours,gmsh]
+// usage: bench_quadrangulate [--models a.off,b.obj] [--quads 1000,5000] [--tools ours,gmsh] [--subdivide LEVELS]
+//        (--subdivide: each model split 1:4 that many times first, e.g. 2 for the
+//        bunny at 1.1M triangles)
 //
 // Gmsh (Debian `gmsh`) runs as a command on an STL of the input: classify the
 // surfaces (40 degrees), create a geometry from them, mesh with
@@ -13,6 +15,7 @@
 // excluded.
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <numbers>
@@ -192,12 +195,14 @@ int main(int argc, char** argv) {
   std::vector<std::string> models{"bunny.off", "fandisk.off", "rocker-arm.obj", "eight.off", "decimated-max.obj"};
   std::vector<std::string> sizes{"1000", "5000"};
   std::vector<std::string> tools{"ours", "gmsh"};
+  int subdivisions = 0;
   for (int i = 1; i < argc; ++i) {
     std::string arg = argv[i];
     auto value = [&] { return i + 1 < argc ? std::string(argv[++i]) : std::string(); };
     if (arg == "--models") models = split_list(value());
     else if (arg == "--quads") sizes = split_list(value());
     else if (arg == "--tools") tools = split_list(value());
+    else if (arg == "--subdivide") subdivisions = std::atoi(value().c_str());
     else {
       std::fprintf(stderr, "unknown argument %s\n", arg.c_str());
       return 2;
@@ -206,10 +211,12 @@ int main(int argc, char** argv) {
   std::vector<std::vector<std::string>> table;
   for (const auto& model : models) {
     const std::string path = std::filesystem::path(model).has_parent_path() ? model : data + "/meshes/" + model;
-    const TriangleMesh input = read_triangle_mesh(path);
+    TriangleMesh input = read_triangle_mesh(path);
+    for (int level = 0; level < subdivisions; ++level) input = subdivide(input);
+    const std::string name = subdivisions > 0 ? model + " (" + std::to_string(input.triangles.size()) + " tri.)" : model;
     for (const auto& size : sizes) {
       const std::size_t quads = std::stoul(size);
-      std::fprintf(stderr, "%s at %zu quads ...\n", model.c_str(), quads);
+      std::fprintf(stderr, "%s at %zu quads ...\n", name.c_str(), quads);
       std::map<std::string, Row> rows;
       for (const auto& tool : tools) {
         if (tool == "ours") rows[tool] = in_child([&] { return run_ours(input, quads); });
@@ -217,15 +224,15 @@ int main(int argc, char** argv) {
       }
       const Row ours = rows.count("ours") ? rows.at("ours") : Row{};
       for (const auto& [tool, r] : rows) {
-        const std::string name = tool == "ours" ? "varimesh auto" : "Gmsh 4.8 recombine";
+        const std::string tool_name = tool == "ours" ? "varimesh auto" : "Gmsh 4.8 recombine";
         if (r.count("failed")) {
-          table.push_back({model, size, name, r.at("failed") == 2 ? "garbage" : "failed", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-"});
+          table.push_back({name, size, tool_name, r.at("failed") == 2 ? "garbage" : "failed", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-"});
           continue;
         }
         auto ratio = [&](const char* key) {
           return tool == "ours" || !ours.count(key) || !(ours.at(key) > 0) ? std::string("-") : fixed(r.at(key) / ours.at(key), 2);
         };
-        table.push_back({model, size, name, fixed(r.at("seconds"), 2), ratio("seconds"), fixed(r.at("peak_mib"), 0),
+        table.push_back({name, size, tool_name, fixed(r.at("seconds"), 2), ratio("seconds"), fixed(r.at("peak_mib"), 0),
                          fixed(r.at("faces"), 0), fixed(100 * r.at("quad_fraction"), 2), fixed(r.at("irregular_per_1000"), 1),
                          ratio("irregular_per_1000"), fixed(r.at("angle_mean"), 2), fixed(100 * r.at("corners_80_100"), 1),
                          fixed(100 * r.at("hausdorff"), 3), ratio("hausdorff"), fixed(r.at("degenerate"), 0),

@@ -100,7 +100,9 @@ json statistics_of(const vq::Quadrangulation& q) {
                   {"feature_edges", q.feature_edges},
                   {"cut_edges", q.cut_edges},
                   {"integer_variables", q.integer_variables},
-                  {"target_edge_length", q.target_edge_length}};
+                  {"target_edge_length", q.target_edge_length},
+                  {"parameterized_triangles", q.mesh.triangles.size()},
+                  {"simplified_from_triangles", q.simplified_from}};
   } else {
     s["graph"] = {{"meta_faces", q.graph.face_cycle.size()},
                   {"meta_edges", q.graph.edge_path.size()},

@@ -39,8 +39,10 @@ PinnedSolver::~PinnedSolver() = default;
 
 bool PinnedSolver::factorize(const Eigen::SparseMatrix<double>& system) {
   cholmod_common& c = factor_->common;
-  if (factor_->numeric) cholmod_free_factor(&factor_->numeric, &c);
-  factor_->numeric = cholmod_copy_factor(factor_->symbolic, &c);
+  // A supernodal factor is refactorized in its own storage; one an update
+  // turned simplicial starts again from the analysis.
+  if (factor_->numeric && !factor_->numeric->is_super) cholmod_free_factor(&factor_->numeric, &c);
+  if (!factor_->numeric) factor_->numeric = cholmod_copy_factor(factor_->symbolic, &c);
   if (!factor_->numeric) return false;
   cholmod_sparse a = Eigen::viewAsCholmod(system.selfadjointView<Eigen::Lower>());
   const bool ok = cholmod_factorize(&a, factor_->numeric, &c) && c.status == CHOLMOD_OK &&

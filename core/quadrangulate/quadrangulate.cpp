@@ -3,12 +3,15 @@
 #include <algorithm>
 #include <cmath>
 #include <numbers>
+#include <optional>
 #include <stdexcept>
 #include <unordered_map>
 
 #include "common/error.h"
 #include "mesh/adjacency.h"
 #include "mesh/convert.h"
+#include "mesh/distance.h"
+#include "mesh/simplify.h"
 #include "mesh/validate.h"
 #include "mesh/vector_math.h"
 #include "quadrangulate/untangle.h"
@@ -101,6 +104,19 @@ Quadrangulation plan_tiling(const TriangleMesh& mesh, const QuadrangulateOptions
 
 Quadrangulation quadrangulate(const TriangleMesh& mesh, const QuadrangulateOptions& options, Progress& progress) {
   Quadrangulation q = plan_tiling(mesh, options, progress);
+  // Auto mode on an input far finer than the tiling: the field and the
+  // parameterization run on a simplified copy (tens of triangles per quad are
+  // plenty, and the solves grow faster than linearly), and the tiling's
+  // vertices go back onto the input.
+  if (options.mode == QuadrangulateOptions::Mode::Automatic) {
+    const std::size_t enough =
+        options.parameterized_triangles.value_or(std::max(kParameterizedTriangles, kTrianglesPerQuad * q.expected_quads));
+    if (q.mesh.triangles.size() > 2 * enough) {
+      progress.report("simplify", 0.01, {{"triangles", double(q.mesh.triangles.size())}, {"target", double(enough)}});
+      q.mesh = simplify_to_faces(q.mesh, enough);
+      q.simplified_from = mesh.triangles.size();
+    }
+  }
   const TriangleMesh& working = q.mesh;
   const TriangleAdjacency adjacency = build_adjacency(working);
   progress.check_cancelled();
@@ -153,7 +169,12 @@ Quadrangulation quadrangulate(const TriangleMesh& mesh, const QuadrangulateOptio
   q.dropped_faces = contouring.dropped_faces;
   if (options.remove_degree_two) q.degree_two_removed = remove_degree_two_vertices(q.tiling);
   progress.report("untangling", 0.95);
-  const Untangling untangling = untangle_faces(q.tiling, working);
+  std::optional<ClosestPoints> on_input;
+  if (q.simplified_from > 0) {
+    on_input.emplace(mesh);
+    for (auto& p : q.tiling.positions) p = (*on_input)(p).point;
+  }
+  const Untangling untangling = untangle_faces(q.tiling, mesh, on_input ? &*on_input : nullptr);
   q.folded_faces_found = untangling.bad_before;
   q.folded_faces_left = untangling.bad_after;
   q.untangling_moves = untangling.moves;

@@ -34,6 +34,10 @@ struct QuadrangulateOptions {
   // Merge the two faces around each interior vertex of valence 2 (a half-pole
   // becomes such a vertex between two nearly collinear edges).
   bool remove_degree_two = false;
+  // Automatic mode: parameterize a simplified copy with this many triangles
+  // when the input has more than twice as many. Unset: max(kParameterizedTriangles,
+  // kTrianglesPerQuad x the quads asked for).
+  std::optional<std::size_t> parameterized_triangles;
 };
 
 struct TilingStatistics {
@@ -62,6 +66,8 @@ struct Quadrangulation {
   // Untangling: faces with a corner under about 3 degrees (or turning the
   // wrong way) or folded against the surface, before and after, and vertex moves.
   std::size_t folded_faces_found = 0, folded_faces_left = 0, untangling_moves = 0;
+  // Auto mode: the input's triangle count when `mesh` is its simplified copy, else 0.
+  std::size_t simplified_from = 0;
   double target_edge_length = 0;
   std::size_t expected_quads = 0;  // from the meta-parameters
   TilingStatistics statistics;
@@ -77,6 +83,12 @@ void check_input(const TriangleMesh& mesh, const QuadrangulateOptions& options);
 Quadrangulation quadrangulate(const TriangleMesh& mesh, const QuadrangulateOptions& options, Progress& progress);
 
 constexpr std::size_t kMaxQuads = 5'000'000;
+
+// Auto mode parameterizes a simplified copy of an input with more than twice
+// max(kParameterizedTriangles, kTrianglesPerQuad x the quads asked for)
+// triangles, simplified to that many.
+constexpr std::size_t kParameterizedTriangles = 150'000;
+constexpr std::size_t kTrianglesPerQuad = 30;
 
 // The stages up to the meta-system (graph, tags, isoline counts, the quad
 // count check), cheap enough to run when a job is submitted. Automatic mode:

@@ -101,13 +101,16 @@ double worst_corner_sine(const PolygonMesh& tiling, std::size_t face) {
   return corner_sine(tiling, face, {normal[0] / length, normal[1] / length, normal[2] / length});
 }
 
-Untangling untangle_faces(PolygonMesh& tiling, const TriangleMesh& surface, int max_rounds) {
+Untangling untangle_faces(PolygonMesh& tiling, const TriangleMesh& surface, const ClosestPoints* prebuilt,
+                          int max_rounds) {
   Untangling result;
   const Connectivity c = connectivity(tiling);
   std::vector<char> bad = bad_faces_by_shape(tiling, c);
   if (std::count(bad.begin(), bad.end(), 1) == 0) return result;  // no closest-point tree needed
 
-  const ClosestPoints closest(surface);
+  std::optional<ClosestPoints> built;
+  if (!prebuilt) built.emplace(surface);
+  const ClosestPoints& closest = prebuilt ? *prebuilt : *built;
   std::vector<Vector3> surface_normal(tiling.positions.size());
   for (std::size_t v = 0; v < tiling.positions.size(); ++v) surface_normal[v] = closest(tiling.positions[v]).normal;
 

@@ -9,6 +9,10 @@
 
 #include "mesh/types.h"
 
+namespace varimesh {
+class ClosestPoints;
+}
+
 namespace varimesh::quadrangulate {
 
 struct Untangling {
@@ -21,8 +25,10 @@ struct Untangling {
 // own (Newell) normal; -1 for a face without area. Exposed for tests.
 double worst_corner_sine(const PolygonMesh& tiling, std::size_t face);
 
-// `surface`: the input the tiling approximates; moved vertices stay on it.
-// Boundary vertices do not move.
-Untangling untangle_faces(PolygonMesh& tiling, const TriangleMesh& surface, int max_rounds = 40);
+// `surface`: the input the tiling approximates; moved vertices stay on it
+// (`closest`: its closest-point queries when the caller has them built, else
+// built here if a face needs untangling). Boundary vertices do not move.
+Untangling untangle_faces(PolygonMesh& tiling, const TriangleMesh& surface, const ClosestPoints* closest = nullptr,
+                          int max_rounds = 40);
 
 }  // namespace varimesh::quadrangulate

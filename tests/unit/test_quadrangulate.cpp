@@ -13,6 +13,7 @@
 #include "common/error.h"
 #include "fixtures/shapes.h"
 #include "mesh/convert.h"
+#include "mesh/distance.h"
 #include "mesh/io.h"
 #include "mesh/statistics.h"
 #include "mesh/vector_math.h"
@@ -543,6 +544,30 @@ TEST(Quadrangulate, TorusInAutomaticModeIsAFullyRegularGrid) {
   EXPECT_EQ(q.statistics.degenerate_faces, 0u);
   EXPECT_EQ(euler_characteristic(q.tiling), 0);
   EXPECT_LT(q.statistics.angle_deviation_mean, 5.0);
+}
+
+// A fine input is parameterized on a simplified copy and the tiling put back
+// onto the input: a torus of 46K triangles, simplified to 6,000, still tiles as
+// a regular grid whose vertices lie on the fine torus.
+TEST(Quadrangulate, FineInputsAreParameterizedOnASimplifiedCopy) {
+  const TriangleMesh fine = triangulate(fixtures::torus(192, 120));
+  vq::QuadrangulateOptions options;
+  options.mode = vq::QuadrangulateOptions::Mode::Automatic;
+  options.target_quads = 400;
+  options.parameterized_triangles = 6000;
+  NullProgress progress;
+  vq::Quadrangulation q = vq::quadrangulate(fine, options, progress);
+  EXPECT_EQ(q.simplified_from, fine.triangles.size());
+  EXPECT_LE(q.mesh.triangles.size(), 6100u);
+  ASSERT_EQ(q.statistics.faces_by_degree.size(), 1u);
+  EXPECT_GT(q.statistics.faces_by_degree.at(4), 300u);
+  EXPECT_EQ(q.statistics.degenerate_faces, 0u);
+  EXPECT_EQ(euler_characteristic(q.tiling), 0);
+  PointDistance d = point_distance(q.tiling.positions, fine, progress);
+  EXPECT_LT(d.max, 1e-9);  // on the input, not on the simplified copy
+  // Below the threshold nothing is simplified.
+  options.parameterized_triangles = fine.triangles.size();
+  EXPECT_EQ(vq::quadrangulate(fine, options, progress).simplified_from, 0u);
 }
 
 // On a sphere the field needs singularities of total index 2: valence-3 and
