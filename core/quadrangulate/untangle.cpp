@@ -115,7 +115,7 @@ Untangling untangle_faces(PolygonMesh& tiling, const TriangleMesh& surface, cons
   for (std::size_t v = 0; v < tiling.positions.size(); ++v) surface_normal[v] = closest(tiling.positions[v]).normal;
 
   // A face's score: its worst corner sine, below -1 when it faces against the
-  // surface or has no area. A vertex's score: the worst of its faces.
+  // surface or has no area.
   auto face_score = [&](Index f) {
     Vector3 normal = newell_normal(tiling, std::size_t(f));
     double length = norm(normal);
