@@ -599,10 +599,12 @@ SeamlessParameterization seamless_parameterization(const TriangleMesh& mesh, con
   SingularityEditor editor(mesh, adjacency, frames, fans, angle, matching);
   result.split_singularities = editor.split_large(target_edge_length);
   for (int pass = 0; pass < 4; ++pass) {
-    // Within a quad's width in edges (half a quad left 80 on the bunny at
-    // 5,000 quads and 2 folded triangles; one quad 76 and none; two quads
-    // fewer still but faces of 8 and 12 sides on fandisk and the head).
-    std::size_t moved = editor.merge_close(std::clamp(int(std::ceil(reach)), 1, 16));
+    // Within two quads' width in edges. At 5,000 quads: half a quad left 80
+    // on the bunny, one quad 76, two quads 58, and rocker-arm and the head
+    // went from 7.3 and 8.8 irregular vertices per 1,000 faces to 6.0 and 6.4.
+    // Two quads gave faces of 8 and 12 sides on fandisk and the head before
+    // the contouring ordered isolines by the charts.
+    std::size_t moved = editor.merge_close(std::clamp(int(std::ceil(2 * reach)), 1, 16));
     result.merged_singularities += moved;
     if (moved == 0) break;
   }
