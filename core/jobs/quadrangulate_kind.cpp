@@ -117,7 +117,8 @@ json statistics_of(const vq::Quadrangulation& q) {
                      {"degree_two_removed", q.degree_two_removed}};
   s["untangling"] = {{"folded_faces_found", q.folded_faces_found},
                      {"folded_faces_left", q.folded_faces_left},
-                     {"vertex_moves", q.untangling_moves}};
+                     {"vertex_moves", q.untangling_moves},
+                     {"relaxation_moves", q.relaxation_moves}};
   s["output"] = {{"vertices", q.tiling.positions.size()},
                  {"faces", faces},
                  {"faces_by_degree", by_degree},

@@ -178,6 +178,11 @@ Quadrangulation quadrangulate(const TriangleMesh& mesh, const QuadrangulateOptio
   q.folded_faces_found = untangling.bad_before;
   q.folded_faces_left = untangling.bad_after;
   q.untangling_moves = untangling.moves;
+  if (options.mode == QuadrangulateOptions::Mode::Automatic && options.relaxation_sweeps > 0) {
+    progress.report("relaxation", 0.97);
+    if (!on_input) on_input.emplace(mesh);
+    q.relaxation_moves = relax_vertices(q.tiling, *on_input, options.relaxation_sweeps, options.feature_angle_degrees);
+  }
   q.statistics = tiling_statistics(q.tiling);
   progress.report("done", 1.0, {{"faces", double(q.tiling.face_count())}});
   return q;

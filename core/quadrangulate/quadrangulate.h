@@ -34,6 +34,10 @@ struct QuadrangulateOptions {
   // Merge the two faces around each interior vertex of valence 2 (a half-pole
   // becomes such a vertex between two nearly collinear edges).
   bool remove_degree_two = false;
+  // Automatic mode: sweeps of tangential smoothing on the input after the
+  // tiling is extracted (relax_vertices in untangle.h); 0 leaves the tiling
+  // where the parameterization put it.
+  int relaxation_sweeps = 40;
   // Automatic mode: parameterize a simplified copy with this many triangles
   // when the input has more than twice as many. Unset: max(kParameterizedTriangles,
   // kTrianglesPerQuad x the quads asked for).
@@ -66,6 +70,7 @@ struct Quadrangulation {
   // Untangling: faces with a corner under about 3 degrees (or turning the
   // wrong way) or folded against the surface, before and after, and vertex moves.
   std::size_t folded_faces_found = 0, folded_faces_left = 0, untangling_moves = 0;
+  std::size_t relaxation_moves = 0;  // auto mode
   // Auto mode: the input's triangle count when `mesh` is its simplified copy, else 0.
   std::size_t simplified_from = 0;
   double target_edge_length = 0;

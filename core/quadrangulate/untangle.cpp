@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numbers>
 #include <optional>
 #include <unordered_map>
 #include <vector>
@@ -207,6 +208,70 @@ Untangling untangle_faces(PolygonMesh& tiling, const TriangleMesh& surface, cons
   }
   result.bad_after = bad_count;
   return result;
+}
+
+std::size_t relax_vertices(PolygonMesh& tiling, const ClosestPoints& surface, int iterations, double feature_angle_degrees) {
+  const Connectivity c = connectivity(tiling);
+  std::vector<bool> fixed = c.fixed;
+  const double crease_cosine = std::cos(feature_angle_degrees * std::numbers::pi / 180);
+  std::vector<Vector3> unit(tiling.face_count());
+  for (std::size_t f = 0; f < tiling.face_count(); ++f) unit[f] = normalized(newell_normal(tiling, f), {0, 0, 0});
+  for (std::size_t v = 0; v < tiling.positions.size(); ++v)
+    for (std::size_t a = 0; a < c.faces_of[v].size() && !fixed[v]; ++a)
+      for (std::size_t b = a + 1; b < c.faces_of[v].size(); ++b)
+        if (dot(unit[c.faces_of[v][a]], unit[c.faces_of[v][b]]) < crease_cosine) {
+          fixed[v] = true;
+          break;
+        }
+  auto sound = [&](Index v) {
+    for (Index f : c.faces_of[v])
+      if (!(worst_corner_sine(tiling, std::size_t(f)) > kTargetSine)) return false;
+    return true;
+  };
+  // Between projections a vertex moves in its tangent plane (the normal of its
+  // last closest point): a closest-point query per vertex costs more than the
+  // rest of a sweep.
+  constexpr int kSweepsPerProjection = 3;
+  std::vector<Vector3> normal(tiling.positions.size(), Vector3{0, 0, 0});
+  std::vector<char> off_surface(tiling.positions.size(), 0);  // moved in a tangent plane since its last projection
+  for (std::size_t v = 0; v < tiling.positions.size(); ++v)
+    if (!fixed[v]) normal[v] = surface(tiling.positions[v]).normal;
+  std::size_t moves = 0;
+  for (int sweep = 0; sweep < iterations; ++sweep) {
+    const bool project = (sweep + 1) % kSweepsPerProjection == 0 || sweep + 1 == iterations;
+    for (std::size_t v = 0; v < tiling.positions.size(); ++v) {
+      if (fixed[v] || c.neighbours[v].empty()) continue;
+      Point3 centre{0, 0, 0};
+      for (Index u : c.neighbours[v]) centre = add(centre, tiling.positions[u]);
+      const Point3 start = tiling.positions[v];
+      Vector3 step = sub(scale(centre, 1.0 / double(c.neighbours[v].size())), start);
+      step = sub(step, scale(normal[v], dot(step, normal[v])));
+      Point3 target = add(start, step);
+      Vector3 target_normal = normal[v];
+      if (project) {
+        const ClosestPoints::Hit hit = surface(target);
+        target = hit.point;
+        target_normal = hit.normal;
+      }
+      tiling.positions[v] = target;
+      if (sound(Index(v))) {
+        normal[v] = target_normal;
+        off_surface[v] = !project;
+        ++moves;
+      } else {
+        tiling.positions[v] = start;
+      }
+    }
+  }
+  // A vertex whose last accepted move was in a tangent plane goes back onto
+  // the surface (if that keeps its faces sound; it is off by a sliver else).
+  for (std::size_t v = 0; v < tiling.positions.size(); ++v)
+    if (off_surface[v]) {
+      const Point3 start = tiling.positions[v];
+      tiling.positions[v] = surface(start).point;
+      if (!sound(Index(v))) tiling.positions[v] = start;
+    }
+  return moves;
 }
 
 }  // namespace varimesh::quadrangulate

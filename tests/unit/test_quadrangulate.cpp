@@ -5,6 +5,7 @@
 #include <functional>
 #include <map>
 #include <optional>
+#include <random>
 #include <set>
 
 #include <Eigen/Dense>
@@ -713,6 +714,45 @@ TEST(Untangle, AFoldedGridVertexIsMovedBackOntoTheSurface) {
       EXPECT_EQ(grid.positions[v], p) << "boundary vertex " << v << " moved";
     }
   }
+}
+
+// Relaxation squares a jittered grid up again on its plane; boundary vertices
+// and the vertices along a crease stay where they are.
+TEST(Untangle, RelaxationSquaresAJitteredGridAndKeepsCreasesAndBoundaries) {
+  PolygonMesh grid = planar_quad_grid(8);
+  const TriangleMesh plane = triangulate(grid);
+  std::mt19937 random(7);
+  std::uniform_real_distribution<double> jitter(-0.25, 0.25);
+  for (auto& p : grid.positions)
+    if (p[0] > 0 && p[0] < 8 && p[1] > 0 && p[1] < 8) p = {p[0] + jitter(random), p[1] + jitter(random), 0.0};
+  const PolygonMesh jittered = grid;
+  const double before = tiling_statistics(grid).angle_deviation_mean;
+  ClosestPoints on_plane(plane);
+  EXPECT_GT(relax_vertices(grid, on_plane, 40, 40), 0u);
+  EXPECT_LT(tiling_statistics(grid).angle_deviation_mean, before / 3) << "before " << before;
+  EXPECT_EQ(tiling_statistics(grid).degenerate_faces, 0u);
+  for (std::size_t v = 0; v < grid.positions.size(); ++v) {
+    EXPECT_NEAR(grid.positions[v][2], 0.0, 1e-12);
+    const auto& p = jittered.positions[v];
+    if (p[0] == 0 || p[0] == 8 || p[1] == 0 || p[1] == 8) {
+      EXPECT_EQ(grid.positions[v], p);
+    }
+  }
+
+  // The same grid folded at a right angle along x = 4: the fold's vertices stay.
+  PolygonMesh folded = jittered;
+  for (auto& p : folded.positions)
+    if (p[0] > 4) p = {4.0, p[1], p[0] - 4.0};
+  for (auto& p : folded.positions)
+    if (std::abs(p[0] - 4) < 0.3 && p[2] == 0) p[0] = 4;  // the fold line straight
+  const PolygonMesh folded_before = folded;
+  const TriangleMesh folded_surface = triangulate(folded);
+  ClosestPoints on_fold(folded_surface);
+  relax_vertices(folded, on_fold, 40, 40);
+  for (std::size_t v = 0; v < folded.positions.size(); ++v)
+    if (folded_before.positions[v][0] == 4 && folded_before.positions[v][2] == 0) {
+      EXPECT_EQ(folded.positions[v], folded_before.positions[v]) << "crease vertex " << v << " moved";
+    }
 }
 
 TEST(Untangle, ASoundTilingIsLeftAsItIs) {
