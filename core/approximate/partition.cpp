@@ -557,9 +557,9 @@ Partition partition_mesh(const FaceGeometry& faces, const TriangleAdjacency& adj
                     {{"iteration", double(iteration)}, {"energy", s.energy}, {"proxies", double(s.proxies.size())}});
     if (settled) break;
   }
-  // Polish: boundary passes on the best partition until faces stop moving.
-  // Each pass lowers the energy (moves with fixed proxies, then refitting),
-  // at a fraction of a flooding's cost.
+  // Polish: `polish_passes` boundary passes on the best partition. None raises
+  // the energy (moves with fixed proxies, then refitting), and all of them
+  // cost a fraction of a flooding.
   if (options.polish_passes > 0) {
     s.label = best.face_label;
     s.proxies = best.proxies;
