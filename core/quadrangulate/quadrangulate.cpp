@@ -169,18 +169,18 @@ Quadrangulation quadrangulate(const TriangleMesh& mesh, const QuadrangulateOptio
   q.dropped_faces = contouring.dropped_faces;
   if (options.remove_degree_two) q.degree_two_removed = remove_degree_two_vertices(q.tiling);
   progress.report("untangling", 0.95);
+  // Closest points on the input, shared by the stages that need them.
+  const bool relax = options.mode == QuadrangulateOptions::Mode::Automatic && options.relaxation_sweeps > 0;
   std::optional<ClosestPoints> on_input;
-  if (q.simplified_from > 0) {
-    on_input.emplace(mesh);
+  if (q.simplified_from > 0 || relax) on_input.emplace(mesh);
+  if (q.simplified_from > 0)
     for (auto& p : q.tiling.positions) p = (*on_input)(p).point;
-  }
   const Untangling untangling = untangle_faces(q.tiling, mesh, on_input ? &*on_input : nullptr);
   q.folded_faces_found = untangling.bad_before;
   q.folded_faces_left = untangling.bad_after;
   q.untangling_moves = untangling.moves;
-  if (options.mode == QuadrangulateOptions::Mode::Automatic && options.relaxation_sweeps > 0) {
+  if (relax) {
     progress.report("relaxation", 0.97);
-    if (!on_input) on_input.emplace(mesh);
     q.relaxation_moves = relax_vertices(q.tiling, *on_input, options.relaxation_sweeps, options.feature_angle_degrees);
   }
   q.statistics = tiling_statistics(q.tiling);
