@@ -41,6 +41,7 @@ vq::QuadrangulateOptions options_from(const json& params) {
       throw InputError("invalid_parameter", "auto mode places its own singularities: leave out the graph (or use mode designed)",
                        at_field("params.graph"));
     o.feature_angle_degrees = params.value("feature_angle", o.feature_angle_degrees);
+    o.relaxation_sweeps = params.value("relaxation_sweeps", o.relaxation_sweeps);
     return o;
   }
   if (!params.contains("graph"))

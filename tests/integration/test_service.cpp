@@ -398,6 +398,16 @@ TEST_F(Service, QuadrangulateAutoModeTilesATorusWithoutAGraph) {
   EXPECT_EQ(bad_angle.status, 422);
   auto bad_mode = submit(c, "quadrangulate", input, {{"mode", "automatic"}});
   EXPECT_EQ(bad_mode.status, 422);
+  auto bad_sweeps = submit(c, "quadrangulate", input, {{"mode", "auto"}, {"relaxation_sweeps", -1}});
+  EXPECT_EQ(bad_sweeps.status, 422);
+  EXPECT_EQ(problem_of(bad_sweeps)["field"], "params.relaxation_sweeps") << bad_sweeps.body;
+  // Relaxation on by default; 0 sweeps leaves the extracted tiling as it is.
+  EXPECT_GT(s["untangling"]["relaxation_moves"].get<int>(), 0);
+  std::string raw = submit_ok(c, "quadrangulate", input, {{"mode", "auto"}, {"target_quads", 400}, {"relaxation_sweeps", 0}});
+  json raw_done = wait_state(c, raw, {"succeeded", "failed"});
+  ASSERT_EQ(raw_done["state"], "succeeded") << raw_done.dump();
+  EXPECT_EQ(raw_done["statistics"]["untangling"]["relaxation_moves"], 0);
+  EXPECT_EQ(raw_done["statistics"]["output"]["faces"], s["output"]["faces"]);
 }
 
 TEST_F(Service, ApproximateJobGivesADracoMeshWithPartitionLabels) {
