@@ -878,14 +878,24 @@ SeamlessParameterization seamless_parameterization(const TriangleMesh& mesh, con
   std::vector<double> fixed(specials, std::nan(""));
   Eigen::VectorXd solution = Eigen::VectorXd::Zero(unknowns);
   bool factorized = false;  // the solver holds the factor of the last solve's system
-  auto solve_with_fixed = [&]() {
+  // Every pinnable unknown with its value (NaN while free).
+  auto for_each_pinnable = [&](auto&& visit) {
+    for (Index k = 0; k < specials; ++k) visit(first_special + k, fixed[k]);
+    for (std::size_t k = 0; k < crease_integer.size(); ++k) visit(crease_integer[k], crease_value[k]);
+  };
+  // b plus the pins' pull towards their values.
+  auto pinned_rhs = [&]() {
     Eigen::VectorXd rhs = b;
-    auto hold = [&](Index i, double value) {
-      system.valuePtr()[diagonal_entry[i]] = base_diagonal(i) + (std::isnan(value) ? 0 : pin);
+    for_each_pinnable([&](Index i, double value) {
       if (!std::isnan(value)) rhs(i) += pin * value;
-    };
-    for (Index k = 0; k < specials; ++k) hold(first_special + k, fixed[k]);
-    for (std::size_t k = 0; k < crease_integer.size(); ++k) hold(crease_integer[k], crease_value[k]);
+    });
+    return rhs;
+  };
+  auto solve_with_fixed = [&]() {
+    for_each_pinnable([&](Index i, double value) {
+      system.valuePtr()[diagonal_entry[i]] = base_diagonal(i) + (std::isnan(value) ? 0 : pin);
+    });
+    const Eigen::VectorXd rhs = pinned_rhs();
     factorized = solver->factorize(system);
     if (factorized) solution = solver->solve(rhs);
     if (!factorized || !solution.allFinite()) {
@@ -954,13 +964,8 @@ SeamlessParameterization seamless_parameterization(const TriangleMesh& mesh, con
     std::vector<std::pair<Index, double>> increments;
     for (Index i : pinned) increments.push_back({i, pin});
     solver->add_to_diagonal(increments);
-    Eigen::VectorXd rhs = b;
-    for (Index k = 0; k < specials; ++k)
-      if (!std::isnan(fixed[k])) rhs(first_special + k) += pin * fixed[k];
-    for (std::size_t k = 0; k < crease_integer.size(); ++k)
-      if (!std::isnan(crease_value[k])) rhs(crease_integer[k]) += pin * crease_value[k];
-    solution = solver->solve(rhs);
-    if (!solution.allFinite()) throw std::runtime_error("the parameterization system could not be solved");
+    solution = solver->solve(pinned_rhs());
+    if (!solution.allFinite()) solve_with_fixed();  // a fresh factorization, with its LDLT fallback
   };
   while (true) {
     ++result.rounding_rounds;
