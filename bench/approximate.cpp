@@ -144,7 +144,7 @@ int main(int argc, char** argv) {
   if (models.empty())
     for (const char* name : {"bunny.off", "fandisk.off", "elephant.off", "armadillo.off", "anchor_dense.off",
                              "joint.off", "rotor.off", "couplingdown.off"})
-      models.push_back(std::string(VARIMESH_SHARED_DATA) + "/meshes/" + name);
+      models.push_back(shared_data_file(name, "meshes"));
 
   std::vector<std::vector<std::string>> table;
   for (const auto& path : models) {

@@ -6,6 +6,7 @@
 
 #include <chrono>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <unordered_map>
@@ -121,6 +122,11 @@ std::vector<std::string> split_list(const std::string& list) {
   for (std::string item; std::getline(stream, item, ',');)
     if (!item.empty()) out.push_back(item);
   return out;
+}
+
+std::string shared_data_file(const std::string& name, const std::string& folder) {
+  if (std::filesystem::path(name).has_parent_path()) return name;
+  return std::string(VARIMESH_SHARED_DATA) + "/" + folder + "/" + name;
 }
 
 }  // namespace varimesh::bench

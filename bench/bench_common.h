@@ -31,4 +31,8 @@ std::string fixed(double value, int decimals);
 // "a,b,c" -> {"a", "b", "c"}: the benchmarks' list arguments.
 std::vector<std::string> split_list(const std::string& list);
 
+// A model or point-set argument: a path when it names a directory, else a file
+// of ../shared/data/<folder> ("meshes", "points").
+std::string shared_data_file(const std::string& name, const std::string& folder);
+
 }  // namespace varimesh::bench

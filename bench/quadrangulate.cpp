@@ -191,7 +191,6 @@ Row run_gmsh(const TriangleMesh& input, std::size_t quads) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  const std::string data = VARIMESH_SHARED_DATA;
   std::vector<std::string> models{"bunny.off", "fandisk.off", "rocker-arm.obj", "eight.off", "decimated-max.obj"};
   std::vector<std::string> sizes{"1000", "5000"};
   std::vector<std::string> tools{"ours", "gmsh"};
@@ -210,7 +209,7 @@ int main(int argc, char** argv) {
   }
   std::vector<std::vector<std::string>> table;
   for (const auto& model : models) {
-    const std::string path = std::filesystem::path(model).has_parent_path() ? model : data + "/meshes/" + model;
+    const std::string path = shared_data_file(model, "meshes");
     TriangleMesh input = read_triangle_mesh(path);
     for (int level = 0; level < subdivisions; ++level) input = subdivide(input);
     const std::string name = subdivisions > 0 ? model + " (" + std::to_string(input.triangles.size()) + " tri.)" : model;

@@ -286,7 +286,6 @@ std::string scientific(const Row& r, const char* key) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  const std::string data = VARIMESH_SHARED_DATA;
   std::vector<std::size_t> sizes{2000, 20000};
   double noise = 0.005;
   std::size_t large = 0;
@@ -312,7 +311,7 @@ int main(int argc, char** argv) {
 
   std::vector<Case> cases;
   for (const auto& model : models) {
-    std::string path = std::filesystem::path(model).has_parent_path() ? model : data + "/meshes/" + model;
+    std::string path = shared_data_file(model, "meshes");
     TriangleMesh mesh = read_triangle_mesh(path);
     double diagonal = bounding_box_diagonal(mesh.positions);
     std::string stem = std::filesystem::path(model).stem().string();
@@ -329,7 +328,7 @@ int main(int argc, char** argv) {
     }
   }
   for (const auto& file : point_files) {
-    std::string path = std::filesystem::path(file).has_parent_path() ? file : data + "/points/" + file;
+    std::string path = shared_data_file(file, "points");
     PointSet points = read_points(path);
     cases.push_back({std::filesystem::path(file).filename().string(), points, std::nullopt, bounding_box_diagonal(points.positions)});
   }

@@ -146,7 +146,6 @@ Row run_tetgen(const TriangleMesh& input) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  const std::string data = VARIMESH_SHARED_DATA;
   // A sphere, the elephant, and every closed model with sharp features.
   std::vector<std::string> models{"sphere.off",   "cube.off",  "cube-meshed.off", "fandisk.off",     "joint.off",
                                   "anchor.off",   "rotor.off", "couplingdown.off", "elephant.off"};
@@ -164,7 +163,7 @@ int main(int argc, char** argv) {
   }
   std::vector<std::vector<std::string>> table;
   for (const auto& model : models) {
-    const std::string path = std::filesystem::path(model).has_parent_path() ? model : data + "/meshes/" + model;
+    const std::string path = shared_data_file(model, "meshes");
     const TriangleMesh input = read_triangle_mesh(path);
     std::fprintf(stderr, "%s ...\n", model.c_str());
     std::map<std::string, Row> rows;

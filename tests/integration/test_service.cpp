@@ -44,6 +44,13 @@ std::string upload(client::HttpClient& c, const std::string& bytes) {
   return json::parse(r.body).value("id", "");
 }
 
+// The 48 x 24 torus fixture as an OFF input.
+std::string upload_torus(client::HttpClient& c) {
+  Geometry torus;
+  torus.surface = fixtures::torus(48, 24);
+  return upload(c, write_geometry(torus, Format::Off));
+}
+
 client::HttpResponse submit(client::HttpClient& c, const std::string& kind, const std::string& input,
                             const json& params = json::object()) {
   return c.request("POST", "/v1/jobs", json{{"kind", kind}, {"input", input}, {"params", params}}.dump(),
@@ -376,9 +383,7 @@ TEST_F(Service, QuadrangulateJobTilesATorusAndReturnsQuadsAndItsParameterization
 TEST_F(Service, QuadrangulateAutoModeTilesATorusWithoutAGraph) {
   start();
   auto c = daemon->client();
-  Geometry torus;
-  torus.surface = fixtures::torus(48, 24);
-  std::string input = upload(c, write_geometry(torus, Format::Off));
+  std::string input = upload_torus(c);
   std::string job = submit_ok(c, "quadrangulate", input, {{"mode", "auto"}, {"target_quads", 400}});
   json done = wait_state(c, job, {"succeeded", "failed"});
   ASSERT_EQ(done["state"], "succeeded") << done.dump();
@@ -413,9 +418,7 @@ TEST_F(Service, QuadrangulateAutoModeTilesATorusWithoutAGraph) {
 TEST_F(Service, ApproximateJobGivesADracoMeshWithPartitionLabels) {
   start();
   auto c = daemon->client();
-  Geometry torus;
-  torus.surface = fixtures::torus(48, 24);
-  std::string input = upload(c, write_geometry(torus, Format::Off));
+  std::string input = upload_torus(c);
   std::string job = submit_ok(c, "approximate", input, {{"k", 40}, {"metric", "l21"}});
   json done = wait_state(c, job, {"succeeded", "failed"});
   ASSERT_EQ(done["state"], "succeeded") << done.dump();
@@ -436,7 +439,7 @@ TEST_F(Service, ApproximateJobGivesADracoMeshWithPartitionLabels) {
   auto labels = c.request("GET", "/v1/jobs/" + job + "/result?artifact=labels&quantization=0");
   ASSERT_EQ(labels.status, 200);
   Geometry labelled = read_geometry(labels.body);
-  ASSERT_EQ(labelled.surface.face_labels.size(), torus.surface.face_count());
+  ASSERT_EQ(labelled.surface.face_labels.size(), fixtures::torus(48, 24).face_count());
   std::set<Index> regions(labelled.surface.face_labels.begin(), labelled.surface.face_labels.end());
   EXPECT_EQ(regions.size(), 40u);
 
