@@ -115,7 +115,12 @@ json statistics_of(const vq::Quadrangulation& q) {
   s["solve"] = {{"unknowns", q.potentials.unknowns}, {"flipped_triangles", q.potentials.flipped_triangles},
                 {"expected_quads", q.expected_quads}};
   s["contouring"] = {{"broken_isolines", q.broken_chains}, {"dropped_faces", q.dropped_faces},
-                     {"degree_two_removed", q.degree_two_removed}};
+                     {"degree_two_removed", q.degree_two_removed},
+                     {"non_quads_found", q.repair.bad_faces},
+                     {"slits_dropped", q.repair.slits},
+                     {"patches_refilled", q.repair.patches},
+                     {"non_quads_left", q.repair.unrepaired},
+                     {"holes_refilled", q.repair.holes - q.repair.holes_left}};
   s["untangling"] = {{"folded_faces_found", q.folded_faces_found},
                      {"folded_faces_left", q.folded_faces_left},
                      {"vertex_moves", q.untangling_moves},

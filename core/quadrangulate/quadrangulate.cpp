@@ -14,10 +14,24 @@
 #include "mesh/simplify.h"
 #include "mesh/validate.h"
 #include "mesh/vector_math.h"
+#include "quadrangulate/repair.h"
 #include "quadrangulate/untangle.h"
 
 namespace varimesh::quadrangulate {
 namespace {
+
+InputTopology input_topology(const TriangleMesh& mesh, const TriangleAdjacency& adjacency) {
+  std::size_t boundary_edges = 0;
+  for (const auto& around : adjacency.neighbor)
+    for (Index g : around) boundary_edges += g < 0;
+  std::vector<char> used(mesh.positions.size(), 0);
+  for (const auto& t : mesh.triangles)
+    for (Index v : t) used[v] = 1;
+  const long vertices = long(std::count(used.begin(), used.end(), 1));
+  const long faces = long(mesh.triangles.size()), edges = long((3 * mesh.triangles.size() + boundary_edges) / 2);
+  return {.euler = vertices - edges + faces, .closed = boundary_edges == 0};
+}
+
 
 void check_mesh(const TriangleMesh& mesh) {
   if (mesh.triangles.empty()) throw InputError("empty", "the mesh has no faces", at_field("input"));
@@ -167,6 +181,10 @@ Quadrangulation quadrangulate(const TriangleMesh& mesh, const QuadrangulateOptio
   q.tiling = std::move(contouring.mesh);
   q.broken_chains = contouring.broken_chains;
   q.dropped_faces = contouring.dropped_faces;
+  // Auto mode promises quads only; a designed graph may ask for other faces
+  // (the triangle fans of a pole), so its tiling is kept as traced.
+  if (options.mode == QuadrangulateOptions::Mode::Automatic)
+    q.repair = repair_non_quads(q.tiling, input_topology(working, adjacency));
   if (options.remove_degree_two) q.degree_two_removed = remove_degree_two_vertices(q.tiling);
   progress.report("untangling", 0.95);
   // Closest points on the input, shared by the stages that need them.

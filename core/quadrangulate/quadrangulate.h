@@ -14,6 +14,7 @@
 #include "quadrangulate/cross_field.h"
 #include "quadrangulate/harmonic.h"
 #include "quadrangulate/meta_system.h"
+#include "quadrangulate/repair.h"
 #include "quadrangulate/seamless.h"
 #include "quadrangulate/singularity_graph.h"
 
@@ -67,6 +68,7 @@ struct Quadrangulation {
   std::size_t feature_edges = 0, merged_singularities = 0;
   std::size_t broken_chains = 0, dropped_faces = 0;
   std::size_t degree_two_removed = 0;
+  Repair repair;  // faces of the contouring that were not simple quads, refilled
   // Untangling: faces with a corner under about 3 degrees (or turning the
   // wrong way) or folded against the surface, before and after, and vertex moves.
   std::size_t folded_faces_found = 0, folded_faces_left = 0, untangling_moves = 0;

@@ -392,6 +392,8 @@ TEST_F(Service, QuadrangulateAutoModeTilesATorusWithoutAGraph) {
   EXPECT_EQ(s["output"]["irregular_vertices"], 0);
   EXPECT_EQ(s["field"]["singularities"], 0);
   EXPECT_EQ(s["solve"]["flipped_triangles"], 0);
+  EXPECT_EQ(s["contouring"]["non_quads_found"], 0);  // a clean tiling: nothing for the repair to do
+  EXPECT_EQ(s["contouring"]["non_quads_left"], 0);
   EXPECT_GT(s["output"]["faces"].get<int>(), 300);
   EXPECT_TRUE(done["timings"]["stages"].contains("cross field")) << done["timings"].dump();
   // A graph has no place in auto mode.

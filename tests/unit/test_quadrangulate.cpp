@@ -20,6 +20,7 @@
 #include "mesh/vector_math.h"
 #include "quadrangulate/quadrangulate.h"
 #include "quadrangulate/pinned_solver.h"
+#include "quadrangulate/repair.h"
 #include "quadrangulate/untangle.h"
 
 using namespace varimesh;
@@ -819,6 +820,185 @@ TEST(PinnedSolver, UpdatedFactorSolvesLikeAFreshOne) {
     singular.coeffRef(5, it.row()) = 0;  // the symmetric entry, already in the pattern
   }
   EXPECT_FALSE(solver.factorize(singular));
+}
+
+}  // namespace
+}  // namespace varimesh::quadrangulate
+
+namespace varimesh::quadrangulate {
+namespace {
+
+using Faces = std::vector<std::vector<Index>>;
+
+Faces faces_of(const PolygonMesh& m) {
+  Faces faces;
+  for (std::size_t f = 0; f < m.face_count(); ++f) faces.emplace_back(m.face(f), m.face(f) + m.degree(f));
+  return faces;
+}
+
+PolygonMesh with_faces(std::vector<Point3> positions, const Faces& faces) {
+  PolygonMesh m;
+  m.positions = std::move(positions);
+  for (const auto& f : faces) m.add_face(f.data(), f.size());
+  return m;
+}
+
+struct Combinatorics {
+  long euler = 0;
+  std::size_t boundary_edges = 0, overused_edges = 0;
+};
+
+Combinatorics combinatorics(const PolygonMesh& m) {
+  std::map<std::pair<Index, Index>, int> uses;
+  std::set<Index> used;
+  for (std::size_t f = 0; f < m.face_count(); ++f)
+    for (std::size_t i = 0; i < m.degree(f); ++i) {
+      const Index a = m.face(f)[i], b = m.face(f)[(i + 1) % m.degree(f)];
+      ++uses[{std::min(a, b), std::max(a, b)}];
+      used.insert(a);
+    }
+  Combinatorics c;
+  c.euler = long(used.size()) - long(uses.size()) + long(m.face_count());
+  for (const auto& [edge, n] : uses) {
+    c.boundary_edges += n == 1;
+    c.overused_edges += n > 2;
+  }
+  return c;
+}
+
+bool all_quads(const PolygonMesh& m) {
+  for (std::size_t f = 0; f < m.face_count(); ++f)
+    if (m.degree(f) != 4) return false;
+  return true;
+}
+
+// Quads only, with the Euler characteristic and the border of `before` (no
+// T-junction) and no edge shared by more than two faces.
+void expect_quads_in_place(const PolygonMesh& tiling, const Combinatorics& before) {
+  EXPECT_TRUE(all_quads(tiling));
+  const Combinatorics after = combinatorics(tiling);
+  EXPECT_EQ(after.euler, before.euler);
+  EXPECT_EQ(after.boundary_edges, before.boundary_edges);
+  EXPECT_EQ(after.overused_edges, 0u);
+}
+
+// The surface of [-1, 1]^3 as n x n quads per side, oriented outward.
+PolygonMesh quad_cube(int n) {
+  std::map<std::array<long, 3>, Index> index;
+  std::vector<Point3> positions;
+  auto vertex = [&](std::array<double, 3> p) {
+    std::array<long, 3> key{std::lround(p[0] * n), std::lround(p[1] * n), std::lround(p[2] * n)};
+    auto [it, added] = index.try_emplace(key, Index(positions.size()));
+    if (added) positions.push_back(p);
+    return it->second;
+  };
+  Faces faces;
+  for (int axis = 0; axis < 3; ++axis)
+    for (double side : {-1.0, 1.0})
+      for (int i = 0; i < n; ++i)
+        for (int j = 0; j < n; ++j) {
+          std::vector<Index> quad;
+          for (auto [di, dj] : {std::pair{0, 0}, {1, 0}, {1, 1}, {0, 1}}) {
+            std::array<double, 3> p{};
+            p[axis] = side;
+            p[(axis + 1) % 3] = -1 + 2.0 * (i + di) / n;
+            p[(axis + 2) % 3] = -1 + 2.0 * (j + dj) / n;
+            quad.push_back(vertex(p));
+          }
+          const Vector3 normal = cross(sub(positions[quad[1]], positions[quad[0]]), sub(positions[quad[2]], positions[quad[0]]));
+          if (normal[axis] * side < 0) std::reverse(quad.begin(), quad.end());
+          faces.push_back(quad);
+        }
+  return with_faces(positions, faces);
+}
+
+TEST(RepairNonQuads, LeavesAPureQuadTilingAlone) {
+  PolygonMesh grid = planar_quad_grid(4);
+  const PolygonMesh before = grid;
+  Repair r = repair_non_quads(grid);
+  EXPECT_EQ(r.bad_faces, 0u);
+  EXPECT_EQ(r.patches, 0u);
+  EXPECT_EQ(grid.face_vertices, before.face_vertices);
+  EXPECT_EQ(grid.positions, before.positions);
+}
+
+TEST(RepairNonQuads, SplitsAHexagonAlongItsShortestDiagonal) {
+  PolygonMesh grid = planar_quad_grid(4);
+  // Quads (1,1) and (1,2) as one hexagon: their shared edge is gone.
+  Faces faces = faces_of(grid);
+  const Index a = 1 * 5 + 1, b = 2 * 5 + 1;  // corners of quad (1, 1): a, b, b+1, a+1
+  faces[1 * 4 + 1] = {a, b, b + 1, b + 2, a + 2, a + 1};
+  faces.erase(faces.begin() + (1 * 4 + 2));
+  PolygonMesh tiling = with_faces(grid.positions, faces);
+  const Combinatorics before = combinatorics(tiling);
+
+  Repair r = repair_non_quads(tiling);
+  EXPECT_EQ(r.bad_faces, 1u);
+  EXPECT_EQ(r.patches, 1u);
+  EXPECT_EQ(r.unrepaired, 0u);
+  expect_quads_in_place(tiling, before);
+  EXPECT_EQ(tiling.face_count(), 16u);
+  EXPECT_EQ(tiling_statistics(tiling).degenerate_faces, 0u);  // the short diagonal: two unit squares again
+}
+
+TEST(RepairNonQuads, PairsTheTrianglesOfTwoDistantCollapsedEdges) {
+  PolygonMesh grid = planar_quad_grid(8);
+  const TriangleMesh surface = triangulate(grid);
+  // Collapse two interior edges far apart: each leaves two triangles that
+  // touch at a corner, four odd faces in all, paired through the quads
+  // between them.
+  Faces faces = faces_of(grid);
+  auto collapse = [&](Index keep, Index gone) {
+    for (auto& f : faces) {
+      std::replace(f.begin(), f.end(), gone, keep);
+      f.erase(std::unique(f.begin(), f.end()), f.end());
+      if (f.size() > 1 && f.front() == f.back()) f.pop_back();
+    }
+  };
+  collapse(2 * 9 + 2, 2 * 9 + 3);
+  collapse(6 * 9 + 5, 6 * 9 + 6);
+  PolygonMesh tiling = with_faces(grid.positions, faces);
+  ASSERT_EQ(tiling_statistics(tiling).faces_by_degree[3], 4u);
+  const Combinatorics before = combinatorics(tiling);
+
+  Repair r = repair_non_quads(tiling);
+  EXPECT_EQ(r.bad_faces, 4u);
+  EXPECT_EQ(r.unrepaired, 0u);
+  EXPECT_GE(r.patches, 1u);
+  expect_quads_in_place(tiling, before);
+  // The refilled quads are shaped by the untangling, as in the pipeline.
+  untangle_faces(tiling, surface);
+  EXPECT_EQ(tiling_statistics(tiling).degenerate_faces, 0u);
+}
+
+TEST(RepairNonQuads, DropsASlitAndFillsAHoleOfAClosedTiling) {
+  PolygonMesh cube = quad_cube(3);
+  ASSERT_EQ(combinatorics(cube).euler, 2);
+  ASSERT_EQ(combinatorics(cube).boundary_edges, 0u);
+  Faces faces = faces_of(cube);
+  std::vector<Point3> positions = cube.positions;
+  // A face that runs out to a vertex of its own and back: a slit.
+  positions.push_back(scale(add(positions[faces[4][0]], positions[faces[4][2]]), 0.5));
+  faces[4].insert(faces[4].begin() + 1, {faces[4][1], Index(positions.size() - 1)});
+  // A face the contouring dropped: a hole in a closed surface.
+  faces.erase(faces.begin() + 20);
+  PolygonMesh tiling = with_faces(positions, faces);
+  ASSERT_EQ(combinatorics(tiling).boundary_edges, 4u);
+
+  Repair r = repair_non_quads(tiling, {.euler = 2, .closed = true});
+  EXPECT_EQ(r.slits, 1u);
+  EXPECT_EQ(r.holes, 1u);
+  EXPECT_EQ(r.holes_left, 0u);
+  EXPECT_EQ(r.unrepaired, 0u);
+  expect_quads_in_place(tiling, combinatorics(cube));  // closed again, Euler characteristic 2
+  EXPECT_EQ(tiling.face_count(), 54u);
+  EXPECT_EQ(tiling.positions.size(), cube.positions.size());  // the slit's vertex is gone
+
+  // Without knowing the input is closed, the hole is a boundary and stays.
+  PolygonMesh open = with_faces(positions, faces);
+  Repair kept = repair_non_quads(open);
+  EXPECT_EQ(kept.holes, 0u);
+  EXPECT_EQ(combinatorics(open).boundary_edges, 4u);
 }
 
 }  // namespace
