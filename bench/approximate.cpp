@@ -138,7 +138,7 @@ int main(int argc, char** argv) {
     else if (!std::strcmp(argv[i], "--k") && i + 1 < argc) ks.push_back(std::size_t(std::atol(argv[++i])));
     else if (!std::strcmp(argv[i], "--tolerance") && i + 1 < argc) tolerance = std::atof(argv[++i]);
     else if (!std::strcmp(argv[i], "--repeat") && i + 1 < argc) repeat = std::max(1, std::atoi(argv[++i]));
-    else models.push_back(argv[i]);
+    else models.push_back(shared_data_file(argv[i], "meshes"));
   }
   if (ks.empty()) ks = {50, 200, 1000};
   if (models.empty())

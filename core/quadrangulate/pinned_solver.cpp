@@ -3,6 +3,7 @@
 #include <cholmod.h>
 
 #include <Eigen/CholmodSupport>
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 
@@ -52,23 +53,45 @@ bool PinnedSolver::factorize(const Eigen::SparseMatrix<double>& system) {
 }
 
 void PinnedSolver::add_to_diagonal(const std::vector<std::pair<Index, double>>& increments) {
-  if (increments.empty()) return;
+  std::vector<Column> columns;
+  columns.reserve(increments.size());
+  for (auto [i, weight] : increments) columns.push_back({{i, std::sqrt(weight)}});
+  add_products(columns);
+}
+
+void PinnedSolver::add_products(const std::vector<Column>& columns) {
+  if (columns.empty()) return;
   if (!factor_->numeric) throw std::logic_error("PinnedSolver: no factor to update");
   cholmod_common& c = factor_->common;
-  const std::size_t n = factor_->permuted_row.size(), k = increments.size();
-  // C: one column per increment, sqrt(weight) in the variable's permuted row
-  // (the update is L D Lᵀ + C Cᵀ in the factor's own ordering).
-  cholmod_sparse* update = cholmod_allocate_sparse(n, k, k, /*sorted=*/1, /*packed=*/1, /*stype=*/0, CHOLMOD_REAL, &c);
+  // C in the factor's own ordering (the update is L D Lᵀ + C Cᵀ), rows
+  // sorted and merged within each column.
+  std::vector<std::vector<std::pair<int, double>>> permuted(columns.size());
+  std::size_t entries = 0;
+  for (std::size_t j = 0; j < columns.size(); ++j) {
+    auto& column = permuted[j];
+    for (auto [i, value] : columns[j]) column.push_back({int(factor_->permuted_row[std::size_t(i)]), value});
+    std::sort(column.begin(), column.end());
+    std::size_t kept = 0;
+    for (std::size_t k = 0; k < column.size(); ++k) {
+      if (kept > 0 && column[kept - 1].first == column[k].first) column[kept - 1].second += column[k].second;
+      else column[kept++] = column[k];
+    }
+    column.resize(kept);
+    entries += kept;
+  }
+  const std::size_t n = factor_->permuted_row.size();
+  cholmod_sparse* update =
+      cholmod_allocate_sparse(n, columns.size(), entries, /*sorted=*/1, /*packed=*/1, /*stype=*/0, CHOLMOD_REAL, &c);
   if (!update) throw std::runtime_error("out of memory for the factor update");
   auto* column_start = static_cast<int*>(update->p);
   auto* row = static_cast<int*>(update->i);
   auto* value = static_cast<double*>(update->x);
-  for (std::size_t j = 0; j < k; ++j) {
-    column_start[j] = int(j);
-    row[j] = factor_->permuted_row[std::size_t(increments[j].first)];
-    value[j] = std::sqrt(increments[j].second);
+  std::size_t at = 0;
+  for (std::size_t j = 0; j < permuted.size(); ++j) {
+    column_start[j] = int(at);
+    for (auto [r, v] : permuted[j]) row[at] = r, value[at] = v, ++at;
   }
-  column_start[k] = int(k);
+  column_start[columns.size()] = int(at);
   const bool ok = cholmod_updown(/*update=*/1, update, factor_->numeric, &c);
   cholmod_free_sparse(&update, &c);
   if (!ok || c.status != CHOLMOD_OK) throw std::runtime_error("the factor update failed");

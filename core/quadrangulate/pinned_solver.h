@@ -5,7 +5,8 @@
 // their diagonal, as the greedy rounding does. A batch of pins is a low-rank
 // update of the current factor (CHOLMOD's update), not a new factorization:
 // on the bunny's 70K unknowns a rounding step drops from a third of a second
-// to a few milliseconds.
+// to a few milliseconds. So is a heavier weight on a few terms of the energy
+// (the stiffening of folded faces).
 #include <memory>
 #include <utility>
 #include <vector>
@@ -31,6 +32,11 @@ class PinnedSolver {
 
   // The factorized system += Σ weight e_i e_iᵀ for each (i, weight), weight > 0.
   void add_to_diagonal(const std::vector<std::pair<Index, double>>& increments);
+
+  // The factorized system += Σ c cᵀ over the columns c, each given by its
+  // (variable, coefficient) terms (repeated variables add up).
+  using Column = std::vector<std::pair<Index, double>>;
+  void add_products(const std::vector<Column>& columns);
 
   // Needs a successful factorize().
   Eigen::VectorXd solve(const Eigen::VectorXd& rhs);

@@ -854,6 +854,10 @@ SeamlessParameterization seamless_parameterization(const TriangleMesh& mesh, con
   Eigen::VectorXd b(unknowns), base_diagonal;
   std::vector<Index> diagonal_entry(unknowns, -1);
   std::optional<PinnedSolver> solver;  // one analysis for every solve
+  auto assemble_rhs = [&]() {
+    b.setZero();
+    for (auto [row, value, face] : face_rhs) b(row) += face_weight[face] * value;
+  };
   auto assemble = [&]() {
     std::vector<Eigen::Triplet<double>> all(fixed_entries);
     all.reserve(fixed_entries.size() + face_entries.size());
@@ -862,8 +866,7 @@ SeamlessParameterization seamless_parameterization(const TriangleMesh& mesh, con
       all.emplace_back(x.row(), x.col(), face_weight[entry_face[e]] * x.value());
     }
     system.setFromTriplets(all.begin(), all.end());
-    b.setZero();
-    for (auto [row, value, face] : face_rhs) b(row) += face_weight[face] * value;
+    assemble_rhs();
     // A fixed variable is pinned by a stiffer penalty on its diagonal: the
     // pattern stays, so one symbolic factorisation serves every solve.
     for (Index col = 0; col < unknowns; ++col)
@@ -891,7 +894,17 @@ SeamlessParameterization seamless_parameterization(const TriangleMesh& mesh, con
     });
     return rhs;
   };
+  // The face weights the solver's factor holds; `system` is behind them
+  // after a reweighting by factor update (assembled again before it is
+  // factorized afresh).
+  std::vector<double> factored_weight = face_weight;
+  bool system_behind = false;
   auto solve_with_fixed = [&]() {
+    if (system_behind || face_weight != factored_weight) {
+      assemble();
+      system_behind = false;
+    }
+    factored_weight = face_weight;
     for_each_pinnable([&](Index i, double value) {
       system.valuePtr()[diagonal_entry[i]] = base_diagonal(i) + (std::isnan(value) ? 0 : pin);
     });
@@ -906,6 +919,48 @@ SeamlessParameterization seamless_parameterization(const TriangleMesh& mesh, con
         throw std::runtime_error("the parameterization system could not be solved");
     }
   };
+  // A face's energy as a sum of squares: area |grad X|^2 over the face
+  // frame's two axes, for each of u and v (the sum of its half-cotangent
+  // terms), so that a heavier weight on it is a rank-4 update of the factor.
+  auto face_gradient_columns = [&](std::size_t t, double scale_by, std::vector<PinnedSolver::Column>& columns) {
+    const auto& tri = mesh.triangles[t];
+    const double twice_area = norm(cross(sub(mesh.positions[tri[1]], mesh.positions[tri[0]]), sub(mesh.positions[tri[2]], mesh.positions[tri[0]])));
+    if (!(twice_area > 0)) return;
+    const double factor = scale_by / std::sqrt(2 * twice_area);  // sqrt(area) / (2 area) = 1 / sqrt(2 twice_area)
+    for (const Vector3& axis : {frames.first[t], frames.second[t]})
+      for (int r = 0; r < 2; ++r) {
+        PinnedSolver::Column column;
+        for (int k = 0; k < 3; ++k) {
+          const Vector3 opposite = sub(mesh.positions[tri[(k + 2) % 3]], mesh.positions[tri[(k + 1) % 3]]);
+          const double along = factor * dot(cross(frames.normal[t], opposite), axis);  // sqrt(area) grad(hat_k) . axis
+          for (auto [col, coefficient] : face_forms[t][k][r]) column.push_back({col, along * coefficient});
+        }
+        columns.push_back(std::move(column));
+      }
+  };
+  // A solve after face weights grew: the factor is updated by the weight
+  // increments (the pins are unchanged), else a fresh factorization. An
+  // update costs about a millisecond a column on the bunny's 70K unknowns,
+  // a refactorization a third of a second: past unknowns / 200 columns
+  // (four per face), refactorizing is cheaper.
+  auto solve_reweighted = [&]() {
+    std::size_t reweighted = 0;
+    for (std::size_t t = 0; t < faces; ++t) reweighted += face_weight[t] > factored_weight[t];
+    if (factorized && 4 * reweighted <= std::size_t(unknowns) / 200) {
+      std::vector<PinnedSolver::Column> columns;
+      for (std::size_t t = 0; t < faces; ++t)
+        if (face_weight[t] > factored_weight[t]) {
+          face_gradient_columns(t, std::sqrt(face_weight[t] - factored_weight[t]), columns);
+          factored_weight[t] = face_weight[t];
+        }
+      solver->add_products(columns);
+      system_behind = true;
+      assemble_rhs();
+      solution = solver->solve(pinned_rhs());
+      if (solution.allFinite()) return;
+    }
+    solve_with_fixed();  // a fresh factorization, with its LDLT fallback
+  };
   // Local stiffening (Bommes et al. 2009, section 4.2): faces whose (u, v)
   // image is folded or far from the field's frame weigh more in the next
   // solve, which pulls the image of a singularity's fan open. Returns the
@@ -916,7 +971,7 @@ SeamlessParameterization seamless_parameterization(const TriangleMesh& mesh, con
     std::size_t folded = 0;
     for (int pass = 0; pass <= passes; ++pass) {
       if (pass == 0) first_solve();
-      else solve_with_fixed();
+      else solve_reweighted();
       folded = 0;
       bool changed = false;
       for (std::size_t t = 0; t < faces; ++t) {
@@ -944,7 +999,6 @@ SeamlessParameterization seamless_parameterization(const TriangleMesh& mesh, con
         }
       }
       if (folded == 0 || !changed || pass == passes) break;
-      assemble();
     }
     return folded;
   };

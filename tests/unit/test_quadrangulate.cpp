@@ -822,6 +822,51 @@ TEST(PinnedSolver, UpdatedFactorSolvesLikeAFreshOne) {
   EXPECT_FALSE(solver.factorize(singular));
 }
 
+// A heavier weight on a few energy terms, as the stiffening applies it: the
+// factor updated by the terms' columns solves like a fresh factorization of
+// the reweighted system.
+TEST(PinnedSolver, ProductUpdatesSolveLikeAFreshFactorization) {
+  const int n = 20;
+  auto index = [&](int i, int j) { return i * n + j; };
+  std::vector<Eigen::Triplet<double>> entries;
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j) {
+      entries.emplace_back(index(i, j), index(i, j), 0.01);
+      for (auto [di, dj] : {std::pair{1, 0}, {0, 1}}) {
+        if (i + di >= n || j + dj >= n) continue;
+        const Index a = index(i, j), b = index(i + di, j + dj);
+        for (auto [r, c, v] : {std::tuple{a, a, 1.0}, {b, b, 1.0}, {a, b, -1.0}, {b, a, -1.0}}) entries.emplace_back(r, c, v);
+      }
+    }
+  Eigen::SparseMatrix<double> system(n * n, n * n);
+  system.setFromTriplets(entries.begin(), entries.end());
+  const Eigen::VectorXd rhs = Eigen::VectorXd::LinSpaced(n * n, -1.0, 2.0);
+
+  PinnedSolver solver(system);
+  ASSERT_TRUE(solver.factorize(system));
+  // Three edge terms made 5, 10 and 3 times heavier (increments 4, 9, 2),
+  // the second written with its first variable split in two halves.
+  std::vector<PinnedSolver::Column> columns;
+  Eigen::SparseMatrix<double> heavier = system;
+  for (auto [a, b, increment] : {std::tuple{index(3, 4), index(3, 5), 4.0}, {index(10, 10), index(11, 10), 9.0},
+                                 {index(19, 18), index(19, 19), 2.0}}) {
+    const double w = std::sqrt(increment);
+    if (a == index(10, 10)) columns.push_back({{a, 0.5 * w}, {b, -w}, {a, 0.5 * w}});
+    else columns.push_back({{a, w}, {b, -w}});
+    heavier.coeffRef(a, a) += increment;
+    heavier.coeffRef(b, b) += increment;
+    heavier.coeffRef(a, b) -= increment;
+    heavier.coeffRef(b, a) -= increment;
+  }
+  solver.add_products(columns);
+  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> fresh(heavier);
+  const Eigen::VectorXd expected = fresh.solve(rhs), got = solver.solve(rhs);
+  EXPECT_LT((got - expected).norm(), 1e-9 * expected.norm());
+  // And not what the old system gives.
+  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> old(system);
+  EXPECT_GT((got - old.solve(rhs)).norm(), 1e-3 * expected.norm());
+}
+
 }  // namespace
 }  // namespace varimesh::quadrangulate
 
