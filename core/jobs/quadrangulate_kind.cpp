@@ -98,6 +98,7 @@ json statistics_of(const vq::Quadrangulation& q) {
   if (q.graph.face_cycle.empty()) {  // automatic mode
     s["field"] = {{"singularities", q.singularities},
                   {"merged_singularities", q.merged_singularities},
+                  {"tips", q.tips},
                   {"feature_edges", q.feature_edges},
                   {"cut_edges", q.cut_edges},
                   {"integer_variables", q.integer_variables},

@@ -156,6 +156,7 @@ Quadrangulation quadrangulate(const TriangleMesh& mesh, const QuadrangulateOptio
     q.cut_edges = seamless.cut_edges;
     q.integer_variables = seamless.integer_variables;
     q.merged_singularities = seamless.merged_singularities;
+    q.tips = seamless.tips;
   } else {
     progress.report("harmonic solve", 0.3, {{"independent_meta_edges", double(q.meta.independent_edges)}});
     q.potentials = solve_potentials(working, q.graph, q.meta);

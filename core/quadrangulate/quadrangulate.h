@@ -66,6 +66,7 @@ struct Quadrangulation {
   std::size_t singularities = 0, cut_edges = 0, integer_variables = 0;
   std::vector<Index> singular_vertices;
   std::size_t feature_edges = 0, merged_singularities = 0;
+  std::size_t tips = 0;  // cone-like vertices given integer (u, v): a tiling vertex on each
   std::size_t broken_chains = 0, dropped_faces = 0;
   std::size_t degree_two_removed = 0;
   Repair repair;  // faces of the contouring that were not simple quads, refilled

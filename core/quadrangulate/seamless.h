@@ -26,6 +26,7 @@ struct SeamlessParameterization {
   EdgeTransitions transitions;  // chart changes across the cut graph
   std::size_t singularities = 0, cut_edges = 0, chains = 0;
   std::size_t merged_singularities = 0;  // moved onto a close one of opposite sign
+  std::size_t tips = 0;                  // cone-like vertices given integer (u, v)
   std::size_t split_singularities = 0;   // quarters of index moved off a vertex of index +-1/2 or more
   std::size_t integer_variables = 0, rounding_rounds = 0;
   std::vector<Index> singular_vertices;

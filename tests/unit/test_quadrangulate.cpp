@@ -602,6 +602,26 @@ TEST(Quadrangulate, SphereInAutomaticModeHasItsSingularitiesAsItsOnlyIrregularVe
   EXPECT_EQ(index_sum, 8);
 }
 
+// A tip (a cone sharper than a cube's corner) gets integer (u, v): a tiling
+// vertex sits exactly on it instead of a quad cutting it off. The Max Planck
+// head's spike at vertex 195 (an angle defect of 138 degrees, with a cut
+// through it) is one. (Its other spike, vertex 226, is not yet: the
+// parameterization collapses it onto its neighbour, a deep saddle.)
+TEST(Quadrangulate, TipsOfTheHeadAreTilingVertices) {
+  const std::string path = std::string(VARIMESH_SHARED_DATA) + "/meshes/decimated-max.obj";
+  std::ifstream file(path);
+  if (!file) GTEST_SKIP() << "no shared data at " << path;
+  std::string bytes((std::istreambuf_iterator<char>(file)), {});
+  TriangleMesh head = triangulate(read_geometry(bytes).surface);
+  vq::Quadrangulation q = automatic(head, 2000);
+  EXPECT_GE(q.tips, 2u);
+  const double diagonal = bounding_box_diagonal(head.positions);
+  double nearest = INFINITY;
+  for (const Point3& p : q.tiling.positions) nearest = std::min(nearest, norm(sub(p, head.positions[195])));
+  EXPECT_LT(nearest, 1e-9 * diagonal);
+  EXPECT_EQ(q.statistics.faces_by_degree.size(), 1u);
+}
+
 // A field that asks for more quads than the service allows is refused
 // before any work, naming the parameter.
 TEST(Quadrangulate, AutomaticModeRefusesAbsurdQuadCountsAndFeatureAngles) {
