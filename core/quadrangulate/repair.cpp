@@ -136,7 +136,7 @@ class Patcher {
   }
 
   // Faces on a shortest path (across edges) from `from` to any face of
-  // `targets`, ends included; empty when none is reachable.
+  // `target`, ends included; empty when none is reachable.
   std::vector<Index> path(const std::vector<Index>& from, const std::vector<char>& target) const {
     std::vector<Index> parent(faces_.size(), -2);
     std::deque<Index> queue;

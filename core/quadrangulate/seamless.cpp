@@ -847,13 +847,14 @@ SeamlessParameterization seamless_parameterization(const TriangleMesh& mesh, con
       }
     }
   }
-  // Tips: a vertex where the surface closes in like a cone, sharper than a
-  // cube's corner (angle defect beyond a quarter turn), that no singularity
-  // or crease holds gets integer (u, v), so a tiling vertex lands on it: a
-  // quad across it would cut the tip off. The Max Planck head's two spikes
-  // (defects of 137 degrees) were 0.8 quads from any tiling vertex and its
-  // largest distance to the input (0.86% of the diagonal at 5,000 quads;
-  // 0.72% with them pinned).
+  // Tips: a vertex where the surface closes in like a cone sharper than a
+  // cube's corner, or opens into as deep a saddle (angle defect beyond a
+  // quarter turn either way), and that is not singular gets integer (u, v)
+  // (both coordinates, or the one a crease does not already hold), so a
+  // tiling vertex lands on it: a quad across it would cut the tip off. The
+  // Max Planck head's spikes (defects of 137 degrees) were 0.8 quads from
+  // any tiling vertex and its largest distance to the input (0.86% of the
+  // diagonal at 5,000 quads; 0.70% with its tips pinned).
   std::vector<Index> tips;
   {
     constexpr double kTipDefect = std::numbers::pi / 2;
