@@ -20,6 +20,8 @@
 namespace varimesh::quadrangulate {
 namespace {
 
+// The Euler characteristic and closedness of the surface parameterized,
+// which the repair of non-quad faces restores in the tiling.
 InputTopology input_topology(const TriangleMesh& mesh, const TriangleAdjacency& adjacency) {
   std::size_t boundary_edges = 0;
   for (const auto& around : adjacency.neighbor)
@@ -31,7 +33,6 @@ InputTopology input_topology(const TriangleMesh& mesh, const TriangleAdjacency& 
   const long faces = long(mesh.triangles.size()), edges = long((3 * mesh.triangles.size() + boundary_edges) / 2);
   return {.euler = vertices - edges + faces, .closed = boundary_edges == 0};
 }
-
 
 void check_mesh(const TriangleMesh& mesh) {
   if (mesh.triangles.empty()) throw InputError("empty", "the mesh has no faces", at_field("input"));
