@@ -20,13 +20,14 @@ std::uint64_t edge_key(Index a, Index b) {
   return (std::uint64_t(std::uint32_t(std::min(a, b))) << 32) | std::uint32_t(std::max(a, b));
 }
 
-bool simple_quad(const Polygon& f) {
-  if (f.size() != 4) return false;
-  for (int i = 0; i < 4; ++i)
-    for (int j = i + 1; j < 4; ++j)
-      if (f[i] == f[j]) return false;
-  return true;
+// No corner repeated.
+bool simple_polygon(const Polygon& f) {
+  Polygon sorted = f;
+  std::sort(sorted.begin(), sorted.end());
+  return std::adjacent_find(sorted.begin(), sorted.end()) == sorted.end();
 }
+
+bool simple_quad(const Polygon& f) { return f.size() == 4 && simple_polygon(f); }
 
 // Drops repeated consecutive corners, and slits: a face that runs a -> b -> a
 // along an edge no other face uses (a dangling edge, or a fold's flap) loses
@@ -77,23 +78,22 @@ struct Boundary {
 
 class Patcher {
  public:
-  Patcher(std::vector<Polygon>& faces, std::vector<Point3>& positions) : faces_(faces), positions_(positions) {
-    for (std::size_t f = 0; f < faces_.size(); ++f) add_face_edges(Index(f));
+  Patcher(std::vector<Polygon>& faces, std::vector<Point3>& positions)
+      : faces_(faces), positions_(positions), vertex_faces_(positions.size()) {
+    for (std::size_t f = 0; f < faces_.size(); ++f) {
+      add_face_edges(Index(f));
+      for (Index v : faces_[f]) vertex_faces_[v].push_back(Index(f));
+    }
   }
 
   // Every face sharing a corner with a face of `patch`.
   std::vector<Index> ring(const std::vector<Index>& patch) const {
-    std::unordered_set<Index> corners;
-    for (Index f : patch)
-      for (Index v : faces_[f]) corners.insert(v);
     std::unordered_set<Index> in(patch.begin(), patch.end());
     std::vector<Index> grown = patch;
-    for (const auto& [key, uses] : edges_)
-      for (const EdgeUse& u : uses)
-        if (!in.count(u.face) && (corners.count(u.from) || corners.count(u.to))) {
-          in.insert(u.face);
-          grown.push_back(u.face);
-        }
+    for (Index f : patch)
+      for (Index v : faces_[f])
+        for (Index g : vertex_faces_[v])
+          if (in.insert(g).second) grown.push_back(g);
     return grown;
   }
 
@@ -167,6 +167,10 @@ class Patcher {
   void refill(const std::vector<Index>& patch, const Polygon& loop) {
     for (Index f : patch) {
       remove_face_edges(f);
+      for (Index v : faces_[f]) {
+        auto& around = vertex_faces_[v];
+        around.erase(std::remove(around.begin(), around.end(), f), around.end());
+      }
       faces_[f].clear();
     }
     split(loop);
@@ -189,8 +193,13 @@ class Patcher {
     }
   }
   void emit(Polygon quad) {
+    const Index f = Index(faces_.size());
+    for (Index v : quad) {
+      if (std::size_t(v) >= vertex_faces_.size()) vertex_faces_.resize(std::size_t(v) + 1);
+      vertex_faces_[v].push_back(f);
+    }
     faces_.push_back(std::move(quad));
-    add_face_edges(Index(faces_.size() - 1));
+    add_face_edges(f);
   }
 
   // An even loop into quads: the shortest diagonal that leaves two even loops
@@ -249,6 +258,7 @@ class Patcher {
   static constexpr double kFlatPenalty = 1e30;
   std::vector<Polygon>& faces_;
   std::vector<Point3>& positions_;
+  std::vector<std::vector<Index>> vertex_faces_;
   std::unordered_map<std::uint64_t, std::vector<EdgeUse>> edges_;
 };
 
@@ -356,7 +366,8 @@ Repair repair_non_quads(PolygonMesh& tiling, const InputTopology& input) {
   std::vector<Point3> positions = tiling.positions;
   Patcher patcher(faces, positions);
   std::vector<char> marked(faces.size(), 0);
-  for (std::size_t f = 0; f < faces.size(); ++f) marked[f] = !faces[f].empty() && (f >= real_faces || !simple_quad(faces[f]));
+  auto is_hole = [&](std::size_t f) { return f >= real_faces && f < real_faces + r.holes; };
+  for (std::size_t f = 0; f < faces.size(); ++f) marked[f] = !faces[f].empty() && (is_hole(f) || !simple_quad(faces[f]));
   // Grow the patches until each can be refilled: a disk (or a patch whose
   // refill mends the topology) with an even boundary. A few rings suffice for
   // the handful of folds a tiling has; a patch that reaches kMaxPatchFaces
@@ -392,8 +403,22 @@ Repair repair_non_quads(PolygonMesh& tiling, const InputTopology& input) {
   std::vector<char> refilled(faces.size(), 0);
   for (std::size_t p = 0; p < patches.size(); ++p) {
     const Boundary& b = boundaries[p];
-    if (b.loop.size() < 4 || b.loop.size() % 2 == 1 || !refill_helps(b.euler)) {
-      for (Index f : patches[p]) r.unrepaired += Index(real_faces) > f && !simple_quad(faces[f]);
+    if (patches[p].size() > kMaxPatchFaces || b.loop.size() < 4 || b.loop.size() % 2 == 1 || !refill_helps(b.euler)) {
+      // A patch that cannot be refilled whole, or should not be (many bad
+      // faces side by side: a whole region would become one coarse fan):
+      // its faces that are simple polygons of even degree are split on
+      // their own, the others are left.
+      for (Index f : patches[p]) {
+        if (is_hole(std::size_t(f)) || simple_quad(faces[f])) continue;
+        if (faces[f].size() % 2 == 1 || !simple_polygon(faces[f])) {
+          ++r.unrepaired;
+          continue;
+        }
+        const Polygon loop = faces[f];
+        patcher.refill({f}, loop);
+        refilled[f] = 1;
+        ++r.patches;
+      }
       continue;
     }
     for (Index f : patches[p]) refilled[f] = 1;
@@ -402,7 +427,7 @@ Repair repair_non_quads(PolygonMesh& tiling, const InputTopology& input) {
     ++r.patches;
   }
   // Holes not refilled stay holes.
-  for (std::size_t f = real_faces; f < refilled.size(); ++f)
+  for (std::size_t f = real_faces; f < real_faces + r.holes; ++f)
     if (!refilled[f]) {
       faces[f].clear();
       ++r.holes_left;

@@ -14,7 +14,8 @@
 //      them (their count of odd faces is even on any closed tiling);
 //   4. each patch is removed and its boundary loop, of even length, is split
 //      into quads by diagonals joining vertices an odd number of steps apart
-//      (shortest first), or by a fan around a new centre vertex.
+//      (shortest first), or by a fan around a new centre vertex; a patch too
+//      large to refill whole has its even simple faces split one by one.
 // On a closed input, holes in the tiling (faces the contouring dropped) are
 // refilled the same way. The patch boundaries are kept, so no T-junction appears and the topology
 // of the tiling is unchanged; untangling and relaxation then shape the quads.

@@ -1006,6 +1006,28 @@ TEST(RepairNonQuads, SplitsAHexagonAlongItsShortestDiagonal) {
   EXPECT_EQ(tiling_statistics(tiling).degenerate_faces, 0u);  // the short diagonal: two unit squares again
 }
 
+// Many bad faces at once (a badly folded parameterization): every one of
+// 1,800 hexagons, each two quads merged, is split back into two quads.
+TEST(RepairNonQuads, SplitsEveryOneOfManyHexagons) {
+  const int n = 60;
+  PolygonMesh grid = planar_quad_grid(n);
+  const Combinatorics before = combinatorics(grid);
+  Faces faces;
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; j += 2) {
+      // Quads (i, j) and (i, j + 1) as one hexagon a, b, b+1, b+2, a+2, a+1.
+      const Index a = i * (n + 1) + j, b = a + n + 1;
+      faces.push_back({a, b, b + 1, b + 2, a + 2, a + 1});
+    }
+  PolygonMesh tiling = with_faces(grid.positions, faces);
+  Repair r = repair_non_quads(tiling);
+  EXPECT_EQ(r.bad_faces, std::size_t(n * n / 2));
+  EXPECT_EQ(r.unrepaired, 0u);
+  expect_quads_in_place(tiling, before);
+  EXPECT_EQ(tiling.face_count(), std::size_t(n * n));
+  EXPECT_EQ(tiling_statistics(tiling).degenerate_faces, 0u);
+}
+
 TEST(RepairNonQuads, PairsTheTrianglesOfTwoDistantCollapsedEdges) {
   PolygonMesh grid = planar_quad_grid(8);
   const TriangleMesh surface = triangulate(grid);
