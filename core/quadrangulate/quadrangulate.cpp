@@ -188,7 +188,9 @@ Quadrangulation quadrangulate(const TriangleMesh& mesh, const QuadrangulateOptio
   if (options.mode == QuadrangulateOptions::Mode::Automatic)
     q.repair = repair_non_quads(q.tiling, input_topology(working, adjacency));
   if (options.remove_degree_two) q.degree_two_removed = remove_degree_two_vertices(q.tiling);
-  progress.report("untangling", 0.95);
+  progress.report("untangling", 0.95, {{"faces", double(q.tiling.face_count())},
+                                      {"non_quads_found", double(q.repair.bad_faces)},
+                                      {"non_quads_left", double(q.repair.unrepaired)}});
   // Closest points on the input, shared by the stages that need them.
   const bool relax = options.mode == QuadrangulateOptions::Mode::Automatic && options.relaxation_sweeps > 0;
   std::optional<ClosestPoints> on_input;
