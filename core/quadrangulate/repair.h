@@ -3,8 +3,8 @@
 // singularity, or where the integer rounding squeezed a chart), the integer
 // isolines can trace a face that is not a simple quad: a pentagon, a hexagon,
 // a face that runs out along an edge and back, or one that visits a vertex
-// twice. This stage turns every such face back into quads without
-// touching the rest of the tiling:
+// twice. This stage turns every such face back into quads without touching
+// the rest of the tiling:
 //   1. a face running out and back along an edge no other face uses (a
 //      dangling edge, or the flap of a fold) drops that run;
 //   2. the remaining bad faces are grouped into patches of faces sharing edges,
@@ -17,8 +17,9 @@
 //      (shortest first), or by a fan around a new centre vertex; a patch too
 //      large to refill whole has its even simple faces split one by one.
 // On a closed input, holes in the tiling (faces the contouring dropped) are
-// refilled the same way. The patch boundaries are kept, so no T-junction appears and the topology
-// of the tiling is unchanged; untangling and relaxation then shape the quads.
+// refilled the same way. The patch boundaries are kept, so no T-junction
+// appears and the topology of the tiling is unchanged; untangling and
+// relaxation then shape the quads.
 #include <cstddef>
 #include <optional>
 
