@@ -35,7 +35,7 @@ enum class Denoising { automatic, on, off };
 struct DenoiseOptions {
   // automatic: when the noise level (see denoise.h) is above `noisy_level`.
   Denoising mode = Denoising::automatic;
-  int neighbours = 64;
+  int neighbours = 48;  // bench/reconstruct's noisy 20K rows: 48 beat 64, 40, 32 and 96
   double noisy_level = 0.16;
 };
 
