@@ -108,6 +108,25 @@ TriangleMesh triangulate(const PolygonMesh& mesh) {
   return out;
 }
 
+PolygonMesh polygon_mesh_from_faces(const std::vector<Point3>& positions, const std::vector<std::vector<Index>>& faces) {
+  PolygonMesh out;
+  std::vector<Index> index(positions.size(), -1);
+  std::vector<Index> polygon;
+  for (const auto& f : faces) {
+    if (f.size() < 3) continue;
+    polygon.clear();
+    for (Index v : f) {
+      if (index[v] < 0) {
+        index[v] = Index(out.positions.size());
+        out.positions.push_back(positions[v]);
+      }
+      polygon.push_back(index[v]);
+    }
+    out.add_face(polygon.data(), polygon.size());
+  }
+  return out;
+}
+
 PolygonMesh to_polygon_mesh(const TriangleMesh& mesh) {
   PolygonMesh out;
   out.positions = mesh.positions;

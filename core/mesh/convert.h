@@ -7,6 +7,9 @@ namespace varimesh {
 // Fan-triangulates every face of degree > 3; face labels follow their polygon.
 TriangleMesh triangulate(const PolygonMesh& mesh);
 PolygonMesh to_polygon_mesh(const TriangleMesh& mesh);
+// The faces of three or more corners, over only the positions they use
+// (renumbered in order of first use).
+PolygonMesh polygon_mesh_from_faces(const std::vector<Point3>& positions, const std::vector<std::vector<Index>>& faces);
 PointSet to_point_set(const PolygonMesh& mesh);
 PolygonMesh to_polygon_mesh(const PointSet& points);
 

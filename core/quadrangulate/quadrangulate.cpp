@@ -241,21 +241,7 @@ std::size_t remove_degree_two_vertices(PolygonMesh& tiling) {
     faces.erase(std::remove_if(faces.begin(), faces.end(), [](const auto& f) { return f.empty(); }), faces.end());
   }
   if (removed == 0) return 0;
-  // Rebuild without the removed vertices.
-  PolygonMesh out;
-  std::vector<Index> index(tiling.positions.size(), -1);
-  for (const auto& f : faces) {
-    std::vector<Index> polygon;
-    for (Index v : f) {
-      if (index[v] < 0) {
-        index[v] = Index(out.positions.size());
-        out.positions.push_back(tiling.positions[v]);
-      }
-      polygon.push_back(index[v]);
-    }
-    out.add_face(polygon.data(), polygon.size());
-  }
-  tiling = std::move(out);
+  tiling = polygon_mesh_from_faces(tiling.positions, faces);  // without the removed vertices
   return removed;
 }
 

@@ -9,6 +9,7 @@
 #include <unordered_map>
 #include <unordered_set>
 
+#include "mesh/convert.h"
 #include "mesh/vector_math.h"
 
 namespace varimesh::quadrangulate {
@@ -400,7 +401,6 @@ Repair repair_non_quads(PolygonMesh& tiling, const InputTopology& input) {
     if (between.empty()) break;
     for (Index f : between) marked[f] = 1;
   }
-  std::vector<char> refilled(faces.size(), 0);
   for (std::size_t p = 0; p < patches.size(); ++p) {
     const Boundary& b = boundaries[p];
     if (patches[p].size() > kMaxPatchFaces || b.loop.size() < 4 || b.loop.size() % 2 == 1 || !refill_helps(b.euler)) {
@@ -416,39 +416,22 @@ Repair repair_non_quads(PolygonMesh& tiling, const InputTopology& input) {
         }
         const Polygon loop = faces[f];
         patcher.refill({f}, loop);
-        refilled[f] = 1;
         ++r.patches;
       }
       continue;
     }
-    for (Index f : patches[p]) refilled[f] = 1;
     euler += 1 - b.euler;
     patcher.refill(patches[p], b.loop);
     ++r.patches;
   }
-  // Holes not refilled stay holes.
+  // Holes not refilled (a refill empties its faces) stay holes.
   for (std::size_t f = real_faces; f < real_faces + r.holes; ++f)
-    if (!refilled[f]) {
+    if (!faces[f].empty()) {
       faces[f].clear();
       ++r.holes_left;
     }
 
-  // Rebuild, without the vertices no face uses any more.
-  PolygonMesh out;
-  std::vector<Index> index(positions.size(), -1);
-  for (const auto& f : faces) {
-    if (f.size() < 3) continue;
-    Polygon polygon;
-    for (Index v : f) {
-      if (index[v] < 0) {
-        index[v] = Index(out.positions.size());
-        out.positions.push_back(positions[v]);
-      }
-      polygon.push_back(index[v]);
-    }
-    out.add_face(polygon.data(), polygon.size());
-  }
-  tiling = std::move(out);
+  tiling = polygon_mesh_from_faces(positions, faces);  // without the vertices no face uses any more
   return r;
 }
 
