@@ -111,7 +111,11 @@ EdgeGraph edge_graph(const TetComplex& complex) {
         pieces[6 * t + std::size_t(e)] = {(std::uint64_t(a) << 32) | std::uint64_t(b), area};
       }
   });
-  tbb::parallel_sort(pieces.begin(), pieces.end(), [](const Piece& x, const Piece& y) { return x.key < y.key; });
+  // Ties broken by the area itself, so that each edge's pieces are summed in
+  // one order whatever the threads did (parallel_sort is not stable).
+  tbb::parallel_sort(pieces.begin(), pieces.end(), [](const Piece& x, const Piece& y) {
+    return x.key < y.key || (x.key == y.key && x.area < y.area);
+  });
 
   EdgeGraph g;
   for (std::size_t i = 0; i < pieces.size();) {

@@ -4,7 +4,12 @@
 #include <CGAL/Implicit_surface_3.h>
 #include <CGAL/Surface_mesh_complex_2_in_triangulation_3.h>
 #include <CGAL/Surface_mesh_default_criteria_3.h>
-#include <CGAL/Surface_mesh_default_triangulation_3.h>
+#include <CGAL/Surface_mesh_cell_base_3.h>
+#include <CGAL/Delaunay_triangulation_cell_base_with_circumcenter_3.h>
+#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+#include <CGAL/Robust_circumcenter_traits_3.h>
+#include <CGAL/Surface_mesh_vertex_base_3.h>
+#include <CGAL/tags.h>
 #include <CGAL/Triangulation_vertex_base_with_info_3.h>
 #include <CGAL/exceptions.h>
 #include <CGAL/make_surface_mesh.h>
@@ -20,8 +25,40 @@
 namespace varimesh::reconstruct {
 namespace {
 
-using MesherTriangulation = CGAL::Surface_mesh_default_triangulation_3;
-using Kernel = MesherTriangulation::Geom_traits;
+// The mesher keeps sets of vertex and cell handles and refines in their
+// order. Handles compare by address unless their element carries a time
+// stamp (its creation rank): without one, the same job gave a different
+// surface after other jobs had run in the process (oni.pwn: 2,153, 2,176
+// and 9,173 vertices in three runs), since the heap hands out different
+// addresses.
+template <class Base>
+class Stamped : public Base {
+ public:
+  using Base::Base;
+  Stamped() = default;
+  Stamped(const Stamped& other) : Base(other) {}  // a copy is a new element: unstamped
+  Stamped& operator=(const Stamped& other) {
+    Base::operator=(other);
+    return *this;
+  }
+  template <class TDS>
+  struct Rebind_TDS {
+    using Other = Stamped<typename Base::template Rebind_TDS<TDS>::Other>;
+  };
+  using Has_timestamp = CGAL::Tag_true;
+  std::size_t time_stamp() const { return stamp_; }
+  void set_time_stamp(std::size_t stamp) { stamp_ = stamp; }
+
+ private:
+  std::size_t stamp_ = std::size_t(-1);
+};
+
+// CGAL::Surface_mesh_default_triangulation_3, with stamped elements.
+using Kernel = CGAL::Robust_circumcenter_traits_3<CGAL::Exact_predicates_inexact_constructions_kernel>;
+using MesherTriangulation = CGAL::Delaunay_triangulation_3<
+    Kernel, CGAL::Triangulation_data_structure_3<
+                Stamped<CGAL::Surface_mesh_vertex_base_3<Kernel>>,
+                Stamped<CGAL::Delaunay_triangulation_cell_base_with_circumcenter_3<Kernel, CGAL::Surface_mesh_cell_base_3<Kernel>>>>>;
 using KPoint = Kernel::Point_3;
 using VertexBase = CGAL::Triangulation_vertex_base_with_info_3<Index, Kernel>;
 using DataStructure = CGAL::Triangulation_data_structure_3<VertexBase, CGAL::Delaunay_triangulation_cell_base_3<Kernel>>;

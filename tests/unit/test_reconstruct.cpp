@@ -172,6 +172,28 @@ TEST(Reconstruct, SampledTorusGivesAClosedGenusOneSurface) {
   EXPECT_LT(error / double(r.surface.positions.size()), 0.01);
 }
 
+// The surface mesher refines in the order of handle sets: with handles
+// ordered by address, a job's surface depended on what the process had
+// allocated before it.
+TEST(Reconstruct, TheSameInputGivesTheSameSurfaceWhateverRanBefore) {
+  PointSet points = torus_points(3000, 1.0, 0.4, 7);
+  NullProgress progress;
+  const vr::Reconstruction first = vr::reconstruct(points, {}, progress);
+  ASSERT_EQ(first.contouring, vr::Contouring::surface_mesher);
+  for (int round = 0; round < 3; ++round) {
+    // Leave the heap in a different state: blocks of assorted sizes, every other one kept.
+    std::vector<std::vector<char>> kept;
+    for (int i = 0; i < 4000; ++i) {
+      std::vector<char> block(std::size_t(16 + (i * 37 + round * 11) % 700));
+      if (i % 2) kept.push_back(std::move(block));
+    }
+    const vr::Reconstruction again = vr::reconstruct(points, {}, progress);
+    ASSERT_EQ(again.surface.triangles.size(), first.surface.triangles.size()) << "round " << round;
+    EXPECT_EQ(again.surface.positions, first.surface.positions) << "round " << round;
+    EXPECT_EQ(again.surface.triangles, first.surface.triangles) << "round " << round;
+  }
+}
+
 TEST(Reconstruct, NestedSpheresSeparateIntoTwoSurfacesWithDataFitting) {
   PointSet outer = sphere_points(2400, 1.0, 1), inner = sphere_points(600, 0.5, 2);
   PointSet points = outer;
