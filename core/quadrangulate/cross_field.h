@@ -32,8 +32,8 @@ struct CrossField {
 
 struct CrossFieldOptions {
   double feature_angle_degrees = 40;     // dihedral angles sharper than this are creases
-  double curvature_weight = 0.01;
-  double min_crease_length = 0;          // shorter chains of sharp edges are noise         // pull towards principal directions, against smoothness
+  double curvature_weight = 0.01;        // pull towards principal directions, against smoothness
+  double min_crease_length = 0;          // shorter chains of sharp edges are noise
   // Curvature is averaged over about this length (the target quad size) and
   // counts where its anisotropy is large at this scale. 0: the mesh's own edge length.
   double smoothing_length = 0;
