@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <compare>
 
 #include "mesh/vector_math.h"
 
@@ -112,9 +113,11 @@ EdgeGraph edge_graph(const TetComplex& complex) {
       }
   });
   // Ties broken by the area itself, so that each edge's pieces are summed in
-  // one order whatever the threads did (parallel_sort is not stable).
+  // one order whatever the threads did (parallel_sort is not stable). The
+  // IEEE total order keeps the comparison a strict weak order even when a
+  // near-flat tetrahedron's circumcentre makes an area NaN.
   tbb::parallel_sort(pieces.begin(), pieces.end(), [](const Piece& x, const Piece& y) {
-    return x.key < y.key || (x.key == y.key && x.area < y.area);
+    return x.key < y.key || (x.key == y.key && std::strong_order(x.area, y.area) < 0);
   });
 
   EdgeGraph g;
