@@ -42,6 +42,7 @@ vq::QuadrangulateOptions options_from(const json& params) {
                        at_field("params.graph"));
     o.feature_angle_degrees = params.value("feature_angle", o.feature_angle_degrees);
     o.relaxation_sweeps = params.value("relaxation_sweeps", o.relaxation_sweeps);
+    o.surface_fit_sweeps = params.value("surface_fit_sweeps", o.surface_fit_sweeps);
     return o;
   }
   if (!params.contains("graph"))
@@ -125,7 +126,11 @@ json statistics_of(const vq::Quadrangulation& q) {
   s["untangling"] = {{"folded_faces_found", q.folded_faces_found},
                      {"folded_faces_left", q.folded_faces_left},
                      {"vertex_moves", q.untangling_moves},
-                     {"relaxation_moves", q.relaxation_moves}};
+                     {"relaxation_moves", q.relaxation_moves},
+                     {"crease_snapped_vertices", q.crease_snapping.vertices_snapped},
+                     {"crease_snapped_corners", q.crease_snapping.corners_snapped},
+                     {"crease_snaps_refused", q.crease_snapping.moves_refused},
+                     {"surface_fit_moves", q.surface_fit_moves}};
   s["output"] = {{"vertices", q.tiling.positions.size()},
                  {"faces", faces},
                  {"faces_by_degree", by_degree},

@@ -15,6 +15,7 @@
 #include "mesh/validate.h"
 #include "mesh/vector_math.h"
 #include "quadrangulate/repair.h"
+#include "quadrangulate/crease_snap.h"
 #include "quadrangulate/untangle.h"
 
 namespace varimesh::quadrangulate {
@@ -136,6 +137,7 @@ Quadrangulation quadrangulate(const TriangleMesh& mesh, const QuadrangulateOptio
   const TriangleAdjacency adjacency = build_adjacency(working);
   progress.check_cancelled();
 
+  std::vector<std::array<Index, 2>> creases;  // auto mode: the sharp edges the field follows
   if (options.mode == QuadrangulateOptions::Mode::Automatic) {
     progress.report("cross field", 0.05);
     const FaceFrames frames = face_frames(working);
@@ -145,6 +147,10 @@ Quadrangulation quadrangulate(const TriangleMesh& mesh, const QuadrangulateOptio
     field_options.min_crease_length = 2 * q.target_edge_length;
     const CrossField field = smooth_cross_field(working, adjacency, frames, field_options);
     q.feature_edges = field.feature_edges;
+    for (std::size_t t = 0; t < working.triangles.size(); ++t)
+      for (int i = 0; i < 3; ++i)
+        if (field.feature[t][i] && adjacency.neighbor[t][i] > Index(t))
+          creases.push_back({working.triangles[t][i], working.triangles[t][(i + 1) % 3]});
     progress.check_cancelled();
     progress.report("parameterization", 0.2, {{"feature_edges", double(field.feature_edges)}});
     ProgressRange parameterization_progress(progress, 0.2, 0.7);
@@ -192,19 +198,24 @@ Quadrangulation quadrangulate(const TriangleMesh& mesh, const QuadrangulateOptio
                                       {"non_quads_found", double(q.repair.bad_faces)},
                                       {"non_quads_left", double(q.repair.unrepaired)}});
   // Closest points on the input, shared by the stages that need them.
-  const bool relax = options.mode == QuadrangulateOptions::Mode::Automatic && options.relaxation_sweeps > 0;
+  const bool automatic = options.mode == QuadrangulateOptions::Mode::Automatic;
+  const bool relax = automatic && options.relaxation_sweeps > 0;
+  const bool fit = automatic && options.surface_fit_sweeps > 0;
   std::optional<ClosestPoints> on_input;
-  if (q.simplified_from > 0 || relax) on_input.emplace(mesh);
+  if (q.simplified_from > 0 || relax || fit) on_input.emplace(mesh);
   if (q.simplified_from > 0)
     for (auto& p : q.tiling.positions) p = (*on_input)(p).point;
   const Untangling untangling = untangle_faces(q.tiling, mesh, on_input ? &*on_input : nullptr);
   q.folded_faces_found = untangling.bad_before;
   q.folded_faces_left = untangling.bad_after;
   q.untangling_moves = untangling.moves;
+  // On a simplified copy the creases are the copy's, within its simplification error of the input's.
+  if (!creases.empty()) q.crease_snapping = snap_to_creases(q.tiling, working, creases, q.target_edge_length);
   if (relax) {
     progress.report("relaxation", 0.97);
     q.relaxation_moves = relax_vertices(q.tiling, *on_input, options.relaxation_sweeps, options.feature_angle_degrees);
   }
+  if (fit) q.surface_fit_moves = fit_to_surface(q.tiling, *on_input, options.surface_fit_sweeps);
   q.statistics = tiling_statistics(q.tiling);
   progress.report("done", 1.0, {{"faces", double(q.tiling.face_count())}});
   return q;

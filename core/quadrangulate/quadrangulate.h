@@ -11,6 +11,7 @@
 #include "common/progress.h"
 #include "mesh/types.h"
 #include "quadrangulate/contour.h"
+#include "quadrangulate/crease_snap.h"
 #include "quadrangulate/cross_field.h"
 #include "quadrangulate/harmonic.h"
 #include "quadrangulate/meta_system.h"
@@ -39,6 +40,9 @@ struct QuadrangulateOptions {
   // tiling is extracted (relax_vertices in untangle.h); 0 leaves the tiling
   // where the parameterization put it.
   int relaxation_sweeps = 40;
+  // Automatic mode, last: sweeps of fit_to_surface (untangle.h), which moves
+  // the vertices off the input so the tiling straddles it; 0 keeps them on it.
+  int surface_fit_sweeps = 4;
   // Automatic mode: parameterize a simplified copy with this many triangles
   // when the input has more than twice as many. Unset: max(kParameterizedTriangles,
   // kTrianglesPerQuad x the quads asked for).
@@ -73,7 +77,9 @@ struct Quadrangulation {
   // Untangling: faces with a corner under about 3 degrees (or turning the
   // wrong way) or folded against the surface, before and after, and vertex moves.
   std::size_t folded_faces_found = 0, folded_faces_left = 0, untangling_moves = 0;
+  CreaseSnapping crease_snapping;    // auto mode: tiling vertices moved onto the input's creases
   std::size_t relaxation_moves = 0;  // auto mode
+  std::size_t surface_fit_moves = 0;  // auto mode
   // Auto mode: the input's triangle count when `mesh` is its simplified copy, else 0.
   std::size_t simplified_from = 0;
   double target_edge_length = 0;

@@ -14,19 +14,11 @@ namespace varimesh::quadrangulate {
 namespace {
 
 // Corners must turn by more than this sine (about 3 degrees) to count as sound.
-constexpr double kTargetSine = 0.05;
+constexpr double kTargetSine = kSoundCornerSine;
 // Edge-neighbours whose normals are more than about 135 degrees apart: one of them is folded.
 constexpr double kFoldedCosine = -0.7;
 // Rings of neighbours a stuck fold may recruit.
 constexpr int kMaxRings = 3;
-
-Vector3 newell_normal(const PolygonMesh& m, std::size_t f) {
-  const std::size_t n = m.degree(f);
-  const Index* v = m.face(f);
-  Vector3 normal{0, 0, 0};
-  for (std::size_t i = 0; i < n; ++i) normal = add(normal, cross(m.positions[v[i]], m.positions[v[(i + 1) % n]]));
-  return normal;
-}
 
 double corner_sine(const PolygonMesh& m, std::size_t f, const Vector3& unit_normal) {
   const std::size_t n = m.degree(f);
@@ -94,6 +86,14 @@ std::vector<char> bad_faces_by_shape(const PolygonMesh& m, const Connectivity& c
 }
 
 }  // namespace
+
+Vector3 newell_normal(const PolygonMesh& m, std::size_t f) {
+  const std::size_t n = m.degree(f);
+  const Index* v = m.face(f);
+  Vector3 normal{0, 0, 0};
+  for (std::size_t i = 0; i < n; ++i) normal = add(normal, cross(m.positions[v[i]], m.positions[v[(i + 1) % n]]));
+  return normal;
+}
 
 double worst_corner_sine(const PolygonMesh& tiling, std::size_t face) {
   Vector3 normal = newell_normal(tiling, face);
@@ -271,6 +271,42 @@ std::size_t relax_vertices(PolygonMesh& tiling, const ClosestPoints& surface, in
       tiling.positions[v] = surface(start).point;
       if (!sound(Index(v))) tiling.positions[v] = start;
     }
+  return moves;
+}
+
+std::size_t fit_to_surface(PolygonMesh& tiling, const ClosestPoints& surface, int sweeps) {
+  const Connectivity c = connectivity(tiling);
+  const std::size_t vertices = tiling.positions.size();
+  std::size_t moves = 0;
+  std::vector<Vector3> face_offset(tiling.face_count());
+  for (int sweep = 0; sweep < sweeps; ++sweep) {
+    for (std::size_t f = 0; f < tiling.face_count(); ++f) {
+      const Index* v = tiling.face(f);
+      const std::size_t n = tiling.degree(f);
+      Point3 centre{0, 0, 0};
+      for (std::size_t i = 0; i < n; ++i) centre = add(centre, tiling.positions[v[i]]);
+      centre = scale(centre, 1.0 / double(n));
+      face_offset[f] = sub(surface(centre).point, centre);
+    }
+    const std::vector<Point3> before = tiling.positions;
+    for (std::size_t v = 0; v < vertices; ++v) {
+      if (c.fixed[v] || c.faces_of[v].empty()) continue;
+      Vector3 mean{0, 0, 0};
+      for (Index f : c.faces_of[v]) mean = add(mean, face_offset[f]);
+      mean = scale(mean, 1.0 / double(c.faces_of[v].size()));
+      const Vector3 own = sub(surface(before[v]).point, before[v]);
+      tiling.positions[v] = add(before[v], scale(add(own, mean), 0.5));
+    }
+    // Undo the moves around faces that stopped being sound.
+    std::vector<char> undo(vertices, 0);
+    for (std::size_t f = 0; f < tiling.face_count(); ++f)
+      if (!(worst_corner_sine(tiling, f) > kTargetSine))
+        for (std::size_t i = 0; i < tiling.degree(f); ++i) undo[tiling.face(f)[i]] = 1;
+    for (std::size_t v = 0; v < vertices; ++v) {
+      if (undo[v]) tiling.positions[v] = before[v];
+      else if (!c.fixed[v] && !c.faces_of[v].empty() && sweep == 0) ++moves;
+    }
+  }
   return moves;
 }
 

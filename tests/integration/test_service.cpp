@@ -408,8 +408,12 @@ TEST_F(Service, QuadrangulateAutoModeTilesATorusWithoutAGraph) {
   auto bad_sweeps = submit(c, "quadrangulate", input, {{"mode", "auto"}, {"relaxation_sweeps", -1}});
   EXPECT_EQ(bad_sweeps.status, 422);
   EXPECT_EQ(problem_of(bad_sweeps)["field"], "params.relaxation_sweeps") << bad_sweeps.body;
+  auto bad_fit = submit(c, "quadrangulate", input, {{"mode", "auto"}, {"surface_fit_sweeps", 1000}});
+  EXPECT_EQ(bad_fit.status, 422);
+  EXPECT_EQ(problem_of(bad_fit)["field"], "params.surface_fit_sweeps") << bad_fit.body;
   // Relaxation on by default; 0 sweeps leaves the extracted tiling as it is.
   EXPECT_GT(s["untangling"]["relaxation_moves"].get<int>(), 0);
+  EXPECT_GT(s["untangling"]["surface_fit_moves"].get<int>(), 0);
   std::string raw = submit_ok(c, "quadrangulate", input, {{"mode", "auto"}, {"target_quads", 400}, {"relaxation_sweeps", 0}});
   json raw_done = wait_state(c, raw, {"succeeded", "failed"});
   ASSERT_EQ(raw_done["state"], "succeeded") << raw_done.dump();

@@ -18,6 +18,7 @@
 #include "mesh/io.h"
 #include "mesh/statistics.h"
 #include "mesh/vector_math.h"
+#include "quadrangulate/crease_snap.h"
 #include "quadrangulate/quadrangulate.h"
 #include "quadrangulate/pinned_solver.h"
 #include "quadrangulate/repair.h"
@@ -514,10 +515,11 @@ TEST(Quadrangulate, ATrisectorGivesAValenceSixVertexInAPureQuadTiling) {
 
 namespace {
 
-vq::Quadrangulation automatic(const TriangleMesh& mesh, std::size_t quads) {
+vq::Quadrangulation automatic(const TriangleMesh& mesh, std::size_t quads, int surface_fit_sweeps = 4) {
   vq::QuadrangulateOptions options;
   options.mode = vq::QuadrangulateOptions::Mode::Automatic;
   options.target_quads = quads;
+  options.surface_fit_sweeps = surface_fit_sweeps;
   NullProgress progress;
   return vq::quadrangulate(mesh, options, progress);
 }
@@ -565,8 +567,12 @@ TEST(Quadrangulate, FineInputsAreParameterizedOnASimplifiedCopy) {
   EXPECT_GT(q.statistics.faces_by_degree.at(4), 300u);
   EXPECT_EQ(q.statistics.degenerate_faces, 0u);
   EXPECT_EQ(euler_characteristic(q.tiling), 0);
-  PointDistance d = point_distance(q.tiling.positions, fine, progress);
-  EXPECT_LT(d.max, 1e-9);  // on the input, not on the simplified copy
+  // On the input, not on the simplified copy (without the surface fit,
+  // which moves them off the input on purpose).
+  options.surface_fit_sweeps = 0;
+  const vq::Quadrangulation on_input = vq::quadrangulate(fine, options, progress);
+  PointDistance d = point_distance(on_input.tiling.positions, fine, progress);
+  EXPECT_LT(d.max, 1e-9);
   // Below the threshold nothing is simplified.
   options.parameterized_triangles = fine.triangles.size();
   EXPECT_EQ(vq::quadrangulate(fine, options, progress).simplified_from, 0u);
@@ -613,7 +619,7 @@ TEST(Quadrangulate, TipsOfTheHeadAreTilingVertices) {
   if (!file) GTEST_SKIP() << "no shared data at " << path;
   std::string bytes((std::istreambuf_iterator<char>(file)), {});
   TriangleMesh head = triangulate(read_geometry(bytes).surface);
-  vq::Quadrangulation q = automatic(head, 2000);
+  vq::Quadrangulation q = automatic(head, 2000, 0);  // the surface fit would move it off the input
   EXPECT_GE(q.tips, 2u);
   const double diagonal = bounding_box_diagonal(head.positions);
   double nearest = INFINITY;
@@ -774,6 +780,103 @@ TEST(Untangle, RelaxationSquaresAJitteredGridAndKeepsCreasesAndBoundaries) {
     if (folded_before.positions[v][0] == 4 && folded_before.positions[v][2] == 0) {
       EXPECT_EQ(folded.positions[v], folded_before.positions[v]) << "crease vertex " << v << " moved";
     }
+}
+
+// A sheet folded at a right angle along x = 10 (unfolded coordinate s: the
+// sheet is (s, y, 0) for s <= 10 and (10, y, s - 10) beyond), and a tiling
+// of 2 x 2 quads whose column of vertices nearest the fold runs 0.6 beside it.
+TEST(CreaseSnap, TheGridLineBesideAFoldMovesOntoIt) {
+  auto on_sheet = [](double s, double y) { return s <= 10 ? Point3{s, y, 0} : Point3{10, y, s - 10}; };
+  TriangleMesh sheet = triangulate(planar_quad_grid(20));
+  for (auto& p : sheet.positions) p = on_sheet(p[0], p[1]);
+  std::vector<std::array<Index, 2>> creases;
+  for (Index j = 0; j < 20; ++j) creases.push_back({10 * 21 + j, 10 * 21 + j + 1});
+  ASSERT_EQ(sheet.positions[creases[3][0]], (Point3{10, 3, 0}));
+
+  const std::vector<double> columns{0, 2.6, 4.6, 6.6, 8.6, 10.6, 12.6, 14.6, 16.6, 18.6, 20};
+  PolygonMesh tiling;
+  for (double s : columns)
+    for (int y = 0; y <= 20; y += 2) tiling.positions.push_back(on_sheet(s, y));
+  for (Index i = 0; i + 1 < Index(columns.size()); ++i)
+    for (Index j = 0; j < 10; ++j) {
+      const Index a = i * 11 + j, b = a + 11;
+      const Index quad[4] = {a, b, b + 1, a + 1};
+      tiling.add_face(quad, 4);
+    }
+  const PolygonMesh before = tiling;
+
+  const vq::CreaseSnapping snapped = vq::snap_to_creases(tiling, sheet, creases, 2.0);
+  EXPECT_EQ(snapped.vertices_snapped, 9u);  // the column at s = 10.6 but its two boundary vertices
+  EXPECT_EQ(snapped.corners_snapped, 0u);
+  EXPECT_EQ(snapped.moves_refused, 0u);
+  for (std::size_t v = 0; v < tiling.positions.size(); ++v) {
+    const bool beside_the_fold = v / 11 == 5 && v % 11 != 0 && v % 11 != 10;
+    if (beside_the_fold) {
+      EXPECT_EQ(tiling.positions[v], (Point3{10, before.positions[v][1], 0})) << v;
+    } else {
+      EXPECT_EQ(tiling.positions[v], before.positions[v]) << v;
+    }
+  }
+  EXPECT_EQ(tiling_statistics(tiling).degenerate_faces, 0u);
+}
+
+// A cube tiled by 2 x 2 quads per side with one corner vertex pulled 0.13
+// into the top: it goes back onto the corner, where three creases meet.
+TEST(CreaseSnap, TheVertexNearestACornerMovesOntoIt) {
+  const TriangleMesh cube = triangulate(fixtures::unit_cube());
+  std::vector<std::array<Index, 2>> creases;  // vertex pairs one axis apart
+  for (Index a = 0; a < Index(cube.positions.size()); ++a)
+    for (Index b = a + 1; b < Index(cube.positions.size()); ++b)
+      if (norm(sub(cube.positions[a], cube.positions[b])) == 1.0) creases.push_back({a, b});
+  ASSERT_EQ(creases.size(), 12u);
+  std::vector<std::array<int, 3>> cells;
+  for (int x = 0; x < 2; ++x)
+    for (int y = 0; y < 2; ++y)
+      for (int z = 0; z < 2; ++z) cells.push_back({x, y, z});
+  PolygonMesh tiling = fixtures::voxel_surface(cells, false);
+  for (auto& p : tiling.positions) p = scale(p, 0.5);
+  const auto corner = std::find(tiling.positions.begin(), tiling.positions.end(), Point3{1, 1, 1});
+  ASSERT_NE(corner, tiling.positions.end());
+  *corner = {0.9, 0.92, 1};
+  const PolygonMesh before = tiling;
+
+  const vq::CreaseSnapping snapped = vq::snap_to_creases(tiling, cube, creases, 0.5);
+  EXPECT_EQ(snapped.corners_snapped, 8u);  // the other seven were already there
+  EXPECT_EQ(*corner, (Point3{1, 1, 1}));
+  for (std::size_t v = 0; v < tiling.positions.size(); ++v)
+    if (tiling.positions.begin() + std::ptrdiff_t(v) != corner) {
+      EXPECT_EQ(tiling.positions[v], before.positions[v]) << v;
+    }
+  EXPECT_EQ(tiling_statistics(tiling).degenerate_faces, 0u);
+}
+
+// A quad tiling with its vertices on a sphere lies inside it by its faces'
+// sag; the fit moves the vertices out until the tiling straddles the sphere,
+// and the largest distance between the two drops.
+TEST(SurfaceFit, ATilingOnASphereComesToStraddleIt) {
+  const TriangleMesh sphere = triangulate(fixtures::uv_sphere(90, 180));
+  std::vector<std::array<int, 3>> cells;
+  for (int x = 0; x < 6; ++x)
+    for (int y = 0; y < 6; ++y)
+      for (int z = 0; z < 6; ++z) cells.push_back({x, y, z});
+  PolygonMesh tiling = fixtures::voxel_surface(cells, false);
+  for (auto& p : tiling.positions) p = normalized(sub(p, Point3{3, 3, 3}), {0, 0, 1});
+  const PolygonMesh before = tiling;
+  NullProgress progress;
+  const double distance_before = surface_distance(triangulate(tiling), sphere, progress).hausdorff();
+  ClosestPoints on_sphere(sphere);
+  EXPECT_EQ(vq::fit_to_surface(tiling, on_sphere, 4), tiling.positions.size());
+  const double distance_after = surface_distance(triangulate(tiling), sphere, progress).hausdorff();
+  EXPECT_LT(distance_after, 0.75 * distance_before) << distance_before;
+  double mean_radius = 0;
+  for (const auto& p : tiling.positions) mean_radius += norm(p) / double(tiling.positions.size());
+  EXPECT_GT(mean_radius, 1.0);  // outwards, as the faces were inside
+  EXPECT_EQ(tiling.face_vertices, before.face_vertices);
+  EXPECT_EQ(tiling_statistics(tiling).degenerate_faces, 0u);
+  // No sweep, no move.
+  PolygonMesh unmoved = before;
+  EXPECT_EQ(vq::fit_to_surface(unmoved, on_sphere, 0), 0u);
+  EXPECT_EQ(unmoved.positions, before.positions);
 }
 
 TEST(Untangle, ASoundTilingIsLeftAsItIs) {
