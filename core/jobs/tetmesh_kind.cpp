@@ -39,6 +39,7 @@ vt::TetmeshOptions options_from(const json& params) {
     if (sizing.contains("vertex_sizes")) o.criteria.sizing.vertex_sizes = sizing["vertex_sizes"].get<std::vector<double>>();
   }
   o.features.sharp_angle_degrees = params.value("feature_angle", o.features.sharp_angle_degrees);
+  if (params.contains("min_crease_length")) o.features.min_crease_length = params["min_crease_length"].get<double>();
   if (params.contains("sharp_edges"))
     for (const auto& e : params["sharp_edges"]) o.features.sharp_edges.push_back({e[0].get<Index>(), e[1].get<Index>()});
   if (params.contains("tip_vertices"))

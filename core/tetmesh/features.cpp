@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <string>
+#include <numeric>
 #include <unordered_map>
 
 #include "common/error.h"
@@ -39,6 +40,40 @@ std::vector<EdgeFaces> mesh_edges(const TriangleMesh& mesh, const TriangleAdjace
   return edges;
 }
 
+// Unmarks the chains of sharp edges (joined through vertices with exactly
+// two) shorter than `min_length` that end in a dart. A short chain between
+// two corners (a CAD part's small face) stays.
+void drop_short_chains(const TriangleMesh& mesh, const std::vector<EdgeFaces>& edges, double min_length,
+                       std::vector<char>& sharp) {
+  std::vector<int> degree(mesh.positions.size(), 0);
+  for (std::size_t e = 0; e < edges.size(); ++e)
+    if (sharp[e]) ++degree[edges[e].ends[0]], ++degree[edges[e].ends[1]];
+  std::vector<std::size_t> chain(edges.size());
+  std::iota(chain.begin(), chain.end(), std::size_t(0));
+  auto find = [&](std::size_t e) {
+    while (chain[e] != e) e = chain[e] = chain[chain[e]];
+    return e;
+  };
+  std::vector<std::size_t> through(mesh.positions.size(), edges.size());  // a sharp edge at each degree-2 vertex
+  for (std::size_t e = 0; e < edges.size(); ++e) {
+    if (!sharp[e]) continue;
+    for (Index v : edges[e].ends) {
+      if (degree[v] != 2) continue;
+      if (through[v] == edges.size()) through[v] = e;
+      else chain[find(e)] = find(through[v]);
+    }
+  }
+  std::vector<double> length(edges.size(), 0.0);
+  std::vector<char> loose_end(edges.size(), 0);  // the chain ends in a dart (a vertex with one sharp edge)
+  for (std::size_t e = 0; e < edges.size(); ++e) {
+    if (!sharp[e]) continue;
+    length[find(e)] += norm(sub(mesh.positions[edges[e].ends[1]], mesh.positions[edges[e].ends[0]]));
+    for (Index v : edges[e].ends) loose_end[find(e)] |= degree[v] == 1;
+  }
+  for (std::size_t e = 0; e < edges.size(); ++e)
+    if (sharp[e] && edges[e].other >= 0 && loose_end[find(e)] && length[find(e)] < min_length) sharp[e] = 0;
+}
+
 }  // namespace
 
 Features detect_features(const TriangleMesh& mesh, const TriangleAdjacency& adjacency, const FeatureOptions& options) {
@@ -67,6 +102,8 @@ Features detect_features(const TriangleMesh& mesh, const TriangleAdjacency& adja
     for (std::size_t e = 0; e < edges.size(); ++e)
       sharp[e] = edges[e].other < 0 || dot(face_normal(mesh, std::size_t(edges[e].face)), face_normal(mesh, std::size_t(edges[e].other))) < threshold;
   }
+  if (options.sharp_edges.empty() && options.min_crease_length.value_or(0) > 0)
+    drop_short_chains(mesh, edges, *options.min_crease_length, sharp);
 
   // Vertex kinds from the number of sharp edges at each vertex.
   std::vector<int> sharp_degree(n, 0);

@@ -5,6 +5,7 @@
 // chains of sharp edges between feature vertices, or cycles) and patches
 // (components of faces bounded by creases).
 #include <array>
+#include <optional>
 #include <vector>
 
 #include "mesh/adjacency.h"
@@ -15,6 +16,13 @@ namespace varimesh::tetmesh {
 struct FeatureOptions {
   // Edges whose faces' normals differ by more than this are sharp.
   double sharp_angle_degrees = 60;
+  // Chains of sharp edges found by the angle (joined through vertices with
+  // two of them) that end in a dart and are shorter than this are not
+  // features: on a coarse organic surface single facets' edges pass the
+  // angle, and each such crease pins vertices that slivers form around.
+  // A short chain between corners stays. 0 keeps every chain; unset: the
+  // tetmesh job uses half its size criterion.
+  std::optional<double> min_crease_length;
   // When not empty: exactly these edges (pairs of input vertices) are sharp,
   // and the angle is not used.
   std::vector<std::array<Index, 2>> sharp_edges;

@@ -3,6 +3,7 @@
 #include <CGAL/Random.h>
 
 #include <chrono>
+#include <cstdlib>
 #include <cmath>
 #include <limits>
 
@@ -44,6 +45,15 @@ ResolvedCriteria resolve(const Criteria& c, double diagonal) {
   r.topology = c.topology;
   r.manifold = c.manifold;
   return r;
+}
+
+// A chain of sharp edges shorter than half an element, ending in a dart, is
+// below what the mesh can resolve (the elephant's 79 creases of about two
+// edges each pinned 74 tetrahedra under 15 degrees).
+FeatureOptions resolve_features(const TetmeshOptions& options, double diagonal) {
+  FeatureOptions features = options.features;
+  if (!features.min_crease_length) features.min_crease_length = 0.5 * resolve(options.criteria, diagonal).size;
+  return features;
 }
 
 // Restricted tetrahedra out, with boundary facets tagged by patch and the
@@ -157,7 +167,7 @@ void check_surface(const TriangleMesh& surface, const TetmeshOptions& options, P
     if (!(std::isfinite(sizing.vertex_sizes[v]) && sizing.vertex_sizes[v] > 0))
       throw InputError("invalid_parameter", "sizing.vertex_sizes[" + std::to_string(v) + "] must be a positive length",
                        at_field("params.sizing.vertex_sizes[" + std::to_string(v) + "]"));
-  const Features features = detect_features(surface, adjacency, options.features);  // throws on bad sharp edges or tips
+  const Features features = detect_features(surface, adjacency, resolve_features(options, diagonal));  // throws on bad sharp edges or tips
   const double expected = expected_vertices(surface, features, criteria, sizing);
   if (expected > double(options.max_vertices))
     throw InputError("invalid_parameter",
@@ -171,7 +181,7 @@ TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options
   check_surface(surface, options, progress);
   TetmeshResult result;
   const TriangleAdjacency adjacency = build_adjacency(surface);
-  const Features features = detect_features(surface, adjacency, options.features);
+  const Features features = detect_features(surface, adjacency, resolve_features(options, bounding_box_diagonal(surface.positions)));
   result.feature_vertices = features.feature_vertices.size();
   result.creases = features.creases.size();
   result.patches = features.patch_count;

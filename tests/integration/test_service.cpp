@@ -308,6 +308,9 @@ TEST_F(Service, TetmeshJobGivesAVolumeMeshInEveryVolumeFormat) {
   EXPECT_EQ(problem_of(bad_sizes)["field"], "params.sizing.vertex_sizes");
   auto unknown = submit(c, "tetmesh", input, {{"sizing", {{"feature_sise", 0.1}}}});
   EXPECT_EQ(unknown.status, 422);
+  auto bad_crease_length = submit(c, "tetmesh", input, {{"min_crease_length", -1}});
+  EXPECT_EQ(bad_crease_length.status, 422);
+  EXPECT_EQ(problem_of(bad_crease_length)["field"], "params.min_crease_length") << bad_crease_length.body;
 }
 
 TEST_F(Service, QuadrangulateJobTilesATorusAndReturnsQuadsAndItsParameterization) {

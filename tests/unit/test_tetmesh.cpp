@@ -93,6 +93,45 @@ TEST(Tetmesh, GivenSharpEdgesReplaceTheAngleAndFormACyclicCrease) {
   EXPECT_EQ(cusp.vertex_kind[options.tip_vertices[0]], vt::VertexKind::cusp);
 }
 
+// A sheet with a ridge that is sharp only in its middle: its sharp edges form
+// one chain ending in two darts, which a minimum crease length drops; the
+// cube's short creases run between corners and stay.
+TEST(Tetmesh, ShortCreasesEndingInDartsAreDroppedAndThoseBetweenCornersStay) {
+  TriangleMesh sheet;
+  // 5 x 17 vertices 0.1 apart; the ridge x = 0 has slopes +-1.5 exp(-(j/3)^2):
+  // sharper than 60 degrees for |j| < 3.
+  auto at = [](int i, int j) { return Index((i + 2) * 17 + (j + 8)); };
+  for (int i = -2; i <= 2; ++i)
+    for (int j = -8; j <= 8; ++j) {
+      const double x = 0.1 * i, slope = 1.5 * std::exp(-(j / 3.0) * (j / 3.0));
+      sheet.positions.push_back({x, 0.1 * j, -slope * std::abs(x)});
+    }
+  for (int i = -2; i < 2; ++i)
+    for (int j = -8; j < 8; ++j) {
+      sheet.triangles.push_back({at(i, j), at(i + 1, j), at(i + 1, j + 1)});
+      sheet.triangles.push_back({at(i, j), at(i + 1, j + 1), at(i, j + 1)});
+    }
+  const TriangleAdjacency adjacency = build_adjacency(sheet);
+  vt::FeatureOptions options;
+  options.min_crease_length = 0;
+  const vt::Features all = vt::detect_features(sheet, adjacency, options);
+  std::size_t darts = 0;
+  for (Index v : all.feature_vertices) darts += all.vertex_kind[v] == vt::VertexKind::dart;
+  ASSERT_EQ(darts, 2u);                 // the ridge's two ends
+  ASSERT_EQ(all.creases.size(), 2u);    // the ridge and the sheet's border
+  options.min_crease_length = 1.0;      // longer than the ridge's sharp part (0.6)
+  const vt::Features kept = vt::detect_features(sheet, adjacency, options);
+  ASSERT_EQ(kept.creases.size(), 1u);
+  EXPECT_TRUE(kept.creases[0].cyclic);  // the border
+  EXPECT_TRUE(kept.feature_vertices.empty());
+
+  TriangleMesh box = cube();
+  options.min_crease_length = 5.0;  // longer than every edge of the cube
+  const vt::Features cube_features = vt::detect_features(box, build_adjacency(box), options);
+  EXPECT_EQ(cube_features.creases.size(), 12u);
+  EXPECT_EQ(cube_features.feature_vertices.size(), 8u);
+}
+
 TEST(Tetmesh, SphereMeshHasNoAngleBelow15AndTheSpheresVolume) {
   vt::TetmeshOptions options;
   options.criteria.size = 0.3;
