@@ -14,8 +14,8 @@
 #include "mesh/simplify.h"
 #include "mesh/validate.h"
 #include "mesh/vector_math.h"
-#include "quadrangulate/repair.h"
 #include "quadrangulate/crease_snap.h"
+#include "quadrangulate/repair.h"
 #include "quadrangulate/untangle.h"
 
 namespace varimesh::quadrangulate {

@@ -277,7 +277,7 @@ std::size_t relax_vertices(PolygonMesh& tiling, const ClosestPoints& surface, in
 std::size_t fit_to_surface(PolygonMesh& tiling, const ClosestPoints& surface, int sweeps) {
   const Connectivity c = connectivity(tiling);
   const std::size_t vertices = tiling.positions.size();
-  std::size_t moves = 0;
+  const std::vector<Point3> start = tiling.positions;
   std::vector<Vector3> face_offset(tiling.face_count());
   for (int sweep = 0; sweep < sweeps; ++sweep) {
     for (std::size_t f = 0; f < tiling.face_count(); ++f) {
@@ -290,7 +290,7 @@ std::size_t fit_to_surface(PolygonMesh& tiling, const ClosestPoints& surface, in
     }
     const std::vector<Point3> before = tiling.positions;
     for (std::size_t v = 0; v < vertices; ++v) {
-      if (c.fixed[v] || c.faces_of[v].empty()) continue;
+      if (c.fixed[v] || c.faces_of[v].empty()) continue;  // the boundary stays
       Vector3 mean{0, 0, 0};
       for (Index f : c.faces_of[v]) mean = add(mean, face_offset[f]);
       mean = scale(mean, 1.0 / double(c.faces_of[v].size()));
@@ -302,12 +302,12 @@ std::size_t fit_to_surface(PolygonMesh& tiling, const ClosestPoints& surface, in
     for (std::size_t f = 0; f < tiling.face_count(); ++f)
       if (!(worst_corner_sine(tiling, f) > kTargetSine))
         for (std::size_t i = 0; i < tiling.degree(f); ++i) undo[tiling.face(f)[i]] = 1;
-    for (std::size_t v = 0; v < vertices; ++v) {
+    for (std::size_t v = 0; v < vertices; ++v)
       if (undo[v]) tiling.positions[v] = before[v];
-      else if (!c.fixed[v] && !c.faces_of[v].empty() && sweep == 0) ++moves;
-    }
   }
-  return moves;
+  std::size_t moved = 0;
+  for (std::size_t v = 0; v < vertices; ++v) moved += tiling.positions[v] != start[v];
+  return moved;
 }
 
 }  // namespace varimesh::quadrangulate

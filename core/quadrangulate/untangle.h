@@ -55,8 +55,10 @@ std::size_t relax_vertices(PolygonMesh& tiling, const ClosestPoints& surface, in
 // the sum of its own offset to the input and the mean offset of its faces'
 // centres, which settles where a vertex is as far on one side as its faces'
 // centres are on the other: the largest distance roughly halves (bunny at
-// 5,000 quads: 0.67% to 0.49% of the diagonal). Boundary vertices stay
-// put; a move that leaves a face unsound is undone. Returns the moves kept.
+// 5,000 quads: 0.67% to 0.46% of the diagonal). Crease vertices move too:
+// the largest distances sit at sharp rims and tips (kept in place, the
+// bunny stays at 0.67%). Boundary vertices stay put; a move that leaves a
+// face unsound is undone. Returns the vertices moved.
 std::size_t fit_to_surface(PolygonMesh& tiling, const ClosestPoints& surface, int sweeps);
 
 }  // namespace varimesh::quadrangulate
