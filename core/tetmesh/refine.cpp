@@ -393,15 +393,23 @@ BatchResult refine_batch(Delaunay& dt, const Domain& domain, const RestrictedDel
 
   // Crease edges, worst first.
   std::vector<Candidate> edges;
+  // Topology and the disk condition insert crease points only this far from
+  // the edge's ends. Where two creases run closer than a few times this (a
+  // step on couplingdown 0.025 high, a quarter of the size), edges between
+  // them kept failing the topology test and each insertion halved the
+  // spacing: crease points 0.0007 apart, and with seeds 2 and 3 127 and 160
+  // slivers down to 0.02 degrees (2 to 4 left with the spacing).
+  const double min_crease_spacing = 0.5 * kCreaseProtection * smallest_size;
   for (const auto& [key, edge] : restricted.edges) {
     const std::vector<Point3> ends{to_point(key[0]->point()), to_point(key[1]->point())};
     double badness = std::max(longest_edge_ratio(ends, criteria), edge.error / criteria.approximation);
-    if (criteria.topology && !(membership.on_crease(key[0]->info(), edge.crease) && membership.on_crease(key[1]->info(), edge.crease)))
+    const bool wide = std::min(norm(sub(edge.crease_point, ends[0])), norm(sub(edge.crease_point, ends[1]))) >= min_crease_spacing;
+    if (criteria.topology && wide && !(membership.on_crease(key[0]->info(), edge.crease) && membership.on_crease(key[1]->info(), edge.crease)))
       badness = std::max(badness, 2.0);
     if (badness > 1) edges.push_back({edge.crease_point, Site::crease, edge.crease, badness});
   }
   result.bad_edges = edges.size();
-  result.bad_vertices = add_crease_disk_candidates(restricted, 0.5 * kCreaseProtection * smallest_size, edges);
+  result.bad_vertices = add_crease_disk_candidates(restricted, min_crease_spacing, edges);
   std::sort(edges.begin(), edges.end(), [](const Candidate& a, const Candidate& b) { return a.badness > b.badness; });
   for (const Candidate& c : edges) set.try_claim(c);
 

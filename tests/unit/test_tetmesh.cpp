@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <fstream>
 #include <functional>
 #include <map>
 #include <set>
@@ -9,7 +10,9 @@
 #include "fixtures/shapes.h"
 #include "mesh/adjacency.h"
 #include "mesh/convert.h"
+#include "mesh/io.h"
 #include "mesh/statistics.h"
+#include "mesh/vector_math.h"
 #include "tetmesh/features.h"
 #include "tetmesh/tetmesh.h"
 
@@ -206,6 +209,61 @@ TEST(Tetmesh, CubeMeshKeepsItsCornersAndTagsItsPatchesAndCreases) {
     crease_length[r.mesh.edge_tags[e]] += std::sqrt((a[0] - b[0]) * (a[0] - b[0]) + (a[1] - b[1]) * (a[1] - b[1]) + (a[2] - b[2]) * (a[2] - b[2]));
   }
   for (const auto& [crease, length] : crease_length) EXPECT_NEAR(length, 1.0, 1e-9) << "crease " << crease;
+}
+
+// A unit block whose top steps up by 0.04 at x = 0.5: two parallel creases
+// (the step's foot and its edge) 0.04 apart, far closer than the size.
+TriangleMesh stepped_block(double step) {
+  const std::array<std::array<double, 2>, 6> profile{{{0, 0}, {1, 0}, {1, 1 + step}, {0.5, 1 + step}, {0.5, 1}, {0, 1}}};  // (x, z)
+  TriangleMesh mesh;
+  for (double y : {0.0, 1.0})
+    for (const auto& [x, z] : profile) mesh.positions.push_back({x, y, z});
+  // The L-shaped ends (y = 0 facing -y, y = 1 facing +y), then the six sides.
+  const std::array<std::array<Index, 3>, 4> cap{{{0, 1, 4}, {1, 2, 3}, {1, 3, 4}, {0, 4, 5}}};
+  for (const auto& t : cap) {
+    mesh.triangles.push_back({t[0], t[2], t[1]});
+    mesh.triangles.push_back({Index(t[0] + 6), Index(t[1] + 6), Index(t[2] + 6)});
+  }
+  for (Index i = 0; i < 6; ++i) {
+    const Index j = (i + 1) % 6;
+    mesh.triangles.push_back({i, j, Index(j + 6)});
+    mesh.triangles.push_back({i, Index(j + 6), Index(i + 6)});
+  }
+  return mesh;
+}
+
+// Two parallel creases far closer than the size: every angle above 15 degrees.
+TEST(Tetmesh, CloseParallelCreasesMeshAboveFifteenDegrees) {
+  const TriangleMesh block = stepped_block(0.04);
+  NullProgress progress;
+  ASSERT_EQ(vt::detect_features(block, build_adjacency(block), {}).creases.size(), 18u);
+  vt::TetmeshOptions options;
+  options.criteria.size = 0.25;
+  vt::TetmeshResult r = vt::tetmesh(block, options, progress);
+  TetStatistics s = statistics_of(r.mesh);
+  EXPECT_EQ(s.inverted_tetrahedra, 0u);
+  EXPECT_GE(s.min_dihedral, 15.0);
+  EXPECT_NEAR(s.volume, 1.02, 0.01);
+  expect_closed_oriented_boundary(r.mesh);
+}
+
+// Where two creases run closer than the size, edges between them fail the
+// crease topology test; crease points are inserted for it only a spacing
+// away from the edge's ends. Before, each insertion halved the spacing on
+// couplingdown's step (crease points 0.0007 apart at a size of 0.097): with
+// seed 2, 127 tetrahedra under 15 degrees, down to 0.04 (4, at 9.1, since).
+TEST(Tetmesh, CloseCreasesDoNotPileUpSliversWhateverTheSeed) {
+  const std::string path = std::string(VARIMESH_SHARED_DATA) + "/meshes/couplingdown.off";
+  std::ifstream file(path);
+  if (!file) GTEST_SKIP() << "no shared data at " << path;
+  std::string bytes((std::istreambuf_iterator<char>(file)), {});
+  const TriangleMesh part = triangulate(read_geometry(bytes).surface);
+  vt::TetmeshOptions options;
+  options.seed = 2;
+  NullProgress progress;
+  TetStatistics s = statistics_of(vt::tetmesh(part, options, progress).mesh);
+  EXPECT_LE(s.dihedral_below_15, 10u);
+  EXPECT_GE(s.min_dihedral, 5.0);
 }
 
 TEST(Tetmesh, BadSurfacesAndParametersAreRefusedWithPreciseErrors) {
