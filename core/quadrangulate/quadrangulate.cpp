@@ -210,12 +210,18 @@ Quadrangulation quadrangulate(const TriangleMesh& mesh, const QuadrangulateOptio
   q.folded_faces_left = untangling.bad_after;
   q.untangling_moves = untangling.moves;
   // On a simplified copy the creases are the copy's, within its simplification error of the input's.
-  if (!creases.empty()) q.crease_snapping = snap_to_creases(q.tiling, working, creases, q.target_edge_length);
+  if (!creases.empty()) {
+    progress.report("crease snapping", 0.96, {{"crease_edges", double(creases.size())}});
+    q.crease_snapping = snap_to_creases(q.tiling, working, creases, q.target_edge_length);
+  }
   if (relax) {
     progress.report("relaxation", 0.97);
     q.relaxation_moves = relax_vertices(q.tiling, *on_input, options.relaxation_sweeps, options.feature_angle_degrees);
   }
-  if (fit) q.surface_fit_moves = fit_to_surface(q.tiling, *on_input, options.surface_fit_sweeps);
+  if (fit) {
+    progress.report("surface fit", 0.98, {{"sweeps", double(options.surface_fit_sweeps)}});
+    q.surface_fit_moves = fit_to_surface(q.tiling, *on_input, options.surface_fit_sweeps);
+  }
   q.statistics = tiling_statistics(q.tiling);
   progress.report("done", 1.0, {{"faces", double(q.tiling.face_count())}});
   return q;
