@@ -6,6 +6,7 @@
 #include <numbers>
 #include <unordered_map>
 
+#include "mesh/edge_chains.h"
 #include "mesh/vector_math.h"
 #include "quadrangulate/untangle.h"
 
@@ -15,36 +16,6 @@ namespace {
 // A tiling edge follows a crease when it runs within this angle of the
 // stretch of crease its ends project onto.
 const double kAlongCosine = std::cos(35 * std::numbers::pi / 180);
-
-// Chains of crease edges through vertices with exactly two of them; the
-// other crease vertices with three or more are corners.
-struct CreaseGraph {
-  std::vector<Index> chain;    // per crease edge
-  std::vector<Index> corners;  // surface vertices
-};
-
-CreaseGraph crease_graph(const std::vector<std::array<Index, 2>>& creases, std::size_t vertices) {
-  std::vector<int> degree(vertices, 0);
-  for (auto [a, b] : creases) ++degree[a], ++degree[b];
-  CreaseGraph graph;
-  graph.chain.resize(creases.size());
-  for (std::size_t e = 0; e < creases.size(); ++e) graph.chain[e] = Index(e);
-  auto find = [&](Index e) {
-    while (graph.chain[e] != e) e = graph.chain[e] = graph.chain[graph.chain[e]];
-    return e;
-  };
-  std::unordered_map<Index, Index> through;  // degree-2 vertex -> one of its edges
-  for (std::size_t e = 0; e < creases.size(); ++e)
-    for (Index v : creases[e]) {
-      if (degree[v] != 2) continue;
-      auto [it, fresh] = through.emplace(v, Index(e));
-      if (!fresh) graph.chain[find(Index(e))] = find(it->second);
-    }
-  for (std::size_t e = 0; e < creases.size(); ++e) graph.chain[e] = find(Index(e));
-  for (std::size_t v = 0; v < vertices; ++v)
-    if (degree[v] >= 3) graph.corners.push_back(Index(v));
-  return graph;
-}
 
 // Segments in a uniform hash grid, for "the nearest segment within r" queries.
 class SegmentGrid {
@@ -111,7 +82,7 @@ CreaseSnapping snap_to_creases(PolygonMesh& tiling, const TriangleMesh& surface,
   CreaseSnapping result;
   if (creases.empty() || tiling.positions.empty() || !(quad_edge_length > 0)) return result;
   const double radius = 0.5 * quad_edge_length;
-  const CreaseGraph graph = crease_graph(creases, surface.positions.size());
+  const EdgeChains chains = edge_chains(creases, surface.positions.size());
   SegmentGrid segments(quad_edge_length);
   for (std::size_t e = 0; e < creases.size(); ++e)
     segments.insert(surface.positions[creases[e][0]], surface.positions[creases[e][1]], Index(e));
@@ -140,7 +111,7 @@ CreaseSnapping snap_to_creases(PolygonMesh& tiling, const TriangleMesh& surface,
     segments.near(p, radius, [&](Index e) {
       const Point3 q = closest_on_segment(p, surface.positions[creases[e][0]], surface.positions[creases[e][1]]);
       const double d = norm(sub(q, p));
-      if (d < radius && d < projection[v].distance) projection[v] = {d, q, graph.chain[e]};
+      if (d < radius && d < projection[v].distance) projection[v] = {d, q, chains.chain[e]};
     });
   }
 
@@ -172,7 +143,8 @@ CreaseSnapping snap_to_creases(PolygonMesh& tiling, const TriangleMesh& surface,
     SegmentGrid tiling_vertices(quad_edge_length);
     for (std::size_t v = 0; v < vertices; ++v)
       if (!on_boundary[v] && !faces_of[v].empty()) tiling_vertices.insert(tiling.positions[v], tiling.positions[v], Index(v));
-    for (Index c : graph.corners) {
+    for (std::size_t c = 0; c < chains.degree.size(); ++c) {
+      if (chains.degree[c] < 3) continue;  // a corner: three or more creases meet
       const Point3& corner = surface.positions[c];
       Index nearest = -1;
       double best = radius;

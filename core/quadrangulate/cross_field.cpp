@@ -9,8 +9,8 @@
 #include <complex>
 #include <numbers>
 #include <stdexcept>
-#include <unordered_map>
 
+#include "mesh/edge_chains.h"
 #include "mesh/vector_math.h"
 
 namespace varimesh::quadrangulate {
@@ -26,39 +26,21 @@ std::vector<char> sharp_edges(const TriangleMesh& mesh, const TriangleAdjacency&
                               const std::vector<std::array<double, 3>>& dihedral, double feature, double min_length) {
   const std::size_t n = mesh.triangles.size();
   std::vector<char> sharp(3 * n, 0);
-  std::vector<int> degree(mesh.positions.size(), 0);
   std::vector<std::size_t> edges;  // 3 t + i, once per edge
+  std::vector<std::array<Index, 2>> ends;
   for (std::size_t t = 0; t < n; ++t)
     for (int i = 0; i < 3; ++i) {
       Index u = adjacency.neighbor[t][i];
       if (u < Index(t) || !(std::abs(dihedral[t][i]) > feature)) continue;
       edges.push_back(3 * t + i);
-      ++degree[mesh.triangles[t][i]], ++degree[mesh.triangles[t][(i + 1) % 3]];
+      ends.push_back({mesh.triangles[t][i], mesh.triangles[t][(i + 1) % 3]});
     }
-  // Union of edges through vertices of degree 2, then each chain's length.
-  std::vector<std::size_t> parent(edges.size());
-  for (std::size_t e = 0; e < parent.size(); ++e) parent[e] = e;
-  auto find = [&](std::size_t e) {
-    while (parent[e] != e) e = parent[e] = parent[parent[e]];
-    return e;
-  };
-  std::unordered_map<Index, std::size_t> through;
-  for (std::size_t e = 0; e < edges.size(); ++e) {
-    const auto& tri = mesh.triangles[edges[e] / 3];
-    for (Index v : {tri[edges[e] % 3], tri[(edges[e] % 3 + 1) % 3]}) {
-      if (degree[v] != 2) continue;
-      auto [it, fresh] = through.emplace(v, e);
-      if (!fresh) parent[find(e)] = find(it->second);
-    }
-  }
+  const EdgeChains chains = edge_chains(ends, mesh.positions.size());
   std::vector<double> chain_length(edges.size(), 0.0);
-  auto length_of = [&](std::size_t e) {
-    const auto& tri = mesh.triangles[edges[e] / 3];
-    return norm(sub(mesh.positions[tri[(edges[e] % 3 + 1) % 3]], mesh.positions[tri[edges[e] % 3]]));
-  };
-  for (std::size_t e = 0; e < edges.size(); ++e) chain_length[find(e)] += length_of(e);
+  for (std::size_t e = 0; e < edges.size(); ++e)
+    chain_length[chains.chain[e]] += norm(sub(mesh.positions[ends[e][1]], mesh.positions[ends[e][0]]));
   for (std::size_t e = 0; e < edges.size(); ++e) {
-    if (chain_length[find(e)] < min_length) continue;
+    if (chain_length[chains.chain[e]] < min_length) continue;
     const std::size_t t = edges[e] / 3;
     const int i = int(edges[e] % 3);
     const Index u = adjacency.neighbor[t][i];

@@ -3,10 +3,10 @@
 #include <algorithm>
 #include <cmath>
 #include <string>
-#include <numeric>
 #include <unordered_map>
 
 #include "common/error.h"
+#include "mesh/edge_chains.h"
 #include "mesh/vector_math.h"
 
 namespace varimesh::tetmesh {
@@ -45,33 +45,21 @@ std::vector<EdgeFaces> mesh_edges(const TriangleMesh& mesh, const TriangleAdjace
 // two corners (a CAD part's small face) stays.
 void drop_short_chains(const TriangleMesh& mesh, const std::vector<EdgeFaces>& edges, double min_length,
                        std::vector<char>& sharp) {
-  std::vector<int> degree(mesh.positions.size(), 0);
+  std::vector<std::size_t> sharp_index;  // into edges
+  std::vector<std::array<Index, 2>> ends;
   for (std::size_t e = 0; e < edges.size(); ++e)
-    if (sharp[e]) ++degree[edges[e].ends[0]], ++degree[edges[e].ends[1]];
-  std::vector<std::size_t> chain(edges.size());
-  std::iota(chain.begin(), chain.end(), std::size_t(0));
-  auto find = [&](std::size_t e) {
-    while (chain[e] != e) e = chain[e] = chain[chain[e]];
-    return e;
-  };
-  std::vector<std::size_t> through(mesh.positions.size(), edges.size());  // a sharp edge at each degree-2 vertex
-  for (std::size_t e = 0; e < edges.size(); ++e) {
-    if (!sharp[e]) continue;
-    for (Index v : edges[e].ends) {
-      if (degree[v] != 2) continue;
-      if (through[v] == edges.size()) through[v] = e;
-      else chain[find(e)] = find(through[v]);
-    }
+    if (sharp[e]) sharp_index.push_back(e), ends.push_back(edges[e].ends);
+  const EdgeChains chains = edge_chains(ends, mesh.positions.size());
+  std::vector<double> length(ends.size(), 0.0);
+  std::vector<char> loose_end(ends.size(), 0);  // the chain ends in a dart (a vertex with one sharp edge)
+  for (std::size_t i = 0; i < ends.size(); ++i) {
+    length[chains.chain[i]] += norm(sub(mesh.positions[ends[i][1]], mesh.positions[ends[i][0]]));
+    for (Index v : ends[i]) loose_end[chains.chain[i]] |= chains.degree[v] == 1;
   }
-  std::vector<double> length(edges.size(), 0.0);
-  std::vector<char> loose_end(edges.size(), 0);  // the chain ends in a dart (a vertex with one sharp edge)
-  for (std::size_t e = 0; e < edges.size(); ++e) {
-    if (!sharp[e]) continue;
-    length[find(e)] += norm(sub(mesh.positions[edges[e].ends[1]], mesh.positions[edges[e].ends[0]]));
-    for (Index v : edges[e].ends) loose_end[find(e)] |= degree[v] == 1;
+  for (std::size_t i = 0; i < ends.size(); ++i) {
+    const Index c = chains.chain[i];
+    if (edges[sharp_index[i]].other >= 0 && loose_end[c] && length[c] < min_length) sharp[sharp_index[i]] = 0;
   }
-  for (std::size_t e = 0; e < edges.size(); ++e)
-    if (sharp[e] && edges[e].other >= 0 && loose_end[find(e)] && length[find(e)] < min_length) sharp[e] = 0;
 }
 
 }  // namespace
