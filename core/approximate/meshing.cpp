@@ -145,6 +145,9 @@ std::vector<Arc> split_into_arcs(const Context& c, const std::vector<std::vector
     for (std::size_t k = 0; k < loop.size(); ++k) {
       const HalfEdge& h = loop[(first + k) % loop.size()];
       if (arc.vertices.empty()) {
+        std::size_t length = 1;  // half-edges up to the next anchor: one allocation per arc
+        while (!anchor[c.to(loop[(first + k + length - 1) % loop.size()])]) ++length;
+        arc.vertices.reserve(length + 1);
         arc.vertices.push_back(c.from(h));
         arc.left = c.label[h.face];
         arc.right = c.other_side(h);
@@ -208,8 +211,8 @@ void subdivide_chords(const Context& c, const std::vector<Arc>& arcs, double tol
 // towards the input vertex so that near-parallel planes stay well posed), or the
 // input vertex itself where the proxies meet smoothly or the point strays.
 Point3 anchor_position(const Context& c, const Partition& p, const FaceGeometry& faces, Index v, double tolerance,
-                       double feature_angle) {
-  std::vector<Index> regions;
+                       double feature_angle, std::vector<Index>& regions) {
+  regions.clear();
   for (Index k = c.adjacency.vertex_start[v]; k < c.adjacency.vertex_start[v + 1]; ++k)
     regions.push_back(c.label[c.adjacency.vertex_faces[k]]);
   std::sort(regions.begin(), regions.end());
@@ -291,6 +294,7 @@ void color_vertices(const Context& c, const std::vector<Arc>& arcs, const std::v
   // Boundary: each arc vertex takes the nearer of its arc's two anchors by arc length
   // (the arcs between consecutive anchors after subdivision).
   std::vector<std::vector<const Arc*>> arcs_of(dirty.size());  // the arcs along each region's boundary
+  std::vector<double> along;
   for (const Arc& arc : arcs) {
     arcs_of[arc.left].push_back(&arc);
     if (!arc_is_dirty(arc)) continue;
@@ -299,7 +303,7 @@ void color_vertices(const Context& c, const std::vector<Arc>& arcs, const std::v
     while (i + 1 < v.size()) {
       std::size_t j = i + 1;
       while (j < v.size() - 1 && !anchor[v[j]]) ++j;
-      std::vector<double> along(j - i + 1, 0.0);
+      along.assign(j - i + 1, 0.0);
       for (std::size_t k = i + 1; k <= j; ++k)
         along[k - i] = along[k - i - 1] + norm(sub(c.mesh.positions[v[k]], c.mesh.positions[v[k - 1]]));
       for (std::size_t k = i; k <= j; ++k) {
@@ -891,28 +895,34 @@ std::vector<std::vector<Index>> add_interior_anchors(const Context& c, const std
   std::vector<std::vector<Index>> added(region_triangles.size());
   parallel_for_if(c.label.size() >= kParallelMeshingFaces, region_triangles.size(), [&](std::size_t r) {
     if (limit[r] == 0) return;
-    std::unordered_map<Index, std::vector<const std::array<Index, 3>*>> around;  // anchor -> its triangles
-    for (const auto& t : region_triangles[r])
-      for (Index v : t) around[v].push_back(&t);
+    const auto& triangles = region_triangles[r];
+    std::vector<std::pair<Index, Index>> around;  // (anchor, triangle), sorted: each anchor's triangles in order
+    around.reserve(3 * triangles.size());
+    for (std::size_t i = 0; i < triangles.size(); ++i)
+      for (Index v : triangles[i]) around.push_back({v, Index(i)});
+    std::sort(around.begin(), around.end());
     // The distance from q to the triangles around the given colours, once it
     // is known to exceed the tolerance (else some value at most the tolerance).
     auto distance_above_tolerance = [&](const Point3& q, const std::vector<Index>& colours) {
       double d = INFINITY;
       for (Index a : colours) {
-        auto it = around.find(a);
-        if (it == around.end()) continue;
-        for (const auto* t : it->second) {
-          d = std::min(d, distance_to_triangle(q, p[(*t)[0]], p[(*t)[1]], p[(*t)[2]]));
+        auto it = std::lower_bound(around.begin(), around.end(), std::pair<Index, Index>{a, Index(-1)});
+        for (; it != around.end() && it->first == a; ++it) {
+          const auto& t = triangles[it->second];
+          d = std::min(d, distance_to_triangle(q, p[t[0]], p[t[1]], p[t[2]]));
           if (d <= tolerance) return d;
         }
       }
       return d;
     };
-    std::map<Index, std::pair<double, Index>> worst;  // anchor -> farthest vertex of its cell
+    struct Offer {
+      Index cell;  // the anchor whose cell the vertex is in
+      double distance;
+      Index vertex;
+    };
+    std::vector<Offer> offers;
     auto offer = [&](Index v, double d) {
-      if (!(d > tolerance) || !std::isfinite(d)) return;
-      auto& w = worst.try_emplace(color[v], tolerance, Index(-1)).first->second;
-      if (d > w.first) w = {d, v};
+      if (d > tolerance && std::isfinite(d)) offers.push_back({color[v], d, v});
     };
     std::vector<Index> colours;
     auto add_colour = [&](Index u) {
@@ -922,9 +932,13 @@ std::vector<std::vector<Index>> add_interior_anchors(const Context& c, const std
       for (Index k = c.adjacency.vertex_start[v]; k < c.adjacency.vertex_start[v + 1]; ++k)
         for (Index u : c.mesh.triangles[c.adjacency.vertex_faces[k]]) add_colour(u);
     };
+    // Most points lie within the tolerance of a triangle around their own
+    // colours' anchors; the ring colours, dearer to gather than that test, are
+    // only needed for the others. The result is the same either way.
     for (Index v : region_interior[r]) {
       if (anchor[v] || color[v] < 0) continue;
       colours.assign(1, color[v]);
+      if (distance_above_tolerance(p[v], colours) <= tolerance) continue;
       add_ring_colours(v);
       offer(v, distance_above_tolerance(p[v], colours));
     }
@@ -936,15 +950,20 @@ std::vector<std::vector<Index>> add_interior_anchors(const Context& c, const std
       for (Index v : t)
         if (!anchor[v] && color[v] >= 0 && (candidate < 0 || interior_region[v] == Index(r))) candidate = v;
       if (candidate < 0) continue;
-      colours.clear();
-      for (Index v : t) add_ring_colours(v);
       const Point3 centroid{(p[t[0]][0] + p[t[1]][0] + p[t[2]][0]) / 3, (p[t[0]][1] + p[t[1]][1] + p[t[2]][1]) / 3,
                             (p[t[0]][2] + p[t[1]][2] + p[t[2]][2]) / 3};
+      colours.clear();
+      for (Index v : t) add_colour(v);
+      if (distance_above_tolerance(centroid, colours) <= tolerance) continue;
+      for (Index v : t) add_ring_colours(v);
       offer(candidate, distance_above_tolerance(centroid, colours));
     }
+    // The farthest offer of each cell (the first of equals), farthest cells first.
+    std::stable_sort(offers.begin(), offers.end(), [](const Offer& a, const Offer& b) { return a.cell < b.cell; });
     std::vector<std::pair<double, Index>> candidates;
-    for (const auto& [cell, farthest] : worst)
-      if (farthest.second >= 0) candidates.push_back(farthest);
+    for (std::size_t i = 0; i < offers.size(); ++i)
+      if (i == 0 || offers[i].cell != offers[i - 1].cell) candidates.push_back({offers[i].distance, offers[i].vertex});
+      else if (offers[i].distance > candidates.back().first) candidates.back() = {offers[i].distance, offers[i].vertex};
     std::sort(candidates.begin(), candidates.end(), std::greater<>());
     for (std::size_t k = 0; k < std::min(limit[r], candidates.size()); ++k) added[r].push_back(candidates[k].second);
   });
@@ -1208,6 +1227,7 @@ Meshing mesh_proxies(const TriangleMesh& mesh, const TriangleAdjacency& adjacenc
 
   // Output vertices: the anchors, at their optimal positions.
   std::vector<Index> output_index(mesh.positions.size(), -1);
+  std::vector<Index> scratch;
   PolygonMesh triangles;
   for (std::size_t r = 0; r < region_triangles.size(); ++r)
     for (const auto& t : region_triangles[r]) {
@@ -1218,7 +1238,7 @@ Meshing mesh_proxies(const TriangleMesh& mesh, const TriangleAdjacency& adjacenc
           output_index[v] = Index(triangles.positions.size());
           triangles.positions.push_back(options.anchor_placement == MeshingOptions::AnchorPlacement::InputVertex
                                             ? mesh.positions[v]
-                                            : anchor_position(c, partition, faces, v, tolerance, options.feature_angle_degrees * 3.14159265358979 / 180));
+                                            : anchor_position(c, partition, faces, v, tolerance, options.feature_angle_degrees * 3.14159265358979 / 180, scratch));
           result.anchor_vertex.push_back(v);
         }
         ids[i] = output_index[v];

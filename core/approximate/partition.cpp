@@ -92,6 +92,46 @@ class BucketQueue {
   std::uint64_t top_ = 0;
 };
 
+// Flooding (2.3.2.6) of the faces labelled -1 in `label`, from the seed
+// faces (seed i grows region i; a seed already labelled is skipped) and from
+// the labelled `sources`, which grow their own regions into the free faces.
+void flood_free_faces(const FaceGeometry& faces, const TriangleAdjacency& adjacency, const std::vector<Index>& seeds,
+                      const std::vector<Index>& sources, const std::vector<Proxy>& proxies, Metric metric,
+                      CancelPoller& poller, std::vector<Index>& label) {
+  thread_local BucketQueue queue;  // reused: clearing 2^16 buckets would cost more than a small flooding
+  queue.clear();
+  // An entry that cannot beat one already queued for the same face would only
+  // be popped and dropped: skip it (the queue then holds about one entry a face).
+  std::vector<float> best_queued(adjacency.neighbor.size(), INFINITY);
+  auto push_neighbours = [&](Index f, Index proxy) {
+    for (Index g : adjacency.neighbor[f]) {
+      if (g < 0 || label[g] >= 0) continue;
+      float error = float(face_error(faces, g, proxies[proxy], metric));
+      if (error >= best_queued[g]) continue;
+      best_queued[g] = error;
+      queue.push(error, g, proxy);
+    }
+  };
+  std::vector<char> seeded(seeds.size(), 0);
+  for (std::size_t r = 0; r < seeds.size(); ++r)
+    if (seeds[r] >= 0 && label[seeds[r]] < 0) {
+      label[seeds[r]] = Index(r);
+      seeded[r] = 1;
+    }
+  for (std::size_t r = 0; r < seeds.size(); ++r)
+    if (seeded[r]) push_neighbours(seeds[r], Index(r));
+  for (Index f : sources) push_neighbours(f, label[f]);
+  while (!queue.empty()) {
+    poller.tick();
+    auto [face, proxy] = queue.pop();
+    if (label[face] >= 0) continue;
+    label[face] = proxy;
+    push_neighbours(face, proxy);
+  }
+  queue.trim(std::size_t(1) << 22);
+}
+
+
 // The working state of the optimisation.
 struct State {
   const FaceGeometry& faces;
@@ -285,8 +325,10 @@ bool fan_keeps_region_connected(const State& s, Index v, Index f, Index region) 
 // `candidates`: the faces to try; empty means all faces. The neighbours of a
 // face that moves are tried again later in the pass. On return `candidates`
 // holds the faces found on a region boundary, each once: the next pass's.
-// `update_moments`: keep s.moments in step with the moves.
-void refine_boundaries(State& s, std::vector<Index>& candidates, bool update_moments) {
+// `update_moments`: keep s.moments in step with the moves. Returns the number
+// of faces moved: after a pass with fitted proxies that moves none, refitting
+// changes nothing and every further pass would move none either.
+std::size_t refine_boundaries(State& s, std::vector<Index>& candidates, bool update_moments) {
   if (s.listed.size() != s.face_count()) {
     s.listed.assign(s.face_count(), 0);
     s.pending.assign(s.face_count(), 0);
@@ -298,6 +340,7 @@ void refine_boundaries(State& s, std::vector<Index>& candidates, bool update_mom
     std::iota(candidates.begin(), candidates.end(), Index(0));
   }
   for (Index f : candidates) s.pending[f] = 1;
+  std::size_t moves = 0;
   for (std::size_t c = 0; c < candidates.size(); ++c) {
     const Index f = candidates[c];
     s.pending[f] = 0;
@@ -335,6 +378,7 @@ void refine_boundaries(State& s, std::vector<Index>& candidates, bool update_mom
       if (!fan_keeps_region_connected(s, corner, f, own)) continue;
     }
     s.label[f] = best;
+    ++moves;
     // A move can put the neighbours on a boundary: try them later in this pass.
     for (Index g : around)
       if (g >= 0 && !s.pending[g]) {
@@ -347,21 +391,112 @@ void refine_boundaries(State& s, std::vector<Index>& candidates, bool update_mom
     }
   }
   candidates = std::move(next);
+  return moves;
+}
+
+// After a flooding: boundary refinement, proxy fitting and the energy.
+// `boundary_faces`: the faces the first boundary pass tries (empty: all).
+void settle(State& s, std::vector<Index> boundary_faces) {
+  // The first pass uses the proxies the flooding grew from; later passes the
+  // proxies refitted to the moved faces.
+  if (s.boundary_passes > 0) refine_boundaries(s, boundary_faces, false);
+  accumulate_moments(s);
+  fit_proxies(s);
+  for (int pass = 1; pass < s.boundary_passes; ++pass) {
+    if (refine_boundaries(s, boundary_faces, true) == 0) break;  // the proxies stay: so would the faces
+    fit_proxies(s);
+  }
+  measure(s);
 }
 
 void reflood(State& s, const std::vector<Index>& seeds, CancelPoller& poller) {
   s.label = flood(s.faces, s.adjacency, seeds, s.proxies, s.metric, poller);
-  // The first pass uses the proxies the flooding grew from; later passes the
-  // proxies refitted to the moved faces.
-  std::vector<Index> boundary_faces;
-  if (s.boundary_passes > 0) refine_boundaries(s, boundary_faces, false);
-  accumulate_moments(s);
-  fit_proxies(s);
-  for (int pass = 1; pass < s.boundary_passes && !boundary_faces.empty(); ++pass) {
-    refine_boundaries(s, boundary_faces, true);
-    fit_proxies(s);
+  settle(s, {});
+}
+
+// True when every region with faces in the zone, before or after its new
+// flooding `label`, is still one piece.
+bool regions_stay_connected(const State& s, const std::vector<Index>& label, const std::vector<Index>& zone) {
+  const std::size_t k = s.proxies.size(), n = s.face_count();
+  std::vector<char> touched(k, 0);
+  for (Index f : zone) touched[label[f]] = touched[s.label[f]] = 1;
+  std::vector<Index> size(k, 0), start(k, -1);
+  for (std::size_t f = 0; f < n; ++f)
+    if (touched[label[f]]) {
+      if (size[label[f]]++ == 0) start[label[f]] = Index(f);
+    }
+  std::vector<char> reached(n, 0);
+  std::vector<Index> stack;
+  for (std::size_t r = 0; r < k; ++r) {
+    if (!touched[r]) continue;
+    if (start[r] < 0) return false;  // emptied
+    Index count = 1;
+    reached[start[r]] = 1;
+    stack.assign(1, start[r]);
+    while (!stack.empty()) {
+      Index f = stack.back();
+      stack.pop_back();
+      for (Index g : s.adjacency.neighbor[f])
+        if (g >= 0 && !reached[g] && label[g] == Index(r)) {
+          reached[g] = 1;
+          ++count;
+          stack.push_back(g);
+        }
+    }
+    if (count != size[r]) return false;
   }
-  measure(s);
+  return true;
+}
+
+// Beyond the first few Lloyd steps, a step moves a few dozen faces of
+// thousands (often none), and a flooding from the refitted proxies differs
+// from the last one near those faces only. So such a step floods again the
+// faces within `kLocalRings` rings of the faces the last step moved; the other
+// faces keep their regions and grow them into the freed faces. False (nothing
+// done) when that zone is over half the mesh, where a full flooding costs
+// about the same, or when the result would split a region in two.
+constexpr std::size_t kLocalRings = 3;
+
+bool reflood_near(State& s, const std::vector<Index>& seeds, const std::vector<Index>& moved_faces,
+                  CancelPoller& poller) {
+  const std::size_t n = s.face_count();
+  if (moved_faces.empty()) return true;  // the flooding would give the same partition
+  std::vector<char> in_zone(n, 0);
+  std::vector<Index> zone = moved_faces;
+  for (Index f : zone) in_zone[f] = 1;
+  for (std::size_t ring = 0, begin = 0; ring < kLocalRings; ++ring) {
+    const std::size_t end = zone.size();
+    for (std::size_t i = begin; i < end; ++i)
+      for (Index g : s.adjacency.neighbor[zone[i]])
+        if (g >= 0 && !in_zone[g]) {
+          in_zone[g] = 1;
+          zone.push_back(g);
+        }
+    begin = end;
+    if (2 * zone.size() > n) return false;
+  }
+  std::vector<Index> label = s.label, sources;  // sources: faces off the zone next to it
+  for (Index f : zone) label[f] = -1;
+  for (Index f : zone)
+    for (Index g : s.adjacency.neighbor[f])
+      if (g >= 0 && !in_zone[g]) {
+        in_zone[g] = 2;  // listed
+        sources.push_back(g);
+      }
+  flood_free_faces(s.faces, s.adjacency, seeds, sources, s.proxies, s.metric, poller, label);
+  if (!regions_stay_connected(s, label, zone)) return false;
+  s.label = std::move(label);
+  zone.insert(zone.end(), sources.begin(), sources.end());
+  settle(s, std::move(zone));
+  return true;
+}
+
+// The faces whose labels differ between two labellings.
+std::vector<Index> moved_faces(const std::vector<Index>& before, const std::vector<Index>& after) {
+  std::vector<Index> moved;
+  for (std::size_t f = 0; f < after.size(); ++f)
+    if (before[f] != after[f]) moved.push_back(Index(f));
+  return moved;
 }
 
 struct Merge {
@@ -441,32 +576,7 @@ Partition to_partition(const State& s) {
 std::vector<Index> flood(const FaceGeometry& faces, const TriangleAdjacency& adjacency, const std::vector<Index>& seeds,
                          const std::vector<Proxy>& proxies, Metric metric, CancelPoller& poller) {
   std::vector<Index> label(adjacency.neighbor.size(), -1);
-  thread_local BucketQueue queue;  // reused: clearing 2^16 buckets would cost more than a small flooding
-  queue.clear();
-  // An entry that cannot beat one already queued for the same face would only
-  // be popped and dropped: skip it (the queue then holds about one entry a face).
-  std::vector<float> best_queued(adjacency.neighbor.size(), INFINITY);
-  auto push_neighbours = [&](Index f, Index proxy) {
-    for (Index g : adjacency.neighbor[f]) {
-      if (g < 0 || label[g] >= 0) continue;
-      float error = float(face_error(faces, g, proxies[proxy], metric));
-      if (error >= best_queued[g]) continue;
-      best_queued[g] = error;
-      queue.push(error, g, proxy);
-    }
-  };
-  for (std::size_t r = 0; r < seeds.size(); ++r)
-    if (seeds[r] >= 0 && label[seeds[r]] < 0) label[seeds[r]] = Index(r);
-  for (std::size_t r = 0; r < seeds.size(); ++r)
-    if (seeds[r] >= 0 && label[seeds[r]] == Index(r)) push_neighbours(seeds[r], Index(r));
-  while (!queue.empty()) {
-    poller.tick();
-    auto [face, proxy] = queue.pop();
-    if (label[face] >= 0) continue;
-    label[face] = proxy;
-    push_neighbours(face, proxy);
-  }
-  queue.trim(std::size_t(1) << 22);
+  flood_free_faces(faces, adjacency, seeds, {}, proxies, metric, poller, label);
   return label;
 }
 
@@ -524,18 +634,24 @@ Partition partition_mesh(const FaceGeometry& faces, const TriangleAdjacency& adj
   std::vector<double> history{s.energy};
   int teleports = 0, iteration = 0;
   std::vector<Index> teleport_seeds;  // set: the last step teleported, flood from these
+  std::vector<Index> moved(face_count);  // the faces the last step moved to another region (at first: all)
+  std::iota(moved.begin(), moved.end(), Index(0));
   for (iteration = 1; iteration <= options.max_iterations; ++iteration) {
     const double previous = s.energy;
     bool settled = false;
     if (!teleport_seeds.empty()) {
       reflood(s, teleport_seeds, poller);
+      moved.resize(face_count);
+      std::iota(moved.begin(), moved.end(), Index(0));  // all: the regions were renumbered
       teleport_seeds.clear();
       history.push_back(s.energy);
       ++teleports;
     } else {
       std::vector<Index> saved_label = s.label;
       std::vector<Proxy> saved_proxies = s.proxies;
-      reflood(s, best_seeds(s), poller);
+      const std::vector<Index> seeds = best_seeds(s);
+      if (!options.local_lloyd || !reflood_near(s, seeds, moved, poller)) reflood(s, seeds, poller);
+      moved = moved_faces(saved_label, s.label);
       if (s.energy > previous) {
         s.label = std::move(saved_label);
         s.proxies = std::move(saved_proxies);
@@ -566,7 +682,7 @@ Partition partition_mesh(const FaceGeometry& faces, const TriangleAdjacency& adj
     accumulate_moments(s);
     std::vector<Index> boundary_faces;
     for (int pass = 0; pass < options.polish_passes; ++pass) {
-      refine_boundaries(s, boundary_faces, true);
+      if (refine_boundaries(s, boundary_faces, true) == 0) break;
       fit_proxies(s);
     }
     measure(s);

@@ -13,6 +13,7 @@
 #include "common/error.h"
 #include "common/parallel.h"
 #include "fixtures/shapes.h"
+#include "mesh/adjacency.h"
 #include "mesh/convert.h"
 #include "mesh/distance.h"
 #include "mesh/io.h"
@@ -178,6 +179,50 @@ TEST(Approximate, EnergyNeverIncreasesWithoutTeleportation) {
     for (std::size_t i = 1; i < e.size(); ++i) EXPECT_LE(e[i], e[i - 1] * (1 + 1e-12)) << i;
     EXPECT_LE(a.partition.energy, e.front());
     expect_labels_cover_every_face_once(a, mesh.triangles.size());
+  }
+}
+
+// Every region of the partition is one edge-connected piece.
+void expect_regions_connected(const TriangleMesh& mesh, const Partition& p) {
+  TriangleAdjacency adjacency = build_adjacency(mesh);
+  std::vector<int> pieces(p.proxies.size(), 0);
+  std::vector<char> reached(mesh.triangles.size(), 0);
+  for (std::size_t f = 0; f < mesh.triangles.size(); ++f) {
+    if (reached[f]) continue;
+    ++pieces[p.face_label[f]];
+    std::vector<Index> stack{Index(f)};
+    reached[f] = 1;
+    while (!stack.empty()) {
+      Index g = stack.back();
+      stack.pop_back();
+      for (Index h : adjacency.neighbor[g])
+        if (h >= 0 && !reached[h] && p.face_label[h] == p.face_label[g]) {
+          reached[h] = 1;
+          stack.push_back(h);
+        }
+    }
+  }
+  for (std::size_t r = 0; r < pieces.size(); ++r) EXPECT_EQ(pieces[r], 1) << "region " << r;
+}
+
+// Late Lloyd steps flood only near the faces the last step moved: the
+// partition must stay as good as with full floodings, and every region whole.
+TEST(Approximate, LocalLloydStepsMatchFullFloodings) {
+  for (const TriangleMesh& mesh : {triangulate(fixtures::torus(60, 30)), triangulate(fixtures::uv_sphere(40, 60))}) {
+    for (std::size_t k : {12u, 60u}) {
+      ApproximateOptions o;
+      o.partition.proxies = k;
+      o.partition.convergence = 0;  // all iterations: most of them are local
+      o.build_mesh = false;
+      NullProgress progress;
+      Approximation local = approximate(mesh, o, progress);
+      o.partition.local_lloyd = false;
+      Approximation full = approximate(mesh, o, progress);
+      expect_labels_cover_every_face_once(local, mesh.triangles.size());
+      expect_regions_connected(mesh, local.partition);
+      expect_regions_connected(mesh, full.partition);
+      EXPECT_LE(local.partition.energy, 1.05 * full.partition.energy) << k;
+    }
   }
 }
 
