@@ -742,6 +742,19 @@ bool folded(const Context& c, const FaceGeometry& faces, Index region, const std
 std::size_t flip_shared_diagonals(const Context& c, const FaceGeometry& faces, double diagonal,
                                   std::vector<std::vector<std::array<Index, 3>>>& region_triangles) {
   const TriangleMesh& mesh = c.mesh;
+  {  // Usually no edge is shared that way: a sort finds out faster than the map below.
+    std::vector<std::uint64_t> edges;
+    for (const auto& triangles : region_triangles)
+      for (const auto& t : triangles)
+        for (int i = 0; i < 3; ++i) {
+          auto [a, b] = std::minmax(t[i], t[(i + 1) % 3]);
+          edges.push_back(std::uint64_t(std::uint32_t(a)) << 32 | std::uint32_t(b));
+        }
+    std::sort(edges.begin(), edges.end());
+    bool shared = false;
+    for (std::size_t i = 2; i < edges.size() && !shared; ++i) shared = edges[i] == edges[i - 2];
+    if (!shared) return 0;
+  }
   using Edge = std::pair<Index, Index>;
   std::map<Edge, int> uses;
   for (const auto& triangles : region_triangles)
@@ -901,28 +914,33 @@ std::vector<std::vector<Index>> add_interior_anchors(const Context& c, const std
     for (std::size_t i = 0; i < triangles.size(); ++i)
       for (Index v : triangles[i]) around.push_back({v, Index(i)});
     std::sort(around.begin(), around.end());
+    // The farthest vertex offered so far in each anchor's cell (a region has
+    // few anchors: a linear search). A point nearer than its cell's farthest
+    // cannot replace it, so its distance is only needed up to that bar.
+    std::vector<std::pair<Index, std::pair<double, Index>>> farthest;  // cell -> (distance, vertex)
+    auto farthest_in = [&](Index cell) -> std::pair<double, Index>& {
+      for (auto& [other, best] : farthest)
+        if (other == cell) return best;
+      farthest.push_back({cell, {tolerance, Index(-1)}});
+      return farthest.back().second;
+    };
     // The distance from q to the triangles around the given colours, once it
-    // is known to exceed the tolerance (else some value at most the tolerance).
-    auto distance_above_tolerance = [&](const Point3& q, const std::vector<Index>& colours) {
+    // is known to exceed `bar` (else some value at most the bar).
+    auto distance_above = [&](const Point3& q, const std::vector<Index>& colours, double bar) {
       double d = INFINITY;
       for (Index a : colours) {
         auto it = std::lower_bound(around.begin(), around.end(), std::pair<Index, Index>{a, Index(-1)});
         for (; it != around.end() && it->first == a; ++it) {
           const auto& t = triangles[it->second];
           d = std::min(d, distance_to_triangle(q, p[t[0]], p[t[1]], p[t[2]]));
-          if (d <= tolerance) return d;
+          if (d <= bar) return d;
         }
       }
       return d;
     };
-    struct Offer {
-      Index cell;  // the anchor whose cell the vertex is in
-      double distance;
-      Index vertex;
-    };
-    std::vector<Offer> offers;
     auto offer = [&](Index v, double d) {
-      if (d > tolerance && std::isfinite(d)) offers.push_back({color[v], d, v});
+      auto& best = farthest_in(color[v]);
+      if (d > best.first && std::isfinite(d)) best = {d, v};
     };
     std::vector<Index> colours;
     auto add_colour = [&](Index u) {
@@ -932,15 +950,16 @@ std::vector<std::vector<Index>> add_interior_anchors(const Context& c, const std
       for (Index k = c.adjacency.vertex_start[v]; k < c.adjacency.vertex_start[v + 1]; ++k)
         for (Index u : c.mesh.triangles[c.adjacency.vertex_faces[k]]) add_colour(u);
     };
-    // Most points lie within the tolerance of a triangle around their own
-    // colours' anchors; the ring colours, dearer to gather than that test, are
-    // only needed for the others. The result is the same either way.
+    // Most points lie within the bar of a triangle around their own colours'
+    // anchors; the ring colours, dearer to gather than that test, are only
+    // needed for the others. The result is the same either way.
     for (Index v : region_interior[r]) {
       if (anchor[v] || color[v] < 0) continue;
+      const double bar = farthest_in(color[v]).first;
       colours.assign(1, color[v]);
-      if (distance_above_tolerance(p[v], colours) <= tolerance) continue;
+      if (distance_above(p[v], colours, bar) <= bar) continue;
       add_ring_colours(v);
-      offer(v, distance_above_tolerance(p[v], colours));
+      offer(v, distance_above(p[v], colours, bar));
     }
     for (Index f : region_faces[r]) {
       const auto& t = c.mesh.triangles[f];
@@ -950,20 +969,19 @@ std::vector<std::vector<Index>> add_interior_anchors(const Context& c, const std
       for (Index v : t)
         if (!anchor[v] && color[v] >= 0 && (candidate < 0 || interior_region[v] == Index(r))) candidate = v;
       if (candidate < 0) continue;
+      const double bar = farthest_in(color[candidate]).first;
       const Point3 centroid{(p[t[0]][0] + p[t[1]][0] + p[t[2]][0]) / 3, (p[t[0]][1] + p[t[1]][1] + p[t[2]][1]) / 3,
                             (p[t[0]][2] + p[t[1]][2] + p[t[2]][2]) / 3};
       colours.clear();
       for (Index v : t) add_colour(v);
-      if (distance_above_tolerance(centroid, colours) <= tolerance) continue;
+      if (distance_above(centroid, colours, bar) <= bar) continue;
       for (Index v : t) add_ring_colours(v);
-      offer(candidate, distance_above_tolerance(centroid, colours));
+      offer(candidate, distance_above(centroid, colours, bar));
     }
-    // The farthest offer of each cell (the first of equals), farthest cells first.
-    std::stable_sort(offers.begin(), offers.end(), [](const Offer& a, const Offer& b) { return a.cell < b.cell; });
+    // The cells' farthest points, farthest first.
     std::vector<std::pair<double, Index>> candidates;
-    for (std::size_t i = 0; i < offers.size(); ++i)
-      if (i == 0 || offers[i].cell != offers[i - 1].cell) candidates.push_back({offers[i].distance, offers[i].vertex});
-      else if (offers[i].distance > candidates.back().first) candidates.back() = {offers[i].distance, offers[i].vertex};
+    for (const auto& [cell, best] : farthest)
+      if (best.second >= 0) candidates.push_back(best);
     std::sort(candidates.begin(), candidates.end(), std::greater<>());
     for (std::size_t k = 0; k < std::min(limit[r], candidates.size()); ++k) added[r].push_back(candidates[k].second);
   });
@@ -1221,7 +1239,6 @@ Meshing mesh_proxies(const TriangleMesh& mesh, const TriangleAdjacency& adjacenc
   result.tolerance = relative_tolerance;
   std::vector<std::vector<std::array<Index, 3>>> region_triangles =
       triangulate_regions(c, faces, partition, loops, tolerance, diagonal, anchor, result, progress);
-
   flip_shared_diagonals(c, faces, diagonal, region_triangles);
   remove_pillows(region_triangles);
 
