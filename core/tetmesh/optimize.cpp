@@ -274,6 +274,172 @@ bool boundary_stays_on_surface(const Delaunay& dt, const std::vector<CellHandle>
   return true;
 }
 
+// The slivers among the inside cells incident to any of `vertices` or listed
+// in `extra` (classified here), and their smallest dihedral angle.
+struct RegionQuality {
+  std::size_t slivers = 0;
+  double min_dihedral = 180;
+};
+
+RegionQuality region_quality(const Delaunay& dt, const std::vector<VertexHandle>& vertices,
+                             const std::vector<CellHandle>& extra, const Domain& domain, double bound) {
+  std::vector<CellHandle> cells = extra;
+  for (VertexHandle v : vertices) {
+    std::vector<CellHandle> incident = finite_incident_cells(dt, v);
+    cells.insert(cells.end(), incident.begin(), incident.end());
+  }
+  sort_by_serials(cells);
+  cells.erase(std::unique(cells.begin(), cells.end()), cells.end());
+  RegionQuality q;
+  for (CellHandle c : cells) {
+    classify(c, domain);
+    if (!c->info().inside) continue;
+    const double min = dihedral_range(c)[0];
+    q.slivers += min < bound;
+    q.min_dihedral = std::min(q.min_dihedral, min);
+  }
+  return q;
+}
+
+// Whether the boundary facets at v form one closed fan, as on a manifold
+// surface (true when there are none: see `on_boundary`).
+bool on_boundary(const Delaunay& dt, VertexHandle v, const Domain& domain) {
+  return !boundary_facets_at(dt, v, finite_incident_cells(dt, v), domain).empty();
+}
+
+bool boundary_fan_is_disk(const Delaunay& dt, VertexHandle v, const Domain& domain) {
+  const std::vector<BoundaryFacet> facets = boundary_facets_at(dt, v, finite_incident_cells(dt, v), domain);
+  if (facets.empty()) return true;
+  if (facets.size() < 3) return false;
+  // Each neighbour on the fan in exactly two facets, and one cycle through them all.
+  std::vector<std::pair<VertexHandle, VertexHandle>> edges;
+  for (const BoundaryFacet& f : facets) edges.push_back({f.q, f.r});
+  VertexHandle first = edges[0].first, at = edges[0].second;
+  std::vector<char> used(edges.size(), 0);
+  used[0] = 1;
+  for (std::size_t steps = 1; steps < edges.size(); ++steps) {
+    std::size_t next = edges.size();
+    for (std::size_t k = 0; k < edges.size(); ++k)
+      if (!used[k] && (edges[k].first == at || edges[k].second == at)) {
+        if (next != edges.size()) return false;  // a vertex on three facets: not a disk
+        next = k;
+      }
+    if (next == edges.size()) return false;
+    used[next] = 1;
+    at = edges[next].first == at ? edges[next].second : edges[next].first;
+  }
+  return at == first;
+}
+
+// Tries per neighbour when breaking a sliver from outside.
+constexpr int kOutsideTries = 100;
+
+// A sliver whose own vertices' moves could not remove it (typically all four
+// on creases or on the surface, which only move along them) is broken from
+// outside: a neighbouring vertex moved just inside the sliver's circumsphere
+// makes it non-Delaunay, and the cells that replace it have that vertex as a
+// corner. A move is kept when the slivers at the five vertices get fewer and
+// none worse, every vertex keeps its boundary facets, the boundary stays on
+// the surface and no edge outgrows the sizing. Returns the slivers broken.
+std::size_t break_slivers_from_outside(Delaunay& dt, const Domain& domain, const ResolvedCriteria& criteria,
+                                       double bound, std::mt19937_64& rng) {
+  std::vector<CellHandle> sliver_cells;
+  for (CellHandle c : dt.finite_cell_handles()) {
+    classify(c, domain);
+    if (c->info().inside && dihedral_range(c)[0] < bound) sliver_cells.push_back(c);
+  }
+  sort_by_serials(sliver_cells);
+  std::vector<std::array<VertexHandle, 4>> slivers;  // by vertices: the moves destroy cells
+  for (CellHandle c : sliver_cells) slivers.push_back({c->vertex(0), c->vertex(1), c->vertex(2), c->vertex(3)});
+  auto by_serial = [](VertexHandle a, VertexHandle b) { return a->info().serial < b->info().serial; };
+  std::normal_distribution<double> gauss(0, 1);
+  std::vector<CellHandle> changed;
+  std::size_t broken = 0;
+  for (const auto& corners : slivers) {
+    CellHandle cell;
+    int i0, i1, i2, i3;
+    if (!dt.is_cell(corners[0], corners[1], corners[2], corners[3], cell, i0, i1, i2, i3)) continue;  // gone already
+    classify(cell, domain);
+    if (!cell->info().inside || dihedral_range(cell)[0] >= bound) continue;
+    const Point3 centre = to_point(cell->info().circumcenter);
+    const double radius = norm(sub(centre, to_point(corners[0]->point())));
+    // A sliver is a flat quadrilateral: its plane's normal is that of its two
+    // crossing (opposite) edges, the pair whose cross product is longest.
+    std::array<Point3, 4> x;
+    for (int k = 0; k < 4; ++k) x[k] = to_point(corners[k]->point());
+    const Point3 middle = scale(add(add(x[0], x[1]), add(x[2], x[3])), 0.25);
+    Vector3 plane_normal{0, 0, 0};
+    for (auto [a, b, c, d] : {std::array<int, 4>{0, 1, 2, 3}, {0, 2, 1, 3}, {0, 3, 1, 2}}) {
+      const Vector3 n = cross(sub(x[b], x[a]), sub(x[d], x[c]));
+      if (dot(n, n) > dot(plane_normal, plane_normal)) plane_normal = n;
+    }
+    plane_normal = normalized(plane_normal, {0, 0, 1});
+    std::vector<VertexHandle> around;
+    for (VertexHandle v : corners) dt.finite_adjacent_vertices(v, std::back_inserter(around));
+    std::erase_if(around, [&](VertexHandle w) {
+      return fixed(w->info()) || std::find(corners.begin(), corners.end(), w) != corners.end();
+    });
+    std::sort(around.begin(), around.end(), by_serial);
+    around.erase(std::unique(around.begin(), around.end()), around.end());
+    std::stable_sort(around.begin(), around.end(), [&](VertexHandle a, VertexHandle b) {
+      return norm(sub(to_point(a->point()), centre)) < norm(sub(to_point(b->point()), centre));
+    });
+    bool done = false;
+    for (VertexHandle w : around) {
+      if (done) break;
+      const std::vector<VertexHandle> watched{w, corners[0], corners[1], corners[2], corners[3]};
+      const RegionQuality before = region_quality(dt, watched, {}, domain, bound);
+      // The vertices around that are on the boundary: they must stay on it.
+      std::vector<VertexHandle> nearby = watched;
+      for (VertexHandle v : watched) dt.finite_adjacent_vertices(v, std::back_inserter(nearby));
+      std::sort(nearby.begin(), nearby.end(), by_serial);
+      nearby.erase(std::unique(nearby.begin(), nearby.end()), nearby.end());
+      std::vector<VertexHandle> was_on_boundary;
+      for (VertexHandle v : nearby)
+        if (v->info().site != Site::box && on_boundary(dt, v, domain)) was_on_boundary.push_back(v);
+      const double size_ratio_limit = std::max(kPerturbedSizeRatio, longest_incident_edge_ratio(dt, w, criteria));
+      const Point3 origin = to_point(w->point());
+      // Over the middle of the quadrilateral on w's side, about half the
+      // radius off its plane: the cells that replace the sliver join w to its
+      // facets, and are well shaped when w is that far from them.
+      const Vector3 side = scale(plane_normal, dot(sub(origin, middle), plane_normal) < 0 ? -1.0 : 1.0);
+      for (int t = 0; t < kOutsideTries && !done; ++t) {
+        const double spread = double(t) / kOutsideTries;
+        const Vector3 jitter = {gauss(rng), gauss(rng), gauss(rng)};
+        Point3 p = add(middle, scale(side, radius * (0.5 + 0.4 * (gauss(rng) * spread))));
+        p = onto_site(w->info(), add(p, scale(jitter, 0.2 * radius * spread)), domain);
+        if (w->info().site == Site::interior && !domain.inside(p)) continue;
+        if (!move_vertex(dt, w, p, &changed)) continue;
+        const RegionQuality after = region_quality(dt, watched, changed, domain, bound);
+        bool keep = after.slivers < before.slivers && after.min_dihedral >= before.min_dihedral &&
+                    boundary_stays_on_surface(dt, changed, domain) &&
+                    longest_incident_edge_ratio(dt, w, criteria) <= size_ratio_limit;
+        // The boundary may be retriangulated around the sliver, but must stay a
+        // manifold surface at every vertex the move touched.
+        if (keep) {
+          std::vector<VertexHandle> touched = watched;
+          for (CellHandle c : changed)
+            for (int k = 0; k < 4; ++k) touched.push_back(c->vertex(k));
+          std::sort(touched.begin(), touched.end(), by_serial);
+          touched.erase(std::unique(touched.begin(), touched.end()), touched.end());
+          for (VertexHandle v : touched)
+            if (keep && !dt.is_infinite(v) && v->info().site != Site::box) keep = boundary_fan_is_disk(dt, v, domain);
+          for (VertexHandle v : was_on_boundary)
+            if (keep) keep = on_boundary(dt, v, domain);
+        }
+        if (keep) {
+          done = true;
+          ++broken;
+        } else {
+          move_vertex(dt, w, origin, &changed);
+          for (CellHandle c : changed) classify(c, domain);
+        }
+      }
+    }
+  }
+  return broken;
+}
+
 }  // namespace
 
 PerturbResult perturb_slivers(Delaunay& dt, const Domain& domain, const ResolvedCriteria& criteria, double bound_degrees,
@@ -330,6 +496,13 @@ PerturbResult perturb_slivers(Delaunay& dt, const Domain& domain, const Resolved
       }
       if (improved && norm(sub(to_point(v->point()), origin)) > 0) ++result.vertices_moved;
     }
+  }
+  // Breaking one sliver can make a neighbour breakable: a second round.
+  for (int round = 0; round < 2 && result.slivers_after > 0; ++round) {
+    const std::size_t broken = break_slivers_from_outside(dt, domain, criteria, bound_degrees, rng);
+    result.broken_from_outside += broken;
+    result.slivers_after = restricted_quality(dt, bound_degrees).slivers;
+    if (broken == 0) break;
   }
   return result;
 }

@@ -284,6 +284,7 @@ TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options
     PerturbResult p = perturb_slivers(dt, domain, criteria, options.sliver_degrees, rng, perturb_progress);
     result.slivers_before_perturbation = p.slivers_before;
     result.perturbed_vertices = p.vertices_moved;
+    result.slivers_broken_from_outside = p.broken_from_outside;
     result.seconds.perturbation = seconds_since(perturb_start);
     restricted = restrict_to_domain(dt, domain, &restricted);
   } else {

@@ -54,6 +54,7 @@ struct TetmeshResult {
   std::size_t bad_left = 0;         // bad elements when refinement stopped (0 unless a cap was hit)
   bool hit_vertex_cap = false;
   std::size_t perturbed_vertices = 0, slivers_before_perturbation = 0;
+  std::size_t slivers_broken_from_outside = 0;  // by a neighbour moved into their circumsphere
   double size = 0, approximation = 0;  // the criteria used
   double crease_deviation = 0;         // farthest point of an output crease edge from its input crease
   std::size_t feature_vertices = 0, creases = 0, patches = 0;

@@ -153,9 +153,13 @@ PassResult nodt_pass(Delaunay& dt, const Domain& domain, double excellent_min, d
 // slivers, each move kept only when it removes incident slivers (or raises
 // their smallest angle) without changing how many incident facets bound the
 // mesh, bringing an interior vertex onto the boundary, or stretching an edge
-// past the size.
+// past the size. Slivers left after that (their vertices all on creases or the
+// surface, which move only along them) are broken from outside: a neighbour
+// moved into a sliver's circumsphere, over its middle (the reference's closing
+// remark on relocation that violates the empty-sphere property).
 struct PerturbResult {
   std::size_t slivers_before = 0, slivers_after = 0, vertices_moved = 0;
+  std::size_t broken_from_outside = 0;  // slivers removed by moving a neighbour into their circumsphere
 };
 PerturbResult perturb_slivers(Delaunay& dt, const Domain& domain, const ResolvedCriteria& criteria, double bound_degrees,
                               std::mt19937_64& rng, Progress& progress);

@@ -251,7 +251,8 @@ TEST(Tetmesh, CloseParallelCreasesMeshAboveFifteenDegrees) {
 // crease topology test; crease points are inserted for it only a spacing
 // away from the edge's ends. Before, each insertion halved the spacing on
 // couplingdown's step (crease points 0.0007 apart at a size of 0.097): with
-// seed 2, 127 tetrahedra under 15 degrees, down to 0.04 (4, at 9.1, since).
+// seed 2, 127 tetrahedra under 15 degrees, down to 0.04 (4, at 9.1, after
+// that fix; none since slivers are also broken by moving a neighbour).
 TEST(Tetmesh, CloseCreasesDoNotPileUpSliversWhateverTheSeed) {
   const std::string path = std::string(VARIMESH_SHARED_DATA) + "/meshes/couplingdown.off";
   std::ifstream file(path);
@@ -262,8 +263,8 @@ TEST(Tetmesh, CloseCreasesDoNotPileUpSliversWhateverTheSeed) {
   options.seed = 2;
   NullProgress progress;
   TetStatistics s = statistics_of(vt::tetmesh(part, options, progress).mesh);
-  EXPECT_LE(s.dihedral_below_15, 10u);
-  EXPECT_GE(s.min_dihedral, 5.0);
+  EXPECT_EQ(s.dihedral_below_15, 0u);
+  EXPECT_GE(s.min_dihedral, 15.0);
 }
 
 TEST(Tetmesh, BadSurfacesAndParametersAreRefusedWithPreciseErrors) {

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <random>
 
+#include "common/progress.h"
 #include "fixtures/shapes.h"
 #include "mesh/adjacency.h"
 #include "mesh/convert.h"
@@ -95,4 +96,51 @@ TEST(Nodt, NoPassIncreasesTheOdtEnergy) {
     if (pass == 0) EXPECT_GT(r.moved, 0u);
     before = after;
   }
+}
+
+// Section 2.5.2.9: a sliver whose four vertices cannot move (here: features)
+// is broken by a neighbour moved into its circumsphere.
+TEST(SliverPerturbation, ASliverOfFixedVerticesIsBrokenByAMovedNeighbour) {
+  BigBox box;
+  Delaunay dt;
+  // A flat tetrahedron: two crossing edges 0.1 apart.
+  VertexHandle a = add(dt, {-1, 0, 0}, Site::feature), b = add(dt, {1, 0, 0}, Site::feature);
+  VertexHandle c = add(dt, {0, -1, 0.1}, Site::feature), d = add(dt, {0, 1, 0.1}, Site::feature);
+  // Around it, fixed: a ring of eight in its plane and two apexes; free: one
+  // vertex above it, outside its circumsphere (radius 1).
+  for (int r = 0; r < 8; ++r)
+    add(dt, {2 * std::cos(r * M_PI / 4 + 0.2), 2 * std::sin(r * M_PI / 4 + 0.2), 0.05}, Site::feature);
+  add(dt, {0.02, -0.03, 2.2}, Site::feature);
+  add(dt, {-0.03, 0.02, -2.1}, Site::feature);
+  add(dt, {0.05, 0.03, 1.25}, Site::interior);
+  CellHandle sliver;
+  int i, j, k, l;
+  ASSERT_TRUE(dt.is_cell(a, b, c, d, sliver, i, j, k, l));
+  classify(sliver, *box.domain);
+  ASSERT_LT(dihedral_range(sliver)[0], 15);
+  // The smallest angle of the cells at its corners.
+  auto worst_around = [&] {
+    double worst = 180;
+    for (VertexHandle v : {a, b, c, d}) {
+      std::vector<CellHandle> cells;
+      dt.finite_incident_cells(v, std::back_inserter(cells));
+      for (CellHandle cell : cells) {
+        classify(cell, *box.domain);
+        worst = std::min(worst, dihedral_range(cell)[0]);
+      }
+    }
+    return worst;
+  };
+  const double worst_before = worst_around();
+
+  ResolvedCriteria criteria;
+  criteria.size = 10;
+  NullProgress progress;
+  std::mt19937_64 perturbation_rng(1);
+  PerturbResult r = perturb_slivers(dt, *box.domain, criteria, 15, perturbation_rng, progress);
+  EXPECT_GE(r.broken_from_outside, 1u);
+  EXPECT_FALSE(dt.is_cell(a, b, c, d, sliver, i, j, k, l));
+  EXPECT_GE(worst_around(), worst_before);
+  EXPECT_LE(r.slivers_after, r.slivers_before);
+  EXPECT_EQ(r.slivers_after, restricted_quality(dt, 15).slivers);
 }
