@@ -2,6 +2,7 @@
 #include <tbb/parallel_reduce.h>
 
 #include <algorithm>
+#include <cmath>
 #include <string>
 
 #include "mesh/mesh_topology.h"
@@ -147,10 +148,35 @@ TetTally tally_tets(const TetMesh& mesh, Progress& progress) {
 
 }  // namespace
 
+namespace {
+
+// A number that grows with the angle atan2(s, c) over [0, pi] (s >= 0),
+// without the cost of atan2 and without the loss of resolution of the cosine
+// near 0 and pi: from 0 at angle 0 through 1 at a right angle to 2 at pi.
+double pseudo_angle(double s, double c) {
+  if (!(s + std::abs(c) > 0)) return std::signbit(c) ? 2.0 : 0.0;  // as atan2(0, +-0)
+  return c >= 0 ? s / (s + c) : 2.0 - s / (s - c);
+}
+
+}  // namespace
+
 std::array<double, 2> dihedral_range(const Point3& a, const Point3& b, const Point3& c, const Point3& d) {
-  const TetShape shape = measure_tet({&a, &b, &c, &d});
-  const auto [lo, hi] = std::minmax_element(shape.dihedral.begin(), shape.dihedral.end());
-  return {*lo, *hi};
+  // Called for every cell a mesher reshapes, where only the two extreme
+  // angles are needed: the six are ordered by pseudo_angle and only those two
+  // measured (the same angles as measure_tet's).
+  static constexpr int kEdges[6][4] = {{0, 1, 2, 3}, {0, 2, 1, 3}, {0, 3, 1, 2},
+                                       {1, 2, 0, 3}, {1, 3, 0, 2}, {2, 3, 0, 1}};
+  const Point3* p[4] = {&a, &b, &c, &d};
+  double smallest = INFINITY, largest = -INFINITY;
+  std::array<Vector3, 2> narrowest{}, widest{};
+  for (const auto& e : kEdges) {
+    const Vector3 edge = sub(*p[e[1]], *p[e[0]]);
+    const Vector3 u = cross(edge, sub(*p[e[2]], *p[e[0]])), v = cross(edge, sub(*p[e[3]], *p[e[0]]));
+    const double angle = pseudo_angle(norm(cross(u, v)), dot(u, v));
+    if (angle < smallest) smallest = angle, narrowest = {u, v};
+    if (angle > largest) largest = angle, widest = {u, v};
+  }
+  return {angle_degrees(narrowest[0], narrowest[1]), angle_degrees(widest[0], widest[1])};
 }
 
 TetStatistics tet_statistics(const TetMesh& mesh, Progress& progress) {

@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <fstream>
 #include <numbers>
+#include <random>
 #include <sstream>
 
 #include "common/progress.h"
@@ -500,5 +501,27 @@ TEST(SharedModels, SelfIntersectionsMatchCgal) {
   }
 }
 
+// dihedral_range orders the six angles by their cosines and measures only the
+// two extremes: the same values as the full measurement, on well-shaped,
+// flat and degenerate tetrahedra alike.
+TEST(TetStatistics, DihedralRangeMatchesTheFullMeasurement) {
+  std::mt19937_64 rng(5);
+  std::normal_distribution<double> gauss(0, 1);
+  for (int trial = 0; trial < 2000; ++trial) {
+    TetMesh mesh;
+    for (int k = 0; k < 4; ++k) mesh.positions.push_back({gauss(rng), gauss(rng), gauss(rng)});
+    if (trial % 4 == 1) mesh.positions[3][2] = 1e-7 * gauss(rng);  // nearly flat: all four near z = 0
+    if (trial % 4 == 1)
+      for (int k = 0; k < 3; ++k) mesh.positions[k][2] = 0;
+    if (trial % 4 == 2) mesh.positions[3] = mesh.positions[0];  // degenerate: two corners coincide
+    mesh.tets.push_back({0, 1, 2, 3});
+    const TetStatistics s = tet_stats(mesh);
+    const auto [lo, hi] = dihedral_range(mesh.positions[0], mesh.positions[1], mesh.positions[2], mesh.positions[3]);
+    EXPECT_NEAR(lo, s.min_dihedral, 1e-9) << trial;
+    EXPECT_NEAR(hi, s.max_dihedral, 1e-9) << trial;
+  }
+}
+
 }  // namespace
 }  // namespace varimesh
+
