@@ -914,15 +914,21 @@ std::vector<std::vector<Index>> add_interior_anchors(const Context& c, const std
     for (std::size_t i = 0; i < triangles.size(); ++i)
       for (Index v : triangles[i]) around.push_back({v, Index(i)});
     std::sort(around.begin(), around.end());
-    // The farthest vertex offered so far in each anchor's cell (a region has
-    // few anchors: a linear search). A point nearer than its cell's farthest
-    // cannot replace it, so its distance is only needed up to that bar.
-    std::vector<std::pair<Index, std::pair<double, Index>>> farthest;  // cell -> (distance, vertex)
+    // The farthest vertex offered so far in each anchor's cell. A point nearer
+    // than its cell's farthest cannot replace it, so its distance is only
+    // needed up to that bar. Cells are looked up among the anchors of the
+    // region's triangles (sorted), others (rare) in a short list.
+    std::vector<std::pair<Index, std::pair<double, Index>>> farthest, others;  // cell -> (distance, vertex)
+    for (const auto& [a, t] : around)
+      if (farthest.empty() || farthest.back().first != a) farthest.push_back({a, {tolerance, Index(-1)}});
     auto farthest_in = [&](Index cell) -> std::pair<double, Index>& {
-      for (auto& [other, best] : farthest)
+      auto it = std::lower_bound(farthest.begin(), farthest.end(), cell,
+                                 [](const auto& entry, Index key) { return entry.first < key; });
+      if (it != farthest.end() && it->first == cell) return it->second;
+      for (auto& [other, best] : others)
         if (other == cell) return best;
-      farthest.push_back({cell, {tolerance, Index(-1)}});
-      return farthest.back().second;
+      others.push_back({cell, {tolerance, Index(-1)}});
+      return others.back().second;
     };
     // The distance from q to the triangles around the given colours, once it
     // is known to exceed `bar` (else some value at most the bar).
@@ -980,8 +986,9 @@ std::vector<std::vector<Index>> add_interior_anchors(const Context& c, const std
     }
     // The cells' farthest points, farthest first.
     std::vector<std::pair<double, Index>> candidates;
-    for (const auto& [cell, best] : farthest)
-      if (best.second >= 0) candidates.push_back(best);
+    for (const auto* list : {&farthest, &others})
+      for (const auto& [cell, best] : *list)
+        if (best.second >= 0) candidates.push_back(best);
     std::sort(candidates.begin(), candidates.end(), std::greater<>());
     for (std::size_t k = 0; k < std::min(limit[r], candidates.size()); ++k) added[r].push_back(candidates[k].second);
   });

@@ -131,7 +131,6 @@ void flood_free_faces(const FaceGeometry& faces, const TriangleAdjacency& adjace
   queue.trim(std::size_t(1) << 22);
 }
 
-
 // The working state of the optimisation.
 struct State {
   const FaceGeometry& faces;
@@ -480,7 +479,7 @@ bool reflood_near(State& s, const std::vector<Index>& seeds, const std::vector<I
   for (Index f : zone)
     for (Index g : s.adjacency.neighbor[f])
       if (g >= 0 && !in_zone[g]) {
-        in_zone[g] = 2;  // listed
+        in_zone[g] = 2;  // listed as a source (not freed)
         sources.push_back(g);
       }
   flood_free_faces(s.faces, s.adjacency, seeds, sources, s.proxies, s.metric, poller, label);
