@@ -301,12 +301,13 @@ RegionQuality region_quality(const Delaunay& dt, const std::vector<VertexHandle>
   return q;
 }
 
-// Whether the boundary facets at v form one closed fan, as on a manifold
-// surface (true when there are none: see `on_boundary`).
+// Whether v has boundary facets (cells classified).
 bool on_boundary(const Delaunay& dt, VertexHandle v, const Domain& domain) {
   return !boundary_facets_at(dt, v, finite_incident_cells(dt, v), domain).empty();
 }
 
+// Whether the boundary facets at v form one closed fan, as on a manifold
+// surface (true when there are none: `on_boundary` tells those apart).
 bool boundary_fan_is_disk(const Delaunay& dt, VertexHandle v, const Domain& domain) {
   const std::vector<BoundaryFacet> facets = boundary_facets_at(dt, v, finite_incident_cells(dt, v), domain);
   if (facets.empty()) return true;
@@ -336,11 +337,13 @@ constexpr int kOutsideTries = 100;
 
 // A sliver whose own vertices' moves could not remove it (typically all four
 // on creases or on the surface, which only move along them) is broken from
-// outside: a neighbouring vertex moved just inside the sliver's circumsphere
-// makes it non-Delaunay, and the cells that replace it have that vertex as a
-// corner. A move is kept when the slivers at the five vertices get fewer and
-// none worse, every vertex keeps its boundary facets, the boundary stays on
-// the surface and no edge outgrows the sizing. Returns the slivers broken.
+// outside: a neighbouring vertex moved over the sliver's middle, about half
+// the circumradius off its plane, is inside its circumsphere, so the sliver is
+// no longer Delaunay and the cells that replace it have that vertex as apex.
+// A move is kept when the slivers at the five vertices get fewer and none
+// worse, the boundary stays on the surface and a manifold fan at every vertex
+// the move touched (boundary vertices stay on it), and no edge outgrows the
+// sizing. Returns the slivers broken.
 std::size_t break_slivers_from_outside(Delaunay& dt, const Domain& domain, const ResolvedCriteria& criteria,
                                        double bound, std::mt19937_64& rng) {
   std::vector<CellHandle> sliver_cells;
