@@ -214,22 +214,32 @@ PassResult nodt_pass(Delaunay& dt, const Domain& domain, double excellent_min, d
 
 namespace {
 
-struct LocalQuality {
+// The slivers among the inside cells of `cells` (classified here), and their
+// smallest dihedral angle.
+struct SliverTally {
   std::size_t slivers = 0;
   double min_dihedral = 180;
-  std::size_t boundary_facets = 0;
 };
 
-LocalQuality local_quality(const Delaunay& dt, VertexHandle v, const Domain& domain, double bound) {
-  LocalQuality q;
-  std::vector<CellHandle> cells = finite_incident_cells(dt, v);
-  for (CellHandle c : cells) classify(c, domain);
+SliverTally tally_slivers(const std::vector<CellHandle>& cells, const Domain& domain, double bound) {
+  SliverTally q;
   for (CellHandle c : cells) {
+    classify(c, domain);
     if (!c->info().inside) continue;
     const double min = dihedral_range(c)[0];
     q.slivers += min < bound;
     q.min_dihedral = std::min(q.min_dihedral, min);
   }
+  return q;
+}
+
+struct LocalQuality : SliverTally {
+  std::size_t boundary_facets = 0;
+};
+
+LocalQuality local_quality(const Delaunay& dt, VertexHandle v, const Domain& domain, double bound) {
+  const std::vector<CellHandle> cells = finite_incident_cells(dt, v);
+  LocalQuality q{tally_slivers(cells, domain, bound)};
   q.boundary_facets = boundary_facets_at(dt, v, cells, domain).size();
   return q;
 }
@@ -274,15 +284,9 @@ bool boundary_stays_on_surface(const Delaunay& dt, const std::vector<CellHandle>
   return true;
 }
 
-// The slivers among the inside cells incident to any of `vertices` or listed
-// in `extra` (classified here), and their smallest dihedral angle.
-struct RegionQuality {
-  std::size_t slivers = 0;
-  double min_dihedral = 180;
-};
-
-RegionQuality region_quality(const Delaunay& dt, const std::vector<VertexHandle>& vertices,
-                             const std::vector<CellHandle>& extra, const Domain& domain, double bound) {
+// The slivers among the inside cells incident to any of `vertices` or listed in `extra`.
+SliverTally region_quality(const Delaunay& dt, const std::vector<VertexHandle>& vertices,
+                           const std::vector<CellHandle>& extra, const Domain& domain, double bound) {
   std::vector<CellHandle> cells = extra;
   for (VertexHandle v : vertices) {
     std::vector<CellHandle> incident = finite_incident_cells(dt, v);
@@ -290,15 +294,7 @@ RegionQuality region_quality(const Delaunay& dt, const std::vector<VertexHandle>
   }
   sort_by_serials(cells);
   cells.erase(std::unique(cells.begin(), cells.end()), cells.end());
-  RegionQuality q;
-  for (CellHandle c : cells) {
-    classify(c, domain);
-    if (!c->info().inside) continue;
-    const double min = dihedral_range(c)[0];
-    q.slivers += min < bound;
-    q.min_dihedral = std::min(q.min_dihedral, min);
-  }
-  return q;
+  return tally_slivers(cells, domain, bound);
 }
 
 // Whether v has boundary facets (cells classified).
@@ -391,7 +387,7 @@ std::size_t break_slivers_from_outside(Delaunay& dt, const Domain& domain, const
     for (VertexHandle w : around) {
       if (done) break;
       const std::vector<VertexHandle> watched{w, corners[0], corners[1], corners[2], corners[3]};
-      const RegionQuality before = region_quality(dt, watched, {}, domain, bound);
+      const SliverTally before = region_quality(dt, watched, {}, domain, bound);
       // The vertices around that are on the boundary: they must stay on it.
       std::vector<VertexHandle> nearby = watched;
       for (VertexHandle v : watched) dt.finite_adjacent_vertices(v, std::back_inserter(nearby));
@@ -413,7 +409,7 @@ std::size_t break_slivers_from_outside(Delaunay& dt, const Domain& domain, const
         p = onto_site(w->info(), add(p, scale(jitter, 0.2 * radius * spread)), domain);
         if (w->info().site == Site::interior && !domain.inside(p)) continue;
         if (!move_vertex(dt, w, p, &changed)) continue;
-        const RegionQuality after = region_quality(dt, watched, changed, domain, bound);
+        const SliverTally after = region_quality(dt, watched, changed, domain, bound);
         bool keep = after.slivers < before.slivers && after.min_dihedral >= before.min_dihedral &&
                     boundary_stays_on_surface(dt, changed, domain) &&
                     longest_incident_edge_ratio(dt, w, criteria) <= size_ratio_limit;
