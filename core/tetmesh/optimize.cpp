@@ -1,6 +1,8 @@
 // Sections 2.5.2.8 and 2.5.2.9: Natural-ODT optimisation and sliver perturbation.
 #include <algorithm>
 #include <cmath>
+#include <limits>
+#include <queue>
 
 #include "mesh/vector_math.h"
 #include "tetmesh/triangulation.h"
@@ -69,6 +71,44 @@ double shortest_incident_edge(const Delaunay& dt, VertexHandle v) {
 
 constexpr double kConverged = 0.02;
 
+// How far from the surface the circumcentre of the farthest of v's boundary
+// facets lies, with v at `at`. Only facets whose three vertices are on v's
+// patch count: facets across creases answer to the topology criterion.
+double patch_facet_error(const VertexInfo& v, const std::vector<BoundaryFacet>& facets, const Point3& at, const Domain& domain) {
+  if (v.site != Site::surface) return 0;
+  double error = 0;
+  for (const BoundaryFacet& f : facets) {
+    const VertexInfo &q = f.q->info(), &r = f.r->info();
+    if (q.site != Site::surface || r.site != Site::surface || q.feature != v.feature || r.feature != v.feature) continue;
+    const Point3 center = triangle_circumcenter(at, to_point(f.q->point()), to_point(f.r->point()));
+    error = std::max(error, norm(sub(domain.closest_on_surface(center).point, center)));
+  }
+  return error;
+}
+
+// Optimisation moves of boundary vertices keep their facets within this
+// fraction of ε of the surface, or no farther than before. Refinement leaves
+// most facets just under ε: moves that pushed them over only sent the
+// refinement back to the same places, and every round of passes added
+// vertices where the surface curves most (elephant: 7,224 vertices against
+// 2,442 of refinement alone). Half, because the circumcentre's closest
+// distance underestimates the distance along the dual edge that the
+// criterion measures. The perturbation, after the last refinement, keeps
+// them within ε itself: at half, it rejected five moves in six and took
+// four times as long.
+constexpr double kMoveApproximationFraction = 0.5;
+
+bool keeps_facets_close(double before, double after, double approximation, double fraction = kMoveApproximationFraction) {
+  return after <= std::max(before, fraction * approximation);
+}
+
+// A boundary vertex projected back onto a crease or the surface can land next
+// to a neighbour (near the end of a crease, across a thin step); the tiny
+// edge stays as a sliver no perturbation along the crease can break. Moves
+// that halve a boundary vertex's shortest edge to under this fraction of its
+// mean edge are not made.
+constexpr double kCollapseFraction = 0.2;
+
 bool excellent(CellHandle c, double lo, double hi) {
   auto [min, max] = dihedral_range(c);
   return min >= lo && max <= hi;
@@ -132,7 +172,7 @@ QualitySummary restricted_quality(const Delaunay& dt, double sliver_degrees) {
 }
 
 PassResult nodt_pass(Delaunay& dt, const Domain& domain, double excellent_min, double excellent_max, bool measure,
-                     const SizingField* sizing) {
+                     const SizingField* sizing, double approximation) {
   PassResult result;
   std::vector<VertexHandle> vertices;
   for (VertexHandle v : dt.finite_vertex_handles())
@@ -145,16 +185,23 @@ PassResult nodt_pass(Delaunay& dt, const Domain& domain, double excellent_min, d
     bool all_excellent = true;
     // With a varying size, each tetrahedron weighs its volume times the
     // density 1 / size³ at its centroid: unweighted, ODT spreads the sizes
-    // back to uniform.
+    // back to uniform. The dynamic sizing (vertex sizes) comes first, then
+    // the criteria's field.
+    const bool dynamic = v->info().size > 0;
     double density_at_vertex = 1;
-    if (sizing) {
-      const double h = (*sizing)(to_point(v->point()));
+    if (dynamic || sizing) {
+      const double h = dynamic ? v->info().size : (*sizing)(to_point(v->point()));
       density_at_vertex = 1 / (h * h * h);
     }
     for (CellHandle c : cells) {
       if (!c->info().inside) continue;
       double vol = volume(c);
-      if (sizing) {
+      if (dynamic) {
+        double h = 0;
+        for (int i = 0; i < 4; ++i) h += c->vertex(i)->info().size > 0 ? c->vertex(i)->info().size : v->info().size;
+        h /= 4;
+        vol /= h * h * h;
+      } else if (sizing) {
         const double h = (*sizing)(to_point(CGAL::centroid(c->vertex(0)->point(), c->vertex(1)->point(), c->vertex(2)->point(), c->vertex(3)->point())));
         vol /= h * h * h;
       }
@@ -173,24 +220,39 @@ PassResult nodt_pass(Delaunay& dt, const Domain& domain, double excellent_min, d
     if (v->info().site != Site::interior) {
       // Natural ODT: x* = (Σ|T| c_T − ½ B) / Σ|T|, B = 1/6 Σ N_pqr (|p−q|² + |p−r|²).
       Vector3 b{0, 0, 0};
-      for (const BoundaryFacet& f : boundary_facets_at(dt, v, cells, domain)) {
+      const std::vector<BoundaryFacet> boundary = boundary_facets_at(dt, v, cells, domain);
+      for (const BoundaryFacet& f : boundary) {
         const double spokes = std::pow(norm(sub(p, to_point(f.q->point()))), 2) + std::pow(norm(sub(p, to_point(f.r->point()))), 2);
         b = add(b, scale(f.inward_area_normal, spokes / 6));
       }
       target = onto_site(v->info(), sub(target, scale(b, 0.5 * density_at_vertex / total)), domain);
+      if (approximation > 0 && v->info().site == Site::surface &&
+          !keeps_facets_close(patch_facet_error(v->info(), boundary, p, domain), patch_facet_error(v->info(), boundary, target, domain),
+                              approximation))
+        continue;
     } else if (!domain.inside(target)) {
       continue;
     }
+    std::vector<VertexHandle> neighbours;
+    dt.finite_adjacent_vertices(v, std::back_inserter(neighbours));
+    double shortest = std::numeric_limits<double>::infinity(), shortest_after = shortest, mean = 0;
+    for (VertexHandle w : neighbours) {
+      const double d = norm(sub(to_point(w->point()), p));
+      shortest = std::min(shortest, d), mean += d;
+      shortest_after = std::min(shortest_after, norm(sub(to_point(w->point()), target)));
+    }
+    mean /= double(std::max<std::size_t>(neighbours.size(), 1));
     // A vertex whose optimal position is within a small fraction of its
     // shortest edge has converged: lock it too, until a neighbour changes.
-    if (norm(sub(target, p)) < kConverged * shortest_incident_edge(dt, v)) {
+    if (norm(sub(target, p)) < kConverged * shortest) {
       v->info().locked = true;
       ++result.locked;
       continue;
     }
+    if (v->info().site != Site::interior && shortest_after < 0.5 * shortest && shortest_after < kCollapseFraction * mean) continue;
     if (!move_vertex(dt, v, target)) continue;
     ++result.moved;
-    std::vector<VertexHandle> neighbours;
+    neighbours.clear();
     dt.finite_adjacent_vertices(v, std::back_inserter(neighbours));
     for (VertexHandle w : neighbours) w->info().locked = false;
   }
@@ -210,6 +272,67 @@ PassResult nodt_pass(Delaunay& dt, const Domain& domain, double excellent_min, d
     result.min_dihedral = std::min(result.min_dihedral, dihedral_range(c)[0]);
   }
   return result;
+}
+
+void update_dynamic_sizing(Delaunay& dt, double lipschitz) {
+  std::vector<VertexHandle> vertices;
+  for (VertexHandle v : dt.finite_vertex_handles()) vertices.push_back(v);
+  std::sort(vertices.begin(), vertices.end(), [](VertexHandle a, VertexHandle b) { return a->info().serial < b->info().serial; });
+  auto index_of = [&](VertexHandle v) {
+    return std::size_t(std::lower_bound(vertices.begin(), vertices.end(), v->info().serial,
+                                        [](VertexHandle a, Index serial) { return a->info().serial < serial; }) -
+                       vertices.begin());
+  };
+  // The edges of the restricted tetrahedra, once each, in serial order.
+  std::vector<std::pair<std::size_t, std::size_t>> edges;
+  for (CellHandle c : dt.finite_cell_handles()) {
+    if (!c->info().inside) continue;
+    std::array<std::size_t, 4> ids;
+    for (int i = 0; i < 4; ++i) ids[i] = index_of(c->vertex(i));
+    for (int i = 0; i < 4; ++i)
+      for (int j = i + 1; j < 4; ++j) edges.emplace_back(std::min(ids[i], ids[j]), std::max(ids[i], ids[j]));
+  }
+  std::sort(edges.begin(), edges.end());
+  edges.erase(std::unique(edges.begin(), edges.end()), edges.end());
+
+  const double unknown = std::numeric_limits<double>::infinity();
+  std::vector<double> length_sum(vertices.size(), 0.0), size(vertices.size(), unknown);
+  std::vector<int> edge_count(vertices.size(), 0);
+  std::vector<std::size_t> first(vertices.size() + 1, 0);
+  std::vector<double> lengths(edges.size());
+  for (std::size_t e = 0; e < edges.size(); ++e) {
+    const auto [a, b] = edges[e];
+    lengths[e] = std::sqrt(CGAL::squared_distance(vertices[a]->point(), vertices[b]->point()));
+    length_sum[a] += lengths[e], length_sum[b] += lengths[e];
+    ++edge_count[a], ++edge_count[b];
+  }
+  for (std::size_t v = 0; v < vertices.size(); ++v) {
+    if (edge_count[v] > 0) size[v] = length_sum[v] / edge_count[v];
+    first[v + 1] = first[v] + std::size_t(edge_count[v]);
+  }
+  std::vector<std::pair<std::size_t, double>> neighbours(first.back());
+  std::vector<std::size_t> fill(first.begin(), first.end() - 1);
+  for (std::size_t e = 0; e < edges.size(); ++e) {
+    const auto [a, b] = edges[e];
+    neighbours[fill[a]++] = {b, lengths[e]};
+    neighbours[fill[b]++] = {a, lengths[e]};
+  }
+  // Smallest sizes first (Dijkstra): each lowers its neighbours to h + K·|vw|.
+  using Entry = std::pair<double, std::size_t>;
+  std::priority_queue<Entry, std::vector<Entry>, std::greater<>> queue;
+  for (std::size_t v = 0; v < vertices.size(); ++v)
+    if (size[v] < unknown) queue.push({size[v], v});
+  while (!queue.empty()) {
+    const auto [h, v] = queue.top();
+    queue.pop();
+    if (h > size[v]) continue;
+    for (std::size_t k = first[v]; k < first[v + 1]; ++k) {
+      const auto [w, length] = neighbours[k];
+      const double bound = h + lipschitz * length;
+      if (bound < size[w]) size[w] = bound, queue.push({bound, w});
+    }
+  }
+  for (std::size_t v = 0; v < vertices.size(); ++v) vertices[v]->info().size = size[v] < unknown ? size[v] : 0;
 }
 
 namespace {
@@ -242,6 +365,11 @@ LocalQuality local_quality(const Delaunay& dt, VertexHandle v, const Domain& dom
   LocalQuality q{tally_slivers(cells, domain, bound)};
   q.boundary_facets = boundary_facets_at(dt, v, cells, domain).size();
   return q;
+}
+
+double facet_error_at(const Delaunay& dt, VertexHandle v, const Domain& domain) {
+  if (v->info().site != Site::surface) return 0;
+  return patch_facet_error(v->info(), boundary_facets_at(dt, v, finite_incident_cells(dt, v), domain), to_point(v->point()), domain);
 }
 
 // A perturbation may stretch an edge to this much of the size: forbidding
@@ -445,11 +573,13 @@ PerturbResult perturb_slivers(Delaunay& dt, const Domain& domain, const Resolved
                               std::mt19937_64& rng, Progress& progress) {
   // 300 tries: with 100, fandisk kept one tetrahedron at 14.8 degrees and
   // couplingdown one at 9.9 (they reach 15.0 and 14.5).
-  constexpr int kTries = 300, kRounds = 4;
+  constexpr int kTries = 300, kRounds = 5;
   PerturbResult result;
   std::vector<CellHandle> changed;
   std::normal_distribution<double> gauss(0, 1);
   for (int round = 0; round < kRounds; ++round) {
+    // The last round may move facets past ε: the angle bound comes first.
+    const bool last_round = round + 1 == kRounds;
     std::vector<VertexHandle> candidates;
     std::size_t slivers = 0;
     for (CellHandle c : dt.finite_cell_handles()) {
@@ -472,6 +602,7 @@ PerturbResult perturb_slivers(Delaunay& dt, const Domain& domain, const Resolved
       // A move may not make an edge longer than the sizing allows.
       const double size_ratio_limit = std::max(kPerturbedSizeRatio, longest_incident_edge_ratio(dt, v, criteria));
       const Point3 origin = to_point(v->point());
+      double facet_error = facet_error_at(dt, v, domain);
       const double reach = shortest_incident_edge(dt, v);
       bool improved = false;
       for (int t = 0; t < kTries && before.slivers > 0; ++t) {
@@ -484,9 +615,12 @@ PerturbResult perturb_slivers(Delaunay& dt, const Domain& domain, const Resolved
         LocalQuality after = local_quality(dt, v, domain, bound_degrees);
         const bool better = after.slivers < before.slivers ||
                             (after.slivers == before.slivers && after.min_dihedral > before.min_dihedral);
-        if (better && after.boundary_facets == before.boundary_facets && boundary_stays_on_surface(dt, changed, domain) &&
-            longest_incident_edge_ratio(dt, v, criteria) <= size_ratio_limit) {
+        bool keep = better && after.boundary_facets == before.boundary_facets && boundary_stays_on_surface(dt, changed, domain) &&
+                    longest_incident_edge_ratio(dt, v, criteria) <= size_ratio_limit;
+        const double facet_error_after = keep ? facet_error_at(dt, v, domain) : 0;
+        if (keep && (last_round || keeps_facets_close(facet_error, facet_error_after, criteria.approximation, 1.0))) {
           before = after;
+          facet_error = facet_error_after;
           improved = true;
         } else {
           move_vertex(dt, v, previous, &changed);

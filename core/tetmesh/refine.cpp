@@ -421,10 +421,19 @@ BatchResult refine_batch(Delaunay& dt, const Domain& domain, const RestrictedDel
     badness = std::max(badness, circumradius(corners[0], corners[1], corners[2]) / shortest_edge(corners) / criteria.facet_radius_edge);
     // Topology: only facets that also stray from the surface. A facet within
     // a tenth of ε of it, across patches that meet at a corner, is as good a
-    // boundary piece as any, and refining it only crowds the corner.
-    if (criteria.topology && facet.error > kTopologyErrorFraction * criteria.approximation)
-      for (const VertexHandle& v : key)
-        if (!membership.on_patch(v->info(), facet.patch)) badness = std::max(badness, 2.0);
+    // boundary piece as any, and refining it only crowds the corner. Across
+    // a crease the circumcentre can be near the surface while the facet cuts
+    // the crease: its centroid says how far it strays.
+    if (criteria.topology) {
+      bool on_one_patch = true;
+      for (const VertexHandle& v : key) on_one_patch = on_one_patch && membership.on_patch(v->info(), facet.patch);
+      if (!on_one_patch) {
+        const double allowed = kTopologyErrorFraction * criteria.approximation;
+        const Point3 centroid = scale(add(add(corners[0], corners[1]), corners[2]), 1.0 / 3);
+        if (facet.error > allowed || norm(sub(domain.closest_on_surface(centroid).point, centroid)) > allowed)
+          badness = std::max(badness, 2.0);
+      }
+    }
     // Every boundary facet has its vertices on the surface (as CGAL's
     // default facet topology): one interior vertex can dent the boundary by
     // far more than ε while the facet's circumcentre stays close.

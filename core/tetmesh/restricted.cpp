@@ -26,10 +26,6 @@ EdgeKey edge_key(VertexHandle a, VertexHandle b) {
 
 namespace {
 
-Point3 triangle_circumcenter(const Point3& a, const Point3& b, const Point3& c) {
-  return to_point(CGAL::circumcenter(to_cgal(a), to_cgal(b), to_cgal(c)));
-}
-
 bool near_surface(CellHandle c) {
   for (int i = 0; i < 4; ++i)
     if (c->vertex(i)->info().site != Site::interior && c->vertex(i)->info().site != Site::box) return true;

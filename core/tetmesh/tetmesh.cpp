@@ -241,7 +241,8 @@ TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options
       inserted_since_optimisation += b.inserted;
       if (double(inserted_since_optimisation) >= kOptimiseAfterFraction * double(dt.number_of_vertices())) {
         auto optimise_start = std::chrono::steady_clock::now();
-        for (int p = 0; p < options.passes_per_batch; ++p) nodt_pass(dt, domain, options.excellent_min, options.excellent_max, false, criteria.sizing);
+        if (options.sizing_lipschitz > 0) update_dynamic_sizing(dt, options.sizing_lipschitz);
+        for (int p = 0; p < options.passes_per_batch; ++p) nodt_pass(dt, domain, options.excellent_min, options.excellent_max, false, criteria.sizing, criteria.approximation);
         result.seconds.optimisation += seconds_since(optimise_start);
         inserted_since_optimisation = 0;
       }
@@ -265,8 +266,9 @@ TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options
     auto optimise_start = std::chrono::steady_clock::now();
     // Later rounds follow a few insertions: a few passes settle them.
     const int passes = round == 0 ? options.final_passes : std::min(options.final_passes, kLaterRoundPasses);
+    if (options.sizing_lipschitz > 0) update_dynamic_sizing(dt, options.sizing_lipschitz);
     for (int p = 0; p < passes; ++p) {
-      PassResult pass = nodt_pass(dt, domain, options.excellent_min, options.excellent_max, true, criteria.sizing);
+      PassResult pass = nodt_pass(dt, domain, options.excellent_min, options.excellent_max, true, criteria.sizing, criteria.approximation);
       progress.report("optimisation", 0.6 + 0.25 * double(p + 1) / double(passes),
                       {{"round", double(round + 1)}, {"pass", double(p + 1)}, {"energy", pass.energy},
                        {"worst_dihedral", pass.min_dihedral}, {"moved", double(pass.moved)}, {"locked", double(pass.locked)}});

@@ -39,6 +39,9 @@ struct TetmeshOptions {
   bool perturb = true;              // final sliver perturbation
   double sliver_degrees = 15;       // perturbation targets tetrahedra with a smaller dihedral angle
   double excellent_min = 45, excellent_max = 95;  // dihedral interval of an excellent tetrahedron (locking)
+  // K of the dynamic K-Lipschitz sizing the optimisation keeps (section
+  // 2.5.2.8); 0 optimises towards the criteria's sizing alone.
+  double sizing_lipschitz = 1;
   std::uint64_t seed = 1;           // random choices (multiple choice, perturbation)
   std::size_t max_vertices = 1'000'000;
   int max_batches = 500;

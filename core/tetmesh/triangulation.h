@@ -32,6 +32,7 @@ struct VertexInfo {
   bool locked = false; // all incident tetrahedra excellent: skipped by the optimisation
   Index id = -1;       // output index, set when the mesh is written
   Index serial = -1;   // insertion order: orders keys the same way in every run (addresses do not)
+  double size = 0;     // the dynamic sizing at this vertex (update_dynamic_sizing); 0: not known
 };
 
 struct CellInfo {
@@ -55,6 +56,9 @@ using CellHandle = Delaunay::Cell_handle;
 
 inline Point3 to_point(const CgalPoint& p) { return {p.x(), p.y(), p.z()}; }
 inline CgalPoint to_cgal(const Point3& p) { return {p[0], p[1], p[2]}; }
+inline Point3 triangle_circumcenter(const Point3& a, const Point3& b, const Point3& c) {
+  return to_point(CGAL::circumcenter(to_cgal(a), to_cgal(b), to_cgal(c)));
+}
 
 // A facet (edge) by its vertices in insertion order.
 using FacetKey = std::array<VertexHandle, 3>;
@@ -146,8 +150,19 @@ struct PassResult {
   double energy = 0;         // ODT energy of the restricted tetrahedra after the pass (when measured)
   double min_dihedral = 180; // over the restricted tetrahedra after the pass (when measured)
 };
+// With approximation ε > 0, a boundary vertex does not move where one of its
+// boundary facets would stray farther than ε from the surface (and farther
+// than before).
 PassResult nodt_pass(Delaunay& dt, const Domain& domain, double excellent_min, double excellent_max, bool measure,
-                     const SizingField* sizing = nullptr);
+                     const SizingField* sizing = nullptr, double approximation = 0);
+
+// Section 2.5.2.8, variable sizing (optimize.cpp): each vertex of a restricted
+// tetrahedron gets the mean length of its edges in restricted tetrahedra,
+// then the largest values are lowered until the sizing is K-Lipschitz along
+// the edges (h(v) ≤ h(w) + K |vw|). nodt_pass weighs tetrahedra by the density
+// 1 / h³ of these sizes, so that it keeps the density the refinement put
+// where the surface needed it instead of spreading it back to uniform.
+void update_dynamic_sizing(Delaunay& dt, double lipschitz);
 
 // Section 2.5.2.9 (optimize.cpp): random perturbation of the vertices of
 // slivers, each move kept only when it removes incident slivers (or raises

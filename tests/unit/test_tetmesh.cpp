@@ -349,3 +349,27 @@ TEST(Tetmesh, PerVertexSizesRefineWhereTheyAreSmall) {
   EXPECT_GT(count(r.mesh, 1), 5 * count(uniform.mesh, 1)) << count(r.mesh, 1) << " vs " << count(uniform.mesh, 1);
   EXPECT_LT(count(r.mesh, -1), 3 * count(uniform.mesh, -1)) << count(r.mesh, -1) << " vs " << count(uniform.mesh, -1);
 }
+
+// Refinement puts vertices where the surface needs them (ε on a thin tube);
+// the optimisation keeps that density (the dynamic sizing) and keeps facets
+// near the surface. When it spread the vertices back to uniform, every round
+// of passes pulled facets off the surface and the next refinement added more
+// vertices: 1.5 times those of refinement alone here, 3 times on the shared
+// elephant (1.2 and 1.1 times now).
+TEST(Tetmesh, OptimisationAddsFewVerticesToThoseTheRefinementNeeded) {
+  const TriangleMesh tube = triangulate(fixtures::torus(64, 16, 2.0, 0.25));
+  vt::TetmeshOptions options;
+  options.criteria.size = 0.6;
+  options.criteria.approximation = 0.016;
+  NullProgress progress;
+  vt::TetmeshOptions refinement_only = options;
+  refinement_only.passes_per_batch = refinement_only.final_passes = 0;
+  refinement_only.perturb = false;
+  const vt::TetmeshResult refined = vt::tetmesh(tube, refinement_only, progress);
+  const vt::TetmeshResult optimised = vt::tetmesh(tube, options, progress);
+  ASSERT_GT(refined.mesh.positions.size(), 500u);
+  EXPECT_LE(double(optimised.mesh.positions.size()), 1.35 * double(refined.mesh.positions.size()));
+  TetStatistics s = statistics_of(optimised.mesh);
+  EXPECT_GE(s.min_dihedral, 15.0);
+  EXPECT_EQ(optimised.bad_left, 0u);
+}

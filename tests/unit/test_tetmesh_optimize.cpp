@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <map>
+#include <set>
 #include <random>
 
 #include "common/progress.h"
@@ -143,4 +145,50 @@ TEST(SliverPerturbation, ASliverOfFixedVerticesIsBrokenByAMovedNeighbour) {
   EXPECT_GE(worst_around(), worst_before);
   EXPECT_LE(r.slivers_after, r.slivers_before);
   EXPECT_EQ(r.slivers_after, restricted_quality(dt, 15).slivers);
+}
+
+// Section 2.5.2.8, variable sizing: each vertex gets the mean length of its
+// edges in restricted tetrahedra, lowered only as far as K-Lipschitz needs.
+TEST(DynamicSizing, IsTheMeanEdgeLengthLoweredUntilKLipschitz) {
+  BigBox box;
+  Delaunay dt;
+  std::mt19937_64 rng(3);
+  std::uniform_real_distribution<double> wide(-4, 4), tight(-0.05, 0.05);
+  for (int i = 0; i < 300; ++i) add(dt, {wide(rng), wide(rng), wide(rng)}, Site::interior);
+  for (int i = 0; i < 60; ++i) add(dt, {1 + tight(rng), 1 + tight(rng), 1 + tight(rng)}, Site::interior);  // a dense cluster
+  for (CellHandle c : dt.finite_cell_handles()) classify(c, *box.domain);
+  constexpr double kLipschitz = 0.5;
+  update_dynamic_sizing(dt, kLipschitz);
+
+  std::map<Index, std::pair<double, int>> lengths;  // by serial: sum and count of restricted edge lengths
+  std::set<std::pair<Index, Index>> seen;
+  std::vector<std::pair<VertexHandle, VertexHandle>> edges;
+  for (CellHandle c : dt.finite_cell_handles()) {
+    if (!c->info().inside) continue;
+    for (int i = 0; i < 4; ++i)
+      for (int j = i + 1; j < 4; ++j) {
+        VertexHandle a = c->vertex(i), b = c->vertex(j);
+        if (!seen.insert(std::minmax(a->info().serial, b->info().serial)).second) continue;
+        edges.emplace_back(a, b);
+        const double l = std::sqrt(CGAL::squared_distance(a->point(), b->point()));
+        for (VertexHandle v : {a, b}) lengths[v->info().serial].first += l, ++lengths[v->info().serial].second;
+      }
+  }
+  ASSERT_GT(edges.size(), 1000u);
+  std::size_t lowered = 0, kept = 0;
+  for (VertexHandle v : dt.finite_vertex_handles()) {
+    auto it = lengths.find(v->info().serial);
+    if (it == lengths.end()) continue;
+    const double mean = it->second.first / it->second.second;
+    ASSERT_GT(v->info().size, 0);
+    EXPECT_LE(v->info().size, mean * (1 + 1e-12));
+    (v->info().size < mean * (1 - 1e-9) ? lowered : kept)++;
+  }
+  EXPECT_GT(lowered, 10u);  // around the cluster
+  EXPECT_GT(kept, 10u);
+  for (const auto& [a, b] : edges) {
+    const double l = std::sqrt(CGAL::squared_distance(a->point(), b->point()));
+    EXPECT_LE(a->info().size, b->info().size + kLipschitz * l + 1e-12);
+    EXPECT_LE(b->info().size, a->info().size + kLipschitz * l + 1e-12);
+  }
 }
