@@ -46,6 +46,7 @@ vt::TetmeshOptions options_from(const json& params) {
     for (const auto& v : params["tip_vertices"]) o.features.tip_vertices.push_back(v.get<Index>());
   o.final_passes = params.value("optimisation_passes", o.final_passes);
   o.passes_per_batch = params.value("passes_per_batch", o.passes_per_batch);
+  o.sizing_lipschitz = params.value("sizing_lipschitz", o.sizing_lipschitz);
   o.perturb = params.value("perturb", o.perturb);
   o.sliver_degrees = params.value("sliver_angle", o.sliver_degrees);
   if (params.contains("excellent_interval")) {
