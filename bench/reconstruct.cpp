@@ -26,6 +26,7 @@
 #include <CGAL/property_map.h>
 #include <CGAL/vcm_estimate_normals.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -200,9 +201,14 @@ void measure(const Case& c, const TriangleMesh& surface, const PointSet& oriente
   row["normal_consistency"] = total > 0 ? agreeing / total : 0;
   if (!oriented.has_normals()) return;
   std::size_t wrong = 0;
-  for (std::size_t i = 0; i < oriented.size(); ++i)
-    if (dot(oriented.normals[i], oracle.normal_at(oriented.positions[i])) < 0) ++wrong;
+  double angles = 0;
+  for (std::size_t i = 0; i < oriented.size(); ++i) {
+    const double cosine = dot(oriented.normals[i], oracle.normal_at(oriented.positions[i]));
+    if (cosine < 0) ++wrong;
+    angles += std::acos(std::clamp(std::abs(cosine), 0.0, 1.0)) * 180 / M_PI;
+  }
   row["wrong_orientation"] = double(wrong) / double(oriented.size());
+  row["normal_angle"] = angles / double(oriented.size());
 }
 
 Row run_ours(const Case& c) {
@@ -352,7 +358,7 @@ int main(int argc, char** argv) {
       };
       std::string name = tool == "ours" ? "varimesh" : tool == "a" ? "Poisson (a) true n" : tool == "b" ? "Poisson (b) jet+MST" : "Poisson (c) VCM+MST";
       if (r.count("failed")) {
-        table.push_back({c.name, name, "failed", "-", "-", "-", "-", "-", "-", "-", "-", "-"});
+        table.push_back({c.name, name, "failed", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-"});
         continue;
       }
       std::string topology = (r.count("closed") && r.at("closed") ? "closed g" : "open g") +
@@ -362,14 +368,16 @@ int main(int argc, char** argv) {
       if (r.count("denoised") && r.at("denoised")) topology += " D";
       table.push_back({c.name, name, fixed(r.at("seconds"), 2), ratio("seconds", false), fixed(r.at("peak_mib"), 0),
                        scientific(r, "chamfer"), ratio("chamfer", true), scientific(r, "hausdorff"), ratio("hausdorff", true),
-                       percent(r, "normal_consistency"), percent(r, "wrong_orientation"), topology});
+                       percent(r, "normal_consistency"), percent(r, "wrong_orientation"),
+                       r.count("normal_angle") ? fixed(r.at("normal_angle"), 1) : "-", topology});
     }
   }
   std::printf("Chamfer and Hausdorff relative to the bbox diagonal, to the sampled surface (to the input points for real sets).\n"
               "normal ok: area fraction of output within 30 degrees of the true normal. wrong: oriented input normals pointing inwards.\n"
+              "normal err: mean angle in degrees between the input points' oriented normal lines and the true ones (sign aside).\n"
               "surface: closed/open, genus, components; MT: marching-tetrahedra fallback; D: denoised (denoise: auto).\n"
               "ratios: tool s / ours s (above 1: ours faster); ours Chamfer / tool Chamfer (below 1: ours more accurate).\n\n");
-  print_table({"case", "tool", "s", "s/ours", "MiB", "Chamfer", "ours/tool", "Hausdorff", "ours/tool", "normal ok %", "wrong %", "surface"},
+  print_table({"case", "tool", "s", "s/ours", "MiB", "Chamfer", "ours/tool", "Hausdorff", "ours/tool", "normal ok %", "wrong %", "normal err °", "surface"},
               table);
   return 0;
 }

@@ -75,22 +75,37 @@ TriangleMesh marching_tetrahedra(const TetComplex& complex, const Eigen::VectorX
   return out;
 }
 
+namespace {
+
+// The solid angle of the tetrahedron (o, a, b, c) at o (Van Oosterom and
+// Strackee, 1983).
+double solid_angle(const Point3& o, const Point3& a, const Point3& b, const Point3& c) {
+  const Vector3 x = sub(a, o), y = sub(b, o), z = sub(c, o);
+  const double lx = norm(x), ly = norm(y), lz = norm(z);
+  return 2 * std::atan2(std::abs(dot(x, cross(y, z))), lx * ly * lz + dot(x, y) * lz + dot(x, z) * ly + dot(y, z) * lx);
+}
+
+}  // namespace
+
 std::vector<Vector3> vertex_gradients(const TetComplex& complex, const Eigen::VectorXd& f, std::size_t count) {
   std::vector<Vector3> sum(count, Vector3{0, 0, 0});
-  std::vector<double> volume_sum(count, 0.0);
+  std::vector<double> angle_sum(count, 0.0);
   for (const auto& tet : complex.tets) {
     bool touches = false;
     for (Index v : tet) touches |= std::size_t(v) < count;
     if (!touches) continue;
-    auto [g, volume] = tet_gradient(complex, tet, f);
-    for (Index v : tet)
-      if (std::size_t(v) < count) {
-        sum[v] = add(sum[v], scale(g, volume));
-        volume_sum[v] += volume;
-      }
+    const Vector3 g = tet_gradient(complex, tet, f).first;
+    for (int k = 0; k < 4; ++k) {
+      const Index v = tet[k];
+      if (std::size_t(v) >= count) continue;
+      const auto& x = complex.positions;
+      const double angle = solid_angle(x[v], x[tet[(k + 1) % 4]], x[tet[(k + 2) % 4]], x[tet[(k + 3) % 4]]);
+      sum[v] = add(sum[v], scale(g, angle));
+      angle_sum[v] += angle;
+    }
   }
   for (std::size_t v = 0; v < count; ++v)
-    if (volume_sum[v] > 0) sum[v] = scale(sum[v], 1.0 / volume_sum[v]);
+    if (angle_sum[v] > 0) sum[v] = scale(sum[v], 1.0 / angle_sum[v]);
   return sum;
 }
 

@@ -61,7 +61,7 @@ TetComplex delaunay_with_bounding_sphere(const std::vector<Point3>& points, cons
 TetComplex refine(const TetComplex& base, const RefinementOptions& options, Progress& progress) {
   Delaunay dt = triangulate(base.positions);
   std::vector<Point3> positions = base.positions;
-  const auto budget = std::size_t(options.max_steiner_ratio * double(base.point_count));
+  const auto budget = std::size_t(options.max_steiner_ratio * double(std::max(base.point_count, options.min_budgeted_points)));
   auto inside_box = [&](const CgalPoint& p) {
     for (int i = 0; i < 3; ++i)
       if (!(p[i] >= options.box_min[i] && p[i] <= options.box_max[i])) return false;

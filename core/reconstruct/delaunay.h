@@ -10,6 +10,7 @@ namespace varimesh::reconstruct {
 struct RefinementOptions {
   double radius_edge_bound = 2.0;  // tetrahedra above this circumradius / shortest-edge ratio are split
   double max_steiner_ratio = 1.0;  // at most this many Steiner points per input point
+  std::size_t min_budgeted_points = 0;  // fewer input points are budgeted as this many
   Point3 box_min{0, 0, 0}, box_max{0, 0, 0};  // only tetrahedra whose circumcentre lies in this box are split
 };
 

@@ -27,6 +27,10 @@ constexpr std::size_t kSpherePoints = 200;
 constexpr double kSphereRadius = 1.0;  // in bounding-box diagonals, from the box centre
 constexpr double kRefinementMargin = 0.1;  // the refined box extends the points' box by this much of its diagonal
 constexpr double kSupportReach = 3;        // in average spacings: surface components farther from every point are dropped
+// Sparse inputs get the Steiner budget of this many points. A 2,000-point
+// elephant's thin parts need about 750 Steiner points before f orients them
+// (20 wrong normals of 2,000 at 500, 6 at 750).
+constexpr std::size_t kMinBudgetedPoints = 3000;
 
 // The distinct points, each with one input point it came from.
 struct DistinctPoints {
@@ -370,6 +374,7 @@ Reconstruction reconstruct(const PointSet& input, const ReconstructOptions& opti
   RefinementOptions refinement;
   refinement.radius_edge_bound = options.radius_edge_bound;
   refinement.max_steiner_ratio = options.max_steiner_ratio;
+  refinement.min_budgeted_points = kMinBudgetedPoints;
   for (int k = 0; k < 3; ++k) {
     refinement.box_min[k] = frame.lo_unit[k] - kRefinementMargin;
     refinement.box_max[k] = frame.hi_unit[k] + kRefinementMargin;

@@ -7,6 +7,7 @@
 #include "common/error.h"
 #include "mesh/convert.h"
 #include "mesh/statistics.h"
+#include "mesh/vector_math.h"
 #include "reconstruct/delaunay.h"
 #include "reconstruct/dual.h"
 #include "reconstruct/eigen_solve.h"
@@ -276,6 +277,27 @@ TEST(Reconstruct, OrientedNormalsOfASphereSamplePointOutwards) {
     const auto &p = r.oriented_points.positions[i], &n = r.oriented_points.normals[i];
     EXPECT_GT(p[0] * n[0] + p[1] * n[1] + p[2] * n[2], 0.8) << "point " << i;
   }
+}
+
+// The normals are the gradient of f averaged over the tetrahedra around each
+// point by solid angle: the tetrahedra along the surface count as much as the
+// large ones reaching inside. Mean error 3.3 degrees (6.3 weighted by volume).
+TEST(Reconstruct, OrientedNormalsOfASparseTorusFollowItsSurface) {
+  const double R = 1.0, r = 0.35;
+  PointSet points = torus_points(1500, R, r, 4);
+  NullProgress progress;
+  vr::Reconstruction result = vr::reconstruct(points, {}, progress);
+  ASSERT_EQ(result.oriented_points.size(), points.size());
+  double degrees = 0;
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    const auto& p = result.oriented_points.positions[i];
+    const double ring = std::hypot(p[0], p[1]);
+    const Vector3 truth{p[0] - R * p[0] / ring, p[1] - R * p[1] / ring, p[2]};  // from the tube's centre line
+    const double cosine = dot(result.oriented_points.normals[i], truth) / norm(truth);
+    EXPECT_GT(cosine, 0) << "point " << i;
+    degrees += std::acos(std::clamp(cosine, -1.0, 1.0)) * 180 / M_PI;
+  }
+  EXPECT_LT(degrees / double(points.size()), 4.5);
 }
 
 TEST(Reconstruct, DuplicatePointsAreMergedNotFatal) {
