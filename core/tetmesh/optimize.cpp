@@ -602,7 +602,7 @@ PerturbResult perturb_slivers(Delaunay& dt, const Domain& domain, const Resolved
       // A move may not make an edge longer than the sizing allows.
       const double size_ratio_limit = std::max(kPerturbedSizeRatio, longest_incident_edge_ratio(dt, v, criteria));
       const Point3 origin = to_point(v->point());
-      double facet_error = facet_error_at(dt, v, domain);
+      double facet_error = last_round ? 0 : facet_error_at(dt, v, domain);
       const double reach = shortest_incident_edge(dt, v);
       bool improved = false;
       for (int t = 0; t < kTries && before.slivers > 0; ++t) {
@@ -615,9 +615,9 @@ PerturbResult perturb_slivers(Delaunay& dt, const Domain& domain, const Resolved
         LocalQuality after = local_quality(dt, v, domain, bound_degrees);
         const bool better = after.slivers < before.slivers ||
                             (after.slivers == before.slivers && after.min_dihedral > before.min_dihedral);
-        bool keep = better && after.boundary_facets == before.boundary_facets && boundary_stays_on_surface(dt, changed, domain) &&
-                    longest_incident_edge_ratio(dt, v, criteria) <= size_ratio_limit;
-        const double facet_error_after = keep ? facet_error_at(dt, v, domain) : 0;
+        const bool keep = better && after.boundary_facets == before.boundary_facets && boundary_stays_on_surface(dt, changed, domain) &&
+                          longest_incident_edge_ratio(dt, v, criteria) <= size_ratio_limit;
+        const double facet_error_after = keep && !last_round ? facet_error_at(dt, v, domain) : 0;
         if (keep && (last_round || keeps_facets_close(facet_error, facet_error_after, criteria.approximation, 1.0))) {
           before = after;
           facet_error = facet_error_after;
