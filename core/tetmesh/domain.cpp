@@ -30,10 +30,37 @@ using SegmentTree = CGAL::AABB_tree<CGAL::AABB_traits<Kernel, SegmentPrimitive>>
 CgalPoint to_cgal(const Point3& p) { return {p[0], p[1], p[2]}; }
 Point3 from_cgal(const CgalPoint& p) { return {p.x(), p.y(), p.z()}; }
 
+// Collects the faces within a distance of a point, for the tree's traversal
+// (AABB_tree::traversal, public though marked internal in CGAL 5.5):
+// nodes whose boxes are that close are entered. Exact triangle-box tests
+// (CGAL's listing of the faces a box meets) cost a third of a tetmesh run.
+struct FacesWithin {
+  CgalPoint center;
+  double squared_reach;
+  std::vector<TriangleTree::Primitive_id>& found;
+
+  bool go_further() const { return true; }
+  void intersection(const CgalPoint&, const TrianglePrimitive& face) {
+    if (CGAL::squared_distance(center, face.datum()) <= squared_reach) found.push_back(face.id());
+  }
+  template <class Node>
+  bool do_intersect(const CgalPoint&, const Node& node) const {
+    const CGAL::Bbox_3& box = node.bbox();
+    double squared = 0;
+    for (int k = 0; k < 3; ++k) {
+      const double below = box.min(k) - center[k], above = center[k] - box.max(k);
+      if (below > 0) squared += below * below;
+      if (above > 0) squared += above * above;
+    }
+    return squared <= squared_reach;
+  }
+};
+
 }  // namespace
 
 struct Domain::Trees {
   Triangles triangles;
+  std::vector<std::array<double, 4>> bounding_spheres;  // per face: centre, radius (a lower bound of its distance)
   TriangleTree triangle_tree;
   std::vector<Segments> crease_segments;         // per crease
   std::vector<std::unique_ptr<SegmentTree>> crease_trees;
@@ -46,6 +73,12 @@ Domain::Domain(const TriangleMesh& surface, const Features& features)
     : surface_(surface), features_(features), trees_(std::make_unique<Trees>()) {
   for (const auto& t : surface.triangles)
     trees_->triangles.emplace_back(to_cgal(surface.positions[t[0]]), to_cgal(surface.positions[t[1]]), to_cgal(surface.positions[t[2]]));
+  for (const auto& t : surface.triangles) {
+    const Point3 centre = scale(add(add(surface.positions[t[0]], surface.positions[t[1]]), surface.positions[t[2]]), 1.0 / 3);
+    double radius = 0;
+    for (Index v : t) radius = std::max(radius, norm(sub(surface.positions[v], centre)));
+    trees_->bounding_spheres.push_back({centre[0], centre[1], centre[2], radius});
+  }
   trees_->triangle_tree.insert(trees_->triangles.begin(), trees_->triangles.end());
   trees_->triangle_tree.build();
   trees_->triangle_tree.accelerate_distance_queries();
@@ -153,12 +186,20 @@ const std::vector<Index>& Domain::candidates(std::size_t node, const Point3& at,
   // A point within half a cell diagonal of the node has its closest face
   // within distance + a cell diagonal of the node (float rounding aside).
   const double reach = 1.001 * (distance + std::sqrt(3.0) * grid_.spacing);
-  const Kernel::Iso_cuboid_3 box(at[0] - reach, at[1] - reach, at[2] - reach, at[0] + reach, at[1] + reach, at[2] + reach);
   std::vector<TriangleTree::Primitive_id> ids;
-  trees_->triangle_tree.all_intersected_primitives(box, std::back_inserter(ids));
+  FacesWithin within{to_cgal(at), reach * reach, ids};
+  trees_->triangle_tree.traversal(within.center, within);
+  // Nearest first, so that closest_among soon has a bound that skips the
+  // rest; ties by index: the same order whichever thread builds it.
+  std::vector<std::pair<double, Index>> by_distance;
+  for (auto id : ids) {
+    const Index f = Index(id - trees_->triangles.cbegin());
+    const auto& sphere = trees_->bounding_spheres[std::size_t(f)];
+    by_distance.push_back({norm(sub(at, Point3{sphere[0], sphere[1], sphere[2]})) - sphere[3], f});
+  }
+  std::sort(by_distance.begin(), by_distance.end());
   auto list = std::make_unique<std::vector<Index>>();
-  for (auto id : ids) list->push_back(Index(id - trees_->triangles.cbegin()));
-  std::sort(list->begin(), list->end());  // the same order whichever thread builds it
+  for (const auto& [lower_bound, f] : by_distance) list->push_back(f);
   const std::vector<Index>* expected = nullptr;
   if (grid_.candidates[node].compare_exchange_strong(expected, list.get(), std::memory_order_acq_rel)) return *list.release();
   return *expected;  // another thread was first
@@ -207,14 +248,20 @@ Domain::Closest Domain::closest_among(const Point3& q, const std::vector<Index>&
   const CgalPoint query = to_cgal(q);
   const auto project = Kernel().construct_projected_point_3_object();
   Closest best;
-  double best_squared = std::numeric_limits<double>::infinity();
+  best.distance = std::numeric_limits<double>::infinity();
+  double best_squared = best.distance;
   for (Index f : faces) {
+    // A face whose bounding sphere is farther than the best cannot be nearer
+    // (the margin keeps exact ties, which go to the lower index).
+    const auto& sphere = trees_->bounding_spheres[std::size_t(f)];
+    if (norm(sub(q, Point3{sphere[0], sphere[1], sphere[2]})) - sphere[3] > best.distance * (1 + 1e-9)) continue;
     const CgalPoint c = project(trees_->triangles[std::size_t(f)], query);
     const double squared = CGAL::squared_distance(c, query);
-    if (squared < best_squared) {
+    if (squared < best_squared || (squared == best_squared && f < best.face)) {
       best_squared = squared;
       best.point = from_cgal(c);
       best.face = f;
+      best.distance = std::sqrt(best_squared);
     }
   }
   best.distance = std::sqrt(best_squared);

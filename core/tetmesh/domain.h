@@ -68,9 +68,9 @@ class Domain {
   bool inside_of(const Point3& p, const Closest& closest) const;
   // A grid of signed distances, filled where queries land. A point within a
   // node's distance of it is on the node's side; the closest face of a point
-  // near a node is among the node's candidates (faces meeting a box around
-  // the node that holds every face closer than the node's distance plus a
-  // cell diagonal), a few faces to test instead of a tree to walk.
+  // near a node is among the node's candidates (the faces within the node's
+  // distance plus a cell diagonal, nearest first), a few faces to test
+  // instead of a tree to walk.
   struct InsideGrid {
     Point3 box_lo{0, 0, 0}, box_hi{0, 0, 0};  // the surface's bounding box
     Point3 origin{0, 0, 0};

@@ -11,7 +11,8 @@ namespace varimesh::tetmesh {
 namespace {
 
 double volume(CellHandle c) {
-  return std::abs(CGAL::volume(c->vertex(0)->point(), c->vertex(1)->point(), c->vertex(2)->point(), c->vertex(3)->point()));
+  const std::array<VertexHandle, 4> v = vertices_by_serial(c);
+  return std::abs(CGAL::volume(v[0]->point(), v[1]->point(), v[2]->point(), v[3]->point()));
 }
 
 bool fixed(const VertexInfo& info) { return info.site == Site::feature || info.site == Site::box; }
@@ -477,7 +478,7 @@ std::size_t break_slivers_from_outside(Delaunay& dt, const Domain& domain, const
   }
   sort_by_serials(sliver_cells);
   std::vector<std::array<VertexHandle, 4>> slivers;  // by vertices: the moves destroy cells
-  for (CellHandle c : sliver_cells) slivers.push_back({c->vertex(0), c->vertex(1), c->vertex(2), c->vertex(3)});
+  for (CellHandle c : sliver_cells) slivers.push_back(vertices_by_serial(c));
   auto by_serial = [](VertexHandle a, VertexHandle b) { return a->info().serial < b->info().serial; };
   std::normal_distribution<double> gauss(0, 1);
   std::vector<CellHandle> changed;

@@ -454,7 +454,7 @@ BatchResult refine_batch(Delaunay& dt, const Domain& domain, const RestrictedDel
   sort_by_serials(inside);
   for (CellHandle c : inside) {
     std::vector<Point3> corners;
-    for (int i = 0; i < 4; ++i) corners.push_back(to_point(c->vertex(i)->point()));
+    for (VertexHandle v : vertices_by_serial(c)) corners.push_back(to_point(v->point()));
     const double radius = norm(sub(to_point(c->info().circumcenter), corners[0]));
     const double badness = std::max(longest_edge_ratio(corners, criteria), radius / shortest_edge(corners) / criteria.cell_radius_edge);
     result.worst_dihedral = std::min(result.worst_dihedral, dihedral_range(c)[0]);

@@ -141,6 +141,12 @@ std::array<Index, 4> serial_key(CellHandle cell) {
   return key;
 }
 
+std::array<VertexHandle, 4> vertices_by_serial(CellHandle cell) {
+  std::array<VertexHandle, 4> v{cell->vertex(0), cell->vertex(1), cell->vertex(2), cell->vertex(3)};
+  std::sort(v.begin(), v.end(), [](VertexHandle a, VertexHandle b) { return a->info().serial < b->info().serial; });
+  return v;
+}
+
 void sort_by_serials(std::vector<CellHandle>& cells) {
   std::vector<std::pair<std::array<Index, 4>, CellHandle>> keyed;
   keyed.reserve(cells.size());
@@ -151,20 +157,19 @@ void sort_by_serials(std::vector<CellHandle>& cells) {
 
 void classify(CellHandle c, const Domain& domain) {
   if (c->info().known) return;
-  c->info().circumcenter = CGAL::circumcenter(c->vertex(0)->point(), c->vertex(1)->point(), c->vertex(2)->point(),
-                                              c->vertex(3)->point());
+  const std::array<VertexHandle, 4> v = vertices_by_serial(c);
+  c->info().circumcenter = CGAL::circumcenter(v[0]->point(), v[1]->point(), v[2]->point(), v[3]->point());
   const CgalPoint& x = c->info().circumcenter;
   if (!std::isfinite(x.x()) || !std::isfinite(x.y()) || !std::isfinite(x.z()))  // a numerically flat cell
-    c->info().circumcenter = CGAL::centroid(c->vertex(0)->point(), c->vertex(1)->point(), c->vertex(2)->point(),
-                                            c->vertex(3)->point());
+    c->info().circumcenter = CGAL::centroid(v[0]->point(), v[1]->point(), v[2]->point(), v[3]->point());
   CellInfo& info = c->info();
   const double margin = 0.999 * info.clearance;  // for rounding
   if (!(margin > 0 && CGAL::squared_distance(info.circumcenter, info.tested_at) < margin * margin)) {
     info.inside = domain.inside(to_point(info.circumcenter), &info.clearance);
     info.tested_at = info.circumcenter;
   }
-  const auto [min, max] = varimesh::dihedral_range(to_point(c->vertex(0)->point()), to_point(c->vertex(1)->point()),
-                                                   to_point(c->vertex(2)->point()), to_point(c->vertex(3)->point()));
+  const auto [min, max] =
+      varimesh::dihedral_range(to_point(v[0]->point()), to_point(v[1]->point()), to_point(v[2]->point()), to_point(v[3]->point()));
   info.min_dihedral = float(min);
   info.max_dihedral = float(max);
   info.known = true;
@@ -172,8 +177,8 @@ void classify(CellHandle c, const Domain& domain) {
 
 std::array<double, 2> dihedral_range(CellHandle cell) {
   if (cell->info().known) return {double(cell->info().min_dihedral), double(cell->info().max_dihedral)};
-  return varimesh::dihedral_range(to_point(cell->vertex(0)->point()), to_point(cell->vertex(1)->point()),
-                        to_point(cell->vertex(2)->point()), to_point(cell->vertex(3)->point()));
+  const std::array<VertexHandle, 4> v = vertices_by_serial(cell);
+  return varimesh::dihedral_range(to_point(v[0]->point()), to_point(v[1]->point()), to_point(v[2]->point()), to_point(v[3]->point()));
 }
 
 }  // namespace varimesh::tetmesh

@@ -101,6 +101,10 @@ RestrictedDelaunay restrict_to_domain(Delaunay& dt, const Domain& domain, const 
 // CGAL creates cells in an order that depends on memory addresses; sorting by
 // the vertices' serials makes every loop (and float sum) the same in every run.
 std::array<Index, 4> serial_key(CellHandle cell);
+// A cell's vertices in serial order: CGAL's vertex removal orders a new
+// cell's vertices by address, and circumcentres, volumes and angles computed
+// in that order differ in the last bits from run to run.
+std::array<VertexHandle, 4> vertices_by_serial(CellHandle cell);
 void sort_by_serials(std::vector<CellHandle>& cells);
 
 // Computes a cell's circumcentre and inside flag unless known.
