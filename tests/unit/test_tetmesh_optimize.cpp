@@ -192,3 +192,37 @@ TEST(DynamicSizing, IsTheMeanEdgeLengthLoweredUntilKLipschitz) {
     EXPECT_LE(b->info().size, a->info().size + kLipschitz * l + 1e-12);
   }
 }
+
+// The domain's grid answers closest-point and inside queries from short lists
+// of candidate faces: they must agree with a search over every face.
+TEST(Domain, ClosestPointsAndSidesMatchASearchOverEveryFace) {
+  const double R = 2.0, r = 0.6;
+  const TriangleMesh surface = triangulate(fixtures::torus(48, 16, R, r));
+  const Features features = detect_features(surface, build_adjacency(surface), FeatureOptions{});
+  const Domain domain(surface, features);
+  std::vector<Kernel::Triangle_3> triangles;
+  for (const auto& t : surface.triangles)
+    triangles.emplace_back(to_cgal(surface.positions[t[0]]), to_cgal(surface.positions[t[1]]), to_cgal(surface.positions[t[2]]));
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> x(-3.2, 3.2), z(-1.0, 1.0), near(-0.05, 0.05);
+  std::uniform_int_distribution<std::size_t> vertex(0, surface.positions.size() - 1);
+  std::size_t inside_checked = 0;
+  for (int i = 0; i < 3000; ++i) {
+    Point3 p = {x(rng), x(rng), z(rng)};
+    if (i % 2 == 1) {  // near the surface, where the lists are built and used most
+      const Point3& s = surface.positions[vertex(rng)];
+      p = {s[0] + near(rng), s[1] + near(rng), s[2] + near(rng)};
+    }
+    double brute = std::numeric_limits<double>::infinity();
+    for (const auto& t : triangles) brute = std::min(brute, std::sqrt(CGAL::squared_distance(to_cgal(p), t)));
+    const Point3 c = domain.closest_on_surface(p).point;
+    ASSERT_NEAR(std::sqrt(CGAL::squared_distance(to_cgal(p), to_cgal(c))), brute, 1e-9) << "point " << i;
+    // Away from the polygon's deviation from the true torus, the side is the torus's.
+    const double tube = std::hypot(std::hypot(p[0], p[1]) - R, p[2]) - r;
+    if (std::abs(tube) > 0.05) {
+      EXPECT_EQ(domain.inside(p), tube < 0) << "point " << i;
+      ++inside_checked;
+    }
+  }
+  EXPECT_GT(inside_checked, 1000u);
+}
