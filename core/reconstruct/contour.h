@@ -17,7 +17,8 @@ TriangleMesh marching_tetrahedra(const TetComplex& complex, const Eigen::VectorX
 // vertices [0, count), weighted by their solid angles there. Weighted by
 // volume, the large tetrahedra reaching into the inside outvoted the small
 // ones along the surface: on 2,000-point samples the normals were off by
-// 11° to 18° on average instead of 8.5° to 14.5°, and one of a sphere's 44°.
+// 11° to 18° on average instead of 8.6° to 14.5°, and with the sparse
+// Steiner budget one of a 2,000-point sphere's normals by 44°.
 std::vector<Vector3> vertex_gradients(const TetComplex& complex, const Eigen::VectorXd& f, std::size_t count);
 
 }  // namespace varimesh::reconstruct

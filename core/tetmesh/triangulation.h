@@ -154,9 +154,10 @@ struct PassResult {
   double energy = 0;         // ODT energy of the restricted tetrahedra after the pass (when measured)
   double min_dihedral = 180; // over the restricted tetrahedra after the pass (when measured)
 };
-// With approximation ε > 0, a boundary vertex does not move where one of its
-// boundary facets would stray farther than ε from the surface (and farther
-// than before).
+// With approximation ε > 0, a surface vertex does not move where one of its
+// boundary facets on its own patch would have its circumcentre farther than
+// ε/2 from the surface (and farther than before), nor does any boundary
+// vertex move where its shortest edge would collapse.
 PassResult nodt_pass(Delaunay& dt, const Domain& domain, double excellent_min, double excellent_max, bool measure,
                      const SizingField* sizing = nullptr, double approximation = 0);
 
