@@ -71,9 +71,8 @@ struct Domain::Trees {
 
 Domain::Domain(const TriangleMesh& surface, const Features& features)
     : surface_(surface), features_(features), trees_(std::make_unique<Trees>()) {
-  for (const auto& t : surface.triangles)
-    trees_->triangles.emplace_back(to_cgal(surface.positions[t[0]]), to_cgal(surface.positions[t[1]]), to_cgal(surface.positions[t[2]]));
   for (const auto& t : surface.triangles) {
+    trees_->triangles.emplace_back(to_cgal(surface.positions[t[0]]), to_cgal(surface.positions[t[1]]), to_cgal(surface.positions[t[2]]));
     const Point3 centre = scale(add(add(surface.positions[t[0]], surface.positions[t[1]]), surface.positions[t[2]]), 1.0 / 3);
     double radius = 0;
     for (Index v : t) radius = std::max(radius, norm(sub(surface.positions[v], centre)));

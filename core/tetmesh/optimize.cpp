@@ -227,10 +227,13 @@ PassResult nodt_pass(Delaunay& dt, const Domain& domain, double excellent_min, d
         b = add(b, scale(f.inward_area_normal, spokes / 6));
       }
       target = onto_site(v->info(), sub(target, scale(b, 0.5 * density_at_vertex / total)), domain);
-      if (approximation > 0 && v->info().site == Site::surface &&
-          !keeps_facets_close(patch_facet_error(v->info(), boundary, p, domain), patch_facet_error(v->info(), boundary, target, domain),
-                              approximation))
-        continue;
+      if (approximation > 0 && v->info().site == Site::surface) {
+        // The error before the move matters only when the one after is over the bound.
+        const double after = patch_facet_error(v->info(), boundary, target, domain);
+        if (after > kMoveApproximationFraction * approximation &&
+            !keeps_facets_close(patch_facet_error(v->info(), boundary, p, domain), after, approximation))
+          continue;
+      }
     } else if (!domain.inside(target)) {
       continue;
     }
