@@ -49,15 +49,20 @@ void measure_output(const TriangleMesh& output, const TriangleMesh& input, doubl
   row["manifold"] = s.manifold;
 }
 
-// Runs `tool` `repeat` times and keeps the fastest run's seconds (the first
-// run in a fresh process also pays for cold caches and page faults).
+// Runs `tool` at least `repeat` times, and on until the runs add up to a
+// second (at most 200 runs), and keeps the fastest run's seconds. The first
+// run in a fresh process also pays for cold caches and page faults; jobs of a
+// few milliseconds need many runs before one escapes this shared machine's
+// noise (a 5 ms job measured 0.005 to 0.007 s in best-of-5 runs).
 template <typename Tool>
 double best_seconds(int repeat, Tool&& tool) {
-  double best = INFINITY;
-  for (int r = 0; r < repeat; ++r) {
+  double best = INFINITY, total = 0;
+  for (int r = 0; r < repeat || (total < 1.0 && r < 200); ++r) {
     double start = now();
     tool();
-    best = std::min(best, seconds_since(start));
+    const double seconds = seconds_since(start);
+    best = std::min(best, seconds);
+    total += seconds;
   }
   return best;
 }
@@ -184,7 +189,7 @@ int main(int argc, char** argv) {
       std::fprintf(stderr, "done %s k=%zu\n", name.c_str(), k);
     }
   }
-  std::printf("VSA, L2,1, %d iterations. Times in seconds (fastest of %d runs in the measuring process),\n"
+  std::printf("VSA, L2,1, %d iterations. Times in seconds (fastest of at least %d runs, and of a second of runs, in the measuring process),\n"
               "memory in MiB (peak RSS of the measuring process),\n"
               "Hausdorff = symmetric, sampled, relative to the input bbox diagonal. Flags: C closed, M manifold.\n\n",
               iterations, repeat);

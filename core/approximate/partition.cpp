@@ -544,16 +544,28 @@ void apply_merge(State& s, const Merge& m) {
 
 // Teleportation (2.3.2.7): delete the cheapest region and reinsert its proxy
 // at the worst face, when the deletion costs less than half the worst region's
-// error. Returns the seeds to flood from next (empty when nothing moved): that
-// flooding is the next Lloyd step's.
-std::vector<Index> teleport(State& s) {
+// error. The flooding that follows is the next Lloyd step's.
+struct Teleport {
+  std::vector<Index> seeds;           // of every region, to flood from next (empty: nothing moved)
+  std::vector<Index> faces_to_flood;  // the merged region's and the worst region's faces
+};
+
+Teleport teleport(State& s) {
   if (s.proxies.size() < 2) return {};
   Merge m = cheapest_merge(s);
   if (m.keep < 0) return {};
   double worst = *std::max_element(s.region_error.begin(), s.region_error.end());
   if (!(m.added_error < 0.5 * worst)) return {};
   apply_merge(s, m);
-  return insert_proxies(s, 1);
+  const std::size_t merged_count = s.proxies.size();
+  Teleport t;
+  t.seeds = insert_proxies(s, 1);
+  if (s.proxies.size() > merged_count) {
+    const Index merged = m.keep, split = s.label[t.seeds.back()];
+    for (std::size_t f = 0; f < s.face_count(); ++f)
+      if (s.label[f] == merged || s.label[f] == split) t.faces_to_flood.push_back(Index(f));
+  }
+  return t;
 }
 
 double normalize(double energy, double area, double diagonal, Metric metric) {
@@ -595,6 +607,8 @@ Partition partition_mesh(const FaceGeometry& faces, const TriangleAdjacency& adj
   for (Index f : seeds) s.proxies.push_back({faces.centroid[f], faces.normal[f]});
   reflood(s, seeds, poller);
 
+  std::vector<Index> moved(face_count);  // the faces the last flooding moved to another region (at first: all)
+  std::iota(moved.begin(), moved.end(), Index(0));
   // Seeding: insert proxies at the worst faces, doubling the count each round,
   // with a few Lloyd relaxations after each round.
   auto target_reached = [&] {
@@ -606,16 +620,21 @@ Partition partition_mesh(const FaceGeometry& faces, const TriangleAdjacency& adj
     if (options.proxies) batch = std::min(batch, *options.proxies - s.proxies.size());
     else batch = std::max<std::size_t>(1, batch / 2);  // finer steps: stop close to the tolerance
     std::size_t before = s.proxies.size();
+    std::vector<Index> label_before = s.label;
     reflood(s, insert_proxies(s, batch), poller);
     if (s.proxies.size() == before) break;  // nothing left to split
+    moved = moved_faces(label_before, s.label);
     // The last round settles longer: its partition is what Lloyd starts from.
     // Early rounds, far below the target, are re-relaxed by every later round:
     // one relaxation is enough there.
     const bool early = options.proxies && s.proxies.size() * 16 < *options.proxies;
     const int relaxations = target_reached() ? 3 * options.seeding_relaxations : early ? 1 : options.seeding_relaxations;
     for (int relaxation = 0; relaxation < relaxations; ++relaxation) {
+      // Full floodings: these steps move too many faces for a local one to pay.
       double previous = s.energy;
+      std::vector<Index> saved_label = s.label;
       reflood(s, best_seeds(s), poller);
+      moved = moved_faces(saved_label, s.label);
       if (!(s.energy < previous * (1 - 1e-3))) break;
     }
     progress.report("seeding", 0.3 * std::min(1.0, double(s.proxies.size()) / double(options.proxies.value_or(2 * s.proxies.size()))),
@@ -633,15 +652,15 @@ Partition partition_mesh(const FaceGeometry& faces, const TriangleAdjacency& adj
   std::vector<double> history{s.energy};
   int teleports = 0, iteration = 0;
   std::vector<Index> teleport_seeds;  // set: the last step teleported, flood from these
-  std::vector<Index> moved(face_count);  // the faces the last step moved to another region (at first: all)
-  std::iota(moved.begin(), moved.end(), Index(0));
+  std::vector<Index> teleported_faces;  // and flood these anew
   for (iteration = 1; iteration <= options.max_iterations; ++iteration) {
     const double previous = s.energy;
     bool settled = false;
     if (!teleport_seeds.empty()) {
-      reflood(s, teleport_seeds, poller);
-      moved.resize(face_count);
-      std::iota(moved.begin(), moved.end(), Index(0));  // all: the regions were renumbered
+      std::vector<Index> saved_label = s.label;
+      if (!options.local_lloyd || !reflood_near(s, teleport_seeds, teleported_faces, poller))
+        reflood(s, teleport_seeds, poller);
+      moved = moved_faces(saved_label, s.label);
       teleport_seeds.clear();
       history.push_back(s.energy);
       ++teleports;
@@ -664,7 +683,9 @@ Partition partition_mesh(const FaceGeometry& faces, const TriangleAdjacency& adj
     const bool due = options.teleportation && iteration < options.max_iterations &&
                      (settled || (options.teleport_interval > 0 && iteration % options.teleport_interval == 0));
     if (due) {
-      teleport_seeds = teleport(s);
+      Teleport t = teleport(s);
+      teleport_seeds = std::move(t.seeds);
+      teleported_faces = std::move(t.faces_to_flood);
       if (!teleport_seeds.empty()) settled = false;
     }
     if (teleport_seeds.empty() && s.energy <= best.energy) best = to_partition(s);

@@ -62,7 +62,7 @@ Proxy fit_proxy(const ProxyMoments& moments, Metric metric);
 
 // E(T, P) in closed form: L2,1 = area |n - N|^2; L2 = ∫_T d(x, plane)^2 dA.
 // Inline: flooding evaluates it for every queue push.
-inline double face_error(const FaceGeometry& faces, Index f, const Proxy& proxy, Metric metric) {
+[[gnu::always_inline]] inline double face_error(const FaceGeometry& faces, Index f, const Proxy& proxy, Metric metric) {
   if (metric == Metric::L21) {
     const Vector3& n = faces.normal[f];
     double dx = n[0] - proxy.normal[0], dy = n[1] - proxy.normal[1], dz = n[2] - proxy.normal[2];
