@@ -358,7 +358,7 @@ int main(int argc, char** argv) {
       };
       std::string name = tool == "ours" ? "varimesh" : tool == "a" ? "Poisson (a) true n" : tool == "b" ? "Poisson (b) jet+MST" : "Poisson (c) VCM+MST";
       if (r.count("failed")) {
-        table.push_back({c.name, name, "failed", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-"});
+        table.push_back({c.name, name, "failed", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-"});
         continue;
       }
       std::string topology = (r.count("closed") && r.at("closed") ? "closed g" : "open g") +
@@ -369,15 +369,15 @@ int main(int argc, char** argv) {
       table.push_back({c.name, name, fixed(r.at("seconds"), 2), ratio("seconds", false), fixed(r.at("peak_mib"), 0),
                        scientific(r, "chamfer"), ratio("chamfer", true), scientific(r, "hausdorff"), ratio("hausdorff", true),
                        percent(r, "normal_consistency"), percent(r, "wrong_orientation"),
-                       r.count("normal_angle") ? fixed(r.at("normal_angle"), 1) : "-", topology});
+                       r.count("normal_angle") ? fixed(r.at("normal_angle"), 1) : "-", fixed(r.at("vertices"), 0), topology});
     }
   }
   std::printf("Chamfer and Hausdorff relative to the bbox diagonal, to the sampled surface (to the input points for real sets).\n"
               "normal ok: area fraction of output within 30 degrees of the true normal. wrong: oriented input normals pointing inwards.\n"
               "normal err: mean angle in degrees between the input points' oriented normal lines and the true ones (sign aside).\n"
-              "surface: closed/open, genus, components; MT: marching-tetrahedra fallback; D: denoised (denoise: auto).\n"
+              "V: output vertices. surface: closed/open, genus, components; MT: marching-tetrahedra fallback; D: denoised (denoise: auto).\n"
               "ratios: tool s / ours s (above 1: ours faster); ours Chamfer / tool Chamfer (below 1: ours more accurate).\n\n");
-  print_table({"case", "tool", "s", "s/ours", "MiB", "Chamfer", "ours/tool", "Hausdorff", "ours/tool", "normal ok %", "wrong %", "normal err °", "surface"},
+  print_table({"case", "tool", "s", "s/ours", "MiB", "Chamfer", "ours/tool", "Hausdorff", "ours/tool", "normal ok %", "wrong %", "normal err °", "V", "surface"},
               table);
   return 0;
 }

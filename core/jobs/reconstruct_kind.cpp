@@ -30,7 +30,8 @@ vr::ReconstructOptions options_from(const json& params) {
   vr::ReconstructOptions o;
   const std::string denoise = params.value("denoise", std::string("auto"));
   o.denoise.mode = denoise == "on" ? vr::Denoising::on : denoise == "off" ? vr::Denoising::off : vr::Denoising::automatic;
-  o.denoise.neighbours = params.value("denoise_neighbours", o.denoise.neighbours);
+  o.denoise.scales.neighbours = params.value("denoise_neighbours", o.denoise.scales.neighbours);
+  o.denoise.scales.max_scale = params.value("denoise_max_scale", o.denoise.scales.max_scale);
   o.energy.data_fit = params.value("data_fit", o.energy.data_fit);
   o.energy.laplacian = params.value("laplacian", o.energy.laplacian);
   o.energy.l2 = params.value("l2", o.energy.l2);
@@ -44,6 +45,7 @@ vr::ReconstructOptions options_from(const json& params) {
   o.contouring.angle_degrees = params.value("facet_angle", o.contouring.angle_degrees);
   o.contouring.radius = params.value("facet_size", o.contouring.radius);
   o.contouring.distance = params.value("facet_distance", o.contouring.distance);
+  o.contouring.vertex_fitting = params.value("vertex_fitting", o.contouring.vertex_fitting);
   return o;
 }
 

@@ -70,6 +70,21 @@ LocalJet fit_jet(const std::vector<Point3>& points, std::size_t i, const std::ve
   return jet;
 }
 
+// RMS height of the neighbours above the jet, with the fit's Gaussian weights.
+double fit_residual(const std::vector<Point3>& points, std::size_t i, const std::vector<std::size_t>& nearest,
+                    const LocalJet& jet) {
+  const Eigen::Vector3d p = to_eigen(points[i]);
+  const double inverse_h2 = 2.0 * jet.inverse_reach * jet.inverse_reach;
+  double squares = 0, weights = 0;
+  for (std::size_t j : nearest) {
+    const Eigen::Vector3d q = to_eigen(points[j]), d = q - jet.origin;
+    const double weight = std::exp(-(q - p).squaredNorm() * inverse_h2);
+    squares += weight * std::pow(d.dot(jet.normal) - jet.height(d), 2);
+    weights += weight;
+  }
+  return weights > 0 ? std::sqrt(squares / weights) : 0.0;
+}
+
 }  // namespace
 
 double noise_level(const std::vector<Point3>& points, double spacing) {
@@ -91,20 +106,39 @@ double noise_level(const std::vector<Point3>& points, double spacing) {
   return *mid / spacing;
 }
 
-std::vector<Point3> smooth_by_local_jets(const std::vector<Point3>& points, int neighbours) {
+std::vector<Point3> smooth_by_local_jets(const std::vector<Point3>& points, const JetScales& scales) {
+  // The ladder of neighbourhood sizes, smallest first.
+  std::vector<int> ladder;
+  for (double factor : {1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0})
+    if (factor <= scales.max_scale) ladder.push_back(int(std::lround(factor * scales.neighbours)));
   std::vector<LocalJet> jets(points.size());
-  for_each_nearest(points, neighbours,
-                   [&](std::size_t i, const std::vector<std::size_t>& nearest) { jets[i] = fit_jet(points, i, nearest); });
+  std::vector<int> jet_neighbours(points.size(), 0);
+  for_each_nearest(points, ladder.back(), [&](std::size_t i, const std::vector<std::size_t>& nearest) {
+    std::vector<std::size_t> subset;
+    double smallest_residual = 0;
+    for (std::size_t l = 0; l < ladder.size(); ++l) {
+      subset.assign(nearest.begin(), nearest.begin() + std::ptrdiff_t(std::min<std::size_t>(ladder[l], nearest.size())));
+      const LocalJet jet = fit_jet(points, i, subset);
+      if (jet.inverse_reach == 0) break;
+      const double residual = fit_residual(points, i, subset, jet);
+      if (l == 0) smallest_residual = residual;
+      else if (residual > scales.residual_growth * smallest_residual) break;  // curvature or another sheet: bias
+      jets[i] = jet;
+      jet_neighbours[i] = int(subset.size());
+      if (subset.size() < std::size_t(ladder[l])) break;  // no more points
+    }
+  });
   // The projections onto the neighbours' jets have partly independent errors:
   // their mean has less noise than the point's own projection.
   std::vector<Point3> smoothed = points;
-  for_each_nearest(points, neighbours, [&](std::size_t i, const std::vector<std::size_t>& nearest) {
+  for_each_nearest(points, ladder.back(), [&](std::size_t i, const std::vector<std::size_t>& nearest) {
     if (jets[i].inverse_reach == 0) return;
     const Eigen::Vector3d p = to_eigen(points[i]);
     const double inverse_h2 = 2.0 * jets[i].inverse_reach * jets[i].inverse_reach;
     Eigen::Vector3d sum = jets[i].project(p);
     double total = 1.0;
-    for (std::size_t j : nearest) {
+    for (std::size_t n = 0; n < std::min<std::size_t>(nearest.size(), jet_neighbours[i]); ++n) {
+      const std::size_t j = nearest[n];
       // A neighbour across a thin part or a sharp edge has another normal.
       if (jets[j].inverse_reach == 0 || std::abs(jets[j].normal.dot(jets[i].normal)) < 0.5) continue;
       const double weight = std::exp(-(to_eigen(points[j]) - p).squaredNorm() * inverse_h2);

@@ -19,8 +19,21 @@ namespace varimesh::reconstruct {
 // Gaussian noise of 0.5% of the diagonal measures 0.2 at 2K points and 0.4 at 20K.
 double noise_level(const std::vector<Point3>& points, double spacing);
 
+// The neighbourhoods of the jets: each point's jet is fitted to its
+// `neighbours` nearest points, then to 1.5, 2, 3, ... times as many (up to
+// `max_scale` times), and keeps the largest neighbourhood whose fit residual
+// stays within `residual_growth` times the smallest one's. A larger
+// neighbourhood averages out more noise; where the quadratic no longer fits
+// (a thin part, a crease, curvature that varies), the residual grows and the
+// point keeps a smaller one.
+struct JetScales {
+  int neighbours = 48;
+  double max_scale = 3.0;
+  double residual_growth = 1.2;
+};
+
 // Each point moved along its local normal to the mean of its projections onto
-// the jets of itself and its neighbours, fitted to `neighbours` nearest points.
-std::vector<Point3> smooth_by_local_jets(const std::vector<Point3>& points, int neighbours);
+// the jets of itself and its neighbours (those within its jet's neighbourhood).
+std::vector<Point3> smooth_by_local_jets(const std::vector<Point3>& points, const JetScales& scales);
 
 }  // namespace varimesh::reconstruct

@@ -287,6 +287,7 @@ std::optional<TriangleMesh> mesh_level_set(const TetComplex& complex, const Impl
   // The level set lies in the refined box around 0 (diagonal 1, plus margins).
   const double bounding_radius = norm(inside) + 0.5 + std::sqrt(3.0) * kRefinementMargin;
   SurfaceMesherCriteria criteria{options.angle_degrees, options.radius * spacing, options.distance * spacing};
+  criteria.fitting_iterations = options.vertex_fitting;
   // About 200 evaluations per output vertex are typical; a level set that
   // needs far more vertices than there are points is noise, not surface.
   criteria.max_evaluations = 200 * std::max<std::uint64_t>(20'000, 10 * complex.point_count);
@@ -331,7 +332,7 @@ Reconstruction reconstruct(const PointSet& input, const ReconstructOptions& opti
     progress.report("denoising", 0.0, {{"points", double(n)}});
     r.noise_level = noise_level(points, average_spacing(points));
     r.denoised = options.denoise.mode == Denoising::on || r.noise_level > options.denoise.noisy_level;
-    if (r.denoised) points = distinct_or_original(smooth_by_local_jets(points, options.denoise.neighbours), points);
+    if (r.denoised) points = distinct_or_original(smooth_by_local_jets(points, options.denoise.scales), points);
     progress.check_cancelled();
   }
   const double spacing = average_spacing(points);

@@ -14,6 +14,7 @@
 
 #include "common/progress.h"
 #include "mesh/types.h"
+#include "reconstruct/denoise.h"
 #include "reconstruct/energy_weights.h"
 #include "reconstruct/tensors.h"
 
@@ -28,6 +29,9 @@ struct ContouringOptions {
   double angle_degrees = 25;
   double radius = 30;
   double distance = 0.375;
+  // Rounds of least-squares vertex placement (see surface_mesher.h); 0 keeps
+  // the vertices on the level set.
+  int vertex_fitting = 2;
 };
 
 enum class Denoising { automatic, on, off };
@@ -35,7 +39,9 @@ enum class Denoising { automatic, on, off };
 struct DenoiseOptions {
   // automatic: when the noise level (see denoise.h) is above `noisy_level`.
   Denoising mode = Denoising::automatic;
-  int neighbours = 48;  // bench/reconstruct's noisy 20K rows: 48 beat 64, 40, 32 and 96
+  // Smallest neighbourhood 48: bench/reconstruct's noisy 20K rows (with one
+  // scale only, 48 beat 64, 40, 32 and 96).
+  JetScales scales;
   double noisy_level = 0.16;
 };
 

@@ -83,13 +83,22 @@ class LevelSetFunction {
                    double outside, std::uint64_t budget, Progress& progress)
       : locator_(locator), f_(f), gradients_(gradients), iso_(iso), outside_(outside), budget_(budget), progress_(progress) {}
 
-  Kernel::FT operator()(const KPoint& p) const {
+  Kernel::FT operator()(const KPoint& p) const { return evaluate(p, nullptr); }
+
+  // f - iso at p, and the barycentric blend of the corners' gradients there.
+  double value_and_gradient(const Point3& p, Vector3& gradient) const {
+    return evaluate(KPoint(p[0], p[1], p[2]), &gradient);
+  }
+
+ private:
+  double evaluate(const KPoint& p, Vector3* gradient) const {
     if ((++*evaluations_ & 0x3FFF) == 0) {
       progress_.check_cancelled();
       if (*evaluations_ > budget_) throw BudgetExceeded{};
     }
     Locator::Cell_handle cell = locator_.locate(p, hint_);
     hint_ = cell;
+    if (gradient) *gradient = {0, 0, 0};
     if (locator_.is_infinite(cell)) return outside_;
     std::array<const KPoint*, 4> x;
     std::array<double, 4> value;
@@ -107,13 +116,16 @@ class LevelSetFunction {
       return ux * (vy * wz - vz * wy) - uy * (vx * wz - vz * wx) + uz * (vx * wy - vy * wx);
     };
     const double total = volume(*x[0], *x[1], *x[2], *x[3]);
-    if (!(std::abs(total) > 0)) return (value[0] + value[1] + value[2] + value[3]) / 4 - iso_;
-    double w0 = volume(p, *x[1], *x[2], *x[3]), w1 = volume(*x[0], p, *x[2], *x[3]);
-    double w2 = volume(*x[0], *x[1], p, *x[3]), w3 = volume(*x[0], *x[1], *x[2], p);
-    return (w0 * value[0] + w1 * value[1] + w2 * value[2] + w3 * value[3]) / total - iso_;
+    std::array<double, 4> w{0.25, 0.25, 0.25, 0.25};
+    if (std::abs(total) > 0) {
+      w = {volume(p, *x[1], *x[2], *x[3]) / total, volume(*x[0], p, *x[2], *x[3]) / total,
+           volume(*x[0], *x[1], p, *x[3]) / total, volume(*x[0], *x[1], *x[2], p) / total};
+    }
+    if (gradient)
+      for (int i = 0; i < 4; ++i) *gradient = add(*gradient, scale(gradients_[cell->vertex(i)->info()], w[i]));
+    return w[0] * value[0] + w[1] * value[1] + w[2] * value[2] + w[3] * value[3] - iso_;
   }
 
- private:
   const Locator& locator_;
   const Eigen::VectorXd& f_;
   const std::vector<Vector3>& gradients_;
@@ -198,6 +210,65 @@ void face_increasing_f(TriangleMesh& mesh, const LevelSetFunction& level) {
     if (agreement[component[&tri - mesh.triangles.data()]] < 0) std::swap(tri[1], tri[2]);
 }
 
+// Least-squares vertex placement. The mesher's vertices lie on the level set,
+// so its facets are chords: inside the surface where it is convex, outside
+// where it is concave. Each vertex moves along its normal by the offset that
+// best fits, with its neighbours fixed, its facets to the level set in the
+// least-squares sense (offsets to the level set by a Newton-secant step along
+// ∇f at the points of a triangle quadrature, taken along the vertex normal),
+// halved since all vertices move at once: a uniform offset is then matched in
+// one step. A move is at most a quarter of the vertex's shortest edge, so no
+// facet folds.
+void fit_vertices_to_level_set(TriangleMesh& mesh, const LevelSetFunction& level, int iterations) {
+  // A quadrature of the triangle exact for cubics: corners 1/20, edge
+  // midpoints 2/15, centroid 9/20 (barycentric coordinates, then weight).
+  static constexpr double kSamples[7][4] = {{1, 0, 0, 1 / 20.},   {0, 1, 0, 1 / 20.},   {0, 0, 1, 1 / 20.},
+                                            {0.5, 0.5, 0, 2 / 15.}, {0, 0.5, 0.5, 2 / 15.}, {0.5, 0, 0.5, 2 / 15.},
+                                            {1 / 3., 1 / 3., 1 / 3., 9 / 20.}};
+  const std::size_t n = mesh.positions.size();
+  for (int iteration = 0; iteration < iterations; ++iteration) {
+    std::vector<Vector3> normal(n, {0, 0, 0});
+    std::vector<double> shortest(n, INFINITY), offset(n, 0.0), weight(n, 0.0);
+    for (const auto& t : mesh.triangles) {
+      const Vector3 twice_area = cross(sub(mesh.positions[t[1]], mesh.positions[t[0]]), sub(mesh.positions[t[2]], mesh.positions[t[0]]));
+      for (int k = 0; k < 3; ++k) {
+        normal[t[k]] = add(normal[t[k]], twice_area);
+        const double edge = norm(sub(mesh.positions[t[(k + 1) % 3]], mesh.positions[t[k]]));
+        shortest[t[k]] = std::min(shortest[t[k]], edge);
+        shortest[t[(k + 1) % 3]] = std::min(shortest[t[(k + 1) % 3]], edge);
+      }
+    }
+    for (auto& v : normal) v = normalized(v, {0, 0, 0});
+    for (const auto& t : mesh.triangles) {
+      const Point3 &a = mesh.positions[t[0]], &b = mesh.positions[t[1]], &c = mesh.positions[t[2]];
+      const double area = 0.5 * norm(cross(sub(b, a), sub(c, a)));
+      for (const auto& w : kSamples) {
+        const Point3 sample = add(add(scale(a, w[0]), scale(b, w[1])), scale(c, w[2]));
+        Vector3 gradient;
+        const double value = level.value_and_gradient(sample, gradient);
+        const double squared = dot(gradient, gradient);
+        if (!(squared > 0) || !std::isfinite(value)) continue;
+        // The first-order step, corrected by a secant through f at its end:
+        // the interpolant is not linear across a facet-sized step.
+        Vector3 to_level_set = scale(gradient, -value / squared), unused;
+        const double value_there = level.value_and_gradient(add(sample, to_level_set), unused);
+        if (std::isfinite(value_there) && std::abs(value - value_there) > 0.5 * std::abs(value))
+          to_level_set = scale(to_level_set, value / (value - value_there));
+        else if (!(std::abs(value_there) < std::abs(value))) continue;  // no reliable step
+        for (int k = 0; k < 3; ++k) {
+          offset[t[k]] += area * w[3] * w[k] * dot(to_level_set, normal[t[k]]);
+          weight[t[k]] += area * w[3] * w[k] * w[k];
+        }
+      }
+    }
+    for (std::size_t v = 0; v < n; ++v) {
+      if (!(weight[v] > 0) || !std::isfinite(shortest[v])) continue;
+      const double move = std::clamp(0.5 * offset[v] / weight[v], -0.25 * shortest[v], 0.25 * shortest[v]);
+      mesh.positions[v] = add(mesh.positions[v], scale(normal[v], move));
+    }
+  }
+}
+
 }  // namespace
 
 std::optional<TriangleMesh> delaunay_surface_mesh(const TetComplex& complex, const Eigen::VectorXd& f, double iso,
@@ -241,6 +312,12 @@ std::optional<TriangleMesh> delaunay_surface_mesh(const TetComplex& complex, con
   if (out.triangles.empty()) return std::nullopt;
   orient_consistently(out);
   face_increasing_f(out, level);
+  try {
+    fit_vertices_to_level_set(out, level, criteria.fitting_iterations);
+  } catch (const BudgetExceeded&) {
+    // The mesher left too few evaluations: the vertices stay on the level set
+    // (an iteration moves them only once all its samples are in).
+  }
   return out;
 }
 

@@ -19,6 +19,9 @@ struct SurfaceMesherCriteria {
   double radius = 0;          // upper bound on surface Delaunay ball radii, in the complex's units
   double distance = 0;        // upper bound on centre-to-surface distance of those balls
   std::uint64_t max_evaluations = 100'000'000;  // of f: a level set the criteria cannot resolve stops here
+  // Rounds of least-squares vertex placement after meshing (0: the vertices
+  // stay on the level set and the facets cut chords below it).
+  int fitting_iterations = 2;
 };
 
 // The level set f = iso, closed and manifold, each component facing towards

@@ -9,6 +9,7 @@
 #include "mesh/statistics.h"
 #include "mesh/vector_math.h"
 #include "reconstruct/delaunay.h"
+#include "reconstruct/denoise.h"
 #include "reconstruct/dual.h"
 #include "reconstruct/eigen_solve.h"
 #include "reconstruct/reconstruct.h"
@@ -43,6 +44,24 @@ PointSet torus_points(int count, double R, double r, unsigned seed = 1) {
 }
 
 double radius_of(const Point3& p) { return std::sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2]); }
+
+// Mean |radius - 1| over the surface, not only its vertices (which the
+// least-squares placement moves off the level set so that the facets fit
+// it): area-weighted samples at the corners, edge midpoints and centroid of
+// each triangle.
+double mean_radius_error(const TriangleMesh& mesh) {
+  static constexpr double kSamples[7][3] = {{1, 0, 0}, {0, 1, 0}, {0, 0, 1}, {0.5, 0.5, 0}, {0, 0.5, 0.5}, {0.5, 0, 0.5}, {1 / 3., 1 / 3., 1 / 3.}};
+  double error = 0, total = 0;
+  for (const auto& t : mesh.triangles) {
+    const Point3 &a = mesh.positions[t[0]], &b = mesh.positions[t[1]], &c = mesh.positions[t[2]];
+    const double area = norm(cross(sub(b, a), sub(c, a)));
+    for (const auto& w : kSamples) {
+      error += area * std::abs(radius_of(add(add(scale(a, w[0]), scale(b, w[1])), scale(c, w[2]))) - 1);
+      total += area;
+    }
+  }
+  return total > 0 ? error / total : INFINITY;
+}
 
 SurfaceStatistics statistics_of(const TriangleMesh& mesh) {
   NullProgress progress;
@@ -111,9 +130,7 @@ TEST(Reconstruct, SampledSphereGivesAClosedGenusZeroSurfaceWithinOnePercent) {
   EXPECT_EQ(*s.genus, 0);
   ASSERT_TRUE(s.volume.has_value());
   EXPECT_GT(*s.volume, 0);  // outward facing
-  double error = 0;
-  for (const auto& p : r.surface.positions) error += std::abs(radius_of(p) - 1);
-  EXPECT_LT(error / double(r.surface.positions.size()), 0.01);
+  EXPECT_LT(mean_radius_error(r.surface), 0.01);
   EXPECT_LT(r.eigen_residual, 1e-6);
   EXPECT_GT(r.steiner_points, 0u);
   EXPECT_LT(r.noise_level, vr::DenoiseOptions{}.noisy_level);  // clean: left as it is
@@ -126,11 +143,6 @@ TEST(Reconstruct, NoisyPointsAreDetectedAndDenoisedBeforeTheSolve) {
   std::normal_distribution<double> noise(0, 0.02);
   for (auto& p : points.positions)
     for (double& x : p) x += noise(rng);
-  auto mean_radius_error = [](const TriangleMesh& mesh) {
-    double error = 0;
-    for (const auto& p : mesh.positions) error += std::abs(radius_of(p) - 1);
-    return error / double(mesh.positions.size());
-  };
   NullProgress progress;
   vr::Reconstruction r = vr::reconstruct(points, {}, progress);
   EXPECT_TRUE(r.denoised);
@@ -152,6 +164,73 @@ TEST(Reconstruct, NoisyPointsAreDetectedAndDenoisedBeforeTheSolve) {
   vr::Reconstruction raw = vr::reconstruct(points, off, progress);
   EXPECT_FALSE(raw.denoised);
   EXPECT_LT(mean_radius_error(r.surface), 0.5 * mean_radius_error(raw.surface));
+}
+
+TEST(Reconstruct, AdaptiveJetsSmoothMoreWhereTheQuadraticFitsAndKeepThinPartsApart) {
+  // A noisy sphere (the quadratic fits at every scale) and a thin slab: two
+  // parallel noisy planes 3 spacings apart, where a large neighbourhood
+  // reaches the other sheet and its fit residual grows.
+  std::mt19937 rng(5);
+  std::normal_distribution<double> noise(0, 0.015);
+  PointSet sphere = sphere_points(6000);  // spacing about 0.04
+  for (auto& p : sphere.positions)
+    for (double& x : p) x += noise(rng);
+  auto sphere_error = [](const std::vector<Point3>& points) {
+    double error = 0;
+    for (const auto& p : points) error += std::abs(radius_of(p) - 1);
+    return error / double(points.size());
+  };
+  const vr::JetScales one_scale{48, 1.0, 1.2}, adaptive{48, 3.0, 1.2};
+  const double single = sphere_error(vr::smooth_by_local_jets(sphere.positions, one_scale));
+  const double scaled = sphere_error(vr::smooth_by_local_jets(sphere.positions, adaptive));
+  EXPECT_LT(scaled, 0.85 * single);
+  EXPECT_LT(scaled, 0.25 * sphere_error(sphere.positions));
+
+  std::vector<Point3> slab;
+  std::uniform_real_distribution<double> unit(0, 1);
+  std::normal_distribution<double> slab_noise(0, 0.002);
+  for (int i = 0; i < 6000; ++i)  // spacing about 0.018 on each sheet
+    slab.push_back({unit(rng), unit(rng), (i % 2 ? 0.027 : -0.027) + slab_noise(rng)});
+  auto sheet_error = [](const std::vector<Point3>& points) {  // distance to the nearer sheet
+    double error = 0;
+    for (const auto& p : points) error += std::abs(std::abs(p[2]) - 0.027);
+    return error / double(points.size());
+  };
+  const double slab_single = sheet_error(vr::smooth_by_local_jets(slab, one_scale));
+  const double slab_scaled = sheet_error(vr::smooth_by_local_jets(slab, adaptive));
+  EXPECT_LT(slab_scaled, 1.2 * slab_single);
+  EXPECT_LT(slab_scaled, 0.5 * 0.027);  // the sheets stay apart
+}
+
+TEST(Reconstruct, FittedVerticesMakeTheFacetsStraddleTheSphere) {
+  // The mesher's vertices lie on the level set, so its facets are chords
+  // inside a sphere; least-squares placement moves the vertices out until the
+  // facets straddle it.
+  PointSet points = sphere_points(3000);
+  NullProgress progress;
+  auto signed_error = [](const TriangleMesh& mesh) {  // mean radius - 1 over the facets, by area
+    double error = 0, total = 0;
+    for (const auto& t : mesh.triangles) {
+      const Point3 &a = mesh.positions[t[0]], &b = mesh.positions[t[1]], &c = mesh.positions[t[2]];
+      const double area = norm(cross(sub(b, a), sub(c, a)));
+      for (double u : {1 / 3., 0.5, 0.25}) {  // along the median from the first corner's opposite edge
+        const double v = (1 - u) / 2;
+        error += area * (radius_of(add(add(scale(a, u), scale(b, v)), scale(c, v))) - 1);
+        total += area;
+      }
+    }
+    return error / total;
+  };
+  vr::ReconstructOptions on_level_set;
+  on_level_set.contouring.vertex_fitting = 0;
+  vr::Reconstruction chords = vr::reconstruct(points, on_level_set, progress);
+  vr::Reconstruction fitted = vr::reconstruct(points, {}, progress);
+  ASSERT_EQ(fitted.contouring, vr::Contouring::surface_mesher);
+  ASSERT_EQ(fitted.surface.triangles.size(), chords.surface.triangles.size());  // same mesh, vertices moved
+  expect_watertight(statistics_of(fitted.surface));
+  EXPECT_LT(signed_error(chords.surface), -0.005);  // inside
+  EXPECT_LT(std::abs(signed_error(fitted.surface)), 0.25 * std::abs(signed_error(chords.surface)));
+  EXPECT_LT(mean_radius_error(fitted.surface), mean_radius_error(chords.surface));
 }
 
 TEST(Reconstruct, SampledTorusGivesAClosedGenusOneSurface) {
@@ -256,9 +335,9 @@ TEST(Reconstruct, LargeInputsSolveOnRepresentativesAndKeepEveryPoint) {
   EXPECT_TRUE(s.closed);
   ASSERT_TRUE(s.genus.has_value());
   EXPECT_EQ(*s.genus, 0);
-  double error = 0;
-  for (const auto& p : r.surface.positions) error += std::abs(radius_of(p) - 1);
-  EXPECT_LT(error / double(r.surface.positions.size()), 0.01);
+  // About 120 vertices (the criteria follow the representatives' spacing):
+  // flat facets that size stand 1.6% off the sphere at their centres.
+  EXPECT_LT(mean_radius_error(r.surface), 0.015);
   ASSERT_EQ(r.oriented_points.size(), points.size());  // every point gets an oriented normal
   std::size_t outward = 0;
   for (std::size_t i = 0; i < r.oriented_points.size(); ++i) {
