@@ -450,7 +450,8 @@ bool regions_stay_connected(const State& s, const std::vector<Index>& label, con
 // Beyond the first few Lloyd steps, a step moves a few dozen faces of
 // thousands (often none), and a flooding from the refitted proxies differs
 // from the last one near those faces only. So such a step floods again the
-// faces within `kLocalRings` rings of the faces the last step moved; the other
+// faces within `kLocalRings` rings of the faces the last step moved (or, after
+// a teleportation, of the two regions it changed); the other
 // faces keep their regions and grow them into the freed faces. False (nothing
 // done) when that zone is over half the mesh, where a full flooding costs
 // about the same, or when the result would split a region in two.
@@ -556,15 +557,21 @@ Teleport teleport(State& s) {
   if (m.keep < 0) return {};
   double worst = *std::max_element(s.region_error.begin(), s.region_error.end());
   if (!(m.added_error < 0.5 * worst)) return {};
+  const std::vector<Index> label_before = s.label;
+  const std::vector<Proxy> proxies_before = s.proxies;
   apply_merge(s, m);
   const std::size_t merged_count = s.proxies.size();
   Teleport t;
   t.seeds = insert_proxies(s, 1);
-  if (s.proxies.size() > merged_count) {
-    const Index merged = m.keep, split = s.label[t.seeds.back()];
-    for (std::size_t f = 0; f < s.face_count(); ++f)
-      if (s.label[f] == merged || s.label[f] == split) t.faces_to_flood.push_back(Index(f));
+  if (s.proxies.size() == merged_count) {  // no face to reinsert the proxy at: undo the merge
+    s.label = label_before;
+    s.proxies = proxies_before;
+    fit_and_measure(s);
+    return {};
   }
+  const Index merged = m.keep, split = s.label[t.seeds.back()];
+  for (std::size_t f = 0; f < s.face_count(); ++f)
+    if (s.label[f] == merged || s.label[f] == split) t.faces_to_flood.push_back(Index(f));
   return t;
 }
 
@@ -622,8 +629,8 @@ Partition partition_mesh(const FaceGeometry& faces, const TriangleAdjacency& adj
     std::size_t before = s.proxies.size();
     std::vector<Index> label_before = s.label;
     reflood(s, insert_proxies(s, batch), poller);
-    if (s.proxies.size() == before) break;  // nothing left to split
     moved = moved_faces(label_before, s.label);
+    if (s.proxies.size() == before) break;  // nothing left to split
     // The last round settles longer: its partition is what Lloyd starts from.
     // Early rounds, far below the target, are re-relaxed by every later round:
     // one relaxation is enough there.

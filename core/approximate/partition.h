@@ -22,8 +22,9 @@ struct PartitionOptions {
   int seeding_relaxations = 2;         // Lloyd steps after each round of proxy insertion
   int boundary_refinement_passes = 3;  // after each flooding: move boundary faces to a better-fitting neighbour
   int polish_passes = 10;              // boundary passes on the final partition
-  // Lloyd steps after the first flood anew only the regions the last step
-  // changed and their neighbours (false: every step floods every face).
+  // Lloyd steps, and the floodings after teleportations, flood anew only the
+  // faces near those the last flooding moved or the teleportation changed
+  // (false: every Lloyd step floods every face).
   bool local_lloyd = true;
 };
 

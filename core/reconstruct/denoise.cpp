@@ -108,8 +108,8 @@ double noise_level(const std::vector<Point3>& points, double spacing) {
 
 std::vector<Point3> smooth_by_local_jets(const std::vector<Point3>& points, const JetScales& scales) {
   // The ladder of neighbourhood sizes, smallest first.
-  std::vector<int> ladder;
-  for (double factor : {1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0})
+  std::vector<int> ladder{scales.neighbours};
+  for (double factor : {1.5, 2.0, 3.0, 4.0, 6.0, 8.0})
     if (factor <= scales.max_scale) ladder.push_back(int(std::lround(factor * scales.neighbours)));
   std::vector<LocalJet> jets(points.size());
   std::vector<int> jet_neighbours(points.size(), 0);

@@ -23,6 +23,9 @@ namespace {
 
 constexpr std::size_t kMinimumPoints = 10;
 constexpr std::size_t kMaximumPoints = 4'000'000;
+// The largest jet neighbourhood (denoise_neighbours x denoise_max_scale): the
+// kd-tree queries and fits grow with it, and beyond this it spans whole parts.
+constexpr int kMaximumJetNeighbours = 1024;
 constexpr std::size_t kSpherePoints = 200;
 constexpr double kSphereRadius = 1.0;  // in bounding-box diagonals, from the box centre
 constexpr double kRefinementMargin = 0.1;  // the refined box extends the points' box by this much of its diagonal
@@ -105,6 +108,12 @@ DistinctPoints checked_distinct_points(const PointSet& points, const Reconstruct
                                         std::to_string(points.size()) + " points", at_field("input"));
   if (options.use_input_normals && !points.has_normals())
     throw InputError("missing_normals", "use_input_normals needs a point set with normals", at_field("params.use_input_normals"));
+  const double largest_jet = options.denoise.scales.neighbours * std::max(1.0, options.denoise.scales.max_scale);
+  if (options.denoise.mode != Denoising::off && largest_jet > kMaximumJetNeighbours)
+    throw InputError("invalid_parameter",
+                     "denoise_neighbours x denoise_max_scale = " + std::to_string(long(largest_jet)) +
+                         " neighbours per jet, more than the " + std::to_string(kMaximumJetNeighbours) + " allowed",
+                     at_field("params.denoise_max_scale"));
   return d;
 }
 

@@ -217,8 +217,9 @@ void face_increasing_f(TriangleMesh& mesh, const LevelSetFunction& level) {
 // least-squares sense (offsets to the level set by a Newton-secant step along
 // ∇f at the points of a triangle quadrature, taken along the vertex normal),
 // halved since all vertices move at once: a uniform offset is then matched in
-// one step. A move is at most a quarter of the vertex's shortest edge, so no
-// facet folds.
+// one step. A move is at most a quarter of the vertex's shortest edge, and the
+// moves of the corners of any facet whose normal would turn by more than 60°
+// are taken back.
 void fit_vertices_to_level_set(TriangleMesh& mesh, const LevelSetFunction& level, int iterations) {
   // A quadrature of the triangle exact for cubics: corners 1/20, edge
   // midpoints 2/15, centroid 9/20 (barycentric coordinates, then weight).
@@ -242,29 +243,55 @@ void fit_vertices_to_level_set(TriangleMesh& mesh, const LevelSetFunction& level
     for (const auto& t : mesh.triangles) {
       const Point3 &a = mesh.positions[t[0]], &b = mesh.positions[t[1]], &c = mesh.positions[t[2]];
       const double area = 0.5 * norm(cross(sub(b, a), sub(c, a)));
+      const double longest = std::max({norm(sub(b, a)), norm(sub(c, b)), norm(sub(a, c))});
       for (const auto& w : kSamples) {
         const Point3 sample = add(add(scale(a, w[0]), scale(b, w[1])), scale(c, w[2]));
         Vector3 gradient;
         const double value = level.value_and_gradient(sample, gradient);
         const double squared = dot(gradient, gradient);
         if (!(squared > 0) || !std::isfinite(value)) continue;
-        // The first-order step, corrected by a secant through f at its end:
-        // the interpolant is not linear across a facet-sized step.
-        Vector3 to_level_set = scale(gradient, -value / squared), unused;
-        const double value_there = level.value_and_gradient(add(sample, to_level_set), unused);
-        if (std::isfinite(value_there) && std::abs(value - value_there) > 0.5 * std::abs(value))
-          to_level_set = scale(to_level_set, value / (value - value_there));
-        else if (!(std::abs(value_there) < std::abs(value))) continue;  // no reliable step
+        Vector3 to_level_set{0, 0, 0};  // a sample on the level set counts with a zero offset
+        if (value != 0) {
+          // The first-order step, corrected by a secant through f at its end:
+          // the interpolant is not linear across a facet-sized step.
+          Vector3 unused;
+          to_level_set = scale(gradient, -value / squared);
+          const double value_there = level.value_and_gradient(add(sample, to_level_set), unused);
+          if (std::isfinite(value_there) && std::abs(value - value_there) > 0.5 * std::abs(value))
+            to_level_set = scale(to_level_set, value / (value - value_there));
+          else if (!(std::abs(value_there) < std::abs(value))) continue;  // no reliable step
+          // A flat stretch of f (a small gradient) gives far steps: not this facet's level set.
+          if (!(norm(to_level_set) <= longest)) continue;
+        }
         for (int k = 0; k < 3; ++k) {
           offset[t[k]] += area * w[3] * w[k] * dot(to_level_set, normal[t[k]]);
           weight[t[k]] += area * w[3] * w[k] * w[k];
         }
       }
     }
+    const std::vector<Point3> before = mesh.positions;
     for (std::size_t v = 0; v < n; ++v) {
       if (!(weight[v] > 0) || !std::isfinite(shortest[v])) continue;
       const double move = std::clamp(0.5 * offset[v] / weight[v], -0.25 * shortest[v], 0.25 * shortest[v]);
       mesh.positions[v] = add(mesh.positions[v], scale(normal[v], move));
+    }
+    // Moves follow the vertex normals, which at creases point away from
+    // their facets: take back the corners of facets that turn too far, until
+    // none does (at worst, every vertex of the round).
+    auto facet_normal = [](const std::vector<Point3>& p, const std::array<Index, 3>& t) {
+      return cross(sub(p[t[1]], p[t[0]]), sub(p[t[2]], p[t[0]]));
+    };
+    for (bool reverted = true; reverted;) {
+      reverted = false;
+      for (const auto& t : mesh.triangles) {
+        const Vector3 old_normal = facet_normal(before, t), new_normal = facet_normal(mesh.positions, t);
+        if (dot(old_normal, new_normal) > 0.5 * norm(old_normal) * norm(new_normal)) continue;
+        for (Index v : t)
+          if (mesh.positions[v] != before[v]) {
+            mesh.positions[v] = before[v];
+            reverted = true;
+          }
+      }
     }
   }
 }
@@ -311,12 +338,16 @@ std::optional<TriangleMesh> delaunay_surface_mesh(const TetComplex& complex, con
   TriangleMesh out = facets_of(complex_2);
   if (out.triangles.empty()) return std::nullopt;
   orient_consistently(out);
-  face_increasing_f(out, level);
+  try {
+    face_increasing_f(out, level);
+  } catch (const BudgetExceeded&) {
+    return std::nullopt;  // the caller falls back to marching tetrahedra
+  }
   try {
     fit_vertices_to_level_set(out, level, criteria.fitting_iterations);
   } catch (const BudgetExceeded&) {
-    // The mesher left too few evaluations: the vertices stay on the level set
-    // (an iteration moves them only once all its samples are in).
+    // The mesher left too few evaluations: the rounds done so far stay (a
+    // round moves the vertices only once all its samples are in).
   }
   return out;
 }

@@ -25,7 +25,9 @@ struct SurfaceMesherCriteria {
 };
 
 // The level set f = iso, closed and manifold, each component facing towards
-// increasing f. `inside` is a point where f < iso; the level set must lie
+// increasing f. With `fitting_iterations` > 0 the vertices then move off the
+// level set, along their normals, so that the facets fit it in least squares
+// (the mesher's facets are chords below its curved parts). `inside` is a point where f < iso; the level set must lie
 // within `bounding_radius` of it. `seeds` are points on or near the level set,
 // a few on each component: the mesher's own initial points come from rays
 // shot from `inside` and can miss a component. Empty when the mesher spent its

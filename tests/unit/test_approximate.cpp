@@ -208,6 +208,7 @@ void expect_regions_connected(const TriangleMesh& mesh, const Partition& p) {
 // Late Lloyd steps flood only near the faces the last step moved: the
 // partition must stay as good as with full floodings, and every region whole.
 TEST(Approximate, LocalLloydStepsMatchFullFloodings) {
+  int teleports = 0;
   for (const TriangleMesh& mesh : {triangulate(fixtures::torus(60, 30)), triangulate(fixtures::uv_sphere(40, 60))}) {
     for (std::size_t k : {12u, 60u}) {
       ApproximateOptions o;
@@ -222,8 +223,11 @@ TEST(Approximate, LocalLloydStepsMatchFullFloodings) {
       expect_regions_connected(mesh, local.partition);
       expect_regions_connected(mesh, full.partition);
       EXPECT_LE(local.partition.energy, 1.05 * full.partition.energy) << k;
+      EXPECT_EQ(local.partition.proxies.size(), k);
+      teleports += local.partition.teleports;
     }
   }
+  EXPECT_GT(teleports, 0);  // the local floodings after teleportations ran too
 }
 
 TEST(Approximate, ToleranceAddsProxiesUntilReached) {

@@ -228,6 +228,7 @@ TEST(Reconstruct, FittedVerticesMakeTheFacetsStraddleTheSphere) {
   ASSERT_EQ(fitted.contouring, vr::Contouring::surface_mesher);
   ASSERT_EQ(fitted.surface.triangles.size(), chords.surface.triangles.size());  // same mesh, vertices moved
   expect_watertight(statistics_of(fitted.surface));
+  EXPECT_EQ(count_self_intersections(fitted.surface, progress), 0u);
   EXPECT_LT(signed_error(chords.surface), -0.005);  // inside
   EXPECT_LT(std::abs(signed_error(fitted.surface)), 0.25 * std::abs(signed_error(chords.surface)));
   EXPECT_LT(mean_radius_error(fitted.surface), mean_radius_error(chords.surface));
@@ -431,6 +432,16 @@ TEST(Reconstruct, BadInputsAreRefusedWithPreciseErrors) {
   }
   NullProgress progress;
   EXPECT_THROW(vr::reconstruct(sphere_points(100), use_normals, progress), InputError);
+
+  vr::ReconstructOptions huge_jets;
+  huge_jets.denoise.scales = {512, 8.0, 1.2};
+  try {
+    vr::check_points(sphere_points(100), huge_jets);
+    ADD_FAILURE() << "4096-neighbour jets were accepted";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.code(), "invalid_parameter");
+    EXPECT_NE(std::string(e.what()).find("4096"), std::string::npos) << e.what();
+  }
 }
 
 TEST(Reconstruct, HugeCoordinateOffsetsDoNotChangeTheTopology) {
