@@ -246,6 +246,12 @@ TEST_F(Service, ReconstructJobGivesAClosedSurfaceAndOrientedPoints) {
   auto bad_denoise = submit(c, "reconstruct", input, {{"denoise", "always"}});
   EXPECT_EQ(bad_denoise.status, 422);
   EXPECT_EQ(problem_of(bad_denoise)["field"], "params.denoise");
+  auto bad_fitting = submit(c, "reconstruct", input, {{"vertex_fitting", -1}});
+  EXPECT_EQ(bad_fitting.status, 422);
+  EXPECT_EQ(problem_of(bad_fitting)["field"], "params.vertex_fitting");
+  auto huge_jets = submit(c, "reconstruct", input, {{"denoise_neighbours", 512}, {"denoise_max_scale", 4}});
+  EXPECT_EQ(huge_jets.status, 422);  // within each field's range, but 2048 neighbours per jet
+  EXPECT_EQ(problem_of(huge_jets)["field"], "params.denoise_max_scale");
 
   // The fast option: marching tetrahedra, still closed.
   std::string marching = submit_ok(c, "reconstruct", input, {{"contouring", "marching_tetrahedra"}, {"denoise", "on"}});
