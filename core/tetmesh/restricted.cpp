@@ -134,17 +134,15 @@ RestrictedDelaunay restrict_to_domain(Delaunay& dt, const Domain& domain, const 
   return restricted;
 }
 
-std::array<Index, 4> serial_key(CellHandle cell) {
-  std::array<Index, 4> key;
-  for (int i = 0; i < 4; ++i) key[i] = cell->vertex(i)->info().serial;
-  std::sort(key.begin(), key.end());
-  return key;
-}
-
 std::array<VertexHandle, 4> vertices_by_serial(CellHandle cell) {
   std::array<VertexHandle, 4> v{cell->vertex(0), cell->vertex(1), cell->vertex(2), cell->vertex(3)};
   std::sort(v.begin(), v.end(), [](VertexHandle a, VertexHandle b) { return a->info().serial < b->info().serial; });
   return v;
+}
+
+std::array<Index, 4> serial_key(CellHandle cell) {
+  const std::array<VertexHandle, 4> v = vertices_by_serial(cell);
+  return {v[0]->info().serial, v[1]->info().serial, v[2]->info().serial, v[3]->info().serial};
 }
 
 void sort_by_serials(std::vector<CellHandle>& cells) {
