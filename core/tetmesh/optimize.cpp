@@ -197,13 +197,15 @@ PassResult nodt_pass(Delaunay& dt, const Domain& domain, double excellent_min, d
     for (CellHandle c : cells) {
       if (!c->info().inside) continue;
       double vol = volume(c);
-      if (dynamic) {
+      if (dynamic || sizing) {
+        const std::array<VertexHandle, 4> corners = vertices_by_serial(c);  // sums in one order whatever the heap did
         double h = 0;
-        for (int i = 0; i < 4; ++i) h += c->vertex(i)->info().size > 0 ? c->vertex(i)->info().size : v->info().size;
-        h /= 4;
-        vol /= h * h * h;
-      } else if (sizing) {
-        const double h = (*sizing)(to_point(CGAL::centroid(c->vertex(0)->point(), c->vertex(1)->point(), c->vertex(2)->point(), c->vertex(3)->point())));
+        if (dynamic) {
+          for (VertexHandle w : corners) h += w->info().size > 0 ? w->info().size : v->info().size;
+          h /= 4;
+        } else {
+          h = (*sizing)(to_point(CGAL::centroid(corners[0]->point(), corners[1]->point(), corners[2]->point(), corners[3]->point())));
+        }
         vol /= h * h * h;
       }
       total += vol;
