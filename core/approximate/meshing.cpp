@@ -19,9 +19,10 @@ namespace varimesh::approximate {
 namespace {
 
 constexpr Index kBorder = -1;  // the "region" beyond a mesh boundary
-// Regions are meshed in parallel from this many input faces: each round of
-// flooding and extraction is milliseconds of work even on small meshes.
-constexpr std::size_t kParallelMeshingFaces = 2000;
+// Regions are meshed in parallel from this many input faces. Even on the
+// 1,200-face rotor (k = 50) two threads took the job from 4.8 to 4.3 ms
+// (best of 200 runs); from 2,000 faces, as before, it ran on one.
+constexpr std::size_t kParallelMeshingFaces = 200;
 
 
 double distance_to_segment(const Point3& p, const Point3& a, const Point3& b) {
