@@ -124,9 +124,11 @@ Domain::Domain(const TriangleMesh& surface, const Features& features)
     nodes *= std::size_t(grid_.nodes[k]);
   }
   grid_.signed_distance = std::make_unique<std::atomic<float>[]>(nodes);
+  grid_.side_bound = std::make_unique<std::atomic<float>[]>(nodes);
   grid_.candidates = std::make_unique<std::atomic<const std::vector<Index>*>[]>(nodes);
   for (std::size_t i = 0; i < nodes; ++i) {
     grid_.signed_distance[i].store(std::numeric_limits<float>::quiet_NaN(), std::memory_order_relaxed);
+    grid_.side_bound[i].store(std::numeric_limits<float>::quiet_NaN(), std::memory_order_relaxed);
     grid_.candidates[i].store(nullptr, std::memory_order_relaxed);
   }
 
@@ -175,8 +177,44 @@ bool Domain::grid_node(const Point3& q, std::size_t& node, Point3& at, double& s
     const Closest closest = closest_exact(at);
     d = float(inside_of(at, closest) ? -closest.distance : closest.distance);
     grid_.signed_distance[node].store(d, std::memory_order_release);
+    grid_.side_bound[node].store(d, std::memory_order_release);
   }
   signed_distance = double(d);
+  return true;
+}
+
+bool Domain::grid_side(const Point3& q, std::size_t& node, Point3& at, double& side_bound) const {
+  std::array<long, 3> ijk;
+  for (int k = 0; k < 3; ++k) {
+    ijk[k] = std::lround((q[k] - grid_.origin[k]) / grid_.spacing);
+    if (ijk[k] < 0 || ijk[k] >= grid_.nodes[k]) return false;
+    at[k] = grid_.origin[k] + double(ijk[k]) * grid_.spacing;
+  }
+  node = std::size_t((ijk[2] * grid_.nodes[1] + ijk[1]) * grid_.nodes[0] + ijk[0]);
+  float bound = grid_.side_bound[node].load(std::memory_order_acquire);
+  if (std::isnan(bound)) {
+    // A neighbour whose ball (of its bound's radius) reaches past this node
+    // by a cell spacing vouches for this node's side, with that much less
+    // reach: enough for every point nearest this node (within √3/2 spacing).
+    const std::array<long, 3> stride{1, grid_.nodes[0], grid_.nodes[0] * grid_.nodes[1]};
+    float best = 0;
+    for (int k = 0; k < 3; ++k)
+      for (long step : {-1L, 1L}) {
+        if (ijk[k] + step < 0 || ijk[k] + step >= grid_.nodes[k]) continue;
+        const float b = grid_.side_bound[std::size_t(long(node) + step * stride[k])].load(std::memory_order_acquire);
+        const float reach = 0.999f * (std::abs(b) - float(grid_.spacing));
+        if (reach > std::abs(best)) best = b < 0 ? -reach : reach;
+      }
+    if (std::abs(best) >= float(grid_.spacing)) {
+      bound = best;
+      grid_.side_bound[node].store(bound, std::memory_order_release);
+    } else {
+      double exact;
+      grid_node(q, node, at, exact);
+      bound = float(exact);
+    }
+  }
+  side_bound = double(bound);
   return true;
 }
 
@@ -211,7 +249,7 @@ bool Domain::inside(const Point3& q, double* clearance) const {
   Point3 at;
   double d;
   Closest closest;
-  if (!grid_node(q, node, at, d)) {
+  if (!grid_side(q, node, at, d)) {
     // The grid covers the surface's bounding box with a margin: a point
     // beyond it is outside, by at least its distance to the box.
     if (clearance) {
@@ -225,12 +263,18 @@ bool Domain::inside(const Point3& q, double* clearance) const {
     return false;
   } else {
     // The ball of radius |d| around the node misses the surface (less a
-    // margin for the float): every point in it is on the node's side.
-    const double reach = 0.999 * std::abs(d);
-    if (const Vector3 offset = sub(q, at); dot(offset, offset) < reach * reach) {
+    // margin for the float): every point in it is on the node's side. First
+    // with the node's bound, then with its exact distance.
+    auto in_ball = [&](double distance) {
+      const double reach = 0.999 * std::abs(distance);
+      const Vector3 offset = sub(q, at);
+      if (!(dot(offset, offset) < reach * reach)) return false;
       if (clearance) *clearance = reach - norm(offset);
-      return d < 0;
-    }
+      return true;
+    };
+    if (in_ball(d)) return d < 0;
+    grid_node(q, node, at, d);
+    if (in_ball(d)) return d < 0;
     closest = closest_among(q, candidates(node, at, std::abs(d)));
   }
   if (clearance) *clearance = closest.distance;

@@ -77,11 +77,18 @@ class Domain {
     double spacing = 0;
     std::array<long, 3> nodes{0, 0, 0};
     std::unique_ptr<std::atomic<float>[]> signed_distance;  // NaN until computed; negative inside
+    // A lower bound on |signed distance| with its sign, NaN until known: the
+    // exact value, or one derived from a neighbouring node's (the side of a
+    // node deep inside or outside needs no closest-point query).
+    std::unique_ptr<std::atomic<float>[]> side_bound;
     std::unique_ptr<std::atomic<const std::vector<Index>*>[]> candidates;  // null until needed
     std::size_t size() const { return std::size_t(nodes[0] * nodes[1] * nodes[2]); }
   };
   // The node nearest p and its signed distance; false when p is off the grid.
   bool grid_node(const Point3& p, std::size_t& node, Point3& at, double& signed_distance) const;
+  // The node nearest p (false when p is off the grid) and its exact signed
+  // distance if known, else a bound derived from a neighbour's, else the exact one.
+  bool grid_side(const Point3& p, std::size_t& node, Point3& at, double& side_bound) const;
   const std::vector<Index>& candidates(std::size_t node, const Point3& at, double distance) const;
   InsideGrid grid_;
   struct Trees;

@@ -2,6 +2,7 @@
 // circumcentre is inside the domain, facets whose dual Voronoi edge meets the
 // surface, and edges whose dual Voronoi face meets a crease.
 #include <algorithm>
+#include <cassert>
 #include <cmath>
 
 #include <tbb/parallel_for.h>
@@ -134,16 +135,32 @@ RestrictedDelaunay restrict_to_domain(Delaunay& dt, const Domain& domain, const 
   return restricted;
 }
 
-std::array<VertexHandle, 4> vertices_by_serial(CellHandle cell) {
-  std::array<VertexHandle, 4> v{cell->vertex(0), cell->vertex(1), cell->vertex(2), cell->vertex(3)};
-  std::sort(v.begin(), v.end(), [](VertexHandle a, VertexHandle b) { return a->info().serial < b->info().serial; });
-  return v;
+namespace {
+
+// Sorting a cell's four vertices by serial on every use (every circumcentre,
+// volume, key and loop over a vertex's cells) took a tenth of a tetmesh job.
+const CellInfo& with_serial_order(CellHandle cell) {
+  CellInfo& info = cell->info();
+  if (info.serials[0] < 0) {
+    std::array<unsigned char, 4> order{0, 1, 2, 3};
+    std::sort(order.begin(), order.end(),
+              [&](unsigned char a, unsigned char b) { return cell->vertex(a)->info().serial < cell->vertex(b)->info().serial; });
+    info.serial_order = order;
+    for (int k = 0; k < 4; ++k) info.serials[k] = cell->vertex(order[k])->info().serial;
+  }
+  assert(cell->vertex(info.serial_order[0])->info().serial == info.serials[0] &&
+         cell->vertex(info.serial_order[3])->info().serial == info.serials[3]);
+  return info;
 }
 
-std::array<Index, 4> serial_key(CellHandle cell) {
-  const std::array<VertexHandle, 4> v = vertices_by_serial(cell);
-  return {v[0]->info().serial, v[1]->info().serial, v[2]->info().serial, v[3]->info().serial};
+}  // namespace
+
+std::array<VertexHandle, 4> vertices_by_serial(CellHandle cell) {
+  const auto& order = with_serial_order(cell).serial_order;
+  return {cell->vertex(order[0]), cell->vertex(order[1]), cell->vertex(order[2]), cell->vertex(order[3])};
 }
+
+std::array<Index, 4> serial_key(CellHandle cell) { return with_serial_order(cell).serials; }
 
 void sort_by_serials(std::vector<CellHandle>& cells) {
   std::vector<std::pair<std::array<Index, 4>, CellHandle>> keyed;

@@ -45,6 +45,12 @@ struct CellInfo {
   // a circumcentre that moves less than that keeps the flag without a query.
   CgalPoint tested_at;
   double clearance = -1;
+  // The cell's vertex indices (0-3) in serial order, and those serials:
+  // filled on first use (classify fills them, so that the parallel loops only
+  // read them). A cell keeps its four vertices for life (CGAL makes new
+  // cells rather than re-vertexing old ones), so they never go stale.
+  std::array<unsigned char, 4> serial_order{};
+  std::array<Index, 4> serials{-1, -1, -1, -1};
 };
 
 using VertexBase = CGAL::Triangulation_vertex_base_with_info_3<VertexInfo, Kernel>;
