@@ -172,6 +172,7 @@ class IndependentSet {
     if (candidate.site == Site::interior)
       for (CellHandle c : conflict_)
         for (int i = 0; i < 4; ++i) {
+          if (!(c->info().restricted_facets & (1u << i))) continue;
           auto it = restricted_.facets.find(facet_key({c, i}));
           if (it == restricted_.facets.end()) continue;
           const Point3& center = it->second.surface_point;

@@ -74,8 +74,10 @@ void walk_crease_segment(const Delaunay& dt, const Point3& p, const Point3& q, I
 RestrictedDelaunay restrict_to_domain(Delaunay& dt, const Domain& domain, const RestrictedDelaunay* previous) {
   std::vector<CellHandle> cells;
   cells.reserve(dt.number_of_finite_cells());
-  for (CellHandle c : dt.finite_cell_handles())
+  for (CellHandle c : dt.finite_cell_handles()) {
+    c->info().restricted_facets = 0;
     if (!c->info().known) cells.push_back(c);  // new cells, and cells a move reshaped
+  }
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, cells.size(), 512), [&](const tbb::blocked_range<std::size_t>& range) {
     for (std::size_t i = range.begin(); i != range.end(); ++i) {
       classify(cells[i], domain);
@@ -125,7 +127,13 @@ RestrictedDelaunay restrict_to_domain(Delaunay& dt, const Domain& domain, const 
   });
   RestrictedDelaunay restricted;
   for (std::size_t i = 0; i < candidates.size(); ++i)
-    if (found[i]) restricted.facets.emplace(facet_key(candidates[i]), *found[i]);
+    if (found[i]) {
+      restricted.facets.emplace(facet_key(candidates[i]), *found[i]);
+      const auto& [cell, index] = candidates[i];
+      cell->info().restricted_facets |= static_cast<unsigned char>(1u << index);
+      const CellHandle other = cell->neighbor(index);
+      other->info().restricted_facets |= static_cast<unsigned char>(1u << other->index(cell));
+    }
 
   const auto& segments = domain.crease_segments();
   const auto& positions = domain.surface().positions;

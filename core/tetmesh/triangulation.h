@@ -50,6 +50,9 @@ struct CellInfo {
   // read them). A cell keeps its four vertices for life (CGAL makes new
   // cells rather than re-vertexing old ones), so they never go stale.
   std::array<unsigned char, 4> serial_order{};
+  // Bit i: facet i is a restricted facet (set by restrict_to_domain), so a
+  // lookup of the restricted facets is only made where one exists.
+  unsigned char restricted_facets = 0;
   std::array<Index, 4> serials{-1, -1, -1, -1};
 };
 
