@@ -164,14 +164,19 @@ namespace {
 bool finite(const Point3& p) { return std::isfinite(p[0]) && std::isfinite(p[1]) && std::isfinite(p[2]); }
 }  // namespace
 
-bool Domain::grid_node(const Point3& q, std::size_t& node, Point3& at, double& signed_distance) const {
-  std::array<long, 3> ijk;
+bool Domain::nearest_node(const Point3& q, std::array<long, 3>& ijk, std::size_t& node, Point3& at) const {
   for (int k = 0; k < 3; ++k) {
     ijk[k] = std::lround((q[k] - grid_.origin[k]) / grid_.spacing);
     if (ijk[k] < 0 || ijk[k] >= grid_.nodes[k]) return false;
     at[k] = grid_.origin[k] + double(ijk[k]) * grid_.spacing;
   }
   node = std::size_t((ijk[2] * grid_.nodes[1] + ijk[1]) * grid_.nodes[0] + ijk[0]);
+  return true;
+}
+
+bool Domain::grid_node(const Point3& q, std::size_t& node, Point3& at, double& signed_distance) const {
+  std::array<long, 3> ijk;
+  if (!nearest_node(q, ijk, node, at)) return false;
   float d = grid_.signed_distance[node].load(std::memory_order_acquire);
   if (std::isnan(d)) {
     const Closest closest = closest_exact(at);
@@ -185,12 +190,7 @@ bool Domain::grid_node(const Point3& q, std::size_t& node, Point3& at, double& s
 
 bool Domain::grid_side(const Point3& q, std::size_t& node, Point3& at, double& side_bound) const {
   std::array<long, 3> ijk;
-  for (int k = 0; k < 3; ++k) {
-    ijk[k] = std::lround((q[k] - grid_.origin[k]) / grid_.spacing);
-    if (ijk[k] < 0 || ijk[k] >= grid_.nodes[k]) return false;
-    at[k] = grid_.origin[k] + double(ijk[k]) * grid_.spacing;
-  }
-  node = std::size_t((ijk[2] * grid_.nodes[1] + ijk[1]) * grid_.nodes[0] + ijk[0]);
+  if (!nearest_node(q, ijk, node, at)) return false;
   float bound = grid_.side_bound[node].load(std::memory_order_acquire);
   if (std::isnan(bound)) {
     // A neighbour whose ball (of its bound's radius) reaches past this node

@@ -84,6 +84,8 @@ class Domain {
     std::unique_ptr<std::atomic<const std::vector<Index>*>[]> candidates;  // null until needed
     std::size_t size() const { return std::size_t(nodes[0] * nodes[1] * nodes[2]); }
   };
+  // The node nearest p (grid indices, flat index, position); false when p is off the grid.
+  bool nearest_node(const Point3& p, std::array<long, 3>& ijk, std::size_t& node, Point3& at) const;
   // The node nearest p and its signed distance; false when p is off the grid.
   bool grid_node(const Point3& p, std::size_t& node, Point3& at, double& signed_distance) const;
   // The node nearest p (false when p is off the grid) and its exact signed
