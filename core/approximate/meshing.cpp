@@ -19,9 +19,10 @@ namespace varimesh::approximate {
 namespace {
 
 constexpr Index kBorder = -1;  // the "region" beyond a mesh boundary
-// Regions are meshed in parallel from this many input faces. Even on the
-// 1,200-face rotor (k = 50) two threads took the job from 4.8 to 4.3 ms
-// (best of 200 runs); from 2,000 faces, as before, it ran on one.
+// Regions are meshed in parallel from this many input faces (regions write
+// only their own vertices). With two threads instead of one, the 1,200-face
+// rotor's job (k = 50) went from 4.8 to 4.3 ms and the 446-face joint's from
+// 1.5 to 1.4 ms (best of 200 runs); with the threshold at 2,000, both ran on one.
 constexpr std::size_t kParallelMeshingFaces = 200;
 
 

@@ -633,9 +633,9 @@ Partition partition_mesh(const FaceGeometry& faces, const TriangleAdjacency& adj
     if (s.proxies.size() == before) break;  // nothing left to split
     // The last round settles longer: its partition is what Lloyd starts from.
     // Early rounds, under a quarter of the target, get no relaxation: the
-    // next rounds' floodings redraw their regions anyway (one relaxation each
-    // cost 15% of the elephant's instructions at k = 200; without them the
-    // bench models' energies moved by -49% to +10%, all below CGAL's).
+    // next rounds' floodings redraw their regions anyway. They had two (one
+    // under k / 16), 16% of the elephant's instructions at k = 200; without
+    // them the bench models' energies moved by -49% to +10%, all below CGAL's.
     const bool early = options.proxies && s.proxies.size() * 4 < *options.proxies;
     const int relaxations = target_reached() ? 3 * options.seeding_relaxations : early ? 0 : options.seeding_relaxations;
     for (int relaxation = 0; relaxation < relaxations; ++relaxation) {

@@ -263,18 +263,14 @@ bool Domain::inside(const Point3& q, double* clearance) const {
     return false;
   } else {
     // The ball of radius |d| around the node misses the surface (less a
-    // margin for the float): every point in it is on the node's side. First
-    // with the node's bound, then with its exact distance.
-    auto in_ball = [&](double distance) {
-      const double reach = 0.999 * std::abs(distance);
-      const Vector3 offset = sub(q, at);
-      if (!(dot(offset, offset) < reach * reach)) return false;
+    // margin for the float): every point in it is on the node's side. A
+    // derived bound is at least a spacing, so it covers every point nearest
+    // the node; past the ball, d is the node's exact distance.
+    const double reach = 0.999 * std::abs(d);
+    if (const Vector3 offset = sub(q, at); dot(offset, offset) < reach * reach) {
       if (clearance) *clearance = reach - norm(offset);
-      return true;
-    };
-    if (in_ball(d)) return d < 0;
-    grid_node(q, node, at, d);
-    if (in_ball(d)) return d < 0;
+      return d < 0;
+    }
     closest = closest_among(q, candidates(node, at, std::abs(d)));
   }
   if (clearance) *clearance = closest.distance;

@@ -77,9 +77,11 @@ class Domain {
     double spacing = 0;
     std::array<long, 3> nodes{0, 0, 0};
     std::unique_ptr<std::atomic<float>[]> signed_distance;  // NaN until computed; negative inside
-    // A lower bound on |signed distance| with its sign, NaN until known: the
-    // exact value, or one derived from a neighbouring node's (the side of a
-    // node deep inside or outside needs no closest-point query).
+    // A lower bound on the distance, signed by the side, NaN until known:
+    // the exact value, or one derived from a neighbouring node's (a node deep
+    // inside or outside needs no closest-point query). Valid because the
+    // surface is closed and consistently oriented (tetmesh rejects other
+    // inputs): then a ball that misses the surface is all on one side.
     std::unique_ptr<std::atomic<float>[]> side_bound;
     std::unique_ptr<std::atomic<const std::vector<Index>*>[]> candidates;  // null until needed
     std::size_t size() const { return std::size_t(nodes[0] * nodes[1] * nodes[2]); }
@@ -88,8 +90,11 @@ class Domain {
   bool nearest_node(const Point3& p, std::array<long, 3>& ijk, std::size_t& node, Point3& at) const;
   // The node nearest p and its signed distance; false when p is off the grid.
   bool grid_node(const Point3& p, std::size_t& node, Point3& at, double& signed_distance) const;
-  // The node nearest p (false when p is off the grid) and its exact signed
-  // distance if known, else a bound derived from a neighbour's, else the exact one.
+  // The node nearest p (false when p is off the grid) and a signed lower
+  // bound on its distance: derived from a neighbour's when that one reaches
+  // a spacing past the node, else the exact signed distance. Which one a
+  // node gets depends on the order nodes are filled (threads), but both give
+  // the same sides.
   bool grid_side(const Point3& p, std::size_t& node, Point3& at, double& side_bound) const;
   const std::vector<Index>& candidates(std::size_t node, const Point3& at, double distance) const;
   InsideGrid grid_;

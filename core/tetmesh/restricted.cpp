@@ -157,6 +157,8 @@ const CellInfo& with_serial_order(CellHandle cell) {
     for (int k = 0; k < 4; ++k) info.serials[k] = cell->vertex(order[k])->info().serial;
   }
   assert(cell->vertex(info.serial_order[0])->info().serial == info.serials[0] &&
+         cell->vertex(info.serial_order[1])->info().serial == info.serials[1] &&
+         cell->vertex(info.serial_order[2])->info().serial == info.serials[2] &&
          cell->vertex(info.serial_order[3])->info().serial == info.serials[3]);
   return info;
 }

@@ -45,15 +45,18 @@ struct CellInfo {
   // a circumcentre that moves less than that keeps the flag without a query.
   CgalPoint tested_at;
   double clearance = -1;
-  // The cell's vertex indices (0-3) in serial order, and those serials:
-  // filled on first use (classify fills them, so that the parallel loops only
-  // read them). A cell keeps its four vertices for life (CGAL makes new
-  // cells rather than re-vertexing old ones), so they never go stale.
+  // The cell's vertex indices (0-3) in serial order, and their serials:
+  // filled on first use. classify() fills them, so the loops that run in
+  // parallel after it only read them. They never go stale because a cell
+  // keeps its four vertices for life here: Delaunay insertion, vertex
+  // removal and moves make new cells. (CGAL's flips and dimension changes
+  // re-vertex cells in place; code using them must reset serials[0] to -1.)
   std::array<unsigned char, 4> serial_order{};
-  // Bit i: facet i is a restricted facet (set by restrict_to_domain), so a
-  // lookup of the restricted facets is only made where one exists.
-  unsigned char restricted_facets = 0;
   std::array<Index, 4> serials{-1, -1, -1, -1};
+  // Bit i: facet i is a restricted facet in the last restrict_to_domain
+  // result (which sets them), so a lookup of the restricted facets is only
+  // made where one exists.
+  unsigned char restricted_facets = 0;
 };
 
 using VertexBase = CGAL::Triangulation_vertex_base_with_info_3<VertexInfo, Kernel>;
@@ -145,7 +148,9 @@ void insert_initial_vertices(Delaunay& dt, const Domain& domain, const ResolvedC
 // edges, facets and tetrahedra, and inserts the Steiner points of an
 // independent set of conflict regions: edges then facets worst first, then
 // tetrahedra by multiple choice. Encroached facets and edges are refined
-// instead of the points that encroach them.
+// instead of the points that encroach them. `restricted` must be the last
+// restrict_to_domain result, with dt unchanged since: the encroachment check
+// reads the cells' restricted-facet flags that call set.
 struct BatchResult {
   std::size_t inserted = 0, bad_edges = 0, bad_facets = 0, bad_tetrahedra = 0;
   std::size_t bad_vertices = 0;  // failing the topological disk condition
