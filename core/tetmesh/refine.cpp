@@ -93,6 +93,10 @@ struct Candidate {
   Index feature = -1;
   double badness = 0;  // how far past its worst criterion (1 = at the bound)
   bool between_creases = false;  // a tetrahedron's circumcentre, all its vertices on creases
+  // A cell near the point, where point location starts: a walk from an
+  // arbitrary cell crosses O(n^(1/3)) cells (140,000-vertex fandisk: refinement
+  // 0.41 ms a vertex against 0.21 at 19,560). Null: no hint.
+  CellHandle hint{};
 };
 
 struct CellHash {
@@ -113,12 +117,13 @@ class IndependentSet {
   bool try_claim(Candidate candidate) {
     if (!protect_creases(candidate)) return false;
     for (int depth = 0; depth < 3; ++depth) {
-      if (!conflicts(candidate.point)) return false;
+      if (!conflicts(candidate.point, candidate.hint)) return false;
       std::optional<Candidate> encroached = encroached_primitive(candidate);
       if (!encroached) break;
       candidate = *encroached;
+      candidate.hint = conflict_.front();
     }
-    if (!conflicts(candidate.point)) return false;
+    if (!conflicts(candidate.point, candidate.hint)) return false;
     for (CellHandle c : conflict_)
       if (taken_.count(c)) return false;
     for (CellHandle c : conflict_) taken_.insert(c);
@@ -143,11 +148,11 @@ class IndependentSet {
  private:
   // Fills conflict_ with the cells whose circumsphere contains p; false when
   // p is already a vertex or outside the triangulation.
-  bool conflicts(const Point3& p) {
+  bool conflicts(const Point3& p, CellHandle hint) {
     conflict_.clear();
     Delaunay::Locate_type type;
     int li, lj;
-    CellHandle c = dt_.locate(to_cgal(p), type, li, lj);
+    CellHandle c = hint != CellHandle() ? dt_.locate(to_cgal(p), type, li, lj, hint) : dt_.locate(to_cgal(p), type, li, lj);
     if (type == Delaunay::VERTEX || type == Delaunay::OUTSIDE_CONVEX_HULL || type == Delaunay::OUTSIDE_AFFINE_HULL ||
         dt_.is_infinite(c))
       return false;
@@ -407,7 +412,7 @@ BatchResult refine_batch(Delaunay& dt, const Domain& domain, const RestrictedDel
     const bool wide = std::min(norm(sub(edge.crease_point, ends[0])), norm(sub(edge.crease_point, ends[1]))) >= min_crease_spacing;
     if (criteria.topology && wide && !(membership.on_crease(key[0]->info(), edge.crease) && membership.on_crease(key[1]->info(), edge.crease)))
       badness = std::max(badness, 2.0);
-    if (badness > 1) edges.push_back({edge.crease_point, Site::crease, edge.crease, badness});
+    if (badness > 1) edges.push_back({edge.crease_point, Site::crease, edge.crease, badness, false, key[0]->cell()});
   }
   result.bad_edges = edges.size();
   result.bad_vertices = add_crease_disk_candidates(restricted, min_crease_spacing, edges);
@@ -440,7 +445,7 @@ BatchResult refine_batch(Delaunay& dt, const Domain& domain, const RestrictedDel
     // far more than ε while the facet's circumcentre stays close.
     for (const VertexHandle& v : key)
       if (v->info().site == Site::interior || v->info().site == Site::box) badness = std::max(badness, 2.0);
-    if (badness > 1) facets.push_back({facet.surface_point, Site::surface, facet.patch, badness});
+    if (badness > 1) facets.push_back({facet.surface_point, Site::surface, facet.patch, badness, false, key[0]->cell()});
   }
   result.bad_facets = facets.size();
   result.bad_vertices += add_disk_condition_candidates(restricted, criteria.manifold, 0.5 * kCreaseProtection * smallest_size, facets);
@@ -462,7 +467,7 @@ BatchResult refine_batch(Delaunay& dt, const Domain& domain, const RestrictedDel
     bool between_creases = true;
     for (int i = 0; i < 4; ++i)
       between_creases = between_creases && (c->vertex(i)->info().site == Site::crease || c->vertex(i)->info().site == Site::feature);
-    if (badness > 1) tets.push_back({to_point(c->info().circumcenter), Site::interior, -1, badness, between_creases});
+    if (badness > 1) tets.push_back({to_point(c->info().circumcenter), Site::interior, -1, badness, between_creases, c});
   }
   result.bad_tetrahedra = tets.size();
   constexpr int kChoices = 20, kMisses = 50;
