@@ -453,22 +453,27 @@ BatchResult refine_batch(Delaunay& dt, const Domain& domain, const RestrictedDel
   for (const Candidate& c : facets) set.try_claim(c);
 
   // Tetrahedra, by multiple choice among the bad ones.
-  std::vector<Candidate> tets;
-  std::vector<CellHandle> inside;
-  for (CellHandle c : dt.finite_cell_handles())
-    if (c->info().inside) inside.push_back(c);
-  sort_by_serials(inside);
-  for (CellHandle c : inside) {
+  // The bad ones are put in serial order (the random choices pick by
+  // position), not all the inside ones: sorting every cell each batch was
+  // O(n log n) a batch.
+  std::vector<std::pair<std::array<Index, 4>, Candidate>> bad;
+  for (CellHandle c : dt.finite_cell_handles()) {
+    if (!c->info().inside) continue;
     std::vector<Point3> corners;
     for (VertexHandle v : vertices_by_serial(c)) corners.push_back(to_point(v->point()));
     const double radius = norm(sub(to_point(c->info().circumcenter), corners[0]));
     const double badness = std::max(longest_edge_ratio(corners, criteria), radius / shortest_edge(corners) / criteria.cell_radius_edge);
     result.worst_dihedral = std::min(result.worst_dihedral, dihedral_range(c)[0]);
+    if (!(badness > 1)) continue;
     bool between_creases = true;
     for (int i = 0; i < 4; ++i)
       between_creases = between_creases && (c->vertex(i)->info().site == Site::crease || c->vertex(i)->info().site == Site::feature);
-    if (badness > 1) tets.push_back({to_point(c->info().circumcenter), Site::interior, -1, badness, between_creases, c});
+    bad.push_back({serial_key(c), {to_point(c->info().circumcenter), Site::interior, -1, badness, between_creases, c}});
   }
+  std::sort(bad.begin(), bad.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+  std::vector<Candidate> tets;
+  tets.reserve(bad.size());
+  for (const auto& [key, candidate] : bad) tets.push_back(candidate);
   result.bad_tetrahedra = tets.size();
   constexpr int kChoices = 20, kMisses = 50;
   for (int misses = 0; !tets.empty() && misses < kMisses;) {
