@@ -1,5 +1,6 @@
 // Sections 2.5.2.8 and 2.5.2.9: Natural-ODT optimisation and sliver perturbation.
 #include <algorithm>
+#include <cassert>
 #include <cmath>
 #include <limits>
 #include <queue>
@@ -287,6 +288,7 @@ void update_dynamic_sizing(Delaunay& dt, double lipschitz) {
   // Serials are insertion counts (unique, non-negative): a table maps them
   // to positions. A binary search per corner kept this function at 6.2% of
   // a 140,000-vertex job's time (perf); with the table, 2.6%.
+  assert(vertices.empty() || vertices.front()->info().serial >= 0);  // insert_vertex numbers every vertex
   std::vector<std::size_t> index_by_serial(vertices.empty() ? 0 : std::size_t(vertices.back()->info().serial) + 1, 0);
   for (std::size_t i = 0; i < vertices.size(); ++i) index_by_serial[std::size_t(vertices[i]->info().serial)] = i;
   auto index_of = [&](VertexHandle v) { return index_by_serial[std::size_t(v->info().serial)]; };
