@@ -93,9 +93,10 @@ struct Candidate {
   Index feature = -1;
   double badness = 0;  // how far past its worst criterion (1 = at the bound)
   bool between_creases = false;  // a tetrahedron's circumcentre, all its vertices on creases
-  // A cell near the point, where point location starts: a walk from an
-  // arbitrary cell crosses O(n^(1/3)) cells (140,000-vertex fandisk: refinement
-  // 0.41 ms a vertex against 0.21 at 19,560). Null: no hint.
+  // A cell near the point, where point location starts. A walk from an
+  // arbitrary cell crosses O(n^(1/3)) cells: without hints, refinement cost
+  // fandisk 0.41 ms a vertex at 140,000 vertices against 0.21 at 19,560.
+  // Null: no hint.
   CellHandle hint{};
 };
 
