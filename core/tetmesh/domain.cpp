@@ -174,9 +174,7 @@ bool Domain::nearest_node(const Point3& q, std::array<long, 3>& ijk, std::size_t
   return true;
 }
 
-bool Domain::grid_node(const Point3& q, std::size_t& node, Point3& at, double& signed_distance) const {
-  std::array<long, 3> ijk;
-  if (!nearest_node(q, ijk, node, at)) return false;
+float Domain::node_signed_distance(std::size_t node, const Point3& at) const {
   float d = grid_.signed_distance[node].load(std::memory_order_acquire);
   if (std::isnan(d)) {
     const Closest closest = closest_exact(at);
@@ -184,7 +182,13 @@ bool Domain::grid_node(const Point3& q, std::size_t& node, Point3& at, double& s
     grid_.signed_distance[node].store(d, std::memory_order_release);
     grid_.side_bound[node].store(d, std::memory_order_release);
   }
-  signed_distance = double(d);
+  return d;
+}
+
+bool Domain::grid_node(const Point3& q, std::size_t& node, Point3& at, double& signed_distance) const {
+  std::array<long, 3> ijk;
+  if (!nearest_node(q, ijk, node, at)) return false;
+  signed_distance = double(node_signed_distance(node, at));
   return true;
 }
 
@@ -209,9 +213,7 @@ bool Domain::grid_side(const Point3& q, std::size_t& node, Point3& at, double& s
       bound = best;
       grid_.side_bound[node].store(bound, std::memory_order_release);
     } else {
-      double exact;
-      grid_node(q, node, at, exact);
-      bound = float(exact);
+      bound = node_signed_distance(node, at);
     }
   }
   side_bound = double(bound);

@@ -88,6 +88,8 @@ class Domain {
   };
   // The node nearest p (grid indices, flat index, position); false when p is off the grid.
   bool nearest_node(const Point3& p, std::array<long, 3>& ijk, std::size_t& node, Point3& at) const;
+  // A node's exact signed distance, computed on first use.
+  float node_signed_distance(std::size_t node, const Point3& at) const;
   // The node nearest p and its signed distance; false when p is off the grid.
   bool grid_node(const Point3& p, std::size_t& node, Point3& at, double& signed_distance) const;
   // The node nearest p (false when p is off the grid) and a signed lower
