@@ -117,10 +117,10 @@ DistinctPoints checked_distinct_points(const PointSet& points, const Reconstruct
   return d;
 }
 
-// A few vertices of each sizeable component of the marching-tetrahedra level
-// set: seeds that let the surface mesher find every component.
-std::vector<Point3> level_set_seeds(const TriangleMesh& level_set) {
-  constexpr std::size_t kSeedsPerComponent = 16;
+// A few vertices (about `per_component`) of each sizeable component of the
+// marching-tetrahedra level set: seeds that let the surface mesher find every
+// component.
+std::vector<Point3> level_set_seeds(const TriangleMesh& level_set, std::size_t per_component) {
   TriangleAdjacency adjacency = build_adjacency(level_set);
   std::vector<Index> component;
   std::size_t count = face_components(adjacency, component);
@@ -131,7 +131,7 @@ std::vector<Point3> level_set_seeds(const TriangleMesh& level_set) {
   std::vector<Point3> seeds;
   for (const auto& list : faces) {
     if (list.size() < std::max<std::size_t>(8, largest / 100)) continue;
-    std::size_t step = std::max<std::size_t>(1, list.size() / kSeedsPerComponent);
+    std::size_t step = std::max<std::size_t>(1, list.size() / per_component);
     for (std::size_t i = 0; i < list.size(); i += step) seeds.push_back(level_set.positions[level_set.triangles[list[i]][0]]);
   }
   return seeds;
@@ -286,9 +286,8 @@ ImplicitFunction solve_implicit_function(const TetComplex& complex, const PointT
 }
 
 // Stage 6 with the surface mesher; criteria in multiples of `spacing`.
-std::optional<TriangleMesh> mesh_level_set(const TetComplex& complex, const ImplicitFunction& implicit,
-                                           const std::vector<Point3>& seeds, const ContouringOptions& options,
-                                           double spacing, Progress& progress) {
+SurfaceMesh mesh_level_set(const TetComplex& complex, const ImplicitFunction& implicit, const std::vector<Point3>& seeds,
+                           const ContouringOptions& options, double spacing, Progress& progress) {
   Index deepest = 0;
   for (Index v = 0; v < Index(complex.vertex_count()); ++v)
     if (implicit.f[v] < implicit.f[deepest]) deepest = v;
@@ -404,10 +403,17 @@ Reconstruction reconstruct(const PointSet& input, const ReconstructOptions& opti
   r.contouring = Contouring::marching_tetrahedra;
   if (options.contouring.method == Contouring::surface_mesher && solve_spacing > 0) {
     ProgressRange mesher_progress(progress, 0.85, 0.98);
-    std::optional<TriangleMesh> meshed =
-        mesh_level_set(complex, implicit, level_set_seeds(r.surface), options.contouring, solve_spacing, mesher_progress);
-    if (meshed) {
-      r.surface = std::move(*meshed);
+    // A few seeds per component keep the output as coarse as the criteria
+    // allow (seeds become vertices); on a convoluted component they can span no
+    // facet of the level set (a noisy knot, scratch), and more are needed.
+    SurfaceMesh meshed;
+    for (std::size_t seeds_per_component : {16, 256}) {
+      meshed = mesh_level_set(complex, implicit, level_set_seeds(r.surface, seeds_per_component), options.contouring,
+                              solve_spacing, mesher_progress);
+      if (meshed.failure != MesherFailure::no_facets) break;
+    }
+    if (meshed.mesh) {
+      r.surface = std::move(*meshed.mesh);
       r.contouring = Contouring::surface_mesher;
     }
   }

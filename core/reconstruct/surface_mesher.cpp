@@ -298,10 +298,9 @@ void fit_vertices_to_level_set(TriangleMesh& mesh, const LevelSetFunction& level
 
 }  // namespace
 
-std::optional<TriangleMesh> delaunay_surface_mesh(const TetComplex& complex, const Eigen::VectorXd& f, double iso,
-                                                  const Point3& inside, double bounding_radius,
-                                                  const std::vector<Point3>& seeds, const SurfaceMesherCriteria& criteria,
-                                                  Progress& progress) {
+SurfaceMesh delaunay_surface_mesh(const TetComplex& complex, const Eigen::VectorXd& f, double iso, const Point3& inside,
+                                  double bounding_radius, const std::vector<Point3>& seeds,
+                                  const SurfaceMesherCriteria& criteria, Progress& progress) {
   std::vector<std::pair<KPoint, Index>> points;
   points.reserve(complex.vertex_count());
   for (std::size_t i = 0; i < complex.vertex_count(); ++i) {
@@ -328,20 +327,20 @@ std::optional<TriangleMesh> delaunay_surface_mesh(const TetComplex& complex, con
   try {
     CGAL::make_surface_mesh(complex_2, surface, mesher_criteria, CGAL::Manifold_tag(), 0);
   } catch (const BudgetExceeded&) {
-    return std::nullopt;
+    return {std::nullopt, MesherFailure::budget_exceeded};
   } catch (const CGAL::Failure_exception&) {
     // The mesher can meet a refinement point that is already a vertex (a
     // precondition failure inside CGAL); the caller falls back to marching.
-    return std::nullopt;
+    return {std::nullopt, MesherFailure::cgal_failure};
   }
 
   TriangleMesh out = facets_of(complex_2);
-  if (out.triangles.empty()) return std::nullopt;
+  if (out.triangles.empty()) return {std::nullopt, MesherFailure::no_facets};
   orient_consistently(out);
   try {
     face_increasing_f(out, level);
   } catch (const BudgetExceeded&) {
-    return std::nullopt;  // the caller falls back to marching tetrahedra
+    return {std::nullopt, MesherFailure::budget_exceeded};  // the caller falls back to marching tetrahedra
   }
   try {
     fit_vertices_to_level_set(out, level, criteria.fitting_iterations);
@@ -349,7 +348,7 @@ std::optional<TriangleMesh> delaunay_surface_mesh(const TetComplex& complex, con
     // The mesher left too few evaluations: the rounds done so far stay (a
     // round moves the vertices only once all its samples are in).
   }
-  return out;
+  return {std::move(out), MesherFailure::none};
 }
 
 }  // namespace varimesh::reconstruct

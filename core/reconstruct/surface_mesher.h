@@ -24,17 +24,31 @@ struct SurfaceMesherCriteria {
   int fitting_iterations = 2;
 };
 
+// Why delaunay_surface_mesh gave no mesh.
+enum class MesherFailure {
+  none,
+  budget_exceeded,  // the level set is far more complex than the criteria
+  no_facets,        // the seeds' Delaunay triangulation had no facet on the level set
+  cgal_failure,     // a precondition failure inside CGAL's refinement
+};
+
+struct SurfaceMesh {
+  std::optional<TriangleMesh> mesh;  // empty on failure
+  MesherFailure failure = MesherFailure::none;
+};
+
 // The level set f = iso, closed and manifold, each component facing towards
 // increasing f. With `fitting_iterations` > 0 the vertices then move off the
 // level set, along their normals, so that the facets fit it in least squares
 // (the mesher's facets are chords below its curved parts). `inside` is a point where f < iso; the level set must lie
 // within `bounding_radius` of it. `seeds` are points on or near the level set,
 // a few on each component: the mesher's own initial points come from rays
-// shot from `inside` and can miss a component. Empty when the mesher spent its
-// budget of evaluations (a level set far more complex than the criteria).
-std::optional<TriangleMesh> delaunay_surface_mesh(const TetComplex& complex, const Eigen::VectorXd& f, double iso,
-                                                  const Point3& inside, double bounding_radius,
-                                                  const std::vector<Point3>& seeds, const SurfaceMesherCriteria& criteria,
-                                                  Progress& progress);
+// shot from `inside` and can miss a component. No mesh when the mesher spent
+// its budget of evaluations (a level set far more complex than the criteria),
+// or when the seeds span no facet of the level set (too few of them on a
+// convoluted component: the caller can retry with more).
+SurfaceMesh delaunay_surface_mesh(const TetComplex& complex, const Eigen::VectorXd& f, double iso, const Point3& inside,
+                                  double bounding_radius, const std::vector<Point3>& seeds,
+                                  const SurfaceMesherCriteria& criteria, Progress& progress);
 
 }  // namespace varimesh::reconstruct
