@@ -32,6 +32,7 @@ vr::ReconstructOptions options_from(const json& params) {
   o.denoise.mode = denoise == "on" ? vr::Denoising::on : denoise == "off" ? vr::Denoising::off : vr::Denoising::automatic;
   o.denoise.scales.neighbours = params.value("denoise_neighbours", o.denoise.scales.neighbours);
   o.denoise.scales.max_scale = params.value("denoise_max_scale", o.denoise.scales.max_scale);
+  o.denoise.scales.crease_degrees = params.value("denoise_crease_angle", o.denoise.scales.crease_degrees);
   o.energy.data_fit = params.value("data_fit", o.energy.data_fit);
   o.energy.laplacian = params.value("laplacian", o.energy.laplacian);
   o.energy.l2 = params.value("l2", o.energy.l2);

@@ -26,14 +26,21 @@ double noise_level(const std::vector<Point3>& points, double spacing);
 // neighbourhood averages out more noise; where the quadratic no longer fits
 // (a thin part, a crease, curvature that varies), the residual grows and the
 // point keeps a smaller one.
+//
+// Creases: the jets are then fitted again with each neighbour weighted by how
+// well its first jet's normal agrees with the normal the point's own first jet
+// expects there, the agreement falling off over `crease_degrees` (0: off).
+// A jet then keeps mostly to its side of a crease instead of rounding it off.
 struct JetScales {
   int neighbours = 48;
   double max_scale = 3.0;
   double residual_growth = 1.2;
+  double crease_degrees = 30;
 };
 
 // Each point moved along its local normal to the mean of its projections onto
-// the jets of itself and its neighbours (those within its jet's neighbourhood).
+// the jets of itself and its neighbours (those within its jet's neighbourhood),
+// each weighted by its jet's precision and, with creases on, its side.
 std::vector<Point3> smooth_by_local_jets(const std::vector<Point3>& points, const JetScales& scales);
 
 }  // namespace varimesh::reconstruct

@@ -249,12 +249,16 @@ TEST_F(Service, ReconstructJobGivesAClosedSurfaceAndOrientedPoints) {
   auto bad_fitting = submit(c, "reconstruct", input, {{"vertex_fitting", -1}});
   EXPECT_EQ(bad_fitting.status, 422);
   EXPECT_EQ(problem_of(bad_fitting)["field"], "params.vertex_fitting");
+  auto bad_crease = submit(c, "reconstruct", input, {{"denoise_crease_angle", 120}});
+  EXPECT_EQ(bad_crease.status, 422);
+  EXPECT_EQ(problem_of(bad_crease)["field"], "params.denoise_crease_angle");
   auto huge_jets = submit(c, "reconstruct", input, {{"denoise_neighbours", 512}, {"denoise_max_scale", 4}});
   EXPECT_EQ(huge_jets.status, 422);  // within each field's range, but 2048 neighbours per jet
   EXPECT_EQ(problem_of(huge_jets)["field"], "params.denoise_max_scale");
 
   // The fast option: marching tetrahedra, still closed.
-  std::string marching = submit_ok(c, "reconstruct", input, {{"contouring", "marching_tetrahedra"}, {"denoise", "on"}});
+  std::string marching = submit_ok(c, "reconstruct", input,
+                                  {{"contouring", "marching_tetrahedra"}, {"denoise", "on"}, {"denoise_crease_angle", 0}});
   json fast = wait_state(c, marching, {"succeeded", "failed"});
   ASSERT_EQ(fast["state"], "succeeded") << fast.dump();
   EXPECT_EQ(fast["statistics"]["contouring"], "marching_tetrahedra");

@@ -202,6 +202,47 @@ TEST(Reconstruct, AdaptiveJetsSmoothMoreWhereTheQuadraticFitsAndKeepThinPartsApa
   EXPECT_LT(slab_scaled, 0.5 * 0.027);  // the sheets stay apart
 }
 
+TEST(Reconstruct, CreaseAwareJetsKeepANoisyCubesEdgesSharper) {
+  // Points on the faces of the cube [-1, 1]^3 with noise of about half their
+  // spacing. Jets across an edge round it off; refitted with the neighbours on
+  // the point's own side, they keep closer to the faces there.
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> unit(-1, 1);
+  std::normal_distribution<double> noise(0, 0.025);
+  std::vector<Point3> cube;
+  for (int i = 0; i < 12000; ++i) {  // 2,000 a face: spacing about 0.045
+    const int axis = i % 3;
+    Point3 p{unit(rng), unit(rng), unit(rng)};
+    p[axis] = (i / 3) % 2 ? 1.0 : -1.0;
+    for (double& x : p) x += noise(rng);
+    cube.push_back(p);
+  }
+  auto distance_to_cube = [](const Point3& p) {
+    double outside = 0, inside = 1;
+    for (double x : p) {
+      outside += std::pow(std::max(std::abs(x) - 1, 0.0), 2);
+      inside = std::min(inside, 1 - std::abs(x));
+    }
+    return outside > 0 ? std::sqrt(outside) : inside;
+  };
+  auto near_edges = [](const Point3& p) {  // within 0.2 of an edge
+    return (std::abs(p[0]) > 0.8) + (std::abs(p[1]) > 0.8) + (std::abs(p[2]) > 0.8) >= 2;
+  };
+  auto edge_error = [&](const std::vector<Point3>& points) {
+    double error = 0;
+    std::size_t count = 0;
+    for (std::size_t i = 0; i < points.size(); ++i)
+      if (near_edges(cube[i])) error += distance_to_cube(points[i]), ++count;
+    return error / double(count);
+  };
+  vr::JetScales rounding, crease_aware;
+  rounding.crease_degrees = 0;
+  const double rounded = edge_error(vr::smooth_by_local_jets(cube, rounding));
+  const double kept = edge_error(vr::smooth_by_local_jets(cube, crease_aware));
+  EXPECT_LT(kept, 0.9 * rounded);  // measured: 0.0058 against 0.0073
+  EXPECT_LT(kept, 0.4 * edge_error(cube));
+}
+
 TEST(Reconstruct, FittedVerticesMakeTheFacetsStraddleTheSphere) {
   // The mesher's vertices lie on the level set, so its facets are chords
   // inside a sphere; least-squares placement moves the vertices out until the
