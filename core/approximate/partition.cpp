@@ -413,25 +413,28 @@ void reflood(State& s, const std::vector<Index>& seeds, CancelPoller& poller) {
   settle(s, {});
 }
 
-// True when every region with faces in the zone, before or after its new
-// flooding `label`, is still one piece.
-bool regions_stay_connected(const State& s, const std::vector<Index>& label, const std::vector<Index>& zone) {
+// The faces of `label` cut off from their region's seed: for every region
+// with faces in the zone (before or after its new flooding), those not
+// connected to its seed face within the region. Empty when every such region
+// is one piece; nullopt when one lost its seed (emptied, or the seed taken).
+std::optional<std::vector<Index>> faces_cut_off(const State& s, const std::vector<Index>& label,
+                                                const std::vector<Index>& zone, const std::vector<Index>& seeds) {
   const std::size_t k = s.proxies.size(), n = s.face_count();
   std::vector<char> touched(k, 0);
   for (Index f : zone) touched[label[f]] = touched[s.label[f]] = 1;
-  std::vector<Index> size(k, 0), start(k, -1);
+  std::vector<Index> size(k, 0);
   for (std::size_t f = 0; f < n; ++f)
-    if (touched[label[f]]) {
-      if (size[label[f]]++ == 0) start[label[f]] = Index(f);
-    }
+    if (touched[label[f]]) ++size[label[f]];
   std::vector<char> reached(n, 0);
   std::vector<Index> stack;
+  bool split = false;
   for (std::size_t r = 0; r < k; ++r) {
     if (!touched[r]) continue;
-    if (start[r] < 0) return false;  // emptied
+    const Index seed = seeds[r];
+    if (seed < 0 || label[seed] != Index(r)) return std::nullopt;
     Index count = 1;
-    reached[start[r]] = 1;
-    stack.assign(1, start[r]);
+    reached[seed] = 1;
+    stack.assign(1, seed);
     while (!stack.empty()) {
       Index f = stack.back();
       stack.pop_back();
@@ -442,9 +445,13 @@ bool regions_stay_connected(const State& s, const std::vector<Index>& label, con
           stack.push_back(g);
         }
     }
-    if (count != size[r]) return false;
+    split |= count != size[r];
   }
-  return true;
+  std::vector<Index> cut_off;
+  if (split)
+    for (std::size_t f = 0; f < n; ++f)
+      if (touched[label[f]] && !reached[f]) cut_off.push_back(Index(f));
+  return cut_off;
 }
 
 // Beyond the first few Lloyd steps, a step moves a few dozen faces of
@@ -484,7 +491,31 @@ bool reflood_near(State& s, const std::vector<Index>& seeds, const std::vector<I
         sources.push_back(g);
       }
   flood_free_faces(s.faces, s.adjacency, seeds, sources, s.proxies, s.metric, poller, label);
-  if (!regions_stay_connected(s, label, zone)) return false;
+  // A region can come out in pieces: its faces on two sides of the zone, the
+  // zone between them taken by another. A full flooding grows each region from
+  // its seed alone; so here, pieces cut off from the seed go to the regions
+  // around them. (Rejecting such steps sent 19 of the armadillo's 20 Lloyd
+  // steps at k = 50 to full floodings.)
+  const std::optional<std::vector<Index>> cut_off = faces_cut_off(s, label, zone, seeds);
+  if (!cut_off) return false;
+  if (!cut_off->empty()) {
+    for (Index f : *cut_off) {
+      label[f] = -1;
+      if (!in_zone[f]) {
+        in_zone[f] = 1;
+        zone.push_back(f);
+      }
+    }
+    std::vector<Index> around;  // the labelled neighbours of the freed faces
+    for (Index f : *cut_off)
+      for (Index g : s.adjacency.neighbor[f])
+        if (g >= 0 && label[g] >= 0 && in_zone[g] != 3) {
+          if (in_zone[g] == 0) sources.push_back(g);
+          in_zone[g] = 3;
+          around.push_back(g);
+        }
+    flood_free_faces(s.faces, s.adjacency, {}, around, s.proxies, s.metric, poller, label);
+  }
   s.label = std::move(label);
   zone.insert(zone.end(), sources.begin(), sources.end());
   settle(s, std::move(zone));
@@ -662,13 +693,17 @@ Partition partition_mesh(const FaceGeometry& faces, const TriangleAdjacency& adj
   int teleports = 0, iteration = 0;
   std::vector<Index> teleport_seeds;  // set: the last step teleported, flood from these
   std::vector<Index> teleported_faces;  // and flood these anew
+  int local_floodings = 0;
+  auto lloyd_flood = [&](const std::vector<Index>& seeds, const std::vector<Index>& near) {
+    if (options.local_lloyd && reflood_near(s, seeds, near, poller)) ++local_floodings;
+    else reflood(s, seeds, poller);
+  };
   for (iteration = 1; iteration <= options.max_iterations; ++iteration) {
     const double previous = s.energy;
     bool settled = false;
     if (!teleport_seeds.empty()) {
       std::vector<Index> saved_label = s.label;
-      if (!options.local_lloyd || !reflood_near(s, teleport_seeds, teleported_faces, poller))
-        reflood(s, teleport_seeds, poller);
+      lloyd_flood(teleport_seeds, teleported_faces);
       moved = moved_faces(saved_label, s.label);
       teleport_seeds.clear();
       history.push_back(s.energy);
@@ -677,7 +712,7 @@ Partition partition_mesh(const FaceGeometry& faces, const TriangleAdjacency& adj
       std::vector<Index> saved_label = s.label;
       std::vector<Proxy> saved_proxies = s.proxies;
       const std::vector<Index> seeds = best_seeds(s);
-      if (!options.local_lloyd || !reflood_near(s, seeds, moved, poller)) reflood(s, seeds, poller);
+      lloyd_flood(seeds, moved);
       moved = moved_faces(saved_label, s.label);
       if (s.energy > previous) {
         s.label = std::move(saved_label);
@@ -723,6 +758,7 @@ Partition partition_mesh(const FaceGeometry& faces, const TriangleAdjacency& adj
   best.energy_per_iteration = std::move(history);
   best.iterations = std::min(iteration, options.max_iterations);
   best.teleports = teleports;
+  best.local_floodings = local_floodings;
   best.normalized_energy = normalize(best.energy, total_area, bbox_diagonal, options.metric);
   return best;
 }

@@ -37,6 +37,7 @@ struct Partition {
   std::vector<double> energy_per_iteration;
   int iterations = 0;
   int teleports = 0;
+  int local_floodings = 0;  // Lloyd steps flooded only near the faces the step before moved
 };
 
 // `components`: component[f] from face_components(), `component_count` of them;

@@ -70,6 +70,7 @@ JobKind approximate_kind() {
     s["energy_per_iteration"] = partition.energy_per_iteration;
     s["iterations"] = partition.iterations;
     s["teleports"] = partition.teleports;
+    s["local_floodings"] = partition.local_floodings;
     s["input"] = {{"vertices", mesh.positions.size()}, {"faces", mesh.triangles.size()}};
 
     TriangleMesh labelled = mesh;

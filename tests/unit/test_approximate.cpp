@@ -224,6 +224,10 @@ TEST(Approximate, LocalLloydStepsMatchFullFloodings) {
       expect_regions_connected(mesh, full.partition);
       EXPECT_LE(local.partition.energy, 1.05 * full.partition.energy) << k;
       EXPECT_EQ(local.partition.proxies.size(), k);
+      // Steps whose local flooding cut a region in two give the cut-off
+      // pieces to their neighbours rather than flooding everything again.
+      EXPECT_GE(2 * local.partition.local_floodings, local.partition.iterations) << k;
+      EXPECT_EQ(full.partition.local_floodings, 0);
       teleports += local.partition.teleports;
     }
   }
