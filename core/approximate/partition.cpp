@@ -416,10 +416,13 @@ void reflood(State& s, const std::vector<Index>& seeds, CancelPoller& poller) {
 // The faces of `label` cut off from their region's seed: for every region
 // with faces in the zone (before or after its new flooding), those not
 // connected to its seed face within the region. Empty when every such region
-// is one piece; nullopt when one lost its seed (emptied, or the seed taken).
+// is one piece; nullopt when one has no seed (best_seeds found no finite
+// error in it), which also leaves faces unlabelled.
 std::optional<std::vector<Index>> faces_cut_off(const State& s, const std::vector<Index>& label,
                                                 const std::vector<Index>& zone, const std::vector<Index>& seeds) {
   const std::size_t k = s.proxies.size(), n = s.face_count();
+  for (Index f : zone)
+    if (label[f] < 0) return std::nullopt;
   std::vector<char> touched(k, 0);
   for (Index f : zone) touched[label[f]] = touched[s.label[f]] = 1;
   std::vector<Index> size(k, 0);
@@ -459,15 +462,22 @@ std::optional<std::vector<Index>> faces_cut_off(const State& s, const std::vecto
 // from the last one near those faces only. So such a step floods again the
 // faces within `kLocalRings` rings of the faces the last step moved (or, after
 // a teleportation, of the two regions it changed); the other
-// faces keep their regions and grow them into the freed faces. False (nothing
-// done) when that zone is over half the mesh, where a full flooding costs
-// about the same, or when the result would split a region in two.
+// faces keep their regions and grow them into the freed faces. Declined
+// (nothing done) when that zone is over half the mesh, where a full flooding
+// costs about the same, or when a region has no seed.
 constexpr std::size_t kLocalRings = 3;
 
-bool reflood_near(State& s, const std::vector<Index>& seeds, const std::vector<Index>& moved_faces,
-                  CancelPoller& poller) {
+enum class LocalFlooding {
+  unchanged,  // no face moved: the flooding would give the same partition
+  flooded,
+  repaired,   // flooded, and pieces cut off from their regions' seeds reassigned
+  declined,   // nothing done: flood everything instead
+};
+
+LocalFlooding reflood_near(State& s, const std::vector<Index>& seeds, const std::vector<Index>& moved_faces,
+                           CancelPoller& poller) {
   const std::size_t n = s.face_count();
-  if (moved_faces.empty()) return true;  // the flooding would give the same partition
+  if (moved_faces.empty()) return LocalFlooding::unchanged;
   std::vector<char> in_zone(n, 0);
   std::vector<Index> zone = moved_faces;
   for (Index f : zone) in_zone[f] = 1;
@@ -480,24 +490,27 @@ bool reflood_near(State& s, const std::vector<Index>& seeds, const std::vector<I
           zone.push_back(g);
         }
     begin = end;
-    if (2 * zone.size() > n) return false;
+    if (2 * zone.size() > n) return LocalFlooding::declined;
   }
-  std::vector<Index> label = s.label, sources;  // sources: faces off the zone next to it
+  // in_zone: 0 off the zone, 1 freed, 2 a source (a labelled face next to
+  // the zone), 3 next to a cut-off piece (below).
+  std::vector<Index> label = s.label, sources;
   for (Index f : zone) label[f] = -1;
   for (Index f : zone)
     for (Index g : s.adjacency.neighbor[f])
       if (g >= 0 && !in_zone[g]) {
-        in_zone[g] = 2;  // listed as a source (not freed)
+        in_zone[g] = 2;
         sources.push_back(g);
       }
   flood_free_faces(s.faces, s.adjacency, seeds, sources, s.proxies, s.metric, poller, label);
   // A region can come out in pieces: its faces on two sides of the zone, the
   // zone between them taken by another. A full flooding grows each region from
-  // its seed alone; so here, pieces cut off from the seed go to the regions
-  // around them. (Rejecting such steps sent 19 of the armadillo's 20 Lloyd
-  // steps at k = 50 to full floodings.)
+  // its seed alone; here, pieces cut off from the seed go to the regions around
+  // them (which may include sources a full flooding would have redrawn).
+  // Rejecting such steps sent 19 of the armadillo's 20 Lloyd steps at k = 50
+  // to full floodings.
   const std::optional<std::vector<Index>> cut_off = faces_cut_off(s, label, zone, seeds);
-  if (!cut_off) return false;
+  if (!cut_off) return LocalFlooding::declined;
   if (!cut_off->empty()) {
     for (Index f : *cut_off) {
       label[f] = -1;
@@ -519,7 +532,7 @@ bool reflood_near(State& s, const std::vector<Index>& seeds, const std::vector<I
   s.label = std::move(label);
   zone.insert(zone.end(), sources.begin(), sources.end());
   settle(s, std::move(zone));
-  return true;
+  return cut_off->empty() ? LocalFlooding::flooded : LocalFlooding::repaired;
 }
 
 // The faces whose labels differ between two labellings.
@@ -693,10 +706,12 @@ Partition partition_mesh(const FaceGeometry& faces, const TriangleAdjacency& adj
   int teleports = 0, iteration = 0;
   std::vector<Index> teleport_seeds;  // set: the last step teleported, flood from these
   std::vector<Index> teleported_faces;  // and flood these anew
-  int local_floodings = 0;
+  int local_floodings = 0, local_repairs = 0;
   auto lloyd_flood = [&](const std::vector<Index>& seeds, const std::vector<Index>& near) {
-    if (options.local_lloyd && reflood_near(s, seeds, near, poller)) ++local_floodings;
-    else reflood(s, seeds, poller);
+    const LocalFlooding local = options.local_lloyd ? reflood_near(s, seeds, near, poller) : LocalFlooding::declined;
+    if (local == LocalFlooding::declined) reflood(s, seeds, poller);
+    local_floodings += local == LocalFlooding::flooded || local == LocalFlooding::repaired;
+    local_repairs += local == LocalFlooding::repaired;
   };
   for (iteration = 1; iteration <= options.max_iterations; ++iteration) {
     const double previous = s.energy;
@@ -759,6 +774,7 @@ Partition partition_mesh(const FaceGeometry& faces, const TriangleAdjacency& adj
   best.iterations = std::min(iteration, options.max_iterations);
   best.teleports = teleports;
   best.local_floodings = local_floodings;
+  best.local_repairs = local_repairs;
   best.normalized_energy = normalize(best.energy, total_area, bbox_diagonal, options.metric);
   return best;
 }

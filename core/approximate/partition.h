@@ -38,6 +38,7 @@ struct Partition {
   int iterations = 0;
   int teleports = 0;
   int local_floodings = 0;  // Lloyd steps flooded only near the faces the step before moved
+  int local_repairs = 0;    // of those, steps whose pieces cut off from a region's seed went to its neighbours
 };
 
 // `components`: component[f] from face_components(), `component_count` of them;

@@ -71,6 +71,7 @@ JobKind approximate_kind() {
     s["iterations"] = partition.iterations;
     s["teleports"] = partition.teleports;
     s["local_floodings"] = partition.local_floodings;
+    s["local_repairs"] = partition.local_repairs;
     s["input"] = {{"vertices", mesh.positions.size()}, {"faces", mesh.triangles.size()}};
 
     TriangleMesh labelled = mesh;
