@@ -139,6 +139,10 @@ ChosenJet choose_jet(const std::vector<Point3>& points, std::size_t i, const std
   return chosen;
 }
 
+// A refit whose smallest neighbourhood weighs less than this many full
+// neighbours (a quadratic has six coefficients) keeps the first fit.
+constexpr double kMinimumJetMass = 12;
+
 // How much neighbour j belongs to point i's side of a crease: 1 when j's
 // guide normal is the one i's own jet expects there, falling off with the
 // angle between them (scale: 1 / (1 - cos crease angle)). The expectation goes
@@ -196,12 +200,17 @@ std::vector<Point3> smooth_by_local_jets(const std::vector<Point3>& points, cons
       if (jets[i].neighbours > 0) guide[i] = jets[i].jet.surface_normal(to_eigen(points[i]));
     std::vector<ChosenJet> refitted(points.size());
     for_each_nearest(points, ladder.back(), [&](std::size_t i, const std::vector<std::size_t>& nearest) {
+      refitted[i] = jets[i];  // kept where the refit has too little to stand on
       if (jets[i].neighbours == 0) return;
       Affinities affinity(nearest.size());
-      for (std::size_t n = 0; n < nearest.size(); ++n)
+      double smallest_mass = 0;  // of the smallest neighbourhood
+      for (std::size_t n = 0; n < nearest.size(); ++n) {
         affinity[n] = side_affinity(jets[i].jet, guide[i], to_eigen(points[nearest[n]]), guide[nearest[n]], angle_scale);
-      refitted[i] = choose_jet(points, i, nearest, ladder, scales.residual_growth, affinity);
-      if (refitted[i].neighbours == 0) refitted[i] = jets[i];
+        if (n < std::size_t(ladder.front())) smallest_mass += affinity[n];
+      }
+      if (smallest_mass < kMinimumJetMass) return;
+      const ChosenJet refit = choose_jet(points, i, nearest, ladder, scales.residual_growth, affinity);
+      if (refit.neighbours > 0) refitted[i] = refit;
     });
     jets = std::move(refitted);
   }
@@ -209,7 +218,9 @@ std::vector<Point3> smooth_by_local_jets(const std::vector<Point3>& points, cons
   // The projections onto the neighbours' jets have partly independent errors:
   // their mean has less noise than the point's own projection. Each counts by
   // its jet's precision (neighbours over squared residual, relative to the
-  // point's own) and, near creases, by the agreement of the guides.
+  // point's own) and, near creases, by the agreement of the two points' guides
+  // (not the half-way expectation of the refit). A neighbour without a jet
+  // has no guide and counts for almost nothing there.
   std::vector<Point3> smoothed = points;
   for_each_nearest(points, ladder.back(), [&](std::size_t i, const std::vector<std::size_t>& nearest) {
     const ChosenJet& own = jets[i];

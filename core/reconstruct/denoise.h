@@ -29,7 +29,9 @@ double noise_level(const std::vector<Point3>& points, double spacing);
 //
 // Creases: the jets are then fitted again with each neighbour weighted by how
 // well its first jet's normal agrees with the normal the point's own first jet
-// expects there, the agreement falling off over `crease_degrees` (0: off).
+// expects there (taken half-way from the point's own normal; see
+// side_affinity), the agreement falling off over `crease_degrees` (0: off;
+// otherwise 1 to 90).
 // A jet then keeps mostly to its side of a crease instead of rounding it off.
 struct JetScales {
   int neighbours = 48;

@@ -114,10 +114,14 @@ DistinctPoints checked_distinct_points(const PointSet& points, const Reconstruct
                      "denoise_neighbours x denoise_max_scale = " + std::to_string(long(largest_jet)) +
                          " neighbours per jet, more than the " + std::to_string(kMaximumJetNeighbours) + " allowed",
                      at_field("params.denoise_max_scale"));
+  const double crease = options.denoise.scales.crease_degrees;
+  if (!(crease == 0 || (crease >= 1 && crease <= 90)))  // under 1 degree every neighbour would drop out
+    throw InputError("invalid_parameter", "denoise_crease_angle must be 0 (off) or between 1 and 90 degrees",
+                     at_field("params.denoise_crease_angle"));
   return d;
 }
 
-// A few vertices (about `per_component`) of each sizeable component of the
+// A few vertices (`per_component` to twice as many) of each sizeable component of the
 // marching-tetrahedra level set: seeds that let the surface mesher find every
 // component.
 std::vector<Point3> level_set_seeds(const TriangleMesh& level_set, std::size_t per_component) {
@@ -407,9 +411,12 @@ Reconstruction reconstruct(const PointSet& input, const ReconstructOptions& opti
     // allow (seeds become vertices); on a convoluted component they can span no
     // facet of the level set (a noisy knot, scratch), and more are needed.
     SurfaceMesh meshed;
+    std::size_t seed_count = 0;
     for (std::size_t seeds_per_component : {16, 256}) {
-      meshed = mesh_level_set(complex, implicit, level_set_seeds(r.surface, seeds_per_component), options.contouring,
-                              solve_spacing, mesher_progress);
+      const std::vector<Point3> seeds = level_set_seeds(r.surface, seeds_per_component);
+      if (seeds.size() == seed_count) break;  // small components: no more seeds to try
+      seed_count = seeds.size();
+      meshed = mesh_level_set(complex, implicit, seeds, options.contouring, solve_spacing, mesher_progress);
       if (meshed.failure != MesherFailure::no_facets) break;
     }
     if (meshed.mesh) {

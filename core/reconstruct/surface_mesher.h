@@ -45,8 +45,9 @@ struct SurfaceMesh {
 // a few on each component: the mesher's own initial points come from rays
 // shot from `inside` and can miss a component. No mesh when the mesher spent
 // its budget of evaluations (a level set far more complex than the criteria),
-// or when the seeds span no facet of the level set (too few of them on a
-// convoluted component: the caller can retry with more).
+// when the seeds span no facet of the level set (too few of them on a
+// convoluted component: the caller can retry with more), or when CGAL's
+// refinement failed a precondition.
 SurfaceMesh delaunay_surface_mesh(const TetComplex& complex, const Eigen::VectorXd& f, double iso, const Point3& inside,
                                   double bounding_radius, const std::vector<Point3>& seeds,
                                   const SurfaceMesherCriteria& criteria, Progress& progress);

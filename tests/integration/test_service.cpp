@@ -252,6 +252,9 @@ TEST_F(Service, ReconstructJobGivesAClosedSurfaceAndOrientedPoints) {
   auto bad_crease = submit(c, "reconstruct", input, {{"denoise_crease_angle", 120}});
   EXPECT_EQ(bad_crease.status, 422);
   EXPECT_EQ(problem_of(bad_crease)["field"], "params.denoise_crease_angle");
+  auto tiny_crease = submit(c, "reconstruct", input, {{"denoise_crease_angle", 0.5}});
+  EXPECT_EQ(tiny_crease.status, 422);  // within the schema's range, but every neighbour would drop out
+  EXPECT_EQ(problem_of(tiny_crease)["field"], "params.denoise_crease_angle");
   auto huge_jets = submit(c, "reconstruct", input, {{"denoise_neighbours", 512}, {"denoise_max_scale", 4}});
   EXPECT_EQ(huge_jets.status, 422);  // within each field's range, but 2048 neighbours per jet
   EXPECT_EQ(problem_of(huge_jets)["field"], "params.denoise_max_scale");
