@@ -3,6 +3,7 @@
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
+#include <numbers>
 
 #include "mesh/vector_math.h"
 #include "reconstruct/neighbours.h"
@@ -193,7 +194,7 @@ std::vector<Point3> smooth_by_local_jets(const std::vector<Point3>& points, cons
   // guides agree, each jet keeps mostly to its own side.
   std::vector<Eigen::Vector3d> guide;
   const bool crease_aware = scales.crease_degrees > 0;
-  const double angle_scale = crease_aware ? 1.0 / (1.0 - std::cos(scales.crease_degrees * M_PI / 180)) : 0.0;
+  const double angle_scale = crease_aware ? 1.0 / (1.0 - std::cos(scales.crease_degrees * std::numbers::pi / 180)) : 0.0;
   if (crease_aware) {
     guide.assign(points.size(), Eigen::Vector3d::Zero());
     for (std::size_t i = 0; i < points.size(); ++i)
@@ -202,6 +203,8 @@ std::vector<Point3> smooth_by_local_jets(const std::vector<Point3>& points, cons
     for_each_nearest(points, ladder.back(), [&](std::size_t i, const std::vector<std::size_t>& nearest) {
       refitted[i] = jets[i];  // kept where the refit has too little to stand on
       if (jets[i].neighbours == 0) return;
+      // A neighbour without a first jet has a zero guide: it counts for
+      // almost nothing (exp(-angle_scale)).
       Affinities affinity(nearest.size());
       double smallest_mass = 0;  // of the smallest neighbourhood
       for (std::size_t n = 0; n < nearest.size(); ++n) {
@@ -219,8 +222,7 @@ std::vector<Point3> smooth_by_local_jets(const std::vector<Point3>& points, cons
   // their mean has less noise than the point's own projection. Each counts by
   // its jet's precision (neighbours over squared residual, relative to the
   // point's own) and, near creases, by the agreement of the two points' guides
-  // (not the half-way expectation of the refit). A neighbour without a jet
-  // has no guide and counts for almost nothing there.
+  // (not the half-way expectation of the refit).
   std::vector<Point3> smoothed = points;
   for_each_nearest(points, ladder.back(), [&](std::size_t i, const std::vector<std::size_t>& nearest) {
     const ChosenJet& own = jets[i];
