@@ -128,10 +128,9 @@ ChosenJet choose_jet(const std::vector<Point3>& points, std::size_t i, const std
   for (std::size_t l = 0; l < ladder.size(); ++l) {
     const std::size_t size = std::min<std::size_t>(ladder[l], nearest.size());
     subset.assign(nearest.begin(), nearest.begin() + std::ptrdiff_t(size));
-    const Affinities prefix = affinity.empty() ? Affinities{} : Affinities(affinity.begin(), affinity.begin() + std::ptrdiff_t(size));
-    const LocalJet jet = fit_jet(points, i, subset, prefix);
+    const LocalJet jet = fit_jet(points, i, subset, affinity);
     if (jet.inverse_reach == 0) break;
-    const double residual = fit_residual(points, i, subset, jet, prefix);
+    const double residual = fit_residual(points, i, subset, jet, affinity);
     if (l == 0) smallest_residual = residual;
     else if (residual > residual_growth * smallest_residual) break;  // curvature or another sheet: bias
     chosen = {jet, int(size), residual};
