@@ -458,34 +458,31 @@ std::vector<Index> bridge_holes(const TriangleMesh& mesh, const std::vector<std:
 // and every other edge twice in opposite directions: otherwise the flooding
 // left a hole or a fold.
 bool closes_polygon(const std::vector<std::array<Index, 3>>& triangles, const RegionPolygon& polygon) {
-  // Directed edges, flagged as loop edges (1) or triangle edges (0), sorted.
-  struct Edge {
-    Index from, to;
-    char loop;
-    bool operator<(const Edge& o) const { return std::tie(from, to, loop) < std::tie(o.from, o.to, o.loop); }
+  // Directed edges as sorted integer keys (from, to, loop flag): sorting
+  // plain integers is about twice as fast as sorting tuples.
+  auto key = [](Index from, Index to, bool loop) {
+    return (std::uint64_t(std::uint32_t(from)) << 33) | (std::uint64_t(std::uint32_t(to)) << 1) | std::uint64_t(loop);
   };
-  std::vector<Edge> edges;
+  auto from_of = [](std::uint64_t k) { return Index(k >> 33); };
+  auto to_of = [](std::uint64_t k) { return Index((k >> 1) & 0xffffffffu); };
+  std::vector<std::uint64_t> edges;
   edges.reserve(3 * triangles.size());
   for (const auto& t : triangles)
-    for (int i = 0; i < 3; ++i) edges.push_back({t[i], t[(i + 1) % 3], 0});
+    for (int i = 0; i < 3; ++i) edges.push_back(key(t[i], t[(i + 1) % 3], false));
   for (const auto& loop : polygon.loops)
-    for (std::size_t i = 0; i < loop.size(); ++i) edges.push_back({loop[i], loop[(i + 1) % loop.size()], 1});
+    for (std::size_t i = 0; i < loop.size(); ++i) edges.push_back(key(loop[i], loop[(i + 1) % loop.size()], true));
   std::sort(edges.begin(), edges.end());
-  auto used = [&](Index from, Index to) {  // number of triangles using the directed edge
-    auto it = std::lower_bound(edges.begin(), edges.end(), Edge{from, to, 0});
-    std::size_t n = 0;
-    for (; it != edges.end() && it->from == from && it->to == to && it->loop == 0; ++it) ++n;
-    return n;
+  auto used = [&](Index from, Index to) {  // whether a triangle uses the directed edge
+    return std::binary_search(edges.begin(), edges.end(), key(from, to, false));
   };
   for (std::size_t i = 0; i < edges.size();) {
     std::size_t j = i, in_triangles = 0, in_loops = 0;
-    for (; j < edges.size() && edges[j].from == edges[i].from && edges[j].to == edges[i].to; ++j)
-      (edges[j].loop ? in_loops : in_triangles) += 1;
-    const Edge& e = edges[i];
+    for (; j < edges.size() && (edges[j] >> 1) == (edges[i] >> 1); ++j) (edges[j] & 1 ? in_loops : in_triangles) += 1;
+    const Index from = from_of(edges[i]), to = to_of(edges[i]);
     if (in_loops > 1 || in_triangles > 1) return false;
     if (in_loops == 1 && in_triangles == 0) return false;  // a loop edge no triangle uses
     if (in_triangles == 1) {
-      bool twin = used(e.to, e.from) > 0;
+      const bool twin = used(to, from);
       if (!twin && in_loops == 0) return false;  // an open edge inside the region
       if (twin && in_loops == 1) return false;   // a loop edge covered from both sides
     }
