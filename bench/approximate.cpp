@@ -3,6 +3,8 @@
 // iteration count) and against Garland-Heckbert edge collapse to the same
 // vertex count. Each measurement runs in its own child process so its peak
 // memory is its own; energies and distances are measured by the same code.
+// A second table runs ours again with the economy stage (meshing.economy)
+// and compares it with QEM at its own vertex count.
 //
 // usage: bench_approximate [--iterations N] [--subdivide LEVELS] [--repeat N] [--k K ...] model.off ...
 //        (no models: bunny, fandisk, elephant and armadillo from ../shared/data/meshes,
@@ -67,8 +69,10 @@ double best_seconds(int repeat, Tool&& tool) {
   return best;
 }
 
-Row run_ours(const TriangleMesh& mesh, std::size_t k, int iterations, double diagonal, double tolerance, int repeat) {
+Row run_ours(const TriangleMesh& mesh, std::size_t k, int iterations, double diagonal, double tolerance, int repeat,
+             bool economy = false) {
   va::ApproximateOptions o;
+  o.meshing.economy = economy;
   if (tolerance > 0) o.meshing.chord_tolerance = tolerance;
   o.partition.proxies = k;
   o.partition.max_iterations = iterations;
@@ -151,7 +155,7 @@ int main(int argc, char** argv) {
                              "joint.off", "rotor.off", "couplingdown.off"})
       models.push_back(shared_data_file(name, "meshes"));
 
-  std::vector<std::vector<std::string>> table;
+  std::vector<std::vector<std::string>> table, economy_table;
   for (const auto& path : models) {
     TriangleMesh mesh = read_triangle_mesh(path);
     for (int s = 0; s < subdivisions; ++s) mesh = subdivide(mesh);
@@ -186,6 +190,12 @@ int main(int argc, char** argv) {
                        cell(ours, "hausdorff", 4), cell(cgal, "hausdorff", 4), ratio(ours, cgal, "hausdorff"),
                        cell(ours, "vertices", 0), cell(qem, "vertices", 0), cell(qem, "hausdorff", 4),
                        ratio(ours, qem, "hausdorff"), flags(ours), flags(cgal)});
+      Row lean = in_child([&] { return run_ours(mesh, k, iterations, diagonal, tolerance, repeat, true); });
+      Row lean_qem = in_child([&] { return run_qem(mesh, lean["vertices"], diagonal); });
+      economy_table.push_back({name, std::to_string(mesh.triangles.size()), std::to_string(k), cell(ours, "vertices", 0),
+                               cell(ours, "hausdorff", 4), cell(lean, "vertices", 0), cell(lean, "hausdorff", 4),
+                               cell(lean, "seconds", 3), ratio(lean, ours, "seconds"), cell(lean_qem, "hausdorff", 4),
+                               ratio(lean, lean_qem, "hausdorff"), flags(lean)});
       std::fprintf(stderr, "done %s k=%zu\n", name.c_str(), k);
     }
   }
@@ -197,5 +207,8 @@ int main(int argc, char** argv) {
                "E ours/CGAL", "ours H", "CGAL H", "H ours/CGAL", "ours V", "QEM V", "QEM H", "H ours/QEM",
                "ours", "CGAL"},
               table);
+  std::printf("\nWith economy (vertices the chord tolerance does not need removed after meshing), against QEM at its vertex count:\n\n");
+  print_table({"model", "faces", "k", "ours V", "ours H", "econ V", "econ H", "econ s", "econ s/ours s", "QEM H", "H econ/QEM", "econ"},
+              economy_table);
   return 0;
 }

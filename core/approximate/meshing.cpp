@@ -1,4 +1,6 @@
 #include "approximate/meshing.h"
+
+#include "approximate/economy.h"
 #include "common/parallel.h"
 #include "mesh/vector_math.h"
 
@@ -24,28 +26,6 @@ constexpr Index kBorder = -1;  // the "region" beyond a mesh boundary
 // rotor's job (k = 50) went from 4.8 to 4.3 ms and the 446-face joint's from
 // 1.5 to 1.4 ms (best of 200 runs); with the threshold at 2,000, both ran on one.
 constexpr std::size_t kParallelMeshingFaces = 200;
-
-
-double distance_to_segment(const Point3& p, const Point3& a, const Point3& b) {
-  Vector3 ab = sub(b, a), ap = sub(p, a);
-  double t = dot(ab, ab) > 0 ? std::clamp(dot(ap, ab) / dot(ab, ab), 0.0, 1.0) : 0.0;
-  Vector3 d = {ap[0] - t * ab[0], ap[1] - t * ab[1], ap[2] - t * ab[2]};
-  return norm(d);
-}
-
-// Distance from p to the triangle (a, b, c): the nearest of its interior
-// projection and its three edges.
-double distance_to_triangle(const Point3& p, const Point3& a, const Point3& b, const Point3& c) {
-  Vector3 ab = sub(b, a), ac = sub(c, a), ap = sub(p, a);
-  Vector3 n = cross(ab, ac);
-  double nn = dot(n, n);
-  if (nn > 0) {
-    // Barycentric coordinates of p's projection onto the triangle's plane.
-    double v = dot(cross(ap, ac), n) / nn, w = dot(cross(ab, ap), n) / nn;
-    if (v >= 0 && w >= 0 && v + w <= 1) return std::abs(dot(ap, n)) / std::sqrt(nn);
-  }
-  return std::min({distance_to_segment(p, a, b), distance_to_segment(p, b, c), distance_to_segment(p, c, a)});
-}
 
 // A half-edge (face, side) runs from triangles[face][side] to triangles[face][side+1].
 struct HalfEdge {
@@ -1269,6 +1249,10 @@ Meshing mesh_proxies(const TriangleMesh& mesh, const TriangleAdjacency& adjacenc
       triangles.add_face(ids, 3);
       triangles.face_labels.push_back(Index(r));
     }
+  if (options.economy) {
+    progress.report("economy", 0.85, {{"vertices", double(triangles.positions.size())}});
+    result.vertices_removed = remove_redundant_vertices(triangles, result.anchor_vertex, mesh, tolerance, progress);
+  }
   progress.report("polygons", 0.9);
   result.mesh = options.polygons ? merge_into_convex_polygons(merge_into_quads(triangles), partition) : std::move(triangles);
   progress.report("meshing done", 1.0);

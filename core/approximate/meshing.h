@@ -28,6 +28,9 @@ struct MeshingOptions {
   // With ProxyPlanes: anchors whose incident proxies are all within this angle
   // of each other stay at their input vertex.
   double feature_angle_degrees = 20;
+  // Then remove the vertices the tolerance does not need (economy.h): fewer
+  // vertices at about the same distance, for more time.
+  bool economy = false;
 };
 
 struct Meshing {
@@ -37,6 +40,7 @@ struct Meshing {
   std::size_t interior_anchors = 0;     // anchors inside regions, where the surface strays from the triangles
   std::size_t anchors_added = 0;        // anchors added on arcs around regions the flooding failed on
   std::size_t regions_fallback = 0;     // regions the flooding still could not triangulate, ear-clipped instead
+  std::size_t vertices_removed = 0;     // by the economy stage
 };
 
 Meshing mesh_proxies(const TriangleMesh& mesh, const TriangleAdjacency& adjacency, const FaceGeometry& faces,

@@ -36,6 +36,7 @@ va::ApproximateOptions options_from(const json& params, std::size_t face_count) 
   o.partition.teleportation = params.value("teleportation", true);
   o.partition.teleport_interval = params.value("teleport_interval", 5);
   if (params.contains("chord_tolerance")) o.meshing.chord_tolerance = params["chord_tolerance"].get<double>();
+  o.meshing.economy = params.value("economy", false);
   std::string output = params.value("output", "triangles");
   o.meshing.polygons = output == "polygons";
   o.build_mesh = output == "triangles" || output == "polygons";
@@ -89,6 +90,7 @@ JobKind approximate_kind() {
       s["regions_ear_clipped"] = result.meshing->regions_fallback;
       s["chord_tolerance"] = result.meshing->tolerance;
       s["interior_anchors"] = result.meshing->interior_anchors;
+      s["vertices_removed"] = result.meshing->vertices_removed;
       ProgressRange statistics_progress(progress, 0.85, 0.9);
       s["output"] = to_json(surface_statistics(output, {}, statistics_progress));
       if (params.value("distances", true)) {

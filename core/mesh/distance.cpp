@@ -109,11 +109,29 @@ PointDistance point_distance(const std::vector<Point3>& points, const TriangleMe
 
 struct ClosestPoints::Tree {
   std::vector<Triangle> triangles;
+  std::vector<Index> face;  // of each triangle kept
+  std::vector<Index> slot;  // of each surface face among the triangles kept, -1 if degenerate
   AabbTree tree;
+
+  ClosestPoints::Hit hit(const Kernel::Point_3& q, Iterator primitive) const {
+    Kernel::Vector_3 n = primitive->supporting_plane().orthogonal_vector();
+    double length = std::sqrt(n.squared_length());
+    Vector3 normal = length > 0 ? Vector3{n.x() / length, n.y() / length, n.z() / length} : Vector3{0, 0, 0};
+    return {{q.x(), q.y(), q.z()}, normal, face[std::size_t(primitive - triangles.begin())]};
+  }
 };
 
 ClosestPoints::ClosestPoints(const TriangleMesh& surface) : tree_(std::make_unique<Tree>()) {
-  tree_->triangles = triangles_of(surface);
+  tree_->triangles.reserve(surface.triangles.size());
+  tree_->slot.assign(surface.triangles.size(), -1);
+  for (std::size_t f = 0; f < surface.triangles.size(); ++f) {
+    const auto& t = surface.triangles[f];
+    Triangle tri(point(surface.positions[t[0]]), point(surface.positions[t[1]]), point(surface.positions[t[2]]));
+    if (tri.is_degenerate()) continue;
+    tree_->slot[f] = Index(tree_->triangles.size());
+    tree_->triangles.push_back(tri);
+    tree_->face.push_back(Index(f));
+  }
   if (tree_->triangles.empty()) return;
   tree_->tree.insert(tree_->triangles.begin(), tree_->triangles.end());
   tree_->tree.accelerate_distance_queries();
@@ -124,10 +142,14 @@ ClosestPoints::~ClosestPoints() = default;
 ClosestPoints::Hit ClosestPoints::operator()(const Point3& p) const {
   if (tree_->triangles.empty()) return {p, {0, 0, 0}};
   auto [q, primitive] = tree_->tree.closest_point_and_primitive(point(p));
-  Kernel::Vector_3 n = primitive->supporting_plane().orthogonal_vector();
-  double length = std::sqrt(n.squared_length());
-  Vector3 normal = length > 0 ? Vector3{n.x() / length, n.y() / length, n.z() / length} : Vector3{0, 0, 0};
-  return {{q.x(), q.y(), q.z()}, normal};
+  return tree_->hit(q, primitive);
+}
+
+ClosestPoints::Hit ClosestPoints::operator()(const Point3& p, Index hint) const {
+  if (hint < 0 || std::size_t(hint) >= tree_->slot.size() || tree_->slot[hint] < 0) return (*this)(p);
+  const Iterator start = tree_->triangles.begin() + tree_->slot[hint];
+  auto [q, primitive] = tree_->tree.closest_point_and_primitive(point(p), std::make_pair(start->vertex(0), start));
+  return tree_->hit(q, primitive);
 }
 
 }  // namespace varimesh

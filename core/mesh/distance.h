@@ -41,10 +41,14 @@ class ClosestPoints {
 
   struct Hit {
     Point3 point;
-    Vector3 normal;  // unit normal of the triangle the point lies on
+    Vector3 normal;   // unit normal of the triangle the point lies on
+    Index face = -1;  // that triangle in the surface (degenerate ones are never hit)
   };
   // The closest point to p; p itself with a zero normal when the surface has no triangle.
   Hit operator()(const Point3& p) const;
+  // The same, starting from surface face `hint` (one near p): spares the
+  // search for a starting point, the dearest part of a query near the surface.
+  Hit operator()(const Point3& p, Index hint) const;
 
  private:
   struct Tree;

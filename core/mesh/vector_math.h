@@ -35,4 +35,25 @@ inline double bounding_box_diagonal(const std::vector<Point3>& points) {
   return norm(sub(hi, lo));
 }
 
+inline double distance_to_segment(const Point3& p, const Point3& a, const Point3& b) {
+  Vector3 ab = sub(b, a), ap = sub(p, a);
+  double t = dot(ab, ab) > 0 ? std::clamp(dot(ap, ab) / dot(ab, ab), 0.0, 1.0) : 0.0;
+  Vector3 d = {ap[0] - t * ab[0], ap[1] - t * ab[1], ap[2] - t * ab[2]};
+  return norm(d);
+}
+
+// Distance from p to the triangle (a, b, c): the nearest of its interior
+// projection and its three edges.
+inline double distance_to_triangle(const Point3& p, const Point3& a, const Point3& b, const Point3& c) {
+  Vector3 ab = sub(b, a), ac = sub(c, a), ap = sub(p, a);
+  Vector3 n = cross(ab, ac);
+  double nn = dot(n, n);
+  if (nn > 0) {
+    // Barycentric coordinates of p's projection onto the triangle's plane.
+    double v = dot(cross(ap, ac), n) / nn, w = dot(cross(ab, ap), n) / nn;
+    if (v >= 0 && w >= 0 && v + w <= 1) return std::abs(dot(ap, n)) / std::sqrt(nn);
+  }
+  return std::min({distance_to_segment(p, a, b), distance_to_segment(p, b, c), distance_to_segment(p, c, a)});
+}
+
 }  // namespace varimesh

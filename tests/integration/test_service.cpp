@@ -476,6 +476,20 @@ TEST_F(Service, ApproximateJobGivesADracoMeshWithPartitionLabels) {
   auto non_manifold = submit(c, "approximate", upload(c, write_geometry(fan, Format::Off)), {{"k", 1}});
   EXPECT_EQ(non_manifold.status, 422);
   EXPECT_EQ(problem_of(non_manifold)["code"], "non_manifold");
+  auto not_a_flag = submit(c, "approximate", input, {{"k", 10}, {"economy", "yes"}});
+  EXPECT_EQ(not_a_flag.status, 422);
+  EXPECT_EQ(problem_of(not_a_flag)["field"], "params.economy");
+
+  // Economy: the same partition, no more vertices, still closed.
+  EXPECT_EQ(s["vertices_removed"], 0);
+  std::string lean_job = submit_ok(c, "approximate", input, {{"k", 40}, {"metric", "l21"}, {"economy", true}});
+  json lean = wait_state(c, lean_job, {"succeeded", "failed"});
+  ASSERT_EQ(lean["state"], "succeeded") << lean.dump();
+  const json& ls = lean["statistics"];
+  EXPECT_EQ(ls["output"]["vertices"].get<std::size_t>() + ls["vertices_removed"].get<std::size_t>(),
+            s["output"]["vertices"].get<std::size_t>());
+  EXPECT_TRUE(ls["output"]["closed"].get<bool>());
+  EXPECT_TRUE(ls["output"]["manifold"].get<bool>());
 }
 
 TEST_F(Service, ProgressStreamsAsServerSentEvents) {

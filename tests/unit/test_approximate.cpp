@@ -4,6 +4,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <numbers>
 #include <sstream>
 #include <random>
@@ -382,6 +383,79 @@ TEST(Approximate, RegionsWithoutInteriorVerticesStillMeetTheTolerance) {
       double hausdorff = surface_distance(out, strip, progress, 20'000).hausdorff() / bounding_box_diagonal(strip.positions);
       EXPECT_LT(hausdorff, 3 * tolerance) << cells << " cells, k = " << k;
     }
+}
+
+// The faces of each label in one piece (edge-connected): every region is one polygon.
+bool regions_are_connected(const PolygonMesh& mesh) {
+  TriangleMesh t = triangulate(mesh);
+  const TriangleAdjacency adjacency = build_adjacency(t);
+  std::map<Index, std::size_t> pieces;
+  std::vector<char> seen(t.triangles.size(), 0);
+  for (std::size_t f = 0; f < t.triangles.size(); ++f) {
+    if (seen[f]) continue;
+    ++pieces[t.face_labels[f]];
+    std::vector<Index> stack{Index(f)};
+    seen[f] = 1;
+    while (!stack.empty()) {
+      const Index g = stack.back();
+      stack.pop_back();
+      for (Index h : adjacency.neighbor[g])
+        if (h >= 0 && !seen[h] && t.face_labels[h] == t.face_labels[g]) seen[h] = 1, stack.push_back(h);
+    }
+  }
+  for (auto [label, count] : pieces)
+    if (count != 1) return false;
+  return true;
+}
+
+// The economy stage drops vertices the chord tolerance does not need: the
+// same partition and meshing less those vertices, as close to the input as
+// the tolerance, with every region corner kept and every region one piece.
+TEST(Approximate, EconomyRemovesVerticesTheToleranceDoesNotNeed) {
+  TriangleMesh sphere = triangulate(fixtures::uv_sphere(40, 80));
+  const double tolerance = 0.005, diagonal = bounding_box_diagonal(sphere.positions);
+  for (bool polygons : {false, true}) {
+    ApproximateOptions o;
+    o.partition.proxies = 30;
+    o.meshing.chord_tolerance = tolerance;
+    o.meshing.polygons = polygons;
+    NullProgress progress;
+    const Approximation plain = approximate(sphere, o, progress);
+    o.meshing.economy = true;
+    const Approximation lean = approximate(sphere, o, progress);
+    ASSERT_EQ(plain.partition.face_label, lean.partition.face_label);
+    EXPECT_EQ(plain.meshing->vertices_removed, 0u);
+    ASSERT_GT(lean.meshing->vertices_removed, 0u) << polygons;
+    EXPECT_EQ(lean.meshing->mesh.vertex_count() + lean.meshing->vertices_removed, plain.meshing->mesh.vertex_count());
+    EXPECT_EQ(lean.meshing->anchor_vertex.size(), lean.meshing->mesh.vertex_count());
+
+    const double plain_distance = surface_distance(triangulate(plain.meshing->mesh), sphere, progress, 20'000).hausdorff() / diagonal;
+    const double lean_distance = surface_distance(triangulate(lean.meshing->mesh), sphere, progress, 20'000).hausdorff() / diagonal;
+    EXPECT_LT(lean_distance, 1.5 * std::max(tolerance, plain_distance)) << polygons;
+
+    // Corners (three regions or more) stay.
+    std::map<Index, std::set<Index>> regions_at;  // input vertex -> labels around it in the plain output
+    const PolygonMesh& m = plain.meshing->mesh;
+    for (std::size_t f = 0; f < m.face_count(); ++f)
+      for (std::size_t i = 0; i < m.degree(f); ++i) regions_at[plain.meshing->anchor_vertex[m.face(f)[i]]].insert(m.face_labels[f]);
+    const std::set<Index> kept(lean.meshing->anchor_vertex.begin(), lean.meshing->anchor_vertex.end());
+    for (const auto& [vertex, labels] : regions_at)
+      if (labels.size() >= 3) EXPECT_TRUE(kept.count(vertex)) << "corner " << vertex << " removed";
+
+    SurfaceStatistics s = surface_statistics(lean.meshing->mesh, {}, progress);
+    EXPECT_TRUE(s.closed && s.manifold) << polygons;
+    EXPECT_EQ(*s.self_intersections, 0u) << polygons;
+    EXPECT_TRUE(validate(lean.meshing->mesh).ok()) << polygons;
+    EXPECT_TRUE(regions_are_connected(lean.meshing->mesh)) << polygons;
+  }
+  // A converged cube has corners only: nothing to remove.
+  ApproximateOptions o;
+  o.partition.proxies = 6;
+  o.meshing.economy = true;
+  NullProgress progress;
+  const Approximation cube = approximate(cube_3x3(), o, progress);
+  EXPECT_EQ(cube.meshing->mesh.vertex_count(), 8u);
+  EXPECT_EQ(cube.meshing->mesh.face_count(), 12u);
 }
 
 // Above the parallel threshold the regions are flooded and checked in
