@@ -15,8 +15,11 @@
 namespace varimesh::approximate {
 namespace {
 
-// A collapse may not turn a remaining face by more than 60 degrees.
+// A collapse may not turn a remaining face by more than 60 degrees, nor
+// leave one whose height is under this fraction of its longest edge (twice
+// the area over the longest edge squared).
 constexpr double kMinNormalCosine = 0.5;
+constexpr double kMinShape = 1e-4;
 // Faces longer than this many tolerances get a barycentric grid of samples.
 constexpr double kSampleSpacingTolerances = 32;
 constexpr int kMaxSampleDivisions = 4;
@@ -82,14 +85,17 @@ class Economy {
   }
 
   std::size_t run(Progress& progress) {
-    for (std::size_t u = 0; u < positions_.size(); ++u) push_best(Index(u));
+    for (std::size_t u = 0; u < positions_.size(); ++u) {
+      push_best(Index(u));
+      if (u % 1024 == 0) progress.check_cancelled();
+    }
     std::size_t collapses = 0;
     std::vector<std::pair<Index, Index>> reassigned;
     while (!queue_.empty()) {
       const Candidate c = queue_.top();
       queue_.pop();
       if (removed_[c.from] || c.version != version_[c.from]) continue;
-      if (c.to < 0) {  // a neighbour collapsed: find this vertex's cheapest collapse again
+      if (c.to < 0) {  // a neighbour collapsed: find this vertex's collapse again
         push_best(c.from);
         continue;
       }
@@ -102,11 +108,16 @@ class Economy {
         continue;
       }
       if (cost > c.cost) {  // the neighbourhood changed since: wait for its turn
+        best_cost_[c.from] = cost;
         queue_.push({cost, c.from, c.to, c.version});
         continue;
       }
       collapse(c.from, c.to, reassigned);
-      if (++collapses % 256 == 0) progress.check_cancelled();
+      if (++collapses % 256 == 0) {
+        progress.check_cancelled();
+        progress.report("economy", 0.85 + 0.05 * std::min(1.0, double(collapses) / double(positions_.size())),
+                        {{"vertices_removed", double(collapses)}});
+      }
     }
     return collapses;
   }
@@ -176,7 +187,6 @@ class Economy {
     output.triangles = faces_;
     const ClosestPoints nearest(output);
     std::vector<Index> face(samples_.size(), -1);
-    if (!samples_.empty()) face[0] = nearest(samples_[0]).face;  // builds the tree's search structure before threads share it
     parallel_for_if(samples_.size() >= kParallelSamples, samples_.size(), [&](std::size_t s) { face[s] = nearest(samples_[s]).face; });
     samples_of_.resize(faces_.size());
     for (std::size_t s = 0; s < samples_.size(); ++s)
@@ -214,12 +224,17 @@ class Economy {
       else ++j;
     }
     if (common != 2) return kInfinity;  // the link condition: the surface stays a manifold
+    if (around_u.size() <= 3 && around_v.size() <= 3) return kInfinity;  // a tetrahedron would fold into a pillow
     std::vector<Index> shared, kept;
     for (Index f : faces_of_[u]) (has(f, v) ? shared : kept).push_back(f);
     if (shared.size() != 2 || kept.empty()) return kInfinity;
     if (regions_at_[u] == 2 && label_[shared[0]] == label_[shared[1]]) return kInfinity;  // off the arc
     for (Index f : shared)  // every region keeps a face
       if (region_faces_[label_[f]] <= (label_[shared[0]] == label_[shared[1]] ? 2 : 1)) return kInfinity;
+    // The fan's normal, area-weighted: a reference a nearly flat face's own
+    // normal (rounding noise) cannot give.
+    Vector3 fan{0, 0, 0};
+    for (Index f : faces_of_[u]) fan = add(fan, face_normal(positions_[faces_[f][0]], positions_[faces_[f][1]], positions_[faces_[f][2]]));
     std::vector<std::array<Point3, 3>> moved;
     for (Index f : kept) {
       moved.push_back(moved_corners(f, u, v));
@@ -227,7 +242,11 @@ class Economy {
       const Vector3 before = face_normal(positions_[faces_[f][0]], positions_[faces_[f][1]], positions_[faces_[f][2]]);
       const Vector3 after = face_normal(q[0], q[1], q[2]);
       const double length_after = norm(after);
-      if (!(length_after > 0) || dot(before, after) < kMinNormalCosine * norm(before) * length_after) return kInfinity;
+      const double longest = std::max({norm(sub(q[1], q[0])), norm(sub(q[2], q[1])), norm(sub(q[0], q[2]))});
+      if (!(length_after > kMinShape * longest * longest)) return kInfinity;  // (nearly) collinear
+      if (dot(after, fan) <= 0) return kInfinity;
+      if (norm(before) > kMinShape * longest * longest && dot(before, after) < kMinNormalCosine * norm(before) * length_after)
+        return kInfinity;
     }
     double worst = 0;
     for (Index f : faces_of_[u])
@@ -247,18 +266,31 @@ class Economy {
   }
 
   // Whether the faces that replace u's stay within the tolerance of the
-  // input: their middles and the middles of their edges at v.
+  // input at seven points each: the middle, the edge middles, and half-way
+  // from the middle to each corner (with three, the middle and the new edges'
+  // middles, the bunny at k = 50 strayed to 1.3 tolerances; with these, 1.1). A point within the tolerance of a
+  // sample is (samples lie on the input); the others are queried, starting
+  // from a nearby sample's face.
   bool stays_near_input(Index u, Index v) const {
-    // Queries start from the input face of a sample nearby.
     Index hint = -1;
     for (Index f : faces_of_[u])
       if (!samples_of_[f].empty()) hint = sample_face_[samples_of_[f].front()];
     for (Index f : faces_of_[u]) {
       if (has(f, v)) continue;
-      const Index near = samples_of_[f].empty() ? hint : sample_face_[samples_of_[f].front()];
+      const auto& nearby = samples_of_[f];
+      const Index start = nearby.empty() ? hint : sample_face_[nearby.front()];
       const auto q = moved_corners(f, u, v);
-      for (const Point3& point : {scale(add(add(q[0], q[1]), q[2]), 1.0 / 3), midpoint_at(q, v, f, u, 1), midpoint_at(q, v, f, u, 2)})
-        if (norm(sub((*input_surface_)(point, near).point, point)) > tolerance_) return false;
+      const Point3 centre = scale(add(add(q[0], q[1]), q[2]), 1.0 / 3);
+      for (const Point3& point : {centre, scale(add(q[0], q[1]), 0.5), scale(add(q[1], q[2]), 0.5), scale(add(q[2], q[0]), 0.5),
+                                  scale(add(centre, q[0]), 0.5), scale(add(centre, q[1]), 0.5), scale(add(centre, q[2]), 0.5)}) {
+        bool near_sample = false;
+        for (Index s : nearby)
+          if (norm(sub(samples_[s], point)) <= tolerance_) {
+            near_sample = true;
+            break;
+          }
+        if (!near_sample && norm(sub((*input_surface_)(point, start).point, point)) > tolerance_) return false;
+      }
     }
     return true;
   }
@@ -266,14 +298,6 @@ class Economy {
   double evaluate(Index u, Index v, std::vector<std::pair<Index, Index>>* reassigned) const {
     const double d = distance_after(u, v, std::nextafter(tolerance_, kInfinity), reassigned);
     return d <= tolerance_ && stays_near_input(u, v) ? d : kInfinity;
-  }
-
-  // The middle of the edge from v (where u was) to the face's k-th other corner.
-  Point3 midpoint_at(const std::array<Point3, 3>& q, Index v, Index f, Index u, int k) const {
-    int at = 0;
-    while (faces_[f][at] != u) ++at;
-    const Point3& other = q[(at + k) % 3];
-    return scale(add(positions_[v], other), 0.5);
   }
 
   // How far u's own point lies from the faces that replace its fan when it

@@ -486,6 +486,9 @@ TEST_F(Service, ApproximateJobGivesADracoMeshWithPartitionLabels) {
   json lean = wait_state(c, lean_job, {"succeeded", "failed"});
   ASSERT_EQ(lean["state"], "succeeded") << lean.dump();
   const json& ls = lean["statistics"];
+  EXPECT_GT(ls["vertices_removed"].get<std::size_t>(), 0u);
+  EXPECT_EQ(ls["output"]["genus"], 1);
+  EXPECT_LT(ls["distance"]["hausdorff"].get<double>(), 1.2 * std::max(s["distance"]["hausdorff"].get<double>(), s["chord_tolerance"].get<double>()));
   EXPECT_EQ(ls["output"]["vertices"].get<std::size_t>() + ls["vertices_removed"].get<std::size_t>(),
             s["output"]["vertices"].get<std::size_t>());
   EXPECT_TRUE(ls["output"]["closed"].get<bool>());

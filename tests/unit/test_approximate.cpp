@@ -429,9 +429,23 @@ TEST(Approximate, EconomyRemovesVerticesTheToleranceDoesNotNeed) {
     EXPECT_EQ(lean.meshing->mesh.vertex_count() + lean.meshing->vertices_removed, plain.meshing->mesh.vertex_count());
     EXPECT_EQ(lean.meshing->anchor_vertex.size(), lean.meshing->mesh.vertex_count());
 
-    const double plain_distance = surface_distance(triangulate(plain.meshing->mesh), sphere, progress, 20'000).hausdorff() / diagonal;
-    const double lean_distance = surface_distance(triangulate(lean.meshing->mesh), sphere, progress, 20'000).hausdorff() / diagonal;
-    EXPECT_LT(lean_distance, 1.5 * std::max(tolerance, plain_distance)) << polygons;
+    if (!polygons) {  // (merged polygons are not planar: how they are split back into triangles moves the distance)
+      const double plain_distance = surface_distance(triangulate(plain.meshing->mesh), sphere, progress, 20'000).hausdorff() / diagonal;
+      const double lean_distance = surface_distance(triangulate(lean.meshing->mesh), sphere, progress, 20'000).hausdorff() / diagonal;
+      EXPECT_LT(lean_distance, 1.1 * std::max(tolerance, plain_distance));
+    }
+
+    // Collapses keep the remaining vertices where they were, and every region.
+    std::map<Index, Point3> plain_position;
+    for (std::size_t i = 0; i < plain.meshing->anchor_vertex.size(); ++i)
+      plain_position[plain.meshing->anchor_vertex[i]] = plain.meshing->mesh.positions[i];
+    for (std::size_t i = 0; i < lean.meshing->anchor_vertex.size(); ++i) {
+      auto it = plain_position.find(lean.meshing->anchor_vertex[i]);
+      ASSERT_NE(it, plain_position.end());
+      EXPECT_EQ(it->second, lean.meshing->mesh.positions[i]);
+    }
+    EXPECT_EQ(std::set<Index>(lean.meshing->mesh.face_labels.begin(), lean.meshing->mesh.face_labels.end()),
+              std::set<Index>(plain.meshing->mesh.face_labels.begin(), plain.meshing->mesh.face_labels.end()));
 
     // Corners (three regions or more) stay.
     std::map<Index, std::set<Index>> regions_at;  // input vertex -> labels around it in the plain output
@@ -447,6 +461,45 @@ TEST(Approximate, EconomyRemovesVerticesTheToleranceDoesNotNeed) {
     EXPECT_EQ(*s.self_intersections, 0u) << polygons;
     EXPECT_TRUE(validate(lean.meshing->mesh).ok()) << polygons;
     EXPECT_TRUE(regions_are_connected(lean.meshing->mesh)) << polygons;
+  }
+  // An open surface keeps its border: its vertices are never collapsed.
+  {
+    // The sphere without its cap above z = 0.5.
+    TriangleMesh sphere_cut;
+    std::vector<Index> index(sphere.positions.size(), -1);
+    for (const auto& t : sphere.triangles) {
+      if (sphere.positions[t[0]][2] + sphere.positions[t[1]][2] + sphere.positions[t[2]][2] > 1.5) continue;
+      std::array<Index, 3> kept{};
+      for (int i = 0; i < 3; ++i) {
+        if (index[t[i]] < 0) index[t[i]] = Index(sphere_cut.positions.size()), sphere_cut.positions.push_back(sphere.positions[t[i]]);
+        kept[i] = index[t[i]];
+      }
+      sphere_cut.triangles.push_back(kept);
+    }
+    const TriangleMesh& tube = sphere_cut;
+    ApproximateOptions o;
+    o.partition.proxies = 30;
+    o.meshing.chord_tolerance = tolerance;
+    NullProgress progress;
+    const Approximation plain = approximate(tube, o, progress);
+    o.meshing.economy = true;
+    const Approximation lean = approximate(tube, o, progress);
+    EXPECT_GT(lean.meshing->vertices_removed, 0u);
+    auto border_vertices = [](const Approximation& a) {
+      std::map<std::pair<Index, Index>, int> uses;
+      const PolygonMesh& m = a.meshing->mesh;
+      for (std::size_t f = 0; f < m.face_count(); ++f)
+        for (std::size_t i = 0; i < 3; ++i) ++uses[std::minmax(m.face(f)[i], m.face(f)[(i + 1) % 3])];
+      std::set<Index> border;
+      for (const auto& [edge, count] : uses)
+        if (count == 1) border.insert(a.meshing->anchor_vertex[edge.first]), border.insert(a.meshing->anchor_vertex[edge.second]);
+      return border;
+    };
+    EXPECT_FALSE(border_vertices(plain).empty());
+    EXPECT_EQ(border_vertices(lean), border_vertices(plain));
+    SurfaceStatistics s = surface_statistics(lean.meshing->mesh, {}, progress);
+    EXPECT_TRUE(s.manifold);
+    EXPECT_TRUE(validate(lean.meshing->mesh).ok());
   }
   // A converged cube has corners only: nothing to remove.
   ApproximateOptions o;
