@@ -116,34 +116,59 @@ struct Arc {
   Index left = 0, right = 0;    // region on each side (right may be kBorder)
 };
 
+// Appends the arcs of one boundary loop to `arcs`.
+void split_loop_into_arcs(const Context& c, const std::vector<HalfEdge>& loop, const std::vector<bool>& anchor,
+                          std::vector<Arc>& arcs) {
+  std::size_t first = 0;
+  while (first < loop.size() && !anchor[c.from(loop[first])]) ++first;
+  if (first == loop.size()) return;
+  Arc arc;
+  for (std::size_t k = 0; k < loop.size(); ++k) {
+    const HalfEdge& h = loop[(first + k) % loop.size()];
+    if (arc.vertices.empty()) {
+      std::size_t length = 1;  // half-edges up to the next anchor: one allocation per arc
+      while (!anchor[c.to(loop[(first + k + length - 1) % loop.size()])]) ++length;
+      arc.vertices.reserve(length + 1);
+      arc.vertices.push_back(c.from(h));
+      arc.left = c.label[h.face];
+      arc.right = c.other_side(h);
+    }
+    arc.vertices.push_back(c.to(h));
+    if (anchor[c.to(h)]) {
+      arcs.push_back(std::move(arc));
+      arc = Arc{};
+    }
+  }
+}
+
 std::vector<Arc> split_into_arcs(const Context& c, const std::vector<std::vector<HalfEdge>>& loops,
                                  const std::vector<bool>& anchor) {
   std::vector<Arc> arcs;
-  for (const auto& loop : loops) {
-    std::size_t first = 0;
-    while (first < loop.size() && !anchor[c.from(loop[first])]) ++first;
-    if (first == loop.size()) continue;
-    Arc arc;
-    for (std::size_t k = 0; k < loop.size(); ++k) {
-      const HalfEdge& h = loop[(first + k) % loop.size()];
-      if (arc.vertices.empty()) {
-        std::size_t length = 1;  // half-edges up to the next anchor: one allocation per arc
-        while (!anchor[c.to(loop[(first + k + length - 1) % loop.size()])]) ++length;
-        arc.vertices.reserve(length + 1);
-        arc.vertices.push_back(c.from(h));
-        arc.left = c.label[h.face];
-        arc.right = c.other_side(h);
-      }
-      arc.vertices.push_back(c.to(h));
-      if (anchor[c.to(h)]) {
-        arcs.push_back(std::move(arc));
-        arc = Arc{};
-      }
-    }
-  }
+  for (const auto& loop : loops) split_loop_into_arcs(c, loop, anchor, arcs);
   return arcs;
 }
 
+// The arcs of every loop, in loop order, split again only for the loops of
+// dirty regions (an anchor on a boundary marks the regions on both sides).
+// `begin[l]` is where loop l's arcs start; the others keep theirs, moved.
+void update_arcs(const Context& c, const std::vector<std::vector<HalfEdge>>& loops, const std::vector<bool>& anchor,
+                 const std::vector<char>& dirty, std::vector<Arc>& arcs, std::vector<std::size_t>& begin) {
+  std::vector<Arc> updated;
+  updated.reserve(arcs.size());
+  std::vector<std::size_t> updated_begin(loops.size() + 1, 0);
+  const bool first = begin.size() != loops.size() + 1;
+  for (std::size_t l = 0; l < loops.size(); ++l) {
+    updated_begin[l] = updated.size();
+    if (first || loops[l].empty() || dirty[c.label[loops[l][0].face]]) {
+      split_loop_into_arcs(c, loops[l], anchor, updated);
+    } else {
+      for (std::size_t a = begin[l]; a < begin[l + 1]; ++a) updated.push_back(std::move(arcs[a]));
+    }
+  }
+  updated_begin[loops.size()] = updated.size();
+  arcs = std::move(updated);
+  begin = std::move(updated_begin);
+}
 // Recursive chord subdivision: anchors at the farthest vertex of an arc while
 // it deviates from its chord by more than the tolerance (a distance, so arcs
 // are split where the error is, not by their length). Arcs whose two ends
@@ -634,16 +659,20 @@ Index interior_vertex_near(const TriangleMesh& mesh, const std::vector<Index>& l
 }
 
 // Each region's anchor loops, in the region's own orientation.
-std::vector<RegionPolygon> region_polygons(const Context& c, const std::vector<std::vector<HalfEdge>>& loops,
-                                           const std::vector<bool>& anchor, std::size_t region_count) {
-  std::vector<RegionPolygon> polygons(region_count);
+// The anchor polygons of the dirty regions, made again (`polygons` has one
+// entry per region).
+void update_region_polygons(const Context& c, const std::vector<std::vector<HalfEdge>>& loops,
+                            const std::vector<bool>& anchor, const std::vector<char>& dirty,
+                            std::vector<RegionPolygon>& polygons) {
+  for (std::size_t r = 0; r < polygons.size(); ++r)
+    if (dirty[r]) polygons[r].loops.clear();
   for (const auto& loop : loops) {
+    if (loop.empty() || !dirty[c.label[loop[0].face]]) continue;
     std::vector<Index> anchors;
     for (const HalfEdge& h : loop)
       if (anchor[c.from(h)]) anchors.push_back(c.from(h));
     if (anchors.size() >= 3) polygons[c.label[loop[0].face]].loops.push_back(std::move(anchors));
   }
-  return polygons;
 }
 
 // The triangles of the discrete constrained Delaunay triangulation in one
@@ -1099,7 +1128,9 @@ std::vector<std::vector<std::array<Index, 3>>> triangulate_regions(
   }
 
   std::vector<std::vector<std::array<Index, 3>>> region_triangles(regions);
-  std::vector<RegionPolygon> polygons;
+  std::vector<RegionPolygon> polygons(regions);
+  std::vector<Arc> arcs;
+  std::vector<std::size_t> arc_begin;  // where each loop's arcs start in `arcs`
   const std::vector<std::vector<Index>> region_interior = interior_vertices(interior_region, regions);
   Coloring coloring;
   // Flags per region, as char: regions are processed in parallel.
@@ -1114,8 +1145,8 @@ std::vector<std::vector<std::array<Index, 3>>> triangulate_regions(
   int refinement_rounds = 0, interior_rounds = 0;
   for (int round = 0;; ++round) {
     progress.check_cancelled();
-    std::vector<Arc> arcs = split_into_arcs(c, loops, anchor);
-    polygons = region_polygons(c, loops, anchor, regions);
+    update_arcs(c, loops, anchor, dirty, arcs, arc_begin);
+    update_region_polygons(c, loops, anchor, dirty, polygons);
     progress.report("flooding", 0.3 + 0.6 * std::min(1.0, round / double(2 * (kRefinementRounds + kInteriorRounds))));
     color_vertices(c, arcs, anchor, interior_region, region_interior, dirty, coloring);
     parallel_for_if(c.label.size() >= kParallelMeshingFaces, regions, [&](std::size_t r) {
