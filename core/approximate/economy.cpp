@@ -23,8 +23,10 @@ constexpr double kMinShape = 1e-4;
 // Faces longer than this many tolerances get a barycentric grid of samples.
 constexpr double kSampleSpacingTolerances = 32;
 constexpr int kMaxSampleDivisions = 4;
-// Samples are matched to their nearest output face in parallel from this many.
+// Samples are matched to their nearest output face in parallel from this
+// many, and the first collapses offered from this many vertices.
 constexpr std::size_t kParallelSamples = 2000;
+constexpr std::size_t kParallelOffers = 500;
 
 // Points of the input the output must stay close to: its vertices, each
 // face's centroid and, on faces long against the tolerance, a barycentric
@@ -85,10 +87,12 @@ class Economy {
   }
 
   std::size_t run(Progress& progress) {
-    for (std::size_t u = 0; u < positions_.size(); ++u) {
-      push_best(Index(u));
-      if (u % 1024 == 0) progress.check_cancelled();
-    }
+    // The first offers read an unchanged mesh: in parallel (a fifth to a
+    // third of the stage on fandisk and the bunny), queued in vertex order.
+    std::vector<Offer> offers(positions_.size());
+    parallel_for_if(positions_.size() >= kParallelOffers, positions_.size(), [&](std::size_t u) { offers[u] = offer(Index(u)); });
+    progress.check_cancelled();
+    for (std::size_t u = 0; u < positions_.size(); ++u) queue(Index(u), offers[u]);
     std::size_t collapses = 0;
     std::vector<std::pair<Index, Index>> reassigned;
     while (!queue_.empty()) {
@@ -312,11 +316,15 @@ class Economy {
     return nearest;
   }
 
-  // Queues a collapse of u: onto the first neighbour, by the guess, whose
-  // collapse keeps the samples and the input within the tolerance.
-  void push_best(Index u) {
-    if (fixed_[u] || removed_[u]) return;
-    best_cost_[u] = kInfinity;
+  struct Offer {
+    double cost = kInfinity;
+    Index to = -1;  // none: u stays
+  };
+
+  // u's collapse: onto the first neighbour, by the guess, whose collapse
+  // keeps the samples and the input within the tolerance. Reads only.
+  Offer offer(Index u) const {
+    if (fixed_[u] || removed_[u]) return {};
     std::vector<std::pair<double, Index>> targets;
     for (Index v : neighbours(u)) {
       const double g = guess(u, v);
@@ -325,13 +333,17 @@ class Economy {
     std::sort(targets.begin(), targets.end());
     for (auto [g, v] : targets) {
       const double cost = distance_after(u, v, std::nextafter(tolerance_, kInfinity), nullptr);
-      if (cost <= tolerance_ && stays_near_input(u, v)) {
-        best_cost_[u] = cost;
-        queue_.push({cost, u, v, version_[u]});
-        return;
-      }
+      if (cost <= tolerance_ && stays_near_input(u, v)) return {cost, v};
     }
+    return {};
   }
+
+  void queue(Index u, const Offer& o) {
+    best_cost_[u] = o.cost;
+    if (o.to >= 0) queue_.push({o.cost, u, o.to, version_[u]});
+  }
+
+  void push_best(Index u) { queue(u, offer(u)); }
 
   void collapse(Index u, Index v, const std::vector<std::pair<Index, Index>>& reassigned) {
     const std::vector<Index> ring = neighbours(u);
