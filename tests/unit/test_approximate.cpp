@@ -454,7 +454,9 @@ TEST(Approximate, EconomyRemovesVerticesTheToleranceDoesNotNeed) {
       for (std::size_t i = 0; i < m.degree(f); ++i) regions_at[plain.meshing->anchor_vertex[m.face(f)[i]]].insert(m.face_labels[f]);
     const std::set<Index> kept(lean.meshing->anchor_vertex.begin(), lean.meshing->anchor_vertex.end());
     for (const auto& [vertex, labels] : regions_at)
-      if (labels.size() >= 3) EXPECT_TRUE(kept.count(vertex)) << "corner " << vertex << " removed";
+      if (labels.size() >= 3) {
+        EXPECT_TRUE(kept.count(vertex)) << "corner " << vertex << " removed";
+      }
 
     SurfaceStatistics s = surface_statistics(lean.meshing->mesh, {}, progress);
     EXPECT_TRUE(s.closed && s.manifold) << polygons;
