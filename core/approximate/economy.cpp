@@ -150,7 +150,7 @@ class Economy {
  private:
   struct Candidate {
     double cost;
-    Index from, to;  // to < 0: find from's cheapest collapse
+    Index from, to;  // to < 0: a neighbour collapsed, find from's collapse again
     std::uint32_t version;
     bool operator<(const Candidate& o) const { return cost > o.cost; }  // cheapest on top
   };

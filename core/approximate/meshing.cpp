@@ -169,6 +169,7 @@ void update_arcs(const Context& c, const std::vector<std::vector<HalfEdge>>& loo
   arcs = std::move(updated);
   begin = std::move(updated_begin);
 }
+
 // Recursive chord subdivision: anchors at the farthest vertex of an arc while
 // it deviates from its chord by more than the tolerance (a distance, so arcs
 // are split where the error is, not by their length). Arcs whose two ends
