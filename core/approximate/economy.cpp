@@ -271,10 +271,10 @@ class Economy {
 
   // Whether the faces that replace u's stay within the tolerance of the
   // input at seven points each: the middle, the edge middles, and half-way
-  // from the middle to each corner (with three, the middle and the new edges'
-  // middles, the bunny at k = 50 strayed to 1.3 tolerances; with these, 1.1). A point within the tolerance of a
-  // sample is (samples lie on the input); the others are queried, starting
-  // from a nearby sample's face.
+  // from the middle to each corner (with three, the middle and the new
+  // edges' middles, the bunny at k = 50 strayed to 1.3 tolerances; with
+  // these, 1.1). A point within the tolerance of a sample is (samples lie on
+  // the input); the others are queried, starting from a nearby sample's face.
   bool stays_near_input(Index u, Index v) const {
     Index hint = -1;
     for (Index f : faces_of_[u])
@@ -331,10 +331,8 @@ class Economy {
       if (g <= tolerance_) targets.push_back({g, v});
     }
     std::sort(targets.begin(), targets.end());
-    for (auto [g, v] : targets) {
-      const double cost = distance_after(u, v, std::nextafter(tolerance_, kInfinity), nullptr);
-      if (cost <= tolerance_ && stays_near_input(u, v)) return {cost, v};
-    }
+    for (auto [g, v] : targets)
+      if (const double cost = evaluate(u, v, nullptr); cost <= tolerance_) return {cost, v};
     return {};
   }
 

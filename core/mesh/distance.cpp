@@ -20,12 +20,17 @@ using AabbTree = CGAL::AABB_tree<CGAL::AABB_traits<Kernel, Primitive>>;
 
 Kernel::Point_3 point(const Point3& p) { return {p[0], p[1], p[2]}; }
 
-std::vector<Triangle> triangles_of(const TriangleMesh& m) {
+// The non-degenerate triangles of m; `kept`, when given, receives the face
+// index of each.
+std::vector<Triangle> triangles_of(const TriangleMesh& m, std::vector<Index>* kept = nullptr) {
   std::vector<Triangle> out;
   out.reserve(m.triangles.size());
-  for (const auto& t : m.triangles) {
+  for (std::size_t f = 0; f < m.triangles.size(); ++f) {
+    const auto& t = m.triangles[f];
     Triangle tri(point(m.positions[t[0]]), point(m.positions[t[1]]), point(m.positions[t[2]]));
-    if (!tri.is_degenerate()) out.push_back(tri);
+    if (tri.is_degenerate()) continue;
+    out.push_back(tri);
+    if (kept) kept->push_back(Index(f));
   }
   return out;
 }
@@ -122,16 +127,9 @@ struct ClosestPoints::Tree {
 };
 
 ClosestPoints::ClosestPoints(const TriangleMesh& surface) : tree_(std::make_unique<Tree>()) {
-  tree_->triangles.reserve(surface.triangles.size());
+  tree_->triangles = triangles_of(surface, &tree_->face);
   tree_->slot.assign(surface.triangles.size(), -1);
-  for (std::size_t f = 0; f < surface.triangles.size(); ++f) {
-    const auto& t = surface.triangles[f];
-    Triangle tri(point(surface.positions[t[0]]), point(surface.positions[t[1]]), point(surface.positions[t[2]]));
-    if (tri.is_degenerate()) continue;
-    tree_->slot[f] = Index(tree_->triangles.size());
-    tree_->triangles.push_back(tri);
-    tree_->face.push_back(Index(f));
-  }
+  for (std::size_t i = 0; i < tree_->face.size(); ++i) tree_->slot[tree_->face[i]] = Index(i);
   if (tree_->triangles.empty()) return;
   tree_->tree.insert(tree_->triangles.begin(), tree_->triangles.end());
   tree_->tree.accelerate_distance_queries();
