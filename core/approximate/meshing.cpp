@@ -333,17 +333,23 @@ void color_vertices(const Context& c, const std::vector<Arc>& arcs, const std::v
   parallel_for_if(c.label.size() >= kParallelMeshingFaces, dirty.size(), [&](std::size_t r) {
     if (!dirty[r]) return;
     using Item = std::pair<double, Index>;
-    std::priority_queue<Item, std::vector<Item>, std::greater<>> queue;
+    thread_local std::vector<Item> heap;  // reused: small models run many regions a round
+    heap.clear();
+    auto push = [](Item item) {
+      heap.push_back(item);
+      std::push_heap(heap.begin(), heap.end(), std::greater<>());
+    };
     for (Index v : region_interior[r]) {
       distance[v] = anchor[v] ? 0.0 : INFINITY;
       color[v] = anchor[v] ? v : -1;
-      if (anchor[v]) queue.push({0.0, v});
+      if (anchor[v]) push({0.0, v});
     }
     for (const Arc* arc : arcs_of[r])
-      for (Index v : arc->vertices) queue.push({distance[v], v});
-    while (!queue.empty()) {
-      auto [d, u] = queue.top();
-      queue.pop();
+      for (Index v : arc->vertices) push({distance[v], v});
+    while (!heap.empty()) {
+      std::pop_heap(heap.begin(), heap.end(), std::greater<>());
+      auto [d, u] = heap.back();
+      heap.pop_back();
       if (d > distance[u]) continue;
       for (Index k = c.adjacency.vertex_start[u]; k < c.adjacency.vertex_start[u + 1]; ++k) {
         const auto& t = c.mesh.triangles[c.adjacency.vertex_faces[k]];
@@ -353,7 +359,7 @@ void color_vertices(const Context& c, const std::vector<Arc>& arcs, const std::v
           if (dw < distance[w]) {
             distance[w] = dw;
             color[w] = color[u];
-            queue.push({dw, w});
+            push({dw, w});
           }
         }
       }

@@ -576,76 +576,111 @@ std::size_t break_slivers_from_outside(Delaunay& dt, const Domain& domain, const
   return broken;
 }
 
+// The inside cells with a dihedral angle under `bound` (classifying the cells moves left unknown).
+std::size_t count_slivers(const Delaunay& dt, const Domain& domain, double bound) {
+  std::size_t slivers = 0;
+  for (CellHandle c : dt.finite_cell_handles()) {
+    classify(c, domain);
+    slivers += c->info().inside && dihedral_range(c)[0] < bound;
+  }
+  return slivers;
+}
+
+// One round of perturbation: each vertex of a sliver, in serial order, tries
+// up to `tries` random moves, growing from a small step to 30% of its
+// shortest edge, and keeps those that remove incident slivers (or raise their
+// smallest angle) under the checks below. `hold_facets`: also keep the
+// facets on the vertex's patch within ε.
+void perturbation_round(Delaunay& dt, const Domain& domain, const ResolvedCriteria& criteria, double bound_degrees,
+                               int tries, bool hold_facets, std::mt19937_64& rng, PerturbResult& result) {
+  std::vector<CellHandle> changed;
+  std::normal_distribution<double> gauss(0, 1);
+  std::vector<VertexHandle> candidates;
+  for (CellHandle c : dt.finite_cell_handles()) {
+    classify(c, domain);
+    if (!c->info().inside || dihedral_range(c)[0] >= bound_degrees) continue;
+    for (int i = 0; i < 4; ++i)
+      if (!fixed(c->vertex(i)->info())) candidates.push_back(c->vertex(i));
+  }
+  std::sort(candidates.begin(), candidates.end(),
+            [](VertexHandle a, VertexHandle b) { return a->info().serial < b->info().serial; });
+  candidates.erase(std::unique(candidates.begin(), candidates.end()), candidates.end());
+  for (VertexHandle v : candidates) {
+    LocalQuality before = local_quality(dt, v, domain, bound_degrees);
+    if (before.slivers == 0) continue;
+    // A move may not make an edge longer than the sizing allows.
+    const double size_ratio_limit = std::max(kPerturbedSizeRatio, longest_incident_edge_ratio(dt, v, criteria));
+    const Point3 origin = to_point(v->point());
+    double facet_error = hold_facets ? facet_error_at(dt, v, domain) : 0;
+    const double reach = shortest_incident_edge(dt, v);
+    bool improved = false;
+    for (int t = 0; t < tries && before.slivers > 0; ++t) {
+      Vector3 direction = normalized({gauss(rng), gauss(rng), gauss(rng)}, {1, 0, 0});
+      const double step = reach * 0.3 * double(t + 1) / tries;  // small first, then wider
+      Point3 p = onto_site(v->info(), add(to_point(v->point()), scale(direction, step)), domain);
+      if (v->info().site == Site::interior && !domain.inside(p)) continue;
+      const Point3 previous = to_point(v->point());
+      if (!move_vertex(dt, v, p, &changed)) continue;
+      LocalQuality after = local_quality(dt, v, domain, bound_degrees);
+      const bool better = after.slivers < before.slivers ||
+                          (after.slivers == before.slivers && after.min_dihedral > before.min_dihedral);
+      const bool keep = better && after.boundary_facets == before.boundary_facets && boundary_stays_on_surface(dt, changed, domain) &&
+                        longest_incident_edge_ratio(dt, v, criteria) <= size_ratio_limit;
+      const double facet_error_after = keep && hold_facets ? facet_error_at(dt, v, domain) : 0;
+      if (keep && (!hold_facets || keeps_facets_close(facet_error, facet_error_after, criteria.approximation, 1.0))) {
+        before = after;
+        facet_error = facet_error_after;
+        improved = true;
+      } else {
+        move_vertex(dt, v, previous, &changed);
+        for (CellHandle c : changed) classify(c, domain);
+      }
+    }
+    if (improved && norm(sub(to_point(v->point()), origin)) > 0) ++result.vertices_moved;
+  }
+}
+
 }  // namespace
 
 PerturbResult perturb_slivers(Delaunay& dt, const Domain& domain, const ResolvedCriteria& criteria, double bound_degrees,
                               std::mt19937_64& rng, Progress& progress) {
-  // 300 tries: with 100, fandisk kept one tetrahedron at 14.8 degrees and
-  // couplingdown one at 9.9 (they reach 15.0 and 14.5).
-  constexpr int kTries = 300, kRounds = 5;
+  // Tries per vertex: 30 in the first round, then 300. Most slivers go
+  // within a few dozen tries, while a stubborn one used all 300 of a first
+  // round (61% of the elephant's tries, 1.6 of its 3.8 s); now only the few
+  // left after it get the long search. (300 in every round, not 100:
+  // with 100, fandisk kept one tetrahedron at 14.8 degrees and couplingdown
+  // one at 9.9.)
+  constexpr int kFirstTries = 30, kTries = 300, kHeldRounds = 4, kCycles = 3;
   PerturbResult result;
-  std::vector<CellHandle> changed;
-  std::normal_distribution<double> gauss(0, 1);
-  for (int round = 0; round < kRounds; ++round) {
-    // The last round may move facets past ε: the angle bound comes first.
-    const bool last_round = round + 1 == kRounds;
-    std::vector<VertexHandle> candidates;
-    std::size_t slivers = 0;
-    for (CellHandle c : dt.finite_cell_handles()) {
-      classify(c, domain);
-      if (!c->info().inside || dihedral_range(c)[0] >= bound_degrees) continue;
-      ++slivers;
-      for (int i = 0; i < 4; ++i)
-        if (!fixed(c->vertex(i)->info())) candidates.push_back(c->vertex(i));
-    }
-    if (round == 0) result.slivers_before = slivers;
-    result.slivers_after = slivers;
-    if (slivers == 0) break;
-    std::sort(candidates.begin(), candidates.end(),
-              [](VertexHandle a, VertexHandle b) { return a->info().serial < b->info().serial; });
-    candidates.erase(std::unique(candidates.begin(), candidates.end()), candidates.end());
+  std::size_t slivers = count_slivers(dt, domain, bound_degrees);
+  result.slivers_before = slivers;
+  // Rounds that keep the facets within ε, while they remove slivers.
+  for (int round = 0; round < kHeldRounds && slivers > 0; ++round) {
     progress.check_cancelled();
-    for (VertexHandle v : candidates) {
-      LocalQuality before = local_quality(dt, v, domain, bound_degrees);
-      if (before.slivers == 0) continue;
-      // A move may not make an edge longer than the sizing allows.
-      const double size_ratio_limit = std::max(kPerturbedSizeRatio, longest_incident_edge_ratio(dt, v, criteria));
-      const Point3 origin = to_point(v->point());
-      double facet_error = last_round ? 0 : facet_error_at(dt, v, domain);
-      const double reach = shortest_incident_edge(dt, v);
-      bool improved = false;
-      for (int t = 0; t < kTries && before.slivers > 0; ++t) {
-        Vector3 direction = normalized({gauss(rng), gauss(rng), gauss(rng)}, {1, 0, 0});
-        const double step = reach * 0.3 * double(t + 1) / kTries;  // small first, then wider
-        Point3 p = onto_site(v->info(), add(to_point(v->point()), scale(direction, step)), domain);
-        if (v->info().site == Site::interior && !domain.inside(p)) continue;
-        const Point3 previous = to_point(v->point());
-        if (!move_vertex(dt, v, p, &changed)) continue;
-        LocalQuality after = local_quality(dt, v, domain, bound_degrees);
-        const bool better = after.slivers < before.slivers ||
-                            (after.slivers == before.slivers && after.min_dihedral > before.min_dihedral);
-        const bool keep = better && after.boundary_facets == before.boundary_facets && boundary_stays_on_surface(dt, changed, domain) &&
-                          longest_incident_edge_ratio(dt, v, criteria) <= size_ratio_limit;
-        const double facet_error_after = keep && !last_round ? facet_error_at(dt, v, domain) : 0;
-        if (keep && (last_round || keeps_facets_close(facet_error, facet_error_after, criteria.approximation, 1.0))) {
-          before = after;
-          facet_error = facet_error_after;
-          improved = true;
-        } else {
-          move_vertex(dt, v, previous, &changed);
-          for (CellHandle c : changed) classify(c, domain);
-        }
-      }
-      if (improved && norm(sub(to_point(v->point()), origin)) > 0) ++result.vertices_moved;
-    }
+    perturbation_round(dt, domain, criteria, bound_degrees, round == 0 ? kFirstTries : kTries, true, rng, result);
+    const std::size_t left = count_slivers(dt, domain, bound_degrees);
+    const bool stalled = left >= slivers && round > 0;
+    slivers = left;
+    if (stalled) break;
   }
-  // Breaking one sliver can make a neighbour breakable: a second round.
-  for (int round = 0; round < 2 && result.slivers_after > 0; ++round) {
-    const std::size_t broken = break_slivers_from_outside(dt, domain, criteria, bound_degrees, rng);
+  // Then the angle bound comes first: a round that may move facets past ε,
+  // and slivers broken from outside (breaking one can make a neighbour
+  // breakable, or movable by its own vertices: cycles while they help).
+  for (int cycle = 0; cycle < kCycles && slivers > 0; ++cycle) {
+    progress.check_cancelled();
+    perturbation_round(dt, domain, criteria, bound_degrees, kTries, false, rng, result);
+    slivers = count_slivers(dt, domain, bound_degrees);
+    std::size_t broken = 0;
+    for (int round = 0; round < 2 && slivers > 0; ++round) {
+      const std::size_t now_broken = break_slivers_from_outside(dt, domain, criteria, bound_degrees, rng);
+      broken += now_broken;
+      slivers = count_slivers(dt, domain, bound_degrees);
+      if (now_broken == 0) break;
+    }
     result.broken_from_outside += broken;
-    result.slivers_after = restricted_quality(dt, bound_degrees).slivers;
     if (broken == 0) break;
   }
+  result.slivers_after = slivers;
   return result;
 }
 
