@@ -25,11 +25,17 @@ Point3 onto_site(const VertexInfo& info, const Point3& p, const Domain& domain) 
   return p;
 }
 
-std::vector<CellHandle> finite_incident_cells(const Delaunay& dt, VertexHandle v) {
-  std::vector<CellHandle> cells;
+// Fills `cells` (a buffer kept across calls: no allocation per vertex).
+void finite_incident_cells(const Delaunay& dt, VertexHandle v, std::vector<CellHandle>& cells) {
+  cells.clear();
   dt.incident_cells(v, std::back_inserter(cells));
   cells.erase(std::remove_if(cells.begin(), cells.end(), [&](CellHandle c) { return dt.is_infinite(c); }), cells.end());
   sort_by_serials(cells);
+}
+
+std::vector<CellHandle> finite_incident_cells(const Delaunay& dt, VertexHandle v) {
+  std::vector<CellHandle> cells;
+  finite_incident_cells(dt, v, cells);
   return cells;
 }
 
@@ -40,9 +46,9 @@ struct BoundaryFacet {
   Vector3 inward_area_normal;
 };
 
-std::vector<BoundaryFacet> boundary_facets_at(const Delaunay& dt, VertexHandle v, const std::vector<CellHandle>& cells,
-                                              const Domain& domain) {
-  std::vector<BoundaryFacet> out;
+void boundary_facets_at(const Delaunay& dt, VertexHandle v, const std::vector<CellHandle>& cells, const Domain& domain,
+                        std::vector<BoundaryFacet>& out) {
+  out.clear();
   for (CellHandle c : cells) {
     if (!c->info().inside) continue;
     const int iv = c->index(v);
@@ -60,6 +66,12 @@ std::vector<BoundaryFacet> boundary_facets_at(const Delaunay& dt, VertexHandle v
       out.push_back({others[0], others[1], normal});
     }
   }
+}
+
+std::vector<BoundaryFacet> boundary_facets_at(const Delaunay& dt, VertexHandle v, const std::vector<CellHandle>& cells,
+                                              const Domain& domain) {
+  std::vector<BoundaryFacet> out;
+  boundary_facets_at(dt, v, cells, domain, out);
   return out;
 }
 
@@ -138,16 +150,19 @@ bool still_delaunay(const Delaunay& dt, const std::vector<CellHandle>& cells) {
 
 }  // namespace
 
-bool move_vertex(Delaunay& dt, VertexHandle v, const Point3& p, std::vector<CellHandle>* changed) {
+bool move_vertex(Delaunay& dt, VertexHandle v, const Point3& p, std::vector<CellHandle>* changed, bool* same_cells) {
   const CgalPoint from = v->point(), to = to_cgal(p);
-  std::vector<CellHandle> cells;
+  thread_local std::vector<CellHandle> cells;
+  cells.clear();
   dt.incident_cells(v, std::back_inserter(cells));
   // Most optimisation moves keep the connectivity: then only the point
   // changes, far cheaper than CGAL's removal and reinsertion.
   v->set_point(to);
+  if (same_cells) *same_cells = false;
   if (still_delaunay(dt, cells)) {
     for (CellHandle c : cells) c->info().known = false, c->info().changed = true;
-    if (changed) *changed = std::move(cells);
+    if (changed) *changed = cells;
+    if (same_cells) *same_cells = true;
     return true;
   }
   v->set_point(from);
@@ -179,8 +194,11 @@ PassResult nodt_pass(Delaunay& dt, const Domain& domain, double excellent_min, d
   std::vector<VertexHandle> vertices;
   for (VertexHandle v : dt.finite_vertex_handles())
     if (!fixed(v->info()) && !v->info().locked) vertices.push_back(v);
+  std::vector<CellHandle> cells;  // buffers reused from vertex to vertex
+  std::vector<BoundaryFacet> boundary;
+  std::vector<VertexHandle> neighbours;
   for (VertexHandle v : vertices) {
-    std::vector<CellHandle> cells = finite_incident_cells(dt, v);
+    finite_incident_cells(dt, v, cells);
     for (CellHandle c : cells) classify(c, domain);
     double total = 0;
     Vector3 weighted{0, 0, 0};
@@ -224,7 +242,7 @@ PassResult nodt_pass(Delaunay& dt, const Domain& domain, double excellent_min, d
     if (v->info().site != Site::interior) {
       // Natural ODT: x* = (Σ|T| c_T − ½ B) / Σ|T|, B = 1/6 Σ N_pqr (|p−q|² + |p−r|²).
       Vector3 b{0, 0, 0};
-      const std::vector<BoundaryFacet> boundary = boundary_facets_at(dt, v, cells, domain);
+      boundary_facets_at(dt, v, cells, domain, boundary);
       for (const BoundaryFacet& f : boundary) {
         const double spokes = std::pow(norm(sub(p, to_point(f.q->point()))), 2) + std::pow(norm(sub(p, to_point(f.r->point()))), 2);
         b = add(b, scale(f.inward_area_normal, spokes / 6));
@@ -240,7 +258,7 @@ PassResult nodt_pass(Delaunay& dt, const Domain& domain, double excellent_min, d
     } else if (!domain.inside(target)) {
       continue;
     }
-    std::vector<VertexHandle> neighbours;
+    neighbours.clear();
     dt.finite_adjacent_vertices(v, std::back_inserter(neighbours));
     double shortest = std::numeric_limits<double>::infinity(), shortest_after = shortest, mean = 0;
     for (VertexHandle w : neighbours) {
@@ -257,10 +275,13 @@ PassResult nodt_pass(Delaunay& dt, const Domain& domain, double excellent_min, d
       continue;
     }
     if (v->info().site != Site::interior && shortest_after < 0.5 * shortest && shortest_after < kCollapseFraction * mean) continue;
-    if (!move_vertex(dt, v, target)) continue;
+    bool same_cells = false;
+    if (!move_vertex(dt, v, target, nullptr, &same_cells)) continue;
     ++result.moved;
-    neighbours.clear();
-    dt.finite_adjacent_vertices(v, std::back_inserter(neighbours));
+    if (!same_cells) {  // new neighbours
+      neighbours.clear();
+      dt.finite_adjacent_vertices(v, std::back_inserter(neighbours));
+    }
     for (VertexHandle w : neighbours) w->info().locked = false;
   }
   if (!measure) return result;

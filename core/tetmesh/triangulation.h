@@ -123,8 +123,10 @@ void sort_by_serials(std::vector<CellHandle>& cells);
 void classify(CellHandle cell, const Domain& domain);
 // Moves v (unless it would collide with another vertex); the cells it
 // reshaped or created (`changed`) forget what they knew. A move that breaks
-// the Delaunay property also makes cells away from v.
-bool move_vertex(Delaunay& dt, VertexHandle v, const Point3& p, std::vector<CellHandle>* changed = nullptr);
+// the Delaunay property also makes cells away from v. `same_cells`: set to
+// whether v kept its cells (only the point changed).
+bool move_vertex(Delaunay& dt, VertexHandle v, const Point3& p, std::vector<CellHandle>* changed = nullptr,
+                 bool* same_cells = nullptr);
 
 // The six dihedral angles' minimum and maximum, in degrees (mesh/statistics.h's);
 // kept by classify().
