@@ -69,15 +69,33 @@ void walk_crease_segment(const Delaunay& dt, const Point3& p, const Point3& q, I
   }
 }
 
+// How far the circumcentre of a classified cell is from the surface, at
+// least (0 when unknown): the clearance its inside test found, less how far
+// the circumcentre has moved from where that test was made.
+double circumcenter_clearance(CellHandle c) {
+  const CellInfo& info = c->info();
+  if (!(info.clearance > 0)) return 0;
+  return std::max(0.0, 0.999 * info.clearance - std::sqrt(CGAL::squared_distance(info.circumcenter, info.tested_at)));
+}
+
+// Whether the segment between two cells' circumcentres surely misses the
+// surface: both ends on one side, and the segment covered by the two balls
+// around its ends that the surface stays out of. Spares the tree query for
+// most facets near the surface whose cells are both inside (or outside).
+bool dual_edge_misses_surface(CellHandle a, CellHandle b) {
+  if (a->info().inside != b->info().inside) return false;
+  const double ra = circumcenter_clearance(a), rb = circumcenter_clearance(b);
+  if (!(ra > 0 && rb > 0)) return false;
+  return std::sqrt(CGAL::squared_distance(a->info().circumcenter, b->info().circumcenter)) < ra + rb;
+}
+
 }  // namespace
 
 RestrictedDelaunay restrict_to_domain(Delaunay& dt, const Domain& domain, const RestrictedDelaunay* previous) {
   std::vector<CellHandle> cells;
   cells.reserve(dt.number_of_finite_cells());
-  for (CellHandle c : dt.finite_cell_handles()) {
-    c->info().restricted_facets = 0;
+  for (CellHandle c : dt.finite_cell_handles())
     if (!c->info().known) cells.push_back(c);  // new cells, and cells a move reshaped
-  }
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, cells.size(), 512), [&](const tbb::blocked_range<std::size_t>& range) {
     for (std::size_t i = range.begin(); i != range.end(); ++i) {
       classify(cells[i], domain);
@@ -99,12 +117,13 @@ RestrictedDelaunay restrict_to_domain(Delaunay& dt, const Domain& domain, const 
     for (std::size_t i = range.begin(); i != range.end(); ++i) {
       const auto& [cell, index] = candidates[i];
       CellHandle other = cell->neighbor(index);
-      // Two cells unchanged since the last call: the dual edge is the same.
+      // Two cells unchanged since the last call: the dual edge is the same,
+      // and the cell's flags say whether that call found the facet.
       if (previous && !cell->info().changed && !other->info().changed) {
-        auto it = previous->facets.find(facet_key(candidates[i]));
-        if (it != previous->facets.end()) found[i] = it->second;
+        if (cell->info().restricted_facets & (1u << index)) found[i] = previous->facets.at(facet_key(candidates[i]));
         continue;
       }
+      if (dual_edge_misses_surface(cell, other)) continue;
       // Which of the two cells CGAL lists the facet from depends on memory
       // layout; the segment's direction (and so the rounding of its
       // intersections) must not.
@@ -125,6 +144,7 @@ RestrictedDelaunay restrict_to_domain(Delaunay& dt, const Domain& domain, const 
       found[i] = r;
     }
   });
+  for (CellHandle c : dt.finite_cell_handles()) c->info().restricted_facets = 0;
   RestrictedDelaunay restricted;
   for (std::size_t i = 0; i < candidates.size(); ++i)
     if (found[i]) {

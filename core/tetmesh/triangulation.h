@@ -107,7 +107,8 @@ struct RestrictedDelaunay {
 
 // Classifies the cells not known, then finds the restricted facets and crease
 // edges. Facets between two cells unchanged since the call that gave
-// `previous` keep their result from it.
+// `previous` keep their result from it. `previous` must be the last result
+// for dt (the cells' restricted_facets flags are that call's).
 RestrictedDelaunay restrict_to_domain(Delaunay& dt, const Domain& domain, const RestrictedDelaunay* previous = nullptr);
 
 // CGAL creates cells in an order that depends on memory addresses; sorting by
