@@ -193,11 +193,15 @@ std::array<VertexHandle, 4> vertices_by_serial(CellHandle cell) {
 std::array<Index, 4> serial_key(CellHandle cell) { return with_serial_order(cell).serials; }
 
 void sort_by_serials(std::vector<CellHandle>& cells) {
-  std::vector<std::pair<std::array<Index, 4>, CellHandle>> keyed;
+  // Called for every vertex's cells: a buffer, so that those calls do not
+  // allocate (the few large calls, over all cells, free theirs).
+  thread_local std::vector<std::pair<std::array<Index, 4>, CellHandle>> keyed;
+  keyed.clear();
   keyed.reserve(cells.size());
   for (CellHandle c : cells) keyed.push_back({serial_key(c), c});
   std::sort(keyed.begin(), keyed.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
   for (std::size_t i = 0; i < cells.size(); ++i) cells[i] = keyed[i].second;
+  if (keyed.capacity() > 4096) std::vector<std::pair<std::array<Index, 4>, CellHandle>>().swap(keyed);
 }
 
 void classify(CellHandle c, const Domain& domain) {
