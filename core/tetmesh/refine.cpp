@@ -234,26 +234,42 @@ class IndependentSet {
   std::vector<std::pair<Candidate, CellHandle>> chosen_;
 };
 
-// Whether edges (pairs of vertex ids) form exactly one closed cycle.
+// Whether edges (pairs of vertex ids) form exactly one closed cycle. Fans
+// have a handful of edges: flat scans, no maps (this ran for every surface
+// vertex in every batch).
 bool is_one_cycle(const std::vector<std::array<Index, 2>>& edges) {
-  std::map<Index, std::vector<Index>> next;
-  for (const auto& [a, b] : edges) {
-    next[a].push_back(b);
-    next[b].push_back(a);
-  }
-  for (const auto& [v, around] : next)
-    if (around.size() != 2) return false;
-  // Walk from the first vertex; the cycle must visit every vertex.
-  Index start = next.begin()->first, previous = start, current = next.begin()->second[0];
+  if (edges.empty()) return false;
+  // Every vertex on exactly two edge ends.
+  thread_local std::vector<Index> ends;
+  ends.clear();
+  for (const auto& [a, b] : edges) ends.push_back(a), ends.push_back(b);
+  std::sort(ends.begin(), ends.end());
+  std::size_t vertices = 0;
+  for (std::size_t i = 0; i < ends.size(); i += 2, ++vertices)
+    if (i + 1 >= ends.size() || ends[i] != ends[i + 1] || (i + 2 < ends.size() && ends[i + 2] == ends[i])) return false;
+  // The two neighbours of v, in edge order.
+  auto around = [&](Index v) {
+    std::array<Index, 2> n{-1, -1};
+    int k = 0;
+    for (const auto& [a, b] : edges) {
+      if (a == v) n[k++] = b;
+      else if (b == v) n[k++] = a;
+      if (k == 2) break;
+    }
+    return n;
+  };
+  // Walk from the lowest vertex; the cycle must visit every vertex.
+  const Index start = ends.front();
+  Index previous = start, current = around(start)[0];
   std::size_t length = 1;
   while (current != start) {
-    const auto& around = next[current];
-    const Index step = around[0] != previous ? around[0] : around[1];
+    const std::array<Index, 2> n = around(current);
+    const Index step = n[0] != previous ? n[0] : n[1];
     previous = current;
     current = step;
-    if (++length > next.size()) return false;
+    if (++length > vertices) return false;
   }
-  return length == next.size();
+  return length == vertices;
 }
 
 // The largest edge length over the size at the edge's midpoint.
@@ -280,25 +296,36 @@ double shortest_edge(const std::vector<Point3>& corners) {
 // again. Returns how many vertices failed.
 std::size_t add_disk_condition_candidates(const RestrictedDelaunay& restricted, bool manifold, double min_radius,
                                           std::vector<Candidate>& out) {
-  struct Fan {
-    std::vector<std::array<Index, 2>> link;  // by serial
-    const RestrictedFacet* worst = nullptr;
+  // Each facet at each of its checked vertices, grouped by vertex serial (a
+  // stable sort keeps the facets' order within a fan: ties for the worst go
+  // to the first).
+  struct Spoke {
+    Index vertex;                 // serial
+    std::array<Index, 2> link;    // the facet's other two vertices, by serial
+    const RestrictedFacet* facet;
+    bool wide;
   };
-  std::map<Index, Fan> fans;  // by vertex serial
+  std::vector<Spoke> spokes;
   for (const auto& [key, facet] : restricted.facets)
     for (int i = 0; i < 3; ++i) {
       const VertexInfo& info = key[i]->info();
       if (info.site != Site::surface && !(manifold && (info.site == Site::crease || info.site == Site::feature))) continue;
-      Fan& fan = fans[info.serial];
-      fan.link.push_back({key[(i + 1) % 3]->info().serial, key[(i + 2) % 3]->info().serial});
       const bool wide = norm(sub(facet.surface_point, to_point(key[0]->point()))) >= min_radius;
-      if (wide && (!fan.worst || facet.error > fan.worst->error)) fan.worst = &facet;
+      spokes.push_back({info.serial, {key[(i + 1) % 3]->info().serial, key[(i + 2) % 3]->info().serial}, &facet, wide});
     }
+  std::stable_sort(spokes.begin(), spokes.end(), [](const Spoke& a, const Spoke& b) { return a.vertex < b.vertex; });
   std::size_t failed = 0;
-  for (const auto& [vertex, fan] : fans) {
-    if (is_one_cycle(fan.link)) continue;
+  std::vector<std::array<Index, 2>> link;
+  for (std::size_t first = 0, last = 0; first < spokes.size(); first = last) {
+    link.clear();
+    const RestrictedFacet* worst = nullptr;
+    for (last = first; last < spokes.size() && spokes[last].vertex == spokes[first].vertex; ++last) {
+      link.push_back(spokes[last].link);
+      if (spokes[last].wide && (!worst || spokes[last].facet->error > worst->error)) worst = spokes[last].facet;
+    }
+    if (is_one_cycle(link)) continue;
     ++failed;
-    if (fan.worst) out.push_back({fan.worst->surface_point, Site::surface, fan.worst->patch, 2.0});
+    if (worst) out.push_back({worst->surface_point, Site::surface, worst->patch, 2.0});
   }
   return failed;
 }
