@@ -5,6 +5,7 @@
 #include <cassert>
 #include <cmath>
 
+#include <tbb/concurrent_vector.h>
 #include <tbb/parallel_for.h>
 
 #include "mesh/statistics.h"
@@ -111,7 +112,10 @@ RestrictedDelaunay restrict_to_domain(Delaunay& dt, const Domain& domain, const 
     if (dt.is_infinite(a) || dt.is_infinite(b)) continue;
     if (a->info().inside != b->info().inside || near_surface(a) || near_surface(b)) candidates.push_back(f);
   }
-  std::vector<std::optional<RestrictedFacet>> found(candidates.size());
+  // The restricted ones among them, in no particular order (the map below
+  // orders them): a dense array of results for every candidate cost more to
+  // clear than the lookups it served.
+  tbb::concurrent_vector<std::pair<Delaunay::Facet, RestrictedFacet>> found;
   const Features& features = domain.features();
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, candidates.size(), 256), [&](const tbb::blocked_range<std::size_t>& range) {
     for (std::size_t i = range.begin(); i != range.end(); ++i) {
@@ -120,7 +124,7 @@ RestrictedDelaunay restrict_to_domain(Delaunay& dt, const Domain& domain, const 
       // Two cells unchanged since the last call: the dual edge is the same,
       // and the cell's flags say whether that call found the facet.
       if (previous && !cell->info().changed && !other->info().changed) {
-        if (cell->info().restricted_facets & (1u << index)) found[i] = previous->facets.at(facet_key(candidates[i]));
+        if (cell->info().restricted_facets & (1u << index)) found.push_back({candidates[i], previous->facets.at(facet_key(candidates[i]))});
         continue;
       }
       if (dual_edge_misses_surface(cell, other)) continue;
@@ -141,19 +145,18 @@ RestrictedDelaunay restrict_to_domain(Delaunay& dt, const Domain& domain, const 
         double e = norm(sub(hit.point, center));
         if (e > r.error) r = {hit.point, e, features.face_patch[hit.face]};
       }
-      found[i] = r;
+      found.push_back({candidates[i], r});
     }
   });
   for (CellHandle c : dt.finite_cell_handles()) c->info().restricted_facets = 0;
   RestrictedDelaunay restricted;
-  for (std::size_t i = 0; i < candidates.size(); ++i)
-    if (found[i]) {
-      restricted.facets.emplace(facet_key(candidates[i]), *found[i]);
-      const auto& [cell, index] = candidates[i];
-      cell->info().restricted_facets |= static_cast<unsigned char>(1u << index);
-      const CellHandle other = cell->neighbor(index);
-      other->info().restricted_facets |= static_cast<unsigned char>(1u << other->index(cell));
-    }
+  for (const auto& [facet, r] : found) {
+    restricted.facets.emplace(facet_key(facet), r);
+    const auto& [cell, index] = facet;
+    cell->info().restricted_facets |= static_cast<unsigned char>(1u << index);
+    const CellHandle other = cell->neighbor(index);
+    other->info().restricted_facets |= static_cast<unsigned char>(1u << other->index(cell));
+  }
 
   const auto& segments = domain.crease_segments();
   const auto& positions = domain.surface().positions;
