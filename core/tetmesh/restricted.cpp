@@ -36,10 +36,13 @@ bool near_surface(CellHandle c) {
 
 // Walks the Voronoi cells the segment [p, q] crosses: each crossing from the
 // cell of v into that of w is a point of the dual face of the edge (v, w).
-void walk_crease_segment(const Delaunay& dt, const Point3& p, const Point3& q, Index crease,
-                         RestrictedDelaunay& restricted) {
+// `near`: a vertex near p (the last walk's end, along a crease), where the
+// search for p's nearest vertex starts; a search from nowhere crosses
+// O(n^(1/3)) cells. Returns the vertex whose cell holds q.
+VertexHandle walk_crease_segment(const Delaunay& dt, const Point3& p, const Point3& q, Index crease, VertexHandle near,
+                                 RestrictedDelaunay& restricted) {
   const Vector3 d = sub(q, p);
-  VertexHandle v = dt.nearest_vertex(to_cgal(p));
+  VertexHandle v = near != VertexHandle() ? dt.nearest_vertex(to_cgal(p), near->cell()) : dt.nearest_vertex(to_cgal(p));
   double t = 0;
   std::vector<VertexHandle> neighbours;
   for (int step = 0; step < 100000; ++step) {
@@ -58,7 +61,7 @@ void walk_crease_segment(const Delaunay& dt, const Point3& p, const Point3& q, I
       if (tw > t && (tw < best_t || (tw == best_t && next != VertexHandle() && w->info().serial < next->info().serial)))
         best_t = tw, next = w;
     }
-    if (next == VertexHandle()) return;
+    if (next == VertexHandle()) return v;
     const Point3 x = add(p, scale(d, best_t));
     const EdgeKey key = edge_key(v, next);
     const Point3 mid = scale(add(to_point(v->point()), to_point(next->point())), 0.5);
@@ -68,6 +71,7 @@ void walk_crease_segment(const Delaunay& dt, const Point3& p, const Point3& q, I
     v = next;
     t = best_t;
   }
+  return v;
 }
 
 // How far the circumcentre of a classified cell is from the surface, at
@@ -160,8 +164,9 @@ RestrictedDelaunay restrict_to_domain(Delaunay& dt, const Domain& domain, const 
 
   const auto& segments = domain.crease_segments();
   const auto& positions = domain.surface().positions;
+  VertexHandle near;
   for (std::size_t c = 0; c < segments.size(); ++c)
-    for (const auto& [a, b] : segments[c]) walk_crease_segment(dt, positions[a], positions[b], Index(c), restricted);
+    for (const auto& [a, b] : segments[c]) near = walk_crease_segment(dt, positions[a], positions[b], Index(c), near, restricted);
   for (CellHandle c : dt.finite_cell_handles()) c->info().changed = false;
   return restricted;
 }
