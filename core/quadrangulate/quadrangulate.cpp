@@ -7,6 +7,7 @@
 #include <stdexcept>
 #include <unordered_map>
 
+#include "common/blas.h"
 #include "common/error.h"
 #include "mesh/adjacency.h"
 #include "mesh/convert.h"
@@ -119,6 +120,10 @@ Quadrangulation plan_tiling(const TriangleMesh& mesh, const QuadrangulateOptions
 }
 
 Quadrangulation quadrangulate(const TriangleMesh& mesh, const QuadrangulateOptions& options, Progress& progress) {
+  // One BLAS thread for the many factorizations: OpenBLAS's spinning pool
+  // took the core a concurrent job wanted (the 5,000-quad bunny beside
+  // another job: 4.7 s, 3.0 s with one thread; the same when alone).
+  set_blas_threads(1);
   Quadrangulation q = plan_tiling(mesh, options, progress);
   // Auto mode on an input far finer than the tiling: the field and the
   // parameterization run on a simplified copy (tens of triangles per quad are

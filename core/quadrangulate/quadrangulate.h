@@ -93,7 +93,8 @@ void check_input(const TriangleMesh& mesh, const QuadrangulateOptions& options);
 
 // Runs check_input, then the pipeline. Refuses (InputError) a tiling of more
 // than kMaxQuads quads, counted from the meta-faces' areas in the (u, v) plane
-// before anything is contoured.
+// before anything is contoured. Sets the BLAS library to one thread,
+// process-wide (common/blas.h).
 Quadrangulation quadrangulate(const TriangleMesh& mesh, const QuadrangulateOptions& options, Progress& progress);
 
 constexpr std::size_t kMaxQuads = 5'000'000;

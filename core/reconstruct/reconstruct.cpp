@@ -6,6 +6,7 @@
 #include <limits>
 #include <numeric>
 
+#include "common/blas.h"
 #include "common/error.h"
 #include "mesh/vector_math.h"
 #include "reconstruct/contour.h"
@@ -328,6 +329,9 @@ std::vector<Vector3> oriented_normals(const TetComplex& complex, const Eigen::Ve
 void check_points(const PointSet& points, const ReconstructOptions& options) { checked_distinct_points(points, options); }
 
 Reconstruction reconstruct(const PointSet& input, const ReconstructOptions& options, Progress& progress) {
+  // One BLAS thread: as fast here on two cores, no spinning threads beside a
+  // concurrent job's, and the same sums (so the same surface) on every run.
+  set_blas_threads(1);
   DistinctPoints distinct = checked_distinct_points(input, options);
   const UnitFrame frame(distinct.positions);
   std::vector<Point3> points;

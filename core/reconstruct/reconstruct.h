@@ -82,6 +82,7 @@ struct Reconstruction {
 // asked for (use_input_normals) but missing or not one per point.
 void check_points(const PointSet& points, const ReconstructOptions& options = {});
 
+// Sets the BLAS library to one thread, process-wide (common/blas.h).
 Reconstruction reconstruct(const PointSet& points, const ReconstructOptions& options, Progress& progress);
 
 }  // namespace varimesh::reconstruct

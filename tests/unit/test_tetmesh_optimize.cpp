@@ -95,7 +95,9 @@ TEST(Nodt, NoPassIncreasesTheOdtEnergy) {
     PassResult r = nodt_pass(dt, *box.domain, 45, 95, true);
     const double after = odt_energy(dt);
     EXPECT_LE(after, before * (1 + 1e-12)) << "pass " << pass << " moved " << r.moved;
-    if (pass == 0) EXPECT_GT(r.moved, 0u);
+    if (pass == 0) {
+      EXPECT_GT(r.moved, 0u);
+    }
     before = after;
   }
 }
