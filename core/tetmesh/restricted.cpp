@@ -225,17 +225,22 @@ void classify(CellHandle c, const Domain& domain) {
     info.inside = domain.inside(to_point(info.circumcenter), &info.clearance);
     info.tested_at = info.circumcenter;
   }
-  const auto [min, max] =
-      varimesh::dihedral_range(to_point(v[0]->point()), to_point(v[1]->point()), to_point(v[2]->point()), to_point(v[3]->point()));
-  info.min_dihedral = float(min);
-  info.max_dihedral = float(max);
+  info.angles_known = false;  // measured when first asked for: most cells' angles never are before they change
   info.known = true;
 }
 
 std::array<double, 2> dihedral_range(CellHandle cell) {
-  if (cell->info().known) return {double(cell->info().min_dihedral), double(cell->info().max_dihedral)};
+  CellInfo& info = cell->info();
+  if (info.known && info.angles_known) return {double(info.min_dihedral), double(info.max_dihedral)};
   const std::array<VertexHandle, 4> v = vertices_by_serial(cell);
-  return varimesh::dihedral_range(to_point(v[0]->point()), to_point(v[1]->point()), to_point(v[2]->point()), to_point(v[3]->point()));
+  const auto [min, max] =
+      varimesh::dihedral_range(to_point(v[0]->point()), to_point(v[1]->point()), to_point(v[2]->point()), to_point(v[3]->point()));
+  if (!info.known) return {min, max};
+  // Kept as floats, as a classified cell's angles always were.
+  info.min_dihedral = float(min);
+  info.max_dihedral = float(max);
+  info.angles_known = true;
+  return {double(info.min_dihedral), double(info.max_dihedral)};
 }
 
 }  // namespace varimesh::tetmesh

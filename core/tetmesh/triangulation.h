@@ -36,7 +36,8 @@ struct VertexInfo {
 };
 
 struct CellInfo {
-  bool known = false;   // circumcentre, inside flag and angles computed (a move forgets them)
+  bool known = false;   // circumcentre and inside flag computed (a move forgets them)
+  bool angles_known = false;  // min/max dihedral measured since the cell was last classified
   bool changed = true;  // made or reshaped since the last restrict_to_domain
   bool inside = false;  // circumcentre inside the domain: a restricted tetrahedron
   CgalPoint circumcenter;
@@ -130,7 +131,8 @@ bool move_vertex(Delaunay& dt, VertexHandle v, const Point3& p, std::vector<Cell
                  bool* same_cells = nullptr);
 
 // The six dihedral angles' minimum and maximum, in degrees (mesh/statistics.h's);
-// kept by classify().
+// kept in a classified cell's info once measured. Not thread safe: it writes
+// that cache.
 std::array<double, 2> dihedral_range(CellHandle cell);
 
 // The criteria with defaults resolved, in input units.
