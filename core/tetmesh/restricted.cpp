@@ -43,8 +43,16 @@ VertexHandle walk_crease_segment(const Delaunay& dt, const Point3& p, const Poin
                                  RestrictedDelaunay& restricted) {
   const Vector3 d = sub(q, p);
   VertexHandle v = near != VertexHandle() ? dt.nearest_vertex(to_cgal(p), near->cell()) : dt.nearest_vertex(to_cgal(p));
-  double t = 0;
   std::vector<VertexHandle> neighbours;
+  // Ties (p as near two vertices, as crease points spaced evenly often are)
+  // go to the lower serial, not to wherever CGAL's search started: the
+  // vertices nearest p lie on one empty sphere around it, so they are all
+  // neighbours of v.
+  dt.finite_adjacent_vertices(v, std::back_inserter(neighbours));
+  const double nearest = CGAL::squared_distance(v->point(), to_cgal(p));
+  for (VertexHandle w : neighbours)
+    if (w->info().serial < v->info().serial && CGAL::squared_distance(w->point(), to_cgal(p)) == nearest) v = w;
+  double t = 0;
   for (int step = 0; step < 100000; ++step) {
     neighbours.clear();
     dt.finite_adjacent_vertices(v, std::back_inserter(neighbours));
