@@ -36,23 +36,17 @@ bool near_surface(CellHandle c) {
 
 // Walks the Voronoi cells the segment [p, q] crosses: each crossing from the
 // cell of v into that of w is a point of the dual face of the edge (v, w).
-// `near`: a vertex near p (the last walk's end, along a crease), where the
-// search for p's nearest vertex starts; a search from nowhere crosses
-// O(n^(1/3)) cells. Returns the vertex whose cell holds q.
-VertexHandle walk_crease_segment(const Delaunay& dt, const Point3& p, const Point3& q, Index crease, VertexHandle near,
-                                 RestrictedDelaunay& restricted) {
+void walk_crease_segment(const Delaunay& dt, const Point3& p, const Point3& q, Index crease,
+                         RestrictedDelaunay& restricted) {
   const Vector3 d = sub(q, p);
-  VertexHandle v = near != VertexHandle() ? dt.nearest_vertex(to_cgal(p), near->cell()) : dt.nearest_vertex(to_cgal(p));
-  std::vector<VertexHandle> neighbours;
-  // Ties (p as near two vertices, as crease points spaced evenly often are)
-  // go to the lower serial, not to wherever CGAL's search started: the
-  // vertices nearest p lie on one empty sphere around it, so they are all
-  // neighbours of v.
-  dt.finite_adjacent_vertices(v, std::back_inserter(neighbours));
-  const double nearest = CGAL::squared_distance(v->point(), to_cgal(p));
-  for (VertexHandle w : neighbours)
-    if (w->info().serial < v->info().serial && CGAL::squared_distance(w->point(), to_cgal(p)) == nearest) v = w;
+  // From CGAL's default start, not from the last walk's end: where p is as
+  // near two vertices (evenly spaced crease points often are), the start
+  // picks the walk. Both a hinted start and a canonical choice among such
+  // vertices (the lowest serial) changed anchor's mesh, the second taking
+  // its boundary from 3.2 to 5.0 per mille of the input.
+  VertexHandle v = dt.nearest_vertex(to_cgal(p));
   double t = 0;
+  std::vector<VertexHandle> neighbours;
   for (int step = 0; step < 100000; ++step) {
     neighbours.clear();
     dt.finite_adjacent_vertices(v, std::back_inserter(neighbours));
@@ -69,7 +63,7 @@ VertexHandle walk_crease_segment(const Delaunay& dt, const Point3& p, const Poin
       if (tw > t && (tw < best_t || (tw == best_t && next != VertexHandle() && w->info().serial < next->info().serial)))
         best_t = tw, next = w;
     }
-    if (next == VertexHandle()) return v;
+    if (next == VertexHandle()) return;
     const Point3 x = add(p, scale(d, best_t));
     const EdgeKey key = edge_key(v, next);
     const Point3 mid = scale(add(to_point(v->point()), to_point(next->point())), 0.5);
@@ -79,7 +73,6 @@ VertexHandle walk_crease_segment(const Delaunay& dt, const Point3& p, const Poin
     v = next;
     t = best_t;
   }
-  return v;
 }
 
 // How far the circumcentre of a classified cell is from the surface, at
@@ -172,9 +165,8 @@ RestrictedDelaunay restrict_to_domain(Delaunay& dt, const Domain& domain, const 
 
   const auto& segments = domain.crease_segments();
   const auto& positions = domain.surface().positions;
-  VertexHandle near;
   for (std::size_t c = 0; c < segments.size(); ++c)
-    for (const auto& [a, b] : segments[c]) near = walk_crease_segment(dt, positions[a], positions[b], Index(c), near, restricted);
+    for (const auto& [a, b] : segments[c]) walk_crease_segment(dt, positions[a], positions[b], Index(c), restricted);
   for (CellHandle c : dt.finite_cell_handles()) c->info().changed = false;
   return restricted;
 }
