@@ -335,6 +335,7 @@ void color_vertices(const Context& c, const std::vector<Arc>& arcs, const std::v
     using Item = std::pair<double, Index>;
     thread_local std::vector<Item> heap;  // reused: small models run many regions a round
     heap.clear();
+    if (heap.capacity() > (std::size_t(1) << 16)) std::vector<Item>().swap(heap);  // a huge region's: not kept
     auto push = [](Item item) {
       heap.push_back(item);
       std::push_heap(heap.begin(), heap.end(), std::greater<>());

@@ -8,7 +8,9 @@
 namespace varimesh {
 
 // Sets how many threads the BLAS library runs, when it offers a setter
-// (OpenBLAS); does nothing otherwise. Process-wide.
+// (OpenBLAS); does nothing otherwise. Process-wide. Holds for the pthreads
+// build of OpenBLAS that scripts/install-deps.sh installs (the OpenMP build
+// takes its thread count from OpenMP at each call instead).
 void set_blas_threads(int threads);
 
 }  // namespace varimesh

@@ -668,14 +668,15 @@ PerturbResult perturb_slivers(Delaunay& dt, const Domain& domain, const Resolved
   // Tries per vertex: 30 in the first round, then 300. Most slivers go
   // within a few dozen tries, while a stubborn one used all 300 of a first
   // round (61% of the elephant's tries, 1.6 of its 3.8 s); now only the few
-  // left after it get the long search. (300 in every round, not 100:
-  // with 100, fandisk kept one tetrahedron at 14.8 degrees and couplingdown
-  // one at 9.9.)
+  // left after it get the long search. (300 in the later rounds, not 100:
+  // with 100 in every round, fandisk kept one tetrahedron at 14.8 degrees
+  // and couplingdown one at 9.9.)
   constexpr int kFirstTries = 30, kTries = 300, kHeldRounds = 4, kCycles = 3;
   PerturbResult result;
   std::size_t slivers = count_slivers(dt, domain, bound_degrees);
   result.slivers_before = slivers;
-  // Rounds that keep the facets within ε, while they remove slivers.
+  // Rounds that keep the facets within ε: the first (short) one, then more
+  // while they remove slivers.
   for (int round = 0; round < kHeldRounds && slivers > 0; ++round) {
     progress.check_cancelled();
     perturbation_round(dt, domain, criteria, bound_degrees, round == 0 ? kFirstTries : kTries, true, rng, result);
@@ -686,7 +687,8 @@ PerturbResult perturb_slivers(Delaunay& dt, const Domain& domain, const Resolved
   }
   // Then the angle bound comes first: a round that may move facets past ε,
   // and slivers broken from outside (breaking one can make a neighbour
-  // breakable, or movable by its own vertices: cycles while they help).
+  // breakable, or movable by its own vertices: another cycle follows a
+  // cycle that broke some).
   for (int cycle = 0; cycle < kCycles && slivers > 0; ++cycle) {
     progress.check_cancelled();
     perturbation_round(dt, domain, criteria, bound_degrees, kTries, false, rng, result);

@@ -129,7 +129,11 @@ RestrictedDelaunay restrict_to_domain(Delaunay& dt, const Domain& domain, const 
       // Two cells unchanged since the last call: the dual edge is the same,
       // and the cell's flags say whether that call found the facet.
       if (previous && !cell->info().changed && !other->info().changed) {
-        if (cell->info().restricted_facets & (1u << index)) found.push_back({candidates[i], previous->facets.at(facet_key(candidates[i]))});
+        if (cell->info().restricted_facets & (1u << index)) {
+          const auto it = previous->facets.find(facet_key(candidates[i]));
+          assert(it != previous->facets.end());  // the flags are the last call's: `previous` must be its result
+          if (it != previous->facets.end()) found.push_back({candidates[i], it->second});
+        }
         continue;
       }
       if (dual_edge_misses_surface(cell, other)) continue;
