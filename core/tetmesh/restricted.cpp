@@ -205,15 +205,24 @@ std::array<VertexHandle, 4> vertices_by_serial(CellHandle cell) {
 std::array<Index, 4> serial_key(CellHandle cell) { return with_serial_order(cell).serials; }
 
 void sort_by_serials(std::vector<CellHandle>& cells) {
-  // Called for every vertex's cells: a buffer, so that those calls do not
-  // allocate (the few large calls, over all cells, free theirs).
-  thread_local std::vector<std::pair<std::array<Index, 4>, CellHandle>> keyed;
+  // The four serials packed into one 128-bit key (each plus one, so -1
+  // sorts first), which orders as the serials do lexicographically and
+  // compares in one step. Called for every vertex's cells: a buffer, so
+  // that those calls do not allocate (the few large calls, over all cells,
+  // free theirs).
+  using Key = unsigned __int128;
+  thread_local std::vector<std::pair<Key, CellHandle>> keyed;
   keyed.clear();
   keyed.reserve(cells.size());
-  for (CellHandle c : cells) keyed.push_back({serial_key(c), c});
+  for (CellHandle c : cells) {
+    const std::array<Index, 4> serials = serial_key(c);
+    Key key = 0;
+    for (Index serial : serials) key = (key << 32) | Key(std::uint32_t(serial + 1));
+    keyed.push_back({key, c});
+  }
   std::sort(keyed.begin(), keyed.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
   for (std::size_t i = 0; i < cells.size(); ++i) cells[i] = keyed[i].second;
-  if (keyed.capacity() > 4096) std::vector<std::pair<std::array<Index, 4>, CellHandle>>().swap(keyed);
+  if (keyed.capacity() > 4096) std::vector<std::pair<Key, CellHandle>>().swap(keyed);
 }
 
 void classify(CellHandle c, const Domain& domain) {
