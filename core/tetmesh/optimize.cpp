@@ -132,16 +132,21 @@ bool excellent(CellHandle c, double lo, double hi) {
 
 namespace {
 
-// Whether the cells around a vertex that has just moved are still positively
-// oriented and locally Delaunay against every neighbour.
-bool still_delaunay(const Delaunay& dt, const std::vector<CellHandle>& cells) {
+// Whether the cells around vertex v, which has just moved, are still
+// positively oriented and locally Delaunay against every neighbour.
+bool still_delaunay(const Delaunay& dt, VertexHandle v, const std::vector<CellHandle>& cells) {
   for (CellHandle c : cells) {
     if (dt.is_infinite(c)) return false;
     if (CGAL::orientation(c->vertex(0)->point(), c->vertex(1)->point(), c->vertex(2)->point(), c->vertex(3)->point()) != CGAL::POSITIVE)
       return false;
+    const int opposite_v = c->index(v);
     for (int i = 0; i < 4; ++i) {
       CellHandle n = c->neighbor(i);
       if (dt.is_infinite(n)) continue;
+      // A facet through v lies between two cells of the star: tested from
+      // one of them only (the test is symmetric, CGAL's symbolic
+      // perturbation included).
+      if (i != opposite_v && n < c) continue;
       if (dt.side_of_sphere(c, n->vertex(n->index(c))->point(), true) != CGAL::ON_UNBOUNDED_SIDE) return false;
     }
   }
@@ -159,7 +164,7 @@ bool move_vertex(Delaunay& dt, VertexHandle v, const Point3& p, std::vector<Cell
   // changes, far cheaper than CGAL's removal and reinsertion.
   v->set_point(to);
   if (same_cells) *same_cells = false;
-  if (still_delaunay(dt, cells)) {
+  if (still_delaunay(dt, v, cells)) {
     for (CellHandle c : cells) c->info().known = false, c->info().changed = true;
     if (changed) *changed = cells;
     if (same_cells) *same_cells = true;
