@@ -2,6 +2,7 @@
 #include <algorithm>
 #include <cmath>
 #include <set>
+#include <span>
 #include <unordered_set>
 
 #include "mesh/vector_math.h"
@@ -273,14 +274,14 @@ bool is_one_cycle(const std::vector<std::array<Index, 2>>& edges) {
 }
 
 // The largest edge length over the size at the edge's midpoint.
-double longest_edge_ratio(const std::vector<Point3>& corners, const ResolvedCriteria& criteria) {
+double longest_edge_ratio(std::span<const Point3> corners, const ResolvedCriteria& criteria) {
   double ratio = 0;
   for (std::size_t i = 0; i < corners.size(); ++i)
     for (std::size_t j = i + 1; j < corners.size(); ++j) ratio = std::max(ratio, edge_size_ratio(corners[i], corners[j], criteria));
   return ratio;
 }
 
-double shortest_edge(const std::vector<Point3>& corners) {
+double shortest_edge(std::span<const Point3> corners) {
   double shortest = std::numeric_limits<double>::infinity();
   for (std::size_t i = 0; i < corners.size(); ++i)
     for (std::size_t j = i + 1; j < corners.size(); ++j) shortest = std::min(shortest, norm(sub(corners[i], corners[j])));
@@ -435,7 +436,7 @@ BatchResult refine_batch(Delaunay& dt, const Domain& domain, const RestrictedDel
   // slivers down to 0.02 degrees (2 to 4 left with the spacing).
   const double min_crease_spacing = 0.5 * kCreaseProtection * smallest_size;
   for (const auto& [key, edge] : restricted.edges) {
-    const std::vector<Point3> ends{to_point(key[0]->point()), to_point(key[1]->point())};
+    const std::array<Point3, 2> ends{to_point(key[0]->point()), to_point(key[1]->point())};
     double badness = std::max(longest_edge_ratio(ends, criteria), edge.error / criteria.approximation);
     const bool wide = std::min(norm(sub(edge.crease_point, ends[0])), norm(sub(edge.crease_point, ends[1]))) >= min_crease_spacing;
     if (criteria.topology && wide && !(membership.on_crease(key[0]->info(), edge.crease) && membership.on_crease(key[1]->info(), edge.crease)))
@@ -450,7 +451,7 @@ BatchResult refine_batch(Delaunay& dt, const Domain& domain, const RestrictedDel
   // Facets, worst first.
   std::vector<Candidate> facets;
   for (const auto& [key, facet] : restricted.facets) {
-    const std::vector<Point3> corners{to_point(key[0]->point()), to_point(key[1]->point()), to_point(key[2]->point())};
+    const std::array<Point3, 3> corners{to_point(key[0]->point()), to_point(key[1]->point()), to_point(key[2]->point())};
     double badness = std::max(longest_edge_ratio(corners, criteria), facet.error / criteria.approximation);
     badness = std::max(badness, circumradius(corners[0], corners[1], corners[2]) / shortest_edge(corners) / criteria.facet_radius_edge);
     // Topology: only facets that also stray from the surface. A facet within
@@ -487,8 +488,9 @@ BatchResult refine_batch(Delaunay& dt, const Domain& domain, const RestrictedDel
   std::vector<std::pair<std::array<Index, 4>, Candidate>> bad;
   for (CellHandle c : dt.finite_cell_handles()) {
     if (!c->info().inside) continue;
-    std::vector<Point3> corners;
-    for (VertexHandle v : vertices_by_serial(c)) corners.push_back(to_point(v->point()));
+    std::array<Point3, 4> corners;  // per cell per batch: no allocation
+    const std::array<VertexHandle, 4> vertices = vertices_by_serial(c);
+    for (int k = 0; k < 4; ++k) corners[k] = to_point(vertices[k]->point());
     const double radius = norm(sub(to_point(c->info().circumcenter), corners[0]));
     const double badness = std::max(longest_edge_ratio(corners, criteria), radius / shortest_edge(corners) / criteria.cell_radius_edge);
     result.worst_dihedral = std::min(result.worst_dihedral, dihedral_range(c)[0]);
