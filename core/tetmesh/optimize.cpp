@@ -318,17 +318,33 @@ void update_dynamic_sizing(Delaunay& dt, double lipschitz) {
   std::vector<std::size_t> index_by_serial(vertices.empty() ? 0 : std::size_t(vertices.back()->info().serial) + 1, 0);
   for (std::size_t i = 0; i < vertices.size(); ++i) index_by_serial[std::size_t(vertices[i]->info().serial)] = i;
   auto index_of = [&](VertexHandle v) { return index_by_serial[std::size_t(v->info().serial)]; };
-  // The edges of the restricted tetrahedra, once each, in serial order.
+  // The edges of the restricted tetrahedra, once each, in serial order:
+  // bucketed by their lower end (a counting sort), then each vertex's few
+  // sorted (one sort of all the edges was 3% of a 20,000-vertex job, perf).
   std::vector<std::pair<std::size_t, std::size_t>> edges;
-  for (CellHandle c : dt.finite_cell_handles()) {
-    if (!c->info().inside) continue;
-    std::array<std::size_t, 4> ids;
-    for (int i = 0; i < 4; ++i) ids[i] = index_of(c->vertex(i));
-    for (int i = 0; i < 4; ++i)
-      for (int j = i + 1; j < 4; ++j) edges.emplace_back(std::min(ids[i], ids[j]), std::max(ids[i], ids[j]));
+  {
+    std::vector<std::size_t> first_of(vertices.size() + 1, 0), upper;
+    auto for_each_cell_edge = [&](auto&& visit) {
+      for (CellHandle c : dt.finite_cell_handles()) {
+        if (!c->info().inside) continue;
+        std::array<std::size_t, 4> ids;
+        for (int i = 0; i < 4; ++i) ids[i] = index_of(c->vertex(i));
+        for (int i = 0; i < 4; ++i)
+          for (int j = i + 1; j < 4; ++j) visit(std::min(ids[i], ids[j]), std::max(ids[i], ids[j]));
+      }
+    };
+    for_each_cell_edge([&](std::size_t a, std::size_t) { ++first_of[a + 1]; });
+    for (std::size_t v = 0; v < vertices.size(); ++v) first_of[v + 1] += first_of[v];
+    upper.resize(first_of.back());
+    std::vector<std::size_t> fill(first_of.begin(), first_of.end() - 1);
+    for_each_cell_edge([&](std::size_t a, std::size_t b) { upper[fill[a]++] = b; });
+    for (std::size_t a = 0; a < vertices.size(); ++a) {
+      const auto begin = upper.begin() + std::ptrdiff_t(first_of[a]), end = upper.begin() + std::ptrdiff_t(first_of[a + 1]);
+      std::sort(begin, end);
+      for (auto it = begin; it != end; ++it)
+        if (it == begin || *it != *(it - 1)) edges.emplace_back(a, *it);
+    }
   }
-  std::sort(edges.begin(), edges.end());
-  edges.erase(std::unique(edges.begin(), edges.end()), edges.end());
 
   const double unknown = std::numeric_limits<double>::infinity();
   std::vector<double> length_sum(vertices.size(), 0.0), size(vertices.size(), unknown);
