@@ -240,14 +240,14 @@ class IndependentSet {
 // vertex in every batch).
 bool is_one_cycle(const std::vector<std::array<Index, 2>>& edges) {
   if (edges.empty()) return false;
-  // Every vertex on exactly two edge ends.
+  // Every vertex on exactly two edge ends (there are an even number of ends).
   thread_local std::vector<Index> ends;
   ends.clear();
   for (const auto& [a, b] : edges) ends.push_back(a), ends.push_back(b);
   std::sort(ends.begin(), ends.end());
   std::size_t vertices = 0;
   for (std::size_t i = 0; i < ends.size(); i += 2, ++vertices)
-    if (i + 1 >= ends.size() || ends[i] != ends[i + 1] || (i + 2 < ends.size() && ends[i + 2] == ends[i])) return false;
+    if (ends[i] != ends[i + 1] || (i + 2 < ends.size() && ends[i + 2] == ends[i])) return false;
   // The two neighbours of v, in edge order.
   auto around = [&](Index v) {
     std::array<Index, 2> n{-1, -1};
