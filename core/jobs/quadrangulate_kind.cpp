@@ -104,6 +104,7 @@ json statistics_of(const vq::Quadrangulation& q) {
                   {"cut_edges", q.cut_edges},
                   {"integer_variables", q.integer_variables},
                   {"target_edge_length", q.target_edge_length},
+                  {"quad_density", {{"min", q.density_range[0]}, {"max", q.density_range[1]}}},
                   {"parameterized_triangles", q.mesh.triangles.size()},
                   {"simplified_from_triangles", q.simplified_from}};
   } else {

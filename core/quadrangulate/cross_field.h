@@ -32,7 +32,10 @@ struct CrossField {
 
 struct CrossFieldOptions {
   double feature_angle_degrees = 40;     // dihedral angles sharper than this are creases
-  double curvature_weight = 0.01;        // pull towards principal directions, against smoothness
+  // Pull towards principal directions, against smoothness. 0.01 gave the
+  // bunny at 5,000 quads 12 more singularities than 0.003 (both with the
+  // quad density of seamless.cpp) and no smaller corner deviations.
+  double curvature_weight = 0.003;
   double min_crease_length = 0;          // shorter chains of sharp edges are noise
   // Curvature is averaged over about this length (the target quad size) and
   // counts where its anisotropy is large at this scale. 0: the mesh's own edge length.

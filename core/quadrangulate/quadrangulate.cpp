@@ -169,6 +169,7 @@ Quadrangulation quadrangulate(const TriangleMesh& mesh, const QuadrangulateOptio
     q.integer_variables = seamless.integer_variables;
     q.merged_singularities = seamless.merged_singularities;
     q.tips = seamless.tips;
+    q.density_range = seamless.density_range;
   } else {
     progress.report("harmonic solve", 0.3, {{"independent_meta_edges", double(q.meta.independent_edges)}});
     q.potentials = solve_potentials(working, q.graph, q.meta);

@@ -4,6 +4,7 @@
 // input, build the singularity graph and its meta-faces, tag the
 // meta-half-edges, solve the meta-system, solve the modified Laplace system
 // for u and v, and contour their integer isolines.
+#include <array>
 #include <map>
 #include <optional>
 #include <vector>
@@ -71,6 +72,7 @@ struct Quadrangulation {
   std::vector<Index> singular_vertices;
   std::size_t feature_edges = 0, merged_singularities = 0;
   std::size_t tips = 0;  // cone-like vertices given integer (u, v): a tiling vertex on each
+  std::array<double, 2> density_range{1, 1};  // quad density (1 / size) relative to the target's, least and most
   std::size_t broken_chains = 0, dropped_faces = 0;
   std::size_t degree_two_removed = 0;
   Repair repair;  // faces of the contouring that were not simple quads, refilled

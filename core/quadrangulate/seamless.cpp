@@ -573,6 +573,169 @@ ClosureElimination eliminate_closures(std::vector<std::vector<double>> rows, Ind
   return e;
 }
 
+// Quad size. A field that turns (around curvature no singularity absorbs)
+// asks for a (u, v) no map can give, and the least squares fit pays in
+// angles. With the field's directions stretched by e^s, the field is the
+// frame of a conformal map (u + iv with grad u = e^s d) exactly when
+// log f' = s - i theta is holomorphic, so grad s = J grad theta
+// (Cauchy-Riemann; J turns a quarter about the normal). On the bunny at
+// 5,000 quads the mean corner deviation went from 5.6 to 4.6 degrees with the
+// same 58 singularities, and the tiling can afford fewer singularities (the
+// merging below) for the turning the scale absorbs (scratch driver).
+// Quads may shrink to half the target edge length and grow by a quarter at
+// most: larger quads cut off more of a curved surface. Where the surface
+// bends more, they grow less: none where the bending within a quad's reach is
+// above the 40th percentile (without this rule the bunny's largest distance
+// to the input was 0.72% of the diagonal, against 0.46% with it).
+constexpr double kMergeQuads = 5, kMergeAreaFraction = 0.1;
+constexpr double kLargestDensity = 2, kLargestQuadGrowth = 1.25, kBentPercentile = 0.4;
+
+// Per face: J grad theta, in 3D, from the field's turn across each edge
+// (relative to transport and the matching), fitted over the dual edges.
+std::vector<Vector3> scale_gradient(const TriangleMesh& mesh, const TriangleAdjacency& adjacency, const FaceFrames& frames,
+                                    const std::vector<double>& angle, const Matchings& matching) {
+  const auto& p = mesh.positions;
+  auto centroid = [&](Index t) {
+    const auto& tri = mesh.triangles[t];
+    return scale(add(add(p[tri[0]], p[tri[1]]), p[tri[2]]), 1.0 / 3);
+  };
+  std::vector<Vector3> gradient(mesh.triangles.size());
+  for (std::size_t t = 0; t < mesh.triangles.size(); ++t) {
+    const auto& tri = mesh.triangles[t];
+    const Point3 c = centroid(Index(t));
+    // Least squares (dual edge . g = turn) in t's frame.
+    double m00 = 1e-12, m01 = 0, m11 = 1e-12, b0 = 0, b1 = 0;
+    for (int i = 0; i < 3; ++i) {
+      const Index u = adjacency.neighbor[t][i];
+      if (u < 0) continue;
+      const int j = edge_towards(adjacency, u, Index(t));
+      double turn = angle[u] - angle[t] - (frames.edge_angle[u][j] + std::numbers::pi - frames.edge_angle[t][i]) -
+                    matching[t][i] * kQuarter;
+      turn -= kQuarter * std::round(turn / kQuarter);
+      // The dual edge from t's centroid to u's, unfolded into t's plane.
+      const Point3 a = p[tri[i]], b = p[tri[(i + 1) % 3]], middle = scale(add(a, b), 0.5);
+      const Vector3 along = normalized(sub(b, a), frames.first[t]);
+      const Vector3 to_u = sub(centroid(u), middle);
+      const double x = dot(to_u, along), y = norm(sub(to_u, scale(along, x)));
+      Vector3 outwards = cross(along, frames.normal[t]);
+      if (dot(outwards, sub(middle, c)) < 0) outwards = scale(outwards, -1);
+      const Vector3 dual = add(sub(middle, c), add(scale(along, x), scale(outwards, y)));
+      const double dx = dot(dual, frames.first[t]), dy = dot(dual, frames.second[t]);
+      m00 += dx * dx, m01 += dx * dy, m11 += dy * dy, b0 += dx * turn, b1 += dy * turn;
+    }
+    const double det = m00 * m11 - m01 * m01;
+    const double gx = (m11 * b0 - m01 * b1) / det, gy = (m00 * b1 - m01 * b0) / det;
+    gradient[t] = add(scale(frames.first[t], -gy), scale(frames.second[t], gx));
+  }
+  return gradient;
+}
+
+// The piecewise linear s minimising sum_t area |grad s - gradient_t|^2, as
+// per-face means; empty if the system cannot be solved.
+std::vector<double> integrate_scale(const TriangleMesh& mesh, const std::vector<Vector3>& gradient,
+                                    const FaceFrames& frames) {
+  const std::size_t vertices = mesh.positions.size();
+  const auto& p = mesh.positions;
+  std::vector<Eigen::Triplet<double>> entries;
+  Eigen::VectorXd rhs = Eigen::VectorXd::Zero(Eigen::Index(vertices));
+  for (std::size_t t = 0; t < mesh.triangles.size(); ++t) {
+    const auto& tri = mesh.triangles[t];
+    const std::array<double, 3> w = half_cotangents(mesh, tri);
+    for (int k = 0; k < 3; ++k) {
+      const Index v1 = tri[(k + 1) % 3], v2 = tri[(k + 2) % 3];
+      entries.emplace_back(v1, v1, w[k]), entries.emplace_back(v2, v2, w[k]);
+      entries.emplace_back(v1, v2, -w[k]), entries.emplace_back(v2, v1, -w[k]);
+      const Vector3 towards = cross(frames.normal[t], sub(p[v2], p[v1]));  // 2 area grad(hat_k)
+      rhs(tri[k]) += 0.5 * dot(towards, gradient[t]);
+    }
+  }
+  double diagonal = 0;
+  for (const auto& e : entries)
+    if (e.row() == e.col()) diagonal += std::abs(e.value());
+  diagonal /= double(std::max<std::size_t>(vertices, 1));
+  // s is defined up to a constant (per component): a tiny pull to zero.
+  for (std::size_t v = 0; v < vertices; ++v) entries.emplace_back(Index(v), Index(v), 1e-8 * diagonal + 1e-300);
+  const auto size = Eigen::Index(vertices);
+  Eigen::SparseMatrix<double> system(size, size);
+  system.setFromTriplets(entries.begin(), entries.end());
+  Eigen::CholmodSupernodalLLT<Eigen::SparseMatrix<double>> cholesky(system);
+  if (cholesky.info() != Eigen::Success) return {};
+  const Eigen::VectorXd s = cholesky.solve(rhs);
+  if (!s.allFinite()) return {};
+  std::vector<double> face_s(mesh.triangles.size());
+  for (std::size_t t = 0; t < mesh.triangles.size(); ++t) {
+    const auto& tri = mesh.triangles[t];
+    face_s[t] = (s(tri[0]) + s(tri[1]) + s(tri[2])) / 3;
+  }
+  return face_s;
+}
+
+// Per face: the largest bending (sum of |dihedral| x edge length over area)
+// within `rings` rings of faces.
+std::vector<double> bending_nearby(const TriangleMesh& mesh, const TriangleAdjacency& adjacency, const FaceFrames& frames,
+                                   const std::vector<double>& area, int rings) {
+  const std::size_t n = mesh.triangles.size();
+  const auto dihedral = dihedral_angles(mesh, adjacency, frames);
+  std::vector<double> bend(n, 0.0);
+  for (std::size_t t = 0; t < n; ++t) {
+    const auto& tri = mesh.triangles[t];
+    for (int i = 0; i < 3; ++i)
+      bend[t] += std::abs(dihedral[t][i]) * norm(sub(mesh.positions[tri[(i + 1) % 3]], mesh.positions[tri[i]]));
+    bend[t] /= std::max(area[t], 1e-300);
+  }
+  std::vector<double> next;
+  for (int ring = 0; ring < rings; ++ring) {
+    next = bend;
+    for (std::size_t t = 0; t < n; ++t)
+      for (Index u : adjacency.neighbor[t])
+        if (u >= 0) next[t] = std::max(next[t], bend[u]);
+    bend.swap(next);
+  }
+  return bend;
+}
+
+// Per face, the target's isoline density relative to 1 / target edge length:
+// e^s within the bounds above, scaled so that the quad count (the integral of
+// the density squared) is the target's. All ones if s cannot be found.
+std::vector<double> quad_density(const TriangleMesh& mesh, const TriangleAdjacency& adjacency, const FaceFrames& frames,
+                                 const std::vector<double>& angle, const Matchings& matching, double target_edge_length) {
+  const std::size_t n = mesh.triangles.size();
+  std::vector<double> density(n, 1.0);
+  const std::vector<double> s = integrate_scale(mesh, scale_gradient(mesh, adjacency, frames, angle, matching), frames);
+  if (s.empty() || n == 0) return density;
+  std::vector<double> area(n);
+  double total = 0;
+  for (std::size_t t = 0; t < n; ++t) {
+    const auto& tri = mesh.triangles[t];
+    const auto& p = mesh.positions;
+    area[t] = 0.5 * norm(cross(sub(p[tri[1]], p[tri[0]]), sub(p[tri[2]], p[tri[0]])));
+    total += area[t];
+  }
+  if (!(total > 0)) return density;
+  // The shift that keeps the quad count, found with the bounds applied (a
+  // few fixed-point rounds: the clamp moves little of the area).
+  const double low = -std::log(kLargestQuadGrowth), high = std::log(kLargestDensity);
+  double shift = 0;
+  for (std::size_t t = 0; t < n; ++t) shift += area[t] * s[t];
+  shift /= total;
+  for (int round = 0; round < 3; ++round) {
+    double quads = 0;
+    for (std::size_t t = 0; t < n; ++t) quads += area[t] * std::exp(2 * std::clamp(s[t] - shift, low, high));
+    shift += 0.5 * std::log(quads / total);
+  }
+  for (std::size_t t = 0; t < n; ++t) density[t] = std::exp(std::clamp(s[t] - shift, low, high));
+  // Bent regions: a quad grows less where the surface bends more.
+  const int rings = std::clamp(int(std::lround(target_edge_length / std::max(mean_edge_length(mesh), 1e-300))), 1, 16);
+  const std::vector<double> bend = bending_nearby(mesh, adjacency, frames, area, rings);
+  std::vector<double> sorted(bend);
+  const std::size_t at = std::min(n - 1, std::size_t(kBentPercentile * double(n)));
+  std::nth_element(sorted.begin(), sorted.begin() + std::ptrdiff_t(at), sorted.end());
+  const double reference = sorted[at];
+  if (reference > 0)
+    for (std::size_t t = 0; t < n; ++t) density[t] = std::max(density[t], std::min(1.0, std::sqrt(bend[t] / reference)));
+  return density;
+}
+
 }  // namespace
 
 SeamlessParameterization seamless_parameterization(const TriangleMesh& mesh, const TriangleAdjacency& adjacency,
@@ -596,16 +759,24 @@ SeamlessParameterization seamless_parameterization(const TriangleMesh& mesh, con
     for (auto [t, k] : fans[v].faces) turns += rotation_across(t, (k + 2) % 3);
     return mod4(turns);
   };
-  const double reach = target_edge_length / std::max(mean_edge_length(mesh), 1e-300);
   SingularityEditor editor(mesh, adjacency, frames, fans, angle, matching);
   result.split_singularities = editor.split_large(target_edge_length);
+  // Close singularities of opposite sign merge: within five quads' width, or
+  // a tenth of the square root of the area on coarse tilings (where five
+  // quads span much of the model: the genus-2 eight at 1,000 quads got a
+  // mean corner deviation of 12.8 degrees, against 6.5 with the cap).
+  // At 5,000 quads: two quads' width left 58 singularities on the bunny;
+  // five, with the quad density above, 28, and the mean corner deviation went
+  // from 5.6 to 5.5 degrees. Half a quad left 80 on the bunny, one quad 76.
+  // Faces of 8 and 12 sides that two quads gave on fandisk and the head went
+  // when the contouring ordered isolines by the charts.
+  double surface_area = 0;
+  for (const auto& tri : mesh.triangles)
+    surface_area += 0.5 * norm(cross(sub(mesh.positions[tri[1]], mesh.positions[tri[0]]), sub(mesh.positions[tri[2]], mesh.positions[tri[0]])));
+  const double merge_length = std::min(kMergeQuads * target_edge_length, kMergeAreaFraction * std::sqrt(surface_area));
+  const int merge_rings = std::clamp(int(std::ceil(merge_length / std::max(mean_edge_length(mesh), 1e-300))), 1, 64);
   for (int pass = 0; pass < 4; ++pass) {
-    // Within two quads' width in edges. At 5,000 quads: half a quad left 80
-    // on the bunny, one quad 76, two quads 58, and rocker-arm and the head
-    // went from 7.3 and 8.8 irregular vertices per 1,000 faces to 6.0 and 6.4.
-    // Two quads gave faces of 8 and 12 sides on fandisk and the head before
-    // the contouring ordered isolines by the charts.
-    std::size_t moved = editor.merge_close(std::clamp(int(std::ceil(2 * reach)), 1, 16));
+    std::size_t moved = editor.merge_close(merge_rings);
     result.merged_singularities += moved;
     if (moved == 0) break;
   }
@@ -740,7 +911,10 @@ SeamlessParameterization seamless_parameterization(const TriangleMesh& mesh, con
   std::vector<std::tuple<Index, double, Index>> face_rhs;  // (row, value, face)
   std::vector<std::array<std::array<SparseForm, 2>, 3>> face_forms(faces);
   std::vector<std::array<double, 4>> target_jacobian(faces);  // per face: s R(theta) in its frame, row-major
-  const double density = 1 / target_edge_length;
+  std::vector<double> density = quad_density(mesh, adjacency, frames, angle, matching, target_edge_length);
+  for (double& d : density) d /= target_edge_length;
+  result.density_range = {*std::min_element(density.begin(), density.end()) * target_edge_length,
+                          *std::max_element(density.begin(), density.end()) * target_edge_length};
   for (std::size_t t = 0; t < faces; ++t) {
     const auto& tri = mesh.triangles[t];
     auto& forms = face_forms[t];
@@ -748,8 +922,8 @@ SeamlessParameterization seamless_parameterization(const TriangleMesh& mesh, con
       for (int r = 0; r < 2; ++r) forms[k][r] = corner_form(tri[k], corner[t][k], r);
     const double c = std::cos(angle[t]), sn = std::sin(angle[t]);
     const Vector3 direction = add(scale(frames.first[t], c), scale(frames.second[t], sn));
-    const Vector3 gu = scale(direction, density), gv = scale(cross(frames.normal[t], direction), density);
-    target_jacobian[t] = {density * c, density * sn, -density * sn, density * c};
+    const Vector3 gu = scale(direction, density[t]), gv = scale(cross(frames.normal[t], direction), density[t]);
+    target_jacobian[t] = {density[t] * c, density[t] * sn, -density[t] * sn, density[t] * c};
     const std::array<double, 3> weight = half_cotangents(mesh, tri);
     for (int k = 0; k < 3; ++k) {
       const double w = weight[k];
@@ -1030,7 +1204,7 @@ SeamlessParameterization seamless_parameterization(const TriangleMesh& mesh, con
         // J [x1 x2; 0 y2] = [du1 du2; dv1 dv2]
         const double j00 = du1 / x1, j01 = (du2 - j00 * x2) / y2, j10 = dv1 / x1, j11 = (dv2 - j10 * x2) / y2;
         const auto& g = target_jacobian[t];
-        const double error = std::hypot(std::hypot(j00 - g[0], j01 - g[1]), std::hypot(j10 - g[2], j11 - g[3])) / density;
+        const double error = std::hypot(std::hypot(j00 - g[0], j01 - g[1]), std::hypot(j10 - g[2], j11 - g[3])) / density[t];
         const bool fold = !(j00 * j11 - j01 * j10 > 0);
         folded += fold;
         if (pass < passes && (fold || error > 1)) {

@@ -11,6 +11,7 @@
 // singular vertices are then rounded to integers a batch at a time, each
 // batch re-solved with the ones before it fixed, so that the integer
 // isolines close into quads.
+#include <array>
 #include <vector>
 
 #include "common/progress.h"
@@ -29,6 +30,9 @@ struct SeamlessParameterization {
   std::size_t tips = 0;                  // cone-like vertices given integer (u, v)
   std::size_t split_singularities = 0;   // quarters of index moved off a vertex of index +-1/2 or more
   std::size_t integer_variables = 0, rounding_rounds = 0;
+  // Smallest and largest isoline density relative to the target's (quad size
+  // is its inverse): the conformal scale that lets the field's turning be met.
+  std::array<double, 2> density_range{1, 1};
   std::vector<Index> singular_vertices;
 };
 

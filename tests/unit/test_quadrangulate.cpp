@@ -4,6 +4,7 @@
 #include <fstream>
 #include <functional>
 #include <map>
+#include <numbers>
 #include <optional>
 #include <random>
 #include <set>
@@ -698,6 +699,54 @@ TEST(Quadrangulate, OpenCylinderInAutomaticModeIsARegularGridUpToItsRims) {
   std::size_t on_rims = 0;
   for (const Point3& p : q.tiling.positions) on_rims += std::abs(p[2]) < 1e-6 || std::abs(p[2] - 1) < 1e-6;
   EXPECT_GT(on_rims, 2u * 10u);
+}
+
+// A flat annulus with the field held to its rims turns a full turn around
+// the hole with no singularity inside: only a conformal map, log z, follows
+// such a field, and its quads grow with the radius. The quad density asked
+// of the parameterization is then 1 / r (up to scale): radii 1 to 1.6 give
+// densities 1.29 to 0.81 of the target's, and the tiling's edges near the
+// outer rim are about 1.6 times those near the inner one.
+TEST(Quadrangulate, AnnulusTilesWithQuadsGrowingWithTheRadius) {
+  TriangleMesh annulus;
+  const int rings = 16, sectors = 160;
+  const double inner = 1, outer = 1.6;
+  for (int i = 0; i <= rings; ++i)
+    for (int j = 0; j < sectors; ++j) {
+      const double r = inner + (outer - inner) * i / rings, a = 2 * std::numbers::pi * (j + 0.5 * (i % 2)) / sectors;
+      annulus.positions.push_back({r * std::cos(a), r * std::sin(a), 0.0});
+    }
+  auto at = [&](int i, int j) { return Index(i * sectors + (j % sectors)); };
+  for (int i = 0; i < rings; ++i)
+    for (int j = 0; j < sectors; ++j) {
+      annulus.triangles.push_back({at(i, j), at(i, j + 1), at(i + 1, j)});
+      annulus.triangles.push_back({at(i, j + 1), at(i + 1, j + 1), at(i + 1, j)});
+    }
+  vq::Quadrangulation q = automatic(annulus, 300);
+  EXPECT_EQ(q.singularities, 0u);
+  ASSERT_EQ(q.statistics.faces_by_degree.size(), 1u) << q.statistics.faces_by_degree.rbegin()->first;
+  EXPECT_EQ(q.statistics.degenerate_faces, 0u);
+  EXPECT_NEAR(q.density_range[0], 0.81, 0.08);
+  EXPECT_NEAR(q.density_range[1], 1.29, 0.1);
+  // Mean length of the tiling's edges with both ends near the inner rim,
+  // and near the outer one.
+  double length[2] = {0, 0};
+  int count[2] = {0, 0};
+  for (std::size_t f = 0; f < q.tiling.face_count(); ++f) {
+    const Index* face = q.tiling.face(f);
+    const std::size_t degree = q.tiling.degree(f);
+    for (std::size_t k = 0; k < degree; ++k) {
+      const Point3 &a = q.tiling.positions[face[k]], &b = q.tiling.positions[face[(k + 1) % degree]];
+      const double ra = std::hypot(a[0], a[1]), rb = std::hypot(b[0], b[1]);
+      for (int side = 0; side < 2; ++side) {
+        const double rim = side == 0 ? inner : outer;
+        if (std::abs(ra - rim) < 0.12 && std::abs(rb - rim) < 0.12) length[side] += norm(sub(a, b)), ++count[side];
+      }
+    }
+  }
+  ASSERT_GT(count[0], 20);
+  ASSERT_GT(count[1], 20);
+  EXPECT_NEAR((length[1] / count[1]) / (length[0] / count[0]), outer / inner, 0.25);
 }
 
 namespace varimesh::quadrangulate {
