@@ -228,3 +228,43 @@ TEST(Domain, ClosestPointsAndSidesMatchASearchOverEveryFace) {
   }
   EXPECT_GT(inside_checked, 1000u);
 }
+
+// A move that breaks the Delaunay property but no cell's orientation is made
+// by flips; whichever way move_vertex takes, the triangulation must be the
+// one CGAL's removal and reinsertion gives (Delaunay triangulations, with
+// CGAL's symbolic perturbation, are unique) and a valid Delaunay one.
+TEST(MoveVertex, GivesTheTriangulationOfARemovalAndReinsertion) {
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> unit(0, 1), jitter(-0.35, 0.35);
+  Delaunay by_move, by_cgal;
+  std::vector<VertexHandle> moved, reference;
+  for (int i = 0; i < 600; ++i) {
+    const Point3 p{unit(rng), unit(rng), unit(rng)};
+    moved.push_back(add(by_move, p, Site::interior));
+    reference.push_back(add(by_cgal, p, Site::interior));
+  }
+  auto cells_by_serial = [](const Delaunay& dt) {
+    std::set<std::array<Index, 4>> cells;
+    for (CellHandle c : dt.finite_cell_handles()) {
+      std::array<Index, 4> key;
+      for (int i = 0; i < 4; ++i) key[i] = c->vertex(i)->info().serial;
+      std::sort(key.begin(), key.end());
+      cells.insert(key);
+    }
+    return cells;
+  };
+  int kept_connectivity = 0;
+  for (int step = 0; step < 400; ++step) {
+    const std::size_t i = std::size_t(unit(rng) * double(moved.size())) % moved.size();
+    // A move of about a third of the spacing (600 points in a unit cube: 0.12).
+    const Point3 from = to_point(moved[i]->point());
+    const Point3 to{from[0] + 0.12 * jitter(rng), from[1] + 0.12 * jitter(rng), from[2] + 0.12 * jitter(rng)};
+    bool same_cells = false;
+    ASSERT_TRUE(move_vertex(by_move, moved[i], to, nullptr, &same_cells));
+    kept_connectivity += same_cells;
+    ASSERT_EQ(by_cgal.move_if_no_collision(reference[i], to_cgal(to)), reference[i]);
+  }
+  EXPECT_TRUE(by_move.is_valid());
+  EXPECT_EQ(cells_by_serial(by_move), cells_by_serial(by_cgal));
+  EXPECT_LT(kept_connectivity, 400);  // most moves here change it
+}
