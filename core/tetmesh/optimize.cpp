@@ -157,11 +157,11 @@ bool still_delaunay(const Delaunay& dt, VertexHandle v, const std::vector<CellHa
 // place (every cell of its star still positively oriented, some facet near
 // it no longer locally Delaunay). In 3D flips can get stuck where no flip
 // applies (a facet whose two cells' union is not convex and whose edges
-// have more than three cells); then every flip is undone and false is
-// returned, v still at its new point. `involved`: v and the vertices of every
-// cell a flip made; their cells are the ones that changed.
-bool flip_to_delaunay(Delaunay& dt, VertexHandle v, const std::vector<CellHandle>& star, std::vector<VertexHandle>& involved,
-                      std::vector<CellHandle>& touched, std::vector<CellHandle>& dead) {
+// have more than three cells); then every flip is undone, the cells' info
+// put back, and false is returned, v still at its new point. `touched`: the
+// cells the flips made or re-vertexed (alive); `dead`: those they deleted.
+bool flip_to_delaunay(Delaunay& dt, const std::vector<CellHandle>& star, std::vector<CellHandle>& touched,
+                      std::vector<CellHandle>& dead) {
   constexpr std::size_t kMostFlips = 64;  // a move in place needs a handful
   auto& tds = dt.tds();
   struct Flip {
@@ -184,7 +184,17 @@ bool flip_to_delaunay(Delaunay& dt, VertexHandle v, const std::vector<CellHandle
         pending.push_back({c, {c->vertex((i + 1) & 3), c->vertex((i + 2) & 3), c->vertex((i + 3) & 3)}});
   };
   for (CellHandle c : star) list_facets(c, {});
-  involved.assign(1, v);
+  // The info of each original cell a flip is about to change, by its
+  // corners: an undo puts it back on the cell with those corners, so that a
+  // failed attempt leaves everything as it was.
+  std::vector<std::pair<std::array<VertexHandle, 4>, CellInfo>> saved;
+  auto save = [&](CellHandle c) {
+    if (std::find(touched.begin(), touched.end(), c) != touched.end()) return;  // made by a flip: not original
+    std::array<VertexHandle, 4> corners{c->vertex(0), c->vertex(1), c->vertex(2), c->vertex(3)};
+    for (const auto& entry : saved)
+      if (entry.first == corners) return;
+    saved.push_back({corners, c->info()});
+  };
   auto orientation = [](VertexHandle a, VertexHandle b, VertexHandle c, VertexHandle d) {
     return CGAL::orientation(a->point(), b->point(), c->point(), d->point());
   };
@@ -195,11 +205,26 @@ bool flip_to_delaunay(Delaunay& dt, VertexHandle v, const std::vector<CellHandle
     for (auto it = log.rbegin(); it != log.rend(); ++it) {
       CellHandle c;
       int i, j, k;
+      bool undone = false;
       if (it->two_three) {
-        if (tds.is_edge(it->key[0], it->key[1], c, i, j)) tds.flip(c, i, j);
+        undone = tds.is_edge(it->key[0], it->key[1], c, i, j) && tds.flip(c, i, j);
       } else {
-        if (tds.is_facet(it->key[0], it->key[1], it->key[2], c, i, j, k)) tds.flip(c, 6 - i - j - k);
+        undone = tds.is_facet(it->key[0], it->key[1], it->key[2], c, i, j, k) && tds.flip(c, 6 - i - j - k);
       }
+      assert(undone);  // the inverse of a flip just made always applies
+      (void)undone;
+    }
+    for (const auto& [corners, info] : saved) {
+      CellHandle c;
+      int i0, i1, i2, i3;
+      if (!tds.is_cell(corners[0], corners[1], corners[2], corners[3], c, i0, i1, i2, i3)) continue;
+      // The corners may sit at other indices now: what depends on them is
+      // found again (the serial order; the restricted facets, which a
+      // changed cell has recomputed).
+      c->info() = info;
+      c->info().serials[0] = -1;
+      c->info().restricted_facets = 0;
+      c->info().changed = true;
     }
   };
   // The facet's index in c, if c is alive and has the three vertices; -1 else.
@@ -234,6 +259,7 @@ bool flip_to_delaunay(Delaunay& dt, VertexHandle v, const std::vector<CellHandle
       if (past[k] == CGAL::POSITIVE) ++positives, beyond = k;
     }
     if (negative == 3) {
+      save(c), save(n);
       // de crosses the triangle, so it cannot be an edge already.
       tds.flip_flippable(c, f);
       log.push_back({true, {d, e, VertexHandle()}});
@@ -245,7 +271,6 @@ bool flip_to_delaunay(Delaunay& dt, VertexHandle v, const std::vector<CellHandle
         dead.erase(std::remove(dead.begin(), dead.end(), m), dead.end());
         touched.push_back(m);
       }
-      for (VertexHandle w : {a, b, x, d, e}) involved.push_back(w);
       for (CellHandle m : made)
         if (!positive(m)) return 2;
       for (CellHandle m : made) list_facets(m, made);
@@ -259,6 +284,7 @@ bool flip_to_delaunay(Delaunay& dt, VertexHandle v, const std::vector<CellHandle
     auto around = tds.incident_cells(c, ip, iq), first = around;
     do made.push_back(around); while (++around != first);
     if (made.size() != 3) return 1;
+    for (CellHandle m : made) save(m);
     // Three cells around pq, the ring r, d, e: the two new cells cannot
     // exist elsewhere.
     tds.flip_flippable(c, ip, iq);  // c is deleted, the other two re-vertexed
@@ -267,26 +293,31 @@ bool flip_to_delaunay(Delaunay& dt, VertexHandle v, const std::vector<CellHandle
     touched.erase(std::remove(touched.begin(), touched.end(), c), touched.end());
     made.erase(std::remove(made.begin(), made.end(), c), made.end());
     for (CellHandle m : made) touched.push_back(m);
-    for (VertexHandle w : {p, q, r, d, e}) involved.push_back(w);
     for (CellHandle m : made)
       if (!positive(m)) return 2;
     for (CellHandle m : made) list_facets(m, made);
     return 0;
   };
-  while (!pending.empty()) {
-    const Pending t = pending.back();
-    pending.pop_back();
-    const int f = facet_index(t);
-    if (f < 0 || !violated(t.cell, f)) continue;
-    const int outcome = flip(t.cell, f);
-    if (outcome == 2 || log.size() > kMostFlips) {
-      undo();
-      return false;
+  // A facet no flip applies to may become flippable, Delaunay or gone after
+  // later flips: stuck facets are tried again while flips are being made.
+  for (std::size_t flips_at_last_try = 0;;) {
+    while (!pending.empty()) {
+      const Pending t = pending.back();
+      pending.pop_back();
+      const int f = facet_index(t);
+      if (f < 0 || !violated(t.cell, f)) continue;
+      const int outcome = flip(t.cell, f);
+      if (outcome == 2 || log.size() >= kMostFlips) {
+        undo();
+        return false;
+      }
+      if (outcome == 1) stuck.push_back(t);
     }
-    if (outcome == 1) stuck.push_back(t);
+    if (stuck.empty()) return true;
+    if (log.size() == flips_at_last_try) break;
+    flips_at_last_try = log.size();
+    pending.swap(stuck);
   }
-  // A facet no flip applied to may have been flipped away or become
-  // Delaunay since; one still neither leaves the flips undone.
   for (const Pending& t : stuck) {
     const int f = facet_index(t);
     if (f >= 0 && violated(t.cell, f)) {
@@ -295,18 +326,6 @@ bool flip_to_delaunay(Delaunay& dt, VertexHandle v, const std::vector<CellHandle
     }
   }
   return true;
-}
-
-// After flips that were undone: the cells around the vertices they touched
-// are other objects than before (or the same re-vertexed), with none of
-// their old measures; they start afresh.
-void forget_cells_around(const Delaunay& dt, const std::vector<VertexHandle>& involved) {
-  std::vector<CellHandle> around;
-  for (VertexHandle w : involved) {
-    around.clear();
-    dt.incident_cells(w, std::back_inserter(around));
-    for (CellHandle c : around) c->info() = CellInfo{};
-  }
 }
 
 }  // namespace
@@ -337,11 +356,8 @@ bool move_vertex(Delaunay& dt, VertexHandle v, const Point3& p, std::vector<Cell
                  CGAL::orientation(c->vertex(0)->point(), c->vertex(1)->point(), c->vertex(2)->point(), c->vertex(3)->point()) ==
                      CGAL::POSITIVE;
     if (positive) {
-      thread_local std::vector<VertexHandle> involved;
       thread_local std::vector<CellHandle> touched, dead;
-      if (!flip_to_delaunay(dt, v, cells, involved, touched, dead)) {
-        forget_cells_around(dt, involved);
-      } else {
+      if (flip_to_delaunay(dt, cells, touched, dead)) {
         // The star's surviving cells changed shape; the flips' cells also
         // have new vertices, but where their circumcentres were tested for
         // the inside flag still holds.
