@@ -2,6 +2,7 @@
 // the minimiser of the ODT energy of a vertex's star.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <map>
 #include <set>
@@ -260,8 +261,15 @@ TEST(MoveVertex, GivesTheTriangulationOfARemovalAndReinsertion) {
     const Point3 from = to_point(moved[i]->point());
     const Point3 to{from[0] + 0.12 * jitter(rng), from[1] + 0.12 * jitter(rng), from[2] + 0.12 * jitter(rng)};
     bool same_cells = false;
-    ASSERT_TRUE(move_vertex(by_move, moved[i], to, nullptr, &same_cells));
+    std::vector<CellHandle> changed;
+    ASSERT_TRUE(move_vertex(by_move, moved[i], to, &changed, &same_cells));
     kept_connectivity += same_cells;
+    // Every cell the vertex has now changed with it, and none is listed twice.
+    std::vector<CellHandle> star;
+    by_move.finite_incident_cells(moved[i], std::back_inserter(star));
+    for (CellHandle c : star) ASSERT_NE(std::find(changed.begin(), changed.end(), c), changed.end()) << "step " << step;
+    std::set<CellHandle> distinct(changed.begin(), changed.end());
+    ASSERT_EQ(distinct.size(), changed.size());
     ASSERT_EQ(by_cgal.move_if_no_collision(reference[i], to_cgal(to)), reference[i]);
   }
   EXPECT_TRUE(by_move.is_valid());
