@@ -32,9 +32,10 @@ struct CrossField {
 
 struct CrossFieldOptions {
   double feature_angle_degrees = 40;     // dihedral angles sharper than this are creases
-  // Pull towards principal directions, against smoothness. 0.01 gave the
-  // bunny at 5,000 quads 12 more singularities than 0.003 (both with the
-  // quad density of seamless.cpp) and no smaller corner deviations.
+  // Pull towards principal directions, against smoothness. With the quad
+  // density of seamless.cpp and a four-quad merge, 0.01 gave the bunny at
+  // 5,000 quads 42 singularities against 0.003's 34, for a mean corner
+  // deviation 0.14 degrees lower.
   double curvature_weight = 0.003;
   double min_crease_length = 0;          // shorter chains of sharp edges are noise
   // Curvature is averaged over about this length (the target quad size) and

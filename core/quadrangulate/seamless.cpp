@@ -585,8 +585,9 @@ ClosureElimination eliminate_closures(std::vector<std::vector<double>> rows, Ind
 // Quads may shrink to half the target edge length and grow by a quarter at
 // most: larger quads cut off more of a curved surface. Where the surface
 // bends more, they grow less: none where the bending within a quad's reach is
-// above the 40th percentile (without this rule the bunny's largest distance
-// to the input was 0.72% of the diagonal, against 0.46% with it).
+// above the 40th percentile (without this rule, and growth capped at 1.15,
+// the bunny's largest distance to the input was 0.72% of the diagonal; 0.46%
+// with it).
 constexpr double kMergeQuads = 5, kMergeAreaFraction = 0.1;
 constexpr double kLargestDensity = 2, kLargestQuadGrowth = 1.25, kBentPercentile = 0.4;
 
