@@ -48,10 +48,10 @@ struct CellInfo {
   double clearance = -1;
   // The cell's vertex indices (0-3) in serial order, and their serials:
   // filled on first use. classify() fills them, so the loops that run in
-  // parallel after it only read them. They never go stale because a cell
-  // keeps its four vertices for life here: Delaunay insertion, vertex
-  // removal and moves make new cells. (CGAL's flips and dimension changes
-  // re-vertex cells in place; code using them must reset serials[0] to -1.)
+  // parallel after it only read them. Delaunay insertion, vertex removal and
+  // CGAL's moves make new cells; flips re-vertex cells in place, so the moves
+  // by flips (optimize.cpp) reset serials[0] to -1 on every cell they touch,
+  // as any other code using CGAL's flips or dimension changes must.
   std::array<unsigned char, 4> serial_order{};
   std::array<Index, 4> serials{-1, -1, -1, -1};
   // Bit i: facet i is a restricted facet in the last restrict_to_domain
