@@ -10,6 +10,9 @@
 // tool reached.
 //
 // usage: bench_tetmesh [--models a.off,b.off] [--tools ours,cgal,tetgen] [--topology on|off]
+//                      [--size-divisor D] [--max-vertices N]
+//        (size = diagonal / D, 15 by default; N caps our vertices, 1,000,000 by default:
+//        the million-vertex run is --models fandisk.off --tools ours --size-divisor 175 --max-vertices 5000000)
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
 #include <CGAL/Mesh_complex_3_in_triangulation_3.h>
 #include <CGAL/Mesh_criteria_3.h>
@@ -44,7 +47,10 @@ using Tr = CGAL::Mesh_triangulation_3<Domain, CGAL::Default, CGAL::Sequential_ta
 using C3t3 = CGAL::Mesh_complex_3_in_triangulation_3<Tr, Domain::Corner_index, Domain::Curve_index>;
 using Criteria = CGAL::Mesh_criteria_3<Tr>;
 
-constexpr double kSizeFraction = 1.0 / 15, kApproximationFraction = 1.0 / 500;
+double g_size_fraction = 1.0 / 15;  // --size-divisor
+bool g_size_divisor_given = false;  // else ours keeps the library's default (the same diagonal / 15)
+std::size_t g_max_vertices = 0;      // --max-vertices (0: the library's default)
+constexpr double kApproximationFraction = 1.0 / 500;
 bool g_topology = true;  // --topology: facets keep their vertices on one patch (both tools)
 
 Row quality(const TetMesh& mesh, const TriangleMesh& input, double seconds) {
@@ -65,6 +71,8 @@ Row quality(const TetMesh& mesh, const TriangleMesh& input, double seconds) {
 Row run_ours(const TriangleMesh& input) {
   tetmesh::TetmeshOptions options;
   options.criteria.topology = g_topology;
+  if (g_size_divisor_given) options.criteria.size = g_size_fraction * bounding_box_diagonal(input.positions);
+  if (g_max_vertices > 0) options.max_vertices = g_max_vertices;
   NullProgress progress;
   double start = now();
   tetmesh::TetmeshResult r = tetmesh::tetmesh(input, options, progress);
@@ -75,7 +83,7 @@ Row run_ours(const TriangleMesh& input) {
 // regular elements of edge `size`.
 Row run_cgal(const TriangleMesh& input, double radius_scale = 1) {
   const double diagonal = bounding_box_diagonal(input.positions);
-  const double size = kSizeFraction * diagonal, distance = kApproximationFraction * diagonal;
+  const double size = g_size_fraction * diagonal, distance = kApproximationFraction * diagonal;
   double start = now();
   SurfaceMesh surface = to_cgal<K::Point_3>(input);
   Domain domain(surface);
@@ -105,7 +113,7 @@ Row run_cgal(const TriangleMesh& input, double radius_scale = 1) {
 // TetGen on the input as .off, with a volume bound of a regular tetrahedron of
 // edge `size`: its vertex count comes out near the others'.
 Row run_tetgen(const TriangleMesh& input) {
-  const double size = kSizeFraction * bounding_box_diagonal(input.positions);
+  const double size = g_size_fraction * bounding_box_diagonal(input.positions);
   const auto dir = std::filesystem::temp_directory_path() / ("bench_tetmesh_" + std::to_string(::getpid()));
   std::filesystem::create_directories(dir);
   const auto off = dir / "input.off";
@@ -156,6 +164,8 @@ int main(int argc, char** argv) {
     if (arg == "--models") models = split_list(value());
     else if (arg == "--tools") tools = split_list(value());
     else if (arg == "--topology") g_topology = value() != "off";
+    else if (arg == "--size-divisor") g_size_fraction = 1.0 / std::max(1.0, std::atof(value().c_str())), g_size_divisor_given = true;
+    else if (arg == "--max-vertices") g_max_vertices = std::size_t(std::max(0L, std::atol(value().c_str())));
     else {
       std::fprintf(stderr, "unknown argument %s\n", arg.c_str());
       return 2;
@@ -174,7 +184,7 @@ int main(int argc, char** argv) {
         // CGAL's radii let edges grow past `size`; shrink them until its
         // longest edge is within 2% of it (three tries), for a mesh that
         // meets our criterion too.
-        const double size = kSizeFraction * bounding_box_diagonal(input.positions);
+        const double size = g_size_fraction * bounding_box_diagonal(input.positions);
         double scale = 1;
         Row matched = rows[tool];
         for (int attempt = 0; attempt < 3 && !matched.count("failed") && matched.at("max_edge") * bounding_box_diagonal(input.positions) > 1.02 * size; ++attempt) {
@@ -206,16 +216,17 @@ int main(int argc, char** argv) {
                        r.count("hausdorff") ? fixed(r.at("hausdorff") * 1000, 3) : std::string("-"), ratio("hausdorff")});
     }
   }
-  std::printf("Criteria: size (longest edge) = diagonal / 15, distance = diagonal / 500, radius-edge 2, feature angle 60,\n"
+  std::printf("Criteria: size (longest edge) = diagonal / %g, distance = diagonal / 500, radius-edge 2, feature angle 60,\n"
               "topology %s (CGAL: facet_topology %s);\n",
-              g_topology ? "on" : "off", g_topology ? "FACET_VERTICES_ON_SAME_SURFACE_PATCH" : "FACET_VERTICES_ON_SURFACE");
+              1 / g_size_fraction, g_topology ? "on" : "off", g_topology ? "FACET_VERTICES_ON_SAME_SURFACE_PATCH" : "FACET_VERTICES_ON_SURFACE");
   std::printf(
               "CGAL gets facet_size = size / sqrt 3 and cell_size = size sqrt 6 / 4 (radii of regular elements of edge size).\n"
               "s/ours, v/ours, H/ours: the tool's figure over ours (above 1: ours faster, leaner, closer).\n"
               "MiB: peak of the measuring process (TetGen runs in a grandchild, so its figure is the bench's own).\n"
               "CGAL, radii x s: the same with both radii times s, so that its longest edge is within 2%% of size.\n"
-              "mean and max edge: over the six edges of every tetrahedron (size is 66.7); Hausdorff: boundary to input;\n"
-              "all three per mille of the diagonal.\n\n");
+              "mean and max edge: over the six edges of every tetrahedron (size is %.1f); Hausdorff: boundary to input;\n"
+              "all three per mille of the diagonal.\n\n",
+              1000 * g_size_fraction);
   print_table({"model", "tool", "s", "s/ours", "MiB", "vertices", "v/ours", "on boundary", "tets", "min dih", "max dih", "<5", "<10", "<15",
                "mean edge ‰", "max edge ‰", "Hausdorff ‰", "H/ours"},
               table);

@@ -12,6 +12,7 @@
 
 #include "mesh/edge_chains.h"
 #include "mesh/vector_math.h"
+#include "quadrangulate/weights.h"
 
 namespace varimesh::quadrangulate {
 namespace {
@@ -130,7 +131,7 @@ CrossField smooth_cross_field(const TriangleMesh& mesh, const TriangleAdjacency&
         known[t] = fourfold(frames.edge_angle[t][i]);
       }
     }
-    area[t] = 0.5 * norm(cross(sub(mesh.positions[tri[1]], mesh.positions[tri[0]]), sub(mesh.positions[tri[2]], mesh.positions[tri[0]])));
+    area[t] = triangle_area(mesh, tri);
     total_area += area[t];
   }
   // Soft alignment with the principal directions of the edge-based curvature

@@ -18,6 +18,7 @@
 #include "quadrangulate/crease_snap.h"
 #include "quadrangulate/repair.h"
 #include "quadrangulate/untangle.h"
+#include "quadrangulate/weights.h"
 
 namespace varimesh::quadrangulate {
 namespace {
@@ -48,13 +49,6 @@ void check_mesh(const TriangleMesh& mesh) {
   require_manifold(report);
   require_oriented(report);
   require_no_degenerate_faces(report);
-}
-
-double surface_area(const TriangleMesh& mesh) {
-  double area = 0;
-  for (const auto& t : mesh.triangles)
-    area += 0.5 * norm(cross(sub(mesh.positions[t[1]], mesh.positions[t[0]]), sub(mesh.positions[t[2]], mesh.positions[t[0]])));
-  return area;
 }
 
 // Quads the meta-parameters ask for: the meta-faces' areas in the (u, v) plane.

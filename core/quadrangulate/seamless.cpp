@@ -713,9 +713,7 @@ std::vector<double> quad_density(const TriangleMesh& mesh, const TriangleAdjacen
   std::vector<double> area(n);
   double total = 0;
   for (std::size_t t = 0; t < n; ++t) {
-    const auto& tri = mesh.triangles[t];
-    const auto& p = mesh.positions;
-    area[t] = 0.5 * norm(cross(sub(p[tri[1]], p[tri[0]]), sub(p[tri[2]], p[tri[0]])));
+    area[t] = triangle_area(mesh, mesh.triangles[t]);
     total += area[t];
   }
   if (!(total > 0)) return density;
@@ -777,10 +775,7 @@ SeamlessParameterization seamless_parameterization(const TriangleMesh& mesh, con
   // from 5.6 to 5.5 degrees. Half a quad left 80 on the bunny, one quad 76.
   // Faces of 8 and 12 sides that two quads gave on fandisk and the head went
   // when the contouring ordered isolines by the charts.
-  double surface_area = 0;
-  for (const auto& tri : mesh.triangles)
-    surface_area += 0.5 * norm(cross(sub(mesh.positions[tri[1]], mesh.positions[tri[0]]), sub(mesh.positions[tri[2]], mesh.positions[tri[0]])));
-  const double merge_length = std::min(kMergeQuads * target_edge_length, kMergeAreaFraction * std::sqrt(surface_area));
+  const double merge_length = std::min(kMergeQuads * target_edge_length, kMergeAreaFraction * std::sqrt(surface_area(mesh)));
   const int merge_rings = int(std::clamp(std::ceil(merge_length / std::max(mean_edge_length(mesh), 1e-300)), 1.0, 64.0));
   for (int pass = 0; pass < 4; ++pass) {
     std::size_t moved = editor.merge_close(merge_rings);

@@ -1,5 +1,6 @@
 #pragma once
-// Small numeric pieces both parameterizations (harmonic.cpp, seamless.cpp) share.
+// Small numeric pieces the parameterizations (harmonic.cpp, seamless.cpp) and
+// the cross field share.
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -8,6 +9,17 @@
 #include "mesh/vector_math.h"
 
 namespace varimesh::quadrangulate {
+
+inline double triangle_area(const TriangleMesh& mesh, const std::array<Index, 3>& t) {
+  const auto& p = mesh.positions;
+  return 0.5 * norm(cross(sub(p[t[1]], p[t[0]]), sub(p[t[2]], p[t[0]])));
+}
+
+inline double surface_area(const TriangleMesh& mesh) {
+  double area = 0;
+  for (const auto& t : mesh.triangles) area += triangle_area(mesh, t);
+  return area;
+}
 
 // The three half cotangents of a triangle. A nearly degenerate triangle has
 // huge ones of both signs; clamping each alone would make the triangle's

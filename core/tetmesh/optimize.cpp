@@ -132,13 +132,16 @@ bool excellent(CellHandle c, double lo, double hi) {
 
 namespace {
 
+bool positively_oriented(const Delaunay& dt, CellHandle c) {
+  return !dt.is_infinite(c) &&
+         CGAL::orientation(c->vertex(0)->point(), c->vertex(1)->point(), c->vertex(2)->point(), c->vertex(3)->point()) == CGAL::POSITIVE;
+}
+
 // Whether the cells around vertex v, which has just moved, are still
 // positively oriented and locally Delaunay against every neighbour.
 bool still_delaunay(const Delaunay& dt, VertexHandle v, const std::vector<CellHandle>& cells) {
   for (CellHandle c : cells) {
-    if (dt.is_infinite(c)) return false;
-    if (CGAL::orientation(c->vertex(0)->point(), c->vertex(1)->point(), c->vertex(2)->point(), c->vertex(3)->point()) != CGAL::POSITIVE)
-      return false;
+    if (!positively_oriented(dt, c)) return false;
     const int opposite_v = c->index(v);
     for (int i = 0; i < 4; ++i) {
       CellHandle n = c->neighbor(i);
@@ -197,9 +200,6 @@ bool flip_to_delaunay(Delaunay& dt, const std::vector<CellHandle>& star, std::ve
   };
   auto orientation = [](VertexHandle a, VertexHandle b, VertexHandle c, VertexHandle d) {
     return CGAL::orientation(a->point(), b->point(), c->point(), d->point());
-  };
-  auto positive = [&](CellHandle c) {
-    return !dt.is_infinite(c) && orientation(c->vertex(0), c->vertex(1), c->vertex(2), c->vertex(3)) == CGAL::POSITIVE;
   };
   auto undo = [&] {
     for (auto it = log.rbegin(); it != log.rend(); ++it) {
@@ -272,7 +272,7 @@ bool flip_to_delaunay(Delaunay& dt, const std::vector<CellHandle>& star, std::ve
         touched.push_back(m);
       }
       for (CellHandle m : made)
-        if (!positive(m)) return 2;
+        if (!positively_oriented(dt, m)) return 2;
       for (CellHandle m : made) list_facets(m, made);
       return 0;
     }
@@ -294,7 +294,7 @@ bool flip_to_delaunay(Delaunay& dt, const std::vector<CellHandle>& star, std::ve
     made.erase(std::remove(made.begin(), made.end(), c), made.end());
     for (CellHandle m : made) touched.push_back(m);
     for (CellHandle m : made)
-      if (!positive(m)) return 2;
+      if (!positively_oriented(dt, m)) return 2;
     for (CellHandle m : made) list_facets(m, made);
     return 0;
   };
@@ -314,18 +314,13 @@ bool flip_to_delaunay(Delaunay& dt, const std::vector<CellHandle>& star, std::ve
       if (outcome == 1) stuck.push_back(t);
     }
     if (stuck.empty()) return true;
+    // A pass with no flip changed nothing: its stuck facets still are.
     if (log.size() == flips_at_last_try) break;
     flips_at_last_try = log.size();
     pending.swap(stuck);
   }
-  for (const Pending& t : stuck) {
-    const int f = facet_index(t);
-    if (f >= 0 && violated(t.cell, f)) {
-      undo();
-      return false;
-    }
-  }
-  return true;
+  undo();
+  return false;
 }
 
 }  // namespace
@@ -350,12 +345,7 @@ bool move_vertex(Delaunay& dt, VertexHandle v, const Point3& p, std::vector<Cell
     // be Delaunay again: far cheaper than CGAL's removal and reinsertion
     // (fandisk at 14,099 vertices: optimisation 5.1 -> 3.5 s, the same mesh).
     // 98% of such moves get there; the others are undone and reinserted.
-    bool positive = true;
-    for (CellHandle c : cells)
-      positive = positive && !dt.is_infinite(c) &&
-                 CGAL::orientation(c->vertex(0)->point(), c->vertex(1)->point(), c->vertex(2)->point(), c->vertex(3)->point()) ==
-                     CGAL::POSITIVE;
-    if (positive) {
+    if (std::all_of(cells.begin(), cells.end(), [&](CellHandle c) { return positively_oriented(dt, c); })) {
       thread_local std::vector<CellHandle> touched, dead;
       if (flip_to_delaunay(dt, cells, touched, dead)) {
         // The star's surviving cells changed shape; the flips' cells also
