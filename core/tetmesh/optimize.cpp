@@ -2,6 +2,7 @@
 #include <algorithm>
 #include <cassert>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 #include <queue>
 
@@ -122,6 +123,44 @@ bool keeps_facets_close(double before, double after, double approximation, doubl
 // that halve a boundary vertex's shortest edge to under this fraction of its
 // mean edge are not made.
 constexpr double kCollapseFraction = 0.2;
+
+// Interleaves the bits of three 21-bit integers: cells of vertices close on
+// this curve are close in space.
+std::uint64_t morton_code(std::uint32_t x, std::uint32_t y, std::uint32_t z) {
+  auto spread = [](std::uint64_t a) {
+    a &= 0x1fffff;
+    a = (a | a << 32) & 0x1f00000000ffffULL;
+    a = (a | a << 16) & 0x1f0000ff0000ffULL;
+    a = (a | a << 8) & 0x100f00f00f00f00fULL;
+    a = (a | a << 4) & 0x10c30c30c30c30c3ULL;
+    a = (a | a << 2) & 0x1249249249249249ULL;
+    return a;
+  };
+  return spread(x) | spread(y) << 1 | spread(z) << 2;
+}
+
+// Orders vertices along a space-filling curve, ties by serial: a pass that
+// visits them in that order finds the previous vertex's cells still in cache.
+void sort_along_curve(std::vector<VertexHandle>& vertices) {
+  if (vertices.empty()) return;
+  double lo[3], hi[3];
+  for (int d = 0; d < 3; ++d) lo[d] = hi[d] = vertices[0]->point()[d];
+  for (VertexHandle v : vertices)
+    for (int d = 0; d < 3; ++d) lo[d] = std::min(lo[d], v->point()[d]), hi[d] = std::max(hi[d], v->point()[d]);
+  const double extent = std::max({hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2], 1e-300});
+  const double cells = double((1u << 21) - 1) / extent;
+  std::vector<std::pair<std::uint64_t, VertexHandle>> keyed;
+  keyed.reserve(vertices.size());
+  for (VertexHandle v : vertices) {
+    std::uint32_t q[3];
+    for (int d = 0; d < 3; ++d) q[d] = std::uint32_t((v->point()[d] - lo[d]) * cells);
+    keyed.emplace_back(morton_code(q[0], q[1], q[2]), v);
+  }
+  std::sort(keyed.begin(), keyed.end(), [](const auto& a, const auto& b) {
+    return a.first != b.first ? a.first < b.first : a.second->info().serial < b.second->info().serial;
+  });
+  for (std::size_t i = 0; i < keyed.size(); ++i) vertices[i] = keyed[i].second;
+}
 
 bool excellent(CellHandle c, double lo, double hi) {
   auto [min, max] = dihedral_range(c);
@@ -401,6 +440,7 @@ PassResult nodt_pass(Delaunay& dt, const Domain& domain, double excellent_min, d
   std::vector<VertexHandle> vertices;
   for (VertexHandle v : dt.finite_vertex_handles())
     if (!fixed(v->info()) && !v->info().locked) vertices.push_back(v);
+  sort_along_curve(vertices);
   std::vector<CellHandle> cells;  // buffers reused from vertex to vertex
   std::vector<BoundaryFacet> boundary;
   std::vector<VertexHandle> neighbours;

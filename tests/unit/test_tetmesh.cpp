@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <functional>
@@ -343,11 +344,27 @@ TEST(Tetmesh, PerVertexSizesRefineWhereTheyAreSmall) {
     for (const auto& p : mesh.positions) n += sign * p[2] > 0.6;
     return n;
   };
+  // The mean edge of the tetrahedra with every corner under z = -0.6 (a
+  // length, steadier than the few vertices counted there).
+  auto mean_edge_below = [](const TetMesh& mesh) {
+    double total = 0;
+    std::size_t edges = 0;
+    for (const auto& tet : mesh.tets) {
+      if (!std::all_of(tet.begin(), tet.end(), [&](Index v) { return mesh.positions[v][2] < -0.6; })) continue;
+      for (int i = 0; i < 4; ++i)
+        for (int j = i + 1; j < 4; ++j) total += norm(sub(mesh.positions[tet[i]], mesh.positions[tet[j]])), ++edges;
+    }
+    return edges > 0 ? total / double(edges) : 0.0;
+  };
   options.criteria.sizing = {};
   vt::TetmeshResult uniform = vt::tetmesh(input, options, progress);
-  // Three times finer above: about 27 times the vertices there; the same below, give or take the grading.
+  // Three times finer above: about 27 times the vertices there. Below, the
+  // edges are about two thirds of the uniform mesh's (the grading, Lipschitz
+  // 1, reaches there through the inside); sizes of 0.2 everywhere would
+  // give under half.
   EXPECT_GT(count(r.mesh, 1), 5 * count(uniform.mesh, 1)) << count(r.mesh, 1) << " vs " << count(uniform.mesh, 1);
-  EXPECT_LT(count(r.mesh, -1), 3 * count(uniform.mesh, -1)) << count(r.mesh, -1) << " vs " << count(uniform.mesh, -1);
+  ASSERT_GT(mean_edge_below(uniform.mesh), 0);
+  EXPECT_GT(mean_edge_below(r.mesh), 0.55 * mean_edge_below(uniform.mesh)) << mean_edge_below(r.mesh) << " vs " << mean_edge_below(uniform.mesh);
 }
 
 // Refinement puts vertices where the surface needs them (ε on a thin tube);
