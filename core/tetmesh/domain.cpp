@@ -69,7 +69,7 @@ struct Domain::Trees {
   std::unique_ptr<SegmentTree> all_creases;
 };
 
-Domain::Domain(const TriangleMesh& surface, const Features& features)
+Domain::Domain(const TriangleMesh& surface, const Features& features, double element_size)
     : surface_(surface), features_(features), trees_(std::make_unique<Trees>()) {
   for (const auto& t : surface.triangles) {
     trees_->triangles.emplace_back(to_cgal(surface.positions[t[0]]), to_cgal(surface.positions[t[1]]), to_cgal(surface.positions[t[2]]));
@@ -106,15 +106,20 @@ Domain::Domain(const TriangleMesh& surface, const Features& features)
       edge_pseudo_normals_[f][i] = add(face_normals_[f], g >= 0 ? face_normals_[g] : face_normals_[f]);
     }
 
-  // About a million grid nodes over the bounding box, one per 1/160 of the
-  // diagonal at most; filled only where queries land.
+  // At most about a million grid nodes over the bounding box, one per 1/160
+  // of the diagonal or a quarter of an element, whichever is coarser; filled
+  // only where queries land. The grid answers exactly at any spacing (the
+  // same meshes); the nodes next to the surface each cost a tree query, and
+  // a mesh of few elements does not ask near enough of them to repay that:
+  // at the default size (diagonal / 15) the quarter-element grid took the
+  // sphere from 0.57 to 0.46 s, cube-meshed from 1.02 to 0.86 s (driver).
   Point3 lo = p[0], hi = p[0];
   for (const Point3& q : p)
     for (int k = 0; k < 3; ++k) lo[k] = std::min(lo[k], q[k]), hi[k] = std::max(hi[k], q[k]);
   const Vector3 extent = sub(hi, lo);
   const double diagonal = norm(extent);
   const double box_volume = std::max(extent[0], 1e-3 * diagonal) * std::max(extent[1], 1e-3 * diagonal) * std::max(extent[2], 1e-3 * diagonal);
-  grid_.spacing = std::max(diagonal / 160, std::cbrt(box_volume / 1e6));
+  grid_.spacing = std::max({diagonal / 160, element_size / 4, std::cbrt(box_volume / 1e6)});
   std::size_t nodes = 1;
   for (int k = 0; k < 3; ++k) {
     grid_.box_lo[k] = lo[k];

@@ -21,7 +21,9 @@ struct SurfaceHit {
 
 class Domain {
  public:
-  Domain(const TriangleMesh& surface, const Features& features);
+  // `element_size`: the mesh's longest edge, if known; it sets how coarse
+  // the grid below may be.
+  Domain(const TriangleMesh& surface, const Features& features, double element_size = 0);
   ~Domain();
   Domain(const Domain&) = delete;
   Domain& operator=(const Domain&) = delete;

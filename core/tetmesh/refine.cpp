@@ -118,14 +118,14 @@ class IndependentSet {
   // its conflict region. Returns whether it was claimed.
   bool try_claim(Candidate candidate) {
     if (!protect_creases(candidate)) return false;
+    if (!conflicts(candidate.point, candidate.hint)) return false;
     for (int depth = 0; depth < 3; ++depth) {
-      if (!conflicts(candidate.point, candidate.hint)) return false;
       std::optional<Candidate> encroached = encroached_primitive(candidate);
       if (!encroached) break;
       candidate = *encroached;
       candidate.hint = conflict_.front();
+      if (!conflicts(candidate.point, candidate.hint)) return false;
     }
-    if (!conflicts(candidate.point, candidate.hint)) return false;
     for (CellHandle c : conflict_)
       if (taken_.count(c)) return false;
     for (CellHandle c : conflict_) taken_.insert(c);

@@ -185,8 +185,8 @@ TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options
   result.feature_vertices = features.feature_vertices.size();
   result.creases = features.creases.size();
   result.patches = features.patch_count;
-  const Domain domain(surface, features);
   ResolvedCriteria criteria = resolve(options.criteria, bounding_box_diagonal(surface.positions));
+  const Domain domain(surface, features, criteria.size);
   const SizingField sizing(criteria.size, options.criteria.sizing, domain);
   if (!options.criteria.sizing.empty()) criteria.sizing = &sizing;
   result.size = criteria.size;
