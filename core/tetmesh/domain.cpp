@@ -119,7 +119,9 @@ Domain::Domain(const TriangleMesh& surface, const Features& features, double ele
   const Vector3 extent = sub(hi, lo);
   const double diagonal = norm(extent);
   const double box_volume = std::max(extent[0], 1e-3 * diagonal) * std::max(extent[1], 1e-3 * diagonal) * std::max(extent[2], 1e-3 * diagonal);
-  grid_.spacing = std::max({diagonal / 160, element_size / 4, std::cbrt(box_volume / 1e6)});
+  // (Capped: a size beyond the model would leave a few nodes listing every face.)
+  const double quarter_element = std::isfinite(element_size) ? std::min(element_size / 4, diagonal / 40) : 0;
+  grid_.spacing = std::max({diagonal / 160, quarter_element, std::cbrt(box_volume / 1e6)});
   std::size_t nodes = 1;
   for (int k = 0; k < 3; ++k) {
     grid_.box_lo[k] = lo[k];

@@ -21,8 +21,8 @@ struct SurfaceHit {
 
 class Domain {
  public:
-  // `element_size`: the mesh's longest edge, if known; it sets how coarse
-  // the grid below may be.
+  // `element_size`: the smallest longest edge the mesh may ask for, if
+  // known; it sets how coarse the grid below may be.
   Domain(const TriangleMesh& surface, const Features& features, double element_size = 0);
   ~Domain();
   Domain(const Domain&) = delete;

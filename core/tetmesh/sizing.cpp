@@ -8,11 +8,15 @@
 
 namespace varimesh::tetmesh {
 
-SizingField::SizingField(double size, const SizingOptions& options, const Domain& domain)
-    : size_(size), smallest_(size), options_(options), domain_(domain) {
-  if (options.feature_size > 0) smallest_ = std::min(smallest_, options.feature_size);
-  for (double s : options.vertex_sizes) smallest_ = std::min(smallest_, s);
+double smallest_size(double size, const SizingOptions& options) {
+  double smallest = size;
+  if (options.feature_size > 0) smallest = std::min(smallest, options.feature_size);
+  for (double s : options.vertex_sizes) smallest = std::min(smallest, s);
+  return smallest;
 }
+
+SizingField::SizingField(double size, const SizingOptions& options, const Domain& domain)
+    : size_(size), smallest_(smallest_size(size, options)), options_(options), domain_(domain) {}
 
 double SizingField::operator()(const Point3& p) const {
   double size = size_;

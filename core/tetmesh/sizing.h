@@ -19,6 +19,10 @@ struct SizingOptions {
   bool empty() const { return !(feature_size > 0) && vertex_sizes.empty(); }
 };
 
+// The smallest size the field can give anywhere: `size`, or less where the
+// options bound it.
+double smallest_size(double size, const SizingOptions& options);
+
 class SizingField {
  public:
   SizingField(double size, const SizingOptions& options, const Domain& domain);

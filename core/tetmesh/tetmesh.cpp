@@ -186,7 +186,7 @@ TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options
   result.creases = features.creases.size();
   result.patches = features.patch_count;
   ResolvedCriteria criteria = resolve(options.criteria, bounding_box_diagonal(surface.positions));
-  const Domain domain(surface, features, criteria.size);
+  const Domain domain(surface, features, smallest_size(criteria.size, options.criteria.sizing));
   const SizingField sizing(criteria.size, options.criteria.sizing, domain);
   if (!options.criteria.sizing.empty()) criteria.sizing = &sizing;
   result.size = criteria.size;
