@@ -4,6 +4,7 @@
 #include <cmath>
 #include <fstream>
 #include <functional>
+#include <limits>
 #include <map>
 #include <set>
 
@@ -155,6 +156,23 @@ TEST(Tetmesh, SphereMeshHasNoAngleBelow15AndTheSpheresVolume) {
   EXPECT_EQ(r.bad_left, 0u);
   EXPECT_EQ(r.mesh.facet_tags.size(), r.mesh.boundary_facets.size());
   for (Index tag : r.mesh.facet_tags) EXPECT_EQ(tag, 0);
+}
+
+// A size beyond the model leaves only the approximation and shape criteria:
+// still a closed mesh of the cube with its corners (the distance grid keeps
+// a spacing of its own instead of one node listing every face).
+TEST(Tetmesh, SizesBeyondTheModelStillMeshTheCube) {
+  for (double size : {1e6, std::numeric_limits<double>::infinity()}) {
+    vt::TetmeshOptions options;
+    options.criteria.size = size;
+    NullProgress progress;
+    vt::TetmeshResult r = vt::tetmesh(cube(), options, progress);
+    TetStatistics s = statistics_of(r.mesh);
+    EXPECT_GE(s.tetrahedra, 5u) << size;
+    EXPECT_EQ(s.inverted_tetrahedra, 0u) << size;
+    EXPECT_NEAR(s.volume, 1.0, 0.02) << size;
+    expect_closed_oriented_boundary(r.mesh);
+  }
 }
 
 TEST(Tetmesh, SameSeedGivesTheSameMeshInOneProcess) {
