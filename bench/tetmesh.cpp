@@ -6,10 +6,13 @@
 // radii instead, so it gets the radii of the regular elements of that edge:
 // facet_size = size / √3 (surface Delaunay ball of an equilateral facet) and
 // cell_size = size √6 / 4 (circumradius of the regular tetrahedron); its
-// edge_size is a length already. The mean edge column shows the density each
-// tool reached.
+// edge_size is a length already. Ours runs twice: with size the longest edge,
+// and with size_measure radius, CGAL's criteria exactly (those radii). The
+// regular-radii CGAL run is compared with the second, the CGAL run whose radii
+// shrink until its longest edge is size and TetGen with the first. The mean
+// edge column shows the density each tool reached.
 //
-// usage: bench_tetmesh [--models a.off,b.off] [--tools ours,cgal,tetgen] [--topology on|off]
+// usage: bench_tetmesh [--models a.off,b.off] [--tools ours,ours-radius,cgal,tetgen] [--topology on|off]
 //                      [--size-divisor D] [--max-vertices N]
 //        (size = diagonal / D, 15 by default; N caps our vertices, 1,000,000 by default:
 //        the million-vertex run is --models fandisk.off --tools ours --size-divisor 176 --max-vertices 5000000)
@@ -68,9 +71,10 @@ Row quality(const TetMesh& mesh, const TriangleMesh& input, double seconds) {
   return row;
 }
 
-Row run_ours(const TriangleMesh& input) {
+Row run_ours(const TriangleMesh& input, tetmesh::SizeMeasure size_measure) {
   tetmesh::TetmeshOptions options;
   options.criteria.topology = g_topology;
+  options.criteria.size_measure = size_measure;
   if (g_size_divisor_given) options.criteria.size = g_size_fraction * bounding_box_diagonal(input.positions);
   if (g_max_vertices > 0) options.max_vertices = g_max_vertices;
   NullProgress progress;
@@ -157,7 +161,7 @@ int main(int argc, char** argv) {
   // A sphere, the elephant, and every closed model with sharp features.
   std::vector<std::string> models{"sphere.off",   "cube.off",  "cube-meshed.off", "fandisk.off",     "joint.off",
                                   "anchor.off",   "rotor.off", "couplingdown.off", "elephant.off"};
-  std::vector<std::string> tools{"ours", "cgal", "tetgen"};
+  std::vector<std::string> tools{"ours", "ours-radius", "cgal", "tetgen"};
   for (int i = 1; i < argc; ++i) {
     std::string arg = argv[i];
     auto value = [&] { return i + 1 < argc ? std::string(argv[++i]) : std::string(); };
@@ -178,7 +182,8 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "%s ...\n", model.c_str());
     std::map<std::string, Row> rows;
     for (const auto& tool : tools) {
-      if (tool == "ours") rows[tool] = in_child([&] { return run_ours(input); });
+      if (tool == "ours") rows[tool] = in_child([&] { return run_ours(input, tetmesh::SizeMeasure::edge); });
+      if (tool == "ours-radius") rows[tool] = in_child([&] { return run_ours(input, tetmesh::SizeMeasure::radius); });
       if (tool == "cgal") {
         rows[tool] = in_child([&] { return run_cgal(input); });
         // CGAL's radii let edges grow past `size`; shrink them until its
@@ -196,9 +201,14 @@ int main(int argc, char** argv) {
       }
       if (tool == "tetgen") rows[tool] = in_child([&] { return run_tetgen(input); });
     }
-    const Row ours = rows.count("ours") ? rows.at("ours") : Row{};
+    const Row ours_by_edge = rows.count("ours") ? rows.at("ours") : Row{};
+    const Row ours_by_radius = rows.count("ours-radius") ? rows.at("ours-radius") : Row{};
     for (const auto& [tool, r] : rows) {
+      const bool is_ours = tool == "ours" || tool == "ours-radius";
+      // The regular-radii CGAL run has our radius criteria; the others, our edge criterion.
+      const Row& ours = tool == "cgal" ? ours_by_radius : ours_by_edge;
       const std::string name = tool == "ours"           ? "varimesh"
+                               : tool == "ours-radius"  ? "varimesh, radii"
                                : tool == "cgal"         ? "CGAL Mesh_3"
                                : tool == "cgal matched" ? "CGAL, radii x" + fixed(r.count("radius_scale") ? r.at("radius_scale") : 1, 2)
                                                         : "TetGen -pq1.414a";
@@ -207,7 +217,7 @@ int main(int argc, char** argv) {
         continue;
       }
       auto ratio = [&](const char* key) {
-        return tool == "ours" || !r.count(key) || !ours.count(key) || !(ours.at(key) > 0) ? std::string("-") : fixed(r.at(key) / ours.at(key), 2);
+        return is_ours || !r.count(key) || !ours.count(key) || !(ours.at(key) > 0) ? std::string("-") : fixed(r.at(key) / ours.at(key), 2);
       };
       auto count = [&](const char* key) { return fixed(r.at(key), 0); };
       table.push_back({model, name, fixed(r.at("seconds"), 2), ratio("seconds"), fixed(r.at("peak_mib"), 0), count("vertices"), ratio("vertices"), count("boundary_vertices"),
@@ -220,8 +230,10 @@ int main(int argc, char** argv) {
               "topology %s (CGAL: facet_topology %s);\n",
               1 / g_size_fraction, g_topology ? "on" : "off", g_topology ? "FACET_VERTICES_ON_SAME_SURFACE_PATCH" : "FACET_VERTICES_ON_SURFACE");
   std::printf(
-              "CGAL gets facet_size = size / sqrt 3 and cell_size = size sqrt 6 / 4 (radii of regular elements of edge size).\n"
-              "s/ours, v/ours, H/ours: the tool's figure over ours (above 1: ours faster, leaner, closer).\n"
+              "CGAL gets facet_size = size / sqrt 3 and cell_size = size sqrt 6 / 4 (radii of regular elements of edge size);\n"
+              "varimesh, radii: ours with size_measure radius, those same radius bounds.\n"
+              "s/ours, v/ours, H/ours: the tool's figure over ours (above 1: ours faster, leaner, closer): CGAL Mesh_3's over\n"
+              "varimesh, radii (the same criteria), the shrunk CGAL's and TetGen's over varimesh (size the longest edge).\n"
               "MiB: peak of the measuring process (TetGen runs in a grandchild, so its figure is the bench's own).\n"
               "CGAL, radii x s: the same with both radii times s, so that its longest edge is within 2%% of size.\n"
               "mean and max edge: over the six edges of every tetrahedron (size is %.1f); Hausdorff: boundary to input;\n"

@@ -28,6 +28,11 @@ vt::TetmeshOptions options_from(const json& params) {
   vt::TetmeshOptions o;
   o.criteria.size = params.value("size", 0.0);
   o.criteria.approximation = params.value("approximation", 0.0);
+  const std::string size_measure = params.value("size_measure", "edge");
+  if (size_measure != "edge" && size_measure != "radius")
+    throw InputError("invalid_parameter", "size_measure must be \"edge\" or \"radius\", got \"" + size_measure + "\"",
+                     at_field("params.size_measure"));
+  o.criteria.size_measure = size_measure == "radius" ? vt::SizeMeasure::radius : vt::SizeMeasure::edge;
   o.criteria.facet_radius_edge = params.value("facet_radius_edge", o.criteria.facet_radius_edge);
   o.criteria.cell_radius_edge = params.value("cell_radius_edge", o.criteria.cell_radius_edge);
   o.criteria.topology = params.value("topology", o.criteria.topology);
@@ -80,7 +85,7 @@ JobKind tetmesh_kind() {
     Outcome outcome;
     json& s = outcome.statistics;
     s["features"] = {{"feature_vertices", r.feature_vertices}, {"creases", r.creases}, {"patches", r.patches}};
-    s["criteria"] = {{"size", r.size}, {"approximation", r.approximation}};
+    s["criteria"] = {{"size", r.size}, {"size_measure", params.value("size_measure", "edge")}, {"approximation", r.approximation}};
     s["batches"] = r.batches;
     s["steiner_points"] = r.steiner_points;
     s["bad_elements_left"] = r.bad_left;

@@ -281,6 +281,25 @@ double longest_edge_ratio(std::span<const Point3> corners, const ResolvedCriteri
   return ratio;
 }
 
+double size_at(const Point3& p, const ResolvedCriteria& criteria) {
+  return criteria.sizing ? (*criteria.sizing)(p) : criteria.size;
+}
+
+// Section 2.5.2.5, size, over 1 when too big: the longest edge over the size
+// at its midpoint, or (size by radius) the surface Delaunay ball's radius
+// over that of the equilateral triangle of edge the size at its centre.
+double facet_size_ratio(std::span<const Point3> corners, const Point3& surface_point, const ResolvedCriteria& criteria) {
+  if (!criteria.size_by_radius) return longest_edge_ratio(corners, criteria);
+  return norm(sub(surface_point, corners[0])) * std::sqrt(3.0) / size_at(surface_point, criteria);
+}
+
+// The same for a tetrahedron: the circumradius over the regular one's.
+double cell_size_ratio(std::span<const Point3> corners, const Point3& circumcenter, double circumradius,
+                       const ResolvedCriteria& criteria) {
+  if (!criteria.size_by_radius) return longest_edge_ratio(corners, criteria);
+  return circumradius * 4 / (std::sqrt(6.0) * size_at(circumcenter, criteria));
+}
+
 double shortest_edge(std::span<const Point3> corners) {
   double shortest = std::numeric_limits<double>::infinity();
   for (std::size_t i = 0; i < corners.size(); ++i)
@@ -452,7 +471,7 @@ BatchResult refine_batch(Delaunay& dt, const Domain& domain, const RestrictedDel
   std::vector<Candidate> facets;
   for (const auto& [key, facet] : restricted.facets) {
     const std::array<Point3, 3> corners{to_point(key[0]->point()), to_point(key[1]->point()), to_point(key[2]->point())};
-    double badness = std::max(longest_edge_ratio(corners, criteria), facet.error / criteria.approximation);
+    double badness = std::max(facet_size_ratio(corners, facet.surface_point, criteria), facet.error / criteria.approximation);
     badness = std::max(badness, circumradius(corners[0], corners[1], corners[2]) / shortest_edge(corners) / criteria.facet_radius_edge);
     // Topology: only facets that also stray from the surface. A facet within
     // a tenth of ε of it, across patches that meet at a corner, is as good a
@@ -491,8 +510,10 @@ BatchResult refine_batch(Delaunay& dt, const Domain& domain, const RestrictedDel
     std::array<Point3, 4> corners;  // per cell per batch: no allocation
     const std::array<VertexHandle, 4> vertices = vertices_by_serial(c);
     for (int k = 0; k < 4; ++k) corners[k] = to_point(vertices[k]->point());
-    const double radius = norm(sub(to_point(c->info().circumcenter), corners[0]));
-    const double badness = std::max(longest_edge_ratio(corners, criteria), radius / shortest_edge(corners) / criteria.cell_radius_edge);
+    const Point3 circumcenter = to_point(c->info().circumcenter);
+    const double radius = norm(sub(circumcenter, corners[0]));
+    const double badness = std::max(cell_size_ratio(corners, circumcenter, radius, criteria),
+                                    radius / shortest_edge(corners) / criteria.cell_radius_edge);
     result.worst_dihedral = std::min(result.worst_dihedral, dihedral_range(c)[0]);
     if (!(badness > 1)) continue;
     bool between_creases = true;

@@ -42,6 +42,7 @@ ResolvedCriteria resolve(const Criteria& c, double diagonal) {
   r.approximation = c.approximation > 0 ? c.approximation : kDefaultApproximationFraction * diagonal;
   r.facet_radius_edge = c.facet_radius_edge;
   r.cell_radius_edge = c.cell_radius_edge;
+  r.size_by_radius = c.size_measure == SizeMeasure::radius;
   r.topology = c.topology;
   r.manifold = c.manifold;
   return r;

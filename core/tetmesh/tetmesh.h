@@ -20,9 +20,19 @@
 
 namespace varimesh::tetmesh {
 
+// How `size` bounds a boundary facet and a tetrahedron. `edge`, the
+// reference's sizing: every edge at most the size. `radius`, CGAL Mesh_3's
+// facet_size and cell_size: a facet's surface Delaunay ball and a
+// tetrahedron's circumsphere no wider than those of the equilateral triangle
+// and the regular tetrahedron of edge `size` (size/√3 and size·√6/4), so that
+// well-shaped elements may have edges up to about the size and longer ones
+// where the shape allows. Crease edges are bounded by their length either way.
+enum class SizeMeasure { edge, radius };
+
 // Section 2.5.2.2. Lengths in input units; 0 picks the default stated.
 struct Criteria {
   double size = 0;              // longest edge allowed; default: diagonal / 15
+  SizeMeasure size_measure = SizeMeasure::edge;
   SizingOptions sizing;         // smaller sizes near features or per input vertex
   double approximation = 0;     // surface and crease distance ε; default: diagonal / 500
   double facet_radius_edge = 2; // σ_f: facet circumradius over shortest edge

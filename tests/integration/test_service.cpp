@@ -324,6 +324,9 @@ TEST_F(Service, TetmeshJobGivesAVolumeMeshInEveryVolumeFormat) {
   auto bad_crease_length = submit(c, "tetmesh", input, {{"min_crease_length", -1}});
   EXPECT_EQ(bad_crease_length.status, 422);
   EXPECT_EQ(problem_of(bad_crease_length)["field"], "params.min_crease_length") << bad_crease_length.body;
+  auto bad_measure = submit(c, "tetmesh", input, {{"size_measure", "volume"}});
+  EXPECT_EQ(bad_measure.status, 422);
+  EXPECT_EQ(problem_of(bad_measure)["field"], "params.size_measure") << bad_measure.body;
 }
 
 TEST_F(Service, QuadrangulateJobTilesATorusAndReturnsQuadsAndItsParameterization) {

@@ -42,6 +42,17 @@ void expect_closed_oriented_boundary(const TetMesh& mesh) {
   }
 }
 
+double circumradius(const Point3& a, const Point3& b, const Point3& c) {
+  const double area2 = norm(cross(sub(b, a), sub(c, a)));
+  return norm(sub(b, a)) * norm(sub(c, b)) * norm(sub(a, c)) / (2 * area2);
+}
+
+double circumradius(const Point3& a, const Point3& b, const Point3& c, const Point3& d) {
+  const Vector3 ab = sub(b, a), ac = sub(c, a), ad = sub(d, a);
+  const Vector3 sum = add(add(scale(cross(ac, ad), dot(ab, ab)), scale(cross(ad, ab), dot(ac, ac))), scale(cross(ab, ac), dot(ad, ad)));
+  return norm(sum) / (2 * std::abs(dot(ab, cross(ac, ad))));
+}
+
 std::string code_of(const std::function<void()>& f) {
   try {
     f();
@@ -347,6 +358,32 @@ TEST(Tetmesh, SizingGrowsFromTheCreasesAndEveryEdgeKeepsItsLocalSize) {
   options.criteria.sizing = {};
   vt::TetmeshResult uniform = vt::tetmesh(cube(), options, progress);
   EXPECT_GT(graded.mesh.positions.size(), uniform.mesh.positions.size());
+}
+
+// Size by radius (CGAL's facet_size and cell_size): every tetrahedron's
+// circumsphere and every boundary facet's circumcircle (no wider than its
+// surface Delaunay ball) within those of the regular elements of edge size,
+// with fewer vertices than the edge bound needs at the same size.
+TEST(Tetmesh, SizeByRadiusBoundsTheRadiiAndNeedsFewerVertices) {
+  vt::TetmeshOptions options;
+  options.criteria.size = 0.3;
+  options.perturb = false;  // refinement meets the criteria; the perturbation may stretch them
+  options.criteria.size_measure = vt::SizeMeasure::radius;
+  NullProgress progress;
+  vt::TetmeshResult by_radius = vt::tetmesh(cube(), options, progress);
+  ASSERT_EQ(by_radius.bad_left, 0u);
+  const auto& p = by_radius.mesh.positions;
+  for (const auto& tet : by_radius.mesh.tets)
+    ASSERT_LE(circumradius(p[tet[0]], p[tet[1]], p[tet[2]], p[tet[3]]), 0.3 * std::sqrt(6.0) / 4 * (1 + 1e-9));
+  for (const auto& f : by_radius.mesh.boundary_facets)
+    ASSERT_LE(circumradius(p[f[0]], p[f[1]], p[f[2]]), 0.3 / std::sqrt(3.0) * (1 + 1e-9));
+  TetStatistics s = statistics_of(by_radius.mesh);
+  EXPECT_NEAR(s.volume, 1.0, 1e-6);
+  EXPECT_GT(s.max_edge_length, 0.3);  // well-shaped elements may reach past the size
+
+  options.criteria.size_measure = vt::SizeMeasure::edge;
+  vt::TetmeshResult by_edge = vt::tetmesh(cube(), options, progress);
+  EXPECT_LT(double(by_radius.mesh.positions.size()), 0.9 * double(by_edge.mesh.positions.size()));
 }
 
 TEST(Tetmesh, PerVertexSizesRefineWhereTheyAreSmall) {
