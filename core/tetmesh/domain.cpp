@@ -132,7 +132,7 @@ Domain::Domain(const TriangleMesh& surface, const Features& features, double ele
   }
   grid_.signed_distance = std::make_unique<std::atomic<float>[]>(nodes);
   grid_.side_bound = std::make_unique<std::atomic<float>[]>(nodes);
-  grid_.candidates = std::make_unique<std::atomic<const std::vector<Index>*>[]>(nodes);
+  grid_.candidates = std::make_unique<std::atomic<const std::vector<NearFace>*>[]>(nodes);
   for (std::size_t i = 0; i < nodes; ++i) {
     grid_.signed_distance[i].store(std::numeric_limits<float>::quiet_NaN(), std::memory_order_relaxed);
     grid_.side_bound[i].store(std::numeric_limits<float>::quiet_NaN(), std::memory_order_relaxed);
@@ -227,8 +227,8 @@ bool Domain::grid_side(const Point3& q, std::size_t& node, Point3& at, double& s
   return true;
 }
 
-const std::vector<Index>& Domain::candidates(std::size_t node, const Point3& at, double distance) const {
-  if (const std::vector<Index>* list = grid_.candidates[node].load(std::memory_order_acquire)) return *list;
+const std::vector<Domain::NearFace>& Domain::candidates(std::size_t node, const Point3& at, double distance) const {
+  if (const std::vector<NearFace>* list = grid_.candidates[node].load(std::memory_order_acquire)) return *list;
   // A point within half a cell diagonal of the node has its closest face
   // within distance + a cell diagonal of the node (float rounding aside).
   const double reach = 1.001 * (distance + std::sqrt(3.0) * grid_.spacing);
@@ -237,16 +237,15 @@ const std::vector<Index>& Domain::candidates(std::size_t node, const Point3& at,
   trees_->triangle_tree.traversal(within.center, within);
   // Nearest first, so that closest_among soon has a bound that skips the
   // rest; ties by index: the same order whichever thread builds it.
-  std::vector<std::pair<double, Index>> by_distance;
+  auto list = std::make_unique<std::vector<NearFace>>();
+  list->reserve(ids.size());
   for (auto id : ids) {
     const Index f = Index(id - trees_->triangles.cbegin());
     const auto& sphere = trees_->bounding_spheres[std::size_t(f)];
-    by_distance.push_back({norm(sub(at, Point3{sphere[0], sphere[1], sphere[2]})) - sphere[3], f});
+    list->push_back({f, norm(sub(at, Point3{sphere[0], sphere[1], sphere[2]})) - sphere[3]});
   }
-  std::sort(by_distance.begin(), by_distance.end());
-  auto list = std::make_unique<std::vector<Index>>();
-  for (const auto& [lower_bound, f] : by_distance) list->push_back(f);
-  const std::vector<Index>* expected = nullptr;
+  std::sort(list->begin(), list->end(), [](const NearFace& a, const NearFace& b) { return a.bound < b.bound || (a.bound == b.bound && a.face < b.face); });
+  const std::vector<NearFace>* expected = nullptr;
   if (grid_.candidates[node].compare_exchange_strong(expected, list.get(), std::memory_order_acq_rel)) return *list.release();
   return *expected;  // another thread was first
 }
@@ -280,7 +279,7 @@ bool Domain::inside(const Point3& q, double* clearance) const {
       if (clearance) *clearance = reach - norm(offset);
       return d < 0;
     }
-    closest = closest_among(q, candidates(node, at, std::abs(d)));
+    closest = closest_among(q, candidates(node, at, std::abs(d)), at);
   }
   if (clearance) *clearance = closest.distance;
   return inside_of(q, closest);
@@ -292,13 +291,19 @@ Domain::Closest Domain::closest_exact(const Point3& q) const {
   return {c, Index(id - trees_->triangles.cbegin()), norm(sub(q, c))};
 }
 
-Domain::Closest Domain::closest_among(const Point3& q, const std::vector<Index>& faces) const {
+Domain::Closest Domain::closest_among(const Point3& q, const std::vector<NearFace>& faces, const Point3& node) const {
   const CgalPoint query = to_cgal(q);
   const auto project = Kernel().construct_projected_point_3_object();
   Closest best;
   best.distance = std::numeric_limits<double>::infinity();
   double best_squared = best.distance;
-  for (Index f : faces) {
+  const double from_node = norm(sub(q, node));
+  for (const auto& [f, bound] : faces) {
+    // The faces come nearest first from the node: once one's bound, less
+    // q's distance from the node, passes the best (by a margin far above
+    // rounding), no face after it can be nearer to q. On fandisk a list
+    // holds 66 faces, of which 6 get projected.
+    if (bound - from_node > best.distance * (1 + 1e-6) + 1e-9 * grid_.spacing) break;
     // A face whose bounding sphere is farther than the best cannot be nearer
     // (the margin keeps exact ties, which go to the lower index).
     const auto& sphere = trees_->bounding_spheres[std::size_t(f)];
@@ -360,7 +365,7 @@ SurfaceHit Domain::closest_on_surface(const Point3& p) const {
   std::size_t node;
   Point3 at;
   double d;
-  const Closest closest = grid_node(p, node, at, d) ? closest_among(p, candidates(node, at, std::abs(d))) : closest_exact(p);
+  const Closest closest = grid_node(p, node, at, d) ? closest_among(p, candidates(node, at, std::abs(d)), at) : closest_exact(p);
   return {closest.point, closest.face};
 }
 

@@ -63,9 +63,16 @@ class Domain {
     Index face = -1;
     double distance = std::numeric_limits<double>::infinity();
   };
-  // The closest point by the AABB tree, or among a grid node's candidates.
+  // A grid node's candidate face, with a lower bound on its distance from
+  // the node (to the face's bounding sphere).
+  struct NearFace {
+    Index face;
+    double bound;
+  };
+  // The closest point by the AABB tree, or among the candidates of the grid
+  // node at `node`.
   Closest closest_exact(const Point3& p) const;
-  Closest closest_among(const Point3& p, const std::vector<Index>& faces) const;
+  Closest closest_among(const Point3& p, const std::vector<NearFace>& faces, const Point3& node) const;
   // The side of p against the pseudo-normal at its closest point.
   bool inside_of(const Point3& p, const Closest& closest) const;
   // A grid of signed distances, filled where queries land. A point within a
@@ -85,7 +92,7 @@ class Domain {
     // surface is closed and consistently oriented (tetmesh rejects other
     // inputs): then a ball that misses the surface is all on one side.
     std::unique_ptr<std::atomic<float>[]> side_bound;
-    std::unique_ptr<std::atomic<const std::vector<Index>*>[]> candidates;  // null until needed
+    std::unique_ptr<std::atomic<const std::vector<NearFace>*>[]> candidates;  // null until needed
     std::size_t size() const { return std::size_t(nodes[0] * nodes[1] * nodes[2]); }
   };
   // The node nearest p (grid indices, flat index, position); false when p is off the grid.
@@ -100,7 +107,7 @@ class Domain {
   // node gets depends on the order nodes are filled (threads), but both give
   // the same sides.
   bool grid_side(const Point3& p, std::size_t& node, Point3& at, double& side_bound) const;
-  const std::vector<Index>& candidates(std::size_t node, const Point3& at, double distance) const;
+  const std::vector<NearFace>& candidates(std::size_t node, const Point3& at, double distance) const;
   InsideGrid grid_;
   struct Trees;
   std::unique_ptr<Trees> trees_;
