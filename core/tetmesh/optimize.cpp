@@ -1,5 +1,6 @@
 // Sections 2.5.2.8 and 2.5.2.9: Natural-ODT optimisation and sliver perturbation.
 #include <algorithm>
+#include <bit>
 #include <cassert>
 #include <cmath>
 #include <cstdint>
@@ -112,6 +113,39 @@ double patch_facet_error(const VertexInfo& v, const std::vector<BoundaryFacet>& 
 // them within ε itself: at half, it rejected five moves in six and took
 // four times as long.
 constexpr double kMoveApproximationFraction = 0.5;
+
+// A fingerprint of a surface vertex at `at` with its boundary facets, the
+// same whatever order they are listed in: a vertex whose move was refused
+// keeps its facets until a neighbour moves, and a pass need not measure
+// their error again. Of the errors before a move that the passes needed,
+// half matched (fandisk 2,848 of 6,082, elephant 27,483 of 52,236).
+std::uint64_t facets_key(const Point3& at, const std::vector<BoundaryFacet>& facets) {
+  auto mix = [](std::uint64_t h) {
+    h ^= h >> 33, h *= 0xff51afd7ed558ccdULL, h ^= h >> 33, h *= 0xc4ceb9fe1a85ec53ULL, h ^= h >> 33;
+    return h;
+  };
+  auto point_hash = [&](const Point3& p) {
+    std::uint64_t h = 0;
+    for (double x : p) h = mix(h ^ std::bit_cast<std::uint64_t>(x));
+    return h;
+  };
+  std::uint64_t key = point_hash(at);
+  for (const BoundaryFacet& f : facets) {
+    const std::uint64_t q = point_hash(to_point(f.q->point())), r = point_hash(to_point(f.r->point()));
+    key += mix(std::min(q, r) * 31 + std::max(q, r));  // a sum: any order
+  }
+  return mix(key) | 1;  // never 0, the key of no measure
+}
+
+// patch_facet_error at v's own position, measured once while it and its facets stay.
+double patch_facet_error_here(VertexInfo& v, const std::vector<BoundaryFacet>& facets, const Point3& at, const Domain& domain) {
+  const std::uint64_t key = facets_key(at, facets);
+  if (v.facet_error_key != key) {
+    v.facet_error = patch_facet_error(v, facets, at, domain);
+    v.facet_error_key = key;
+  }
+  return v.facet_error;
+}
 
 bool keeps_facets_close(double before, double after, double approximation, double fraction = kMoveApproximationFraction) {
   return after <= std::max(before, fraction * approximation);
@@ -486,6 +520,7 @@ PassResult nodt_pass(Delaunay& dt, const Domain& domain, double excellent_min, d
     }
     const Point3 p = to_point(v->point());
     Point3 target = scale(weighted, 1.0 / total);
+    double after = -1;  // the patch facet error at the target, when measured
     if (v->info().site != Site::interior) {
       // Natural ODT: x* = (Σ|T| c_T − ½ B) / Σ|T|, B = 1/6 Σ N_pqr (|p−q|² + |p−r|²).
       Vector3 b{0, 0, 0};
@@ -497,9 +532,9 @@ PassResult nodt_pass(Delaunay& dt, const Domain& domain, double excellent_min, d
       target = onto_site(v->info(), sub(target, scale(b, 0.5 * density_at_vertex / total)), domain);
       if (approximation > 0 && v->info().site == Site::surface) {
         // The error before the move matters only when the one after is over the bound.
-        const double after = patch_facet_error(v->info(), boundary, target, domain);
+        after = patch_facet_error(v->info(), boundary, target, domain);
         if (after > kMoveApproximationFraction * approximation &&
-            !keeps_facets_close(patch_facet_error(v->info(), boundary, p, domain), after, approximation))
+            !keeps_facets_close(patch_facet_error_here(v->info(), boundary, p, domain), after, approximation))
           continue;
       }
     } else if (!domain.inside(target)) {
@@ -525,6 +560,10 @@ PassResult nodt_pass(Delaunay& dt, const Domain& domain, double excellent_min, d
     bool same_cells = false;
     if (!move_vertex(dt, v, target, nullptr, &same_cells)) continue;
     ++result.moved;
+    if (same_cells && after >= 0) {  // the same facets, measured at the target
+      v->info().facet_error_key = facets_key(target, boundary);
+      v->info().facet_error = after;
+    }
     if (!same_cells) {  // new neighbours
       neighbours.clear();
       dt.finite_adjacent_vertices(v, std::back_inserter(neighbours));

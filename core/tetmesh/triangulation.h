@@ -33,6 +33,10 @@ struct VertexInfo {
   Index id = -1;       // output index, set when the mesh is written
   Index serial = -1;   // insertion order: orders keys the same way in every run (addresses do not)
   double size = 0;     // the dynamic sizing at this vertex (update_dynamic_sizing); 0: not known
+  // The surface vertex's patch facet error (optimize.cpp) as last computed,
+  // and a fingerprint of its position and facets then: valid while they match.
+  std::uint64_t facet_error_key = 0;
+  double facet_error = 0;
 };
 
 struct CellInfo {
