@@ -155,6 +155,21 @@ Row run_tetgen(const TriangleMesh& input) {
   return quality(mesh, input, seconds);
 }
 
+// The fastest of up to three runs, each in its own process, for runs under
+// two seconds: this machine has spells about 30% slower, and one short run
+// can fall in one. The peak memory is the largest of the runs'.
+Row fastest_of_runs(const std::function<Row()>& measure) {
+  Row best = in_child(measure);
+  for (int run = 1; run < 3 && !best.count("failed") && best.at("seconds") < 2; ++run) {
+    Row again = in_child(measure);
+    if (again.count("failed")) break;
+    const double peak = std::max(best.at("peak_mib"), again.at("peak_mib"));
+    if (again.at("seconds") < best.at("seconds")) best = again;
+    best["peak_mib"] = peak;
+  }
+  return best;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -182,10 +197,10 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "%s ...\n", model.c_str());
     std::map<std::string, Row> rows;
     for (const auto& tool : tools) {
-      if (tool == "ours") rows[tool] = in_child([&] { return run_ours(input, tetmesh::SizeMeasure::edge); });
-      if (tool == "ours-radius") rows[tool] = in_child([&] { return run_ours(input, tetmesh::SizeMeasure::radius); });
+      if (tool == "ours") rows[tool] = fastest_of_runs([&] { return run_ours(input, tetmesh::SizeMeasure::edge); });
+      if (tool == "ours-radius") rows[tool] = fastest_of_runs([&] { return run_ours(input, tetmesh::SizeMeasure::radius); });
       if (tool == "cgal") {
-        rows[tool] = in_child([&] { return run_cgal(input); });
+        rows[tool] = fastest_of_runs([&] { return run_cgal(input); });
         // CGAL's radii let edges grow past `size`; shrink them until its
         // longest edge is within 2% of it (three tries), for a mesh that
         // meets our criterion too.
@@ -194,12 +209,12 @@ int main(int argc, char** argv) {
         Row matched = rows[tool];
         for (int attempt = 0; attempt < 3 && !matched.count("failed") && matched.at("max_edge") * bounding_box_diagonal(input.positions) > 1.02 * size; ++attempt) {
           scale *= size / (matched.at("max_edge") * bounding_box_diagonal(input.positions));
-          matched = in_child([&] { return run_cgal(input, scale); });
+          matched = fastest_of_runs([&] { return run_cgal(input, scale); });
         }
         matched["radius_scale"] = scale;
         rows["cgal matched"] = matched;
       }
-      if (tool == "tetgen") rows[tool] = in_child([&] { return run_tetgen(input); });
+      if (tool == "tetgen") rows[tool] = fastest_of_runs([&] { return run_tetgen(input); });
     }
     const Row ours_by_edge = rows.count("ours") ? rows.at("ours") : Row{};
     const Row ours_by_radius = rows.count("ours-radius") ? rows.at("ours-radius") : Row{};
@@ -234,6 +249,7 @@ int main(int argc, char** argv) {
               "varimesh, radii: ours with size_measure radius, those same radius bounds.\n"
               "s/ours, v/ours, H/ours: the tool's figure over ours (above 1: ours faster, leaner, closer): CGAL Mesh_3's over\n"
               "varimesh, radii (the same criteria), the shrunk CGAL's and TetGen's over varimesh (size the longest edge).\n"
+              "s: the fastest of three runs for runs under 2 s, else one run; each run in its own process.\n"
               "MiB: peak of the measuring process (TetGen runs in a grandchild, so its figure is the bench's own).\n"
               "CGAL, radii x s: the same with both radii times s, so that its longest edge is within 2%% of size.\n"
               "mean and max edge: over the six edges of every tetrahedron (size is %.1f); Hausdorff: boundary to input;\n"
