@@ -123,6 +123,7 @@ Domain::Domain(const TriangleMesh& surface, const Features& features, double ele
   const double quarter_element = std::isfinite(element_size) ? std::min(element_size / 4, diagonal / 40) : 0;
   grid_.spacing = std::max({diagonal / 160, quarter_element, std::cbrt(box_volume / 1e6)});
   std::size_t nodes = 1;
+  for (int k = 0; k < 3; ++k) grid_.coordinate_scale = std::max({grid_.coordinate_scale, std::abs(lo[k]), std::abs(hi[k])});
   for (int k = 0; k < 3; ++k) {
     grid_.box_lo[k] = lo[k];
     grid_.box_hi[k] = hi[k];
@@ -242,7 +243,10 @@ const std::vector<Domain::NearFace>& Domain::candidates(std::size_t node, const 
   for (auto id : ids) {
     const Index f = Index(id - trees_->triangles.cbegin());
     const auto& sphere = trees_->bounding_spheres[std::size_t(f)];
-    list->push_back({f, norm(sub(at, Point3{sphere[0], sphere[1], sphere[2]})) - sphere[3]});
+    const double bound = norm(sub(at, Point3{sphere[0], sphere[1], sphere[2]})) - sphere[3];
+    float rounded = float(bound);
+    if (double(rounded) > bound) rounded = std::nextafter(rounded, -std::numeric_limits<float>::infinity());
+    list->push_back({f, rounded});
   }
   std::sort(list->begin(), list->end(), [](const NearFace& a, const NearFace& b) { return a.bound < b.bound || (a.bound == b.bound && a.face < b.face); });
   const std::vector<NearFace>* expected = nullptr;
@@ -301,9 +305,10 @@ Domain::Closest Domain::closest_among(const Point3& q, const std::vector<NearFac
   for (const auto& [f, bound] : faces) {
     // The faces come nearest first from the node: once one's bound, less
     // q's distance from the node, passes the best (by a margin far above
-    // rounding), no face after it can be nearer to q. On fandisk a list
-    // holds 66 faces, of which 6 get projected.
-    if (bound - from_node > best.distance * (1 + 1e-6) + 1e-9 * grid_.spacing) break;
+    // rounding, relative to the distances and to the coordinates), no face
+    // after it can be nearer to q. On fandisk a list holds 66 faces, of
+    // which 6 get projected.
+    if (double(bound) - from_node > best.distance * (1 + 1e-6) + 1e-9 * grid_.spacing + 1e-12 * grid_.coordinate_scale) break;
     // A face whose bounding sphere is farther than the best cannot be nearer
     // (the margin keeps exact ties, which go to the lower index).
     const auto& sphere = trees_->bounding_spheres[std::size_t(f)];

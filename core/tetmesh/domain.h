@@ -64,10 +64,10 @@ class Domain {
     double distance = std::numeric_limits<double>::infinity();
   };
   // A grid node's candidate face, with a lower bound on its distance from
-  // the node (to the face's bounding sphere).
+  // the node (to the face's bounding sphere, rounded down to a float).
   struct NearFace {
     Index face;
-    double bound;
+    float bound;
   };
   // The closest point by the AABB tree, or among the candidates of the grid
   // node at `node`.
@@ -84,6 +84,7 @@ class Domain {
     Point3 box_lo{0, 0, 0}, box_hi{0, 0, 0};  // the surface's bounding box
     Point3 origin{0, 0, 0};
     double spacing = 0;
+    double coordinate_scale = 0;  // the largest coordinate magnitude: the scale of rounding errors
     std::array<long, 3> nodes{0, 0, 0};
     std::unique_ptr<std::atomic<float>[]> signed_distance;  // NaN until computed; negative inside
     // A lower bound on the distance, signed by the side, NaN until known:

@@ -22,6 +22,9 @@ namespace {
 constexpr double kDefaultSizeFraction = 1.0 / 15;            // of the bounding-box diagonal
 constexpr double kDefaultApproximationFraction = 1.0 / 500;  // of the bounding-box diagonal
 constexpr double kVerticesPerVolume = 8.5;
+// Sized by radius, a mesh needs this fraction of those where the size decides
+// (the cube at diagonal / 15: 2,186 vertices against 3,257).
+constexpr double kRadiusVertexFraction = 0.67;
 constexpr double kOptimiseAfterFraction = 0.1;  // of the vertices, inserted since the last NODT passes
 constexpr int kLaterRoundPasses = 3;
 
@@ -110,7 +113,8 @@ TetMesh extract_mesh(Delaunay& dt, const Domain& domain, const RestrictedDelauna
 double expected_vertices(const TriangleMesh& surface, const Features& features, const ResolvedCriteria& criteria,
                          const SizingOptions& options) {
   const double volume = enclosed_volume(surface);
-  if (options.empty()) return kVerticesPerVolume * volume / std::pow(criteria.size, 3);
+  const double per_volume = kVerticesPerVolume * (criteria.size_by_radius ? kRadiusVertexFraction : 1.0);
+  if (options.empty()) return per_volume * volume / std::pow(criteria.size, 3);
   const Domain domain(surface, features);
   const SizingField sizing(criteria.size, options, domain);
   Point3 lo = surface.positions[0], hi = lo;
@@ -128,8 +132,8 @@ double expected_vertices(const TriangleMesh& surface, const Features& features, 
         ++inside;
         inverse_cubes += 1 / std::pow(sizing(p), 3);
       }
-  if (inside == 0) return kVerticesPerVolume * volume / std::pow(sizing.smallest(), 3);
-  return kVerticesPerVolume * volume * inverse_cubes / double(inside);
+  if (inside == 0) return per_volume * volume / std::pow(sizing.smallest(), 3);
+  return per_volume * volume * inverse_cubes / double(inside);
 }
 
 }  // namespace

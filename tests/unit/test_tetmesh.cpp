@@ -373,10 +373,15 @@ TEST(Tetmesh, SizeByRadiusBoundsTheRadiiAndNeedsFewerVertices) {
   vt::TetmeshResult by_radius = vt::tetmesh(cube(), options, progress);
   ASSERT_EQ(by_radius.bad_left, 0u);
   const auto& p = by_radius.mesh.positions;
+  double largest_cell = 0, largest_facet = 0;
   for (const auto& tet : by_radius.mesh.tets)
-    ASSERT_LE(circumradius(p[tet[0]], p[tet[1]], p[tet[2]], p[tet[3]]), 0.3 * std::sqrt(6.0) / 4 * (1 + 1e-9));
-  for (const auto& f : by_radius.mesh.boundary_facets)
-    ASSERT_LE(circumradius(p[f[0]], p[f[1]], p[f[2]]), 0.3 / std::sqrt(3.0) * (1 + 1e-9));
+    largest_cell = std::max(largest_cell, circumradius(p[tet[0]], p[tet[1]], p[tet[2]], p[tet[3]]));
+  for (const auto& f : by_radius.mesh.boundary_facets) largest_facet = std::max(largest_facet, circumradius(p[f[0]], p[f[1]], p[f[2]]));
+  EXPECT_LE(largest_cell, 0.3 * std::sqrt(6.0) / 4 * (1 + 1e-9));
+  EXPECT_LE(largest_facet, 0.3 / std::sqrt(3.0) * (1 + 1e-9));
+  // ... and these bounds, not stricter ones, decide (0.96 and 0.95 of them).
+  EXPECT_GT(largest_cell, 0.85 * 0.3 * std::sqrt(6.0) / 4);
+  EXPECT_GT(largest_facet, 0.85 * 0.3 / std::sqrt(3.0));
   TetStatistics s = statistics_of(by_radius.mesh);
   EXPECT_NEAR(s.volume, 1.0, 1e-6);
   EXPECT_GT(s.max_edge_length, 0.3);  // well-shaped elements may reach past the size
