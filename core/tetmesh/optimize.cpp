@@ -85,7 +85,13 @@ double shortest_incident_edge(const Delaunay& dt, VertexHandle v) {
   return shortest;
 }
 
-constexpr double kConverged = 0.02;
+// A vertex whose NODT target is nearer than this fraction of its shortest
+// edge has converged: it is locked until a neighbour changes. At 0.02 the
+// passes kept moving vertices by a few percent of an edge, which no angle or
+// criterion needed: at 0.1 the 9 bench models mesh 1% to 26% faster (3
+// seeds each, both sizings) with -4% to +2.4% vertices and every angle still
+// within [15, 165]; at 0.2 joint kept a tetrahedron at 8.7 degrees.
+constexpr double kConverged = 0.1;
 
 // How far from the surface the circumcentre of the farthest of v's boundary
 // facets lies, with v at `at`. Only facets whose three vertices are on v's
