@@ -232,7 +232,10 @@ int main(int argc, char** argv) {
         continue;
       }
       auto ratio = [&](const char* key) {
-        return is_ours || !r.count(key) || !ours.count(key) || !(ours.at(key) > 0) ? std::string("-") : fixed(r.at(key) / ours.at(key), 2);
+        if (is_ours || !r.count(key) || !ours.count(key)) return std::string("-");
+        // Distances below a billionth of the diagonal are rounding (the cubes' flat faces): equal.
+        if (std::string(key) == "hausdorff" && r.at(key) < 1e-9 && ours.at(key) < 1e-9) return std::string("=");
+        return ours.at(key) > 0 ? fixed(r.at(key) / ours.at(key), 2) : std::string("-");
       };
       auto count = [&](const char* key) { return fixed(r.at(key), 0); };
       table.push_back({model, name, fixed(r.at("seconds"), 2), ratio("seconds"), fixed(r.at("peak_mib"), 0), count("vertices"), ratio("vertices"), count("boundary_vertices"),
@@ -252,7 +255,8 @@ int main(int argc, char** argv) {
               "s: the fastest of three runs for runs under 2 s, else one run; each run in its own process.\n"
               "MiB: peak of the measuring process (TetGen runs in a grandchild, so its figure is the bench's own).\n"
               "CGAL, radii x s: the same with both radii times s, so that its longest edge is within 2%% of size.\n"
-              "mean and max edge: over the six edges of every tetrahedron (size is %.1f); Hausdorff: boundary to input;\n"
+              "mean and max edge: over the six edges of every tetrahedron (size is %.1f); Hausdorff: boundary to input\n"
+              "(H/ours \"=\": both below 1e-9 of the diagonal, rounding);\n"
               "all three per mille of the diagonal.\n\n",
               1000 * g_size_fraction);
   print_table({"model", "tool", "s", "s/ours", "MiB", "vertices", "v/ours", "on boundary", "tets", "min dih", "max dih", "<5", "<10", "<15",
