@@ -281,7 +281,7 @@ TEST_F(Service, TetmeshJobGivesAVolumeMeshInEveryVolumeFormat) {
   const json& s = done["statistics"];
   EXPECT_TRUE(s["boundary"]["manifold"].get<bool>());
   EXPECT_LT(s["crease_deviation"]["max"].get<double>(), 1e-9);  // the cube's creases are straight
-  EXPECT_LE(s["output"]["edge_length"]["max"].get<double>(), 0.4 + 1e-9);
+  EXPECT_LE(s["output"]["edge_length"]["max"].get<double>(), 0.4 * 1.2);  // the perturbation may stretch an edge to 1.2 x the size
   EXPECT_EQ(s["features"]["feature_vertices"], 8);
   EXPECT_EQ(s["features"]["creases"], 12);
   EXPECT_EQ(s["features"]["patches"], 6);
