@@ -27,6 +27,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <optional>
 #include <sstream>
 
 #include "bench_common.h"
@@ -158,8 +159,9 @@ Row run_tetgen(const TriangleMesh& input) {
 // The fastest of up to three runs, each in its own process, for runs under
 // two seconds: this machine has spells about 30% slower, and one short run
 // can fall in one. The peak memory is the largest of the runs'.
-Row fastest_of_runs(const std::function<Row()>& measure) {
-  Row best = in_child(measure);
+// `first`: a run already made, if any.
+Row fastest_of_runs(const std::function<Row()>& measure, std::optional<Row> first = std::nullopt) {
+  Row best = first ? *first : in_child(measure);
   for (int run = 1; run < 3 && !best.count("failed") && best.at("seconds") < 2; ++run) {
     Row again = in_child(measure);
     if (again.count("failed")) break;
@@ -209,8 +211,9 @@ int main(int argc, char** argv) {
         Row matched = rows[tool];
         for (int attempt = 0; attempt < 3 && !matched.count("failed") && matched.at("max_edge") * bounding_box_diagonal(input.positions) > 1.02 * size; ++attempt) {
           scale *= size / (matched.at("max_edge") * bounding_box_diagonal(input.positions));
-          matched = fastest_of_runs([&] { return run_cgal(input, scale); });
+          matched = in_child([&] { return run_cgal(input, scale); });  // its longest edge is all a try needs
         }
+        if (scale != 1) matched = fastest_of_runs([&] { return run_cgal(input, scale); }, matched);
         matched["radius_scale"] = scale;
         rows["cgal matched"] = matched;
       }

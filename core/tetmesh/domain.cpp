@@ -123,8 +123,8 @@ Domain::Domain(const TriangleMesh& surface, const Features& features, double ele
   const double quarter_element = std::isfinite(element_size) ? std::min(element_size / 4, diagonal / 40) : 0;
   grid_.spacing = std::max({diagonal / 160, quarter_element, std::cbrt(box_volume / 1e6)});
   std::size_t nodes = 1;
-  for (int k = 0; k < 3; ++k) grid_.coordinate_scale = std::max({grid_.coordinate_scale, std::abs(lo[k]), std::abs(hi[k])});
   for (int k = 0; k < 3; ++k) {
+    grid_.coordinate_scale = std::max({grid_.coordinate_scale, std::abs(lo[k]), std::abs(hi[k])});
     grid_.box_lo[k] = lo[k];
     grid_.box_hi[k] = hi[k];
     grid_.origin[k] = lo[k] - grid_.spacing;

@@ -88,6 +88,11 @@ class Membership {
 constexpr double kCreaseProtection = 0.2;       // in multiples of the size criterion
 constexpr double kTopologyErrorFraction = 0.1;  // of ε, see the facet criteria
 
+// The size criterion at p: the sizing field's, else the constant size.
+double size_at(const Point3& p, const ResolvedCriteria& criteria) {
+  return criteria.sizing ? (*criteria.sizing)(p) : criteria.size;
+}
+
 struct Candidate {
   Point3 point;
   Site site = Site::interior;
@@ -212,7 +217,7 @@ class IndependentSet {
     if (hit.crease < 0) return true;
     const double distance = norm(sub(hit.point, candidate.point));
     if (distance >= kCreaseProtection * criteria_.size) return true;
-    const double protection = kCreaseProtection * (criteria_.sizing ? (*criteria_.sizing)(hit.point) : criteria_.size);
+    const double protection = kCreaseProtection * size_at(hit.point, criteria_);
     if (distance >= protection) return true;
     auto free = [&](const Point3& p) { return norm(sub(to_point(dt_.nearest_vertex(to_cgal(p))->point()), p)) >= 0.5 * protection; };
     if (free(hit.point)) {
@@ -279,10 +284,6 @@ double longest_edge_ratio(std::span<const Point3> corners, const ResolvedCriteri
   for (std::size_t i = 0; i < corners.size(); ++i)
     for (std::size_t j = i + 1; j < corners.size(); ++j) ratio = std::max(ratio, edge_size_ratio(corners[i], corners[j], criteria));
   return ratio;
-}
-
-double size_at(const Point3& p, const ResolvedCriteria& criteria) {
-  return criteria.sizing ? (*criteria.sizing)(p) : criteria.size;
 }
 
 // Section 2.5.2.5, size, over 1 when too big: the longest edge over the size
