@@ -15,6 +15,9 @@ void require_manifold_input(const TriangleMesh& mesh) {
   ValidationReport report = validate(to_polygon_mesh(mesh), 1);
   require_manifold(report);
   require_no_degenerate_faces(report);
+  // L2,1 compares normals, and the meshing walks region boundaries in the
+  // faces' order: a flipped face is an error of the input.
+  require_oriented(report);
 }
 
 // k must fit the face count and give every component a proxy.
@@ -44,6 +47,15 @@ void check_mesh(const TriangleMesh& mesh) {
 // for the first bad element, runs only when this scan finds something.
 bool passes_quick_checks(const TriangleMesh& mesh, const TriangleAdjacency& adjacency) {
   if (adjacency.non_manifold_edges > 0) return false;
+  // Consistent orientation: each shared edge runs the other way in the neighbour.
+  for (std::size_t f = 0; f < mesh.triangles.size(); ++f)
+    for (int i = 0; i < 3; ++i) {
+      const Index g = adjacency.neighbor[f][i];
+      if (g < 0) continue;
+      const Index a = mesh.triangles[f][i], b = mesh.triangles[f][(i + 1) % 3];
+      const auto& u = mesh.triangles[g];
+      if (!((u[0] == b && u[1] == a) || (u[1] == b && u[2] == a) || (u[2] == b && u[0] == a))) return false;
+    }
   const double min_twice_area = 2e-14 * std::pow(bounding_box_diagonal(mesh.positions), 2);
   for (const auto& t : mesh.triangles) {
     if (t[0] == t[1] || t[1] == t[2] || t[0] == t[2]) return false;
@@ -89,6 +101,7 @@ bool indices_in_range(const TriangleMesh& mesh) {
 // The adjacency of a mesh that passed the checks (else InputError naming the
 // first bad element).
 TriangleAdjacency checked_adjacency(const TriangleMesh& mesh) {
+  require_coordinates_in_range(mesh.positions);
   if (mesh.triangles.empty() || !indices_in_range(mesh)) check_mesh(mesh);  // throws
   TriangleAdjacency adjacency = build_adjacency(mesh);
   if (!passes_quick_checks(mesh, adjacency)) check_mesh(mesh);  // throws for the first bad element

@@ -50,7 +50,8 @@ Samples input_samples(const TriangleMesh& input, double tolerance) {
     const Vector3 ab = sub(b, a), ac = sub(c, a);
     samples.push_back(add(a, scale(add(ab, ac), 1.0 / 3)));
     const double longest = std::max({norm(ab), norm(ac), norm(sub(c, b))});
-    const int n = std::clamp(int(std::ceil(longest / (kSampleSpacingTolerances * tolerance))), 1, kMaxSampleDivisions);
+    // Clamped as a double: a tiny tolerance gives a quotient past any int.
+    const int n = int(std::clamp(std::ceil(longest / (kSampleSpacingTolerances * tolerance)), 1.0, double(kMaxSampleDivisions)));
     for (int i = 0; i <= n && n > 1; ++i)
       for (int j = 0; i + j <= n; ++j) {
         if ((i == 0 && j == 0) || i == n || j == n) continue;  // the corners are samples already

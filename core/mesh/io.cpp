@@ -7,6 +7,7 @@
 #include "mesh/convert.h"
 #include "mesh/draco_codec.h"
 #include "mesh/io_detail.h"
+#include "mesh/validate.h"
 
 namespace varimesh {
 namespace {
@@ -138,6 +139,8 @@ Geometry read_geometry(std::string_view bytes, Format format, const ReadOptions&
            "reading " + std::string(format_name(format)) + " files is not supported (write only)");
     case Format::Auto: break;  // replaced by the sniffed format above
   }
+  require_coordinates_in_range(geometry.surface.positions);
+  if (geometry.volume) require_coordinates_in_range(geometry.volume->positions);
   geometry.source_format = format;
   return geometry;
 }

@@ -213,4 +213,17 @@ void require_oriented(const ValidationReport& report) {
                   " edges used twice in the same direction");
 }
 
+void require_coordinates_in_range(const std::vector<Point3>& positions) {
+  for (std::size_t v = 0; v < positions.size(); ++v)
+    for (double c : positions[v])
+      if (!(std::abs(c) <= kMaxCoordinate)) {
+        char value[32];
+        std::snprintf(value, sizeof value, "%g", c);
+        throw InputError("coordinate_out_of_range",
+                         "vertex " + str(v) + " has coordinate " + value +
+                             ", beyond the supported ±1e30 (areas and volumes of such values overflow)",
+                         at_element("vertex", std::int64_t(v)));
+      }
+}
+
 }  // namespace varimesh

@@ -37,4 +37,10 @@ void require_no_degenerate_faces(const ValidationReport& report);
 void require_manifold(const ValidationReport& report);
 void require_oriented(const ValidationReport& report);
 
+// Coordinates must lie within ±kMaxCoordinate: the algorithms square and cube
+// lengths (areas, volumes, covariances), which overflow past about 1e100.
+// Throws InputError("coordinate_out_of_range") naming the first vertex beyond.
+inline constexpr double kMaxCoordinate = 1e30;
+void require_coordinates_in_range(const std::vector<Point3>& positions);
+
 }  // namespace varimesh

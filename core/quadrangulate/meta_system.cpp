@@ -4,12 +4,14 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <numbers>
 #include <numeric>
 #include <optional>
 
 #include "common/error.h"
 #include "mesh/vector_math.h"
+#include "quadrangulate/quadrangulate.h"
 
 namespace varimesh::quadrangulate {
 namespace {
@@ -187,6 +189,15 @@ MetaParameters solve_meta_system(const TriangleMesh& mesh, const MetaGraph& g, c
     }
     wanted[e] = std::max(1.0, path_length(e) / target_edge_length);
   }
+  // An edge length so short that one meta-edge alone passes the quad limit:
+  // refused before the counts are rounded to integers (past 2^63, undefined).
+  for (std::size_t e = 0; e < edges; ++e)
+    if (!fixed[e] && !(wanted[e] <= double(kMaxQuads))) {
+      char text[160];
+      std::snprintf(text, sizeof text, "meta-edge %zu would need about %.2g isolines at a target edge length of %g; at most %zu quads",
+                    e, wanted[e], target_edge_length, kMaxQuads);
+      throw InputError("too_many_quads", text, at_field("params.target_edge_length"));
+    }
 
   // Gauss-Jordan elimination, pivoting on edges without a user count first so
   // that those stay independent.

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numbers>
 #include <optional>
 #include <stdexcept>
@@ -63,12 +64,14 @@ std::size_t expected_quads(const MetaGraph& graph, const MetaParameters& meta) {
     }
     total += std::abs(twice_area) / 2;
   }
+  if (!(total < 1e18)) return std::numeric_limits<std::size_t>::max();  // past any count: llround would be undefined
   return std::size_t(std::llround(total));
 }
 
 void check_quad_count(std::size_t quads, const QuadrangulateOptions& options) {
   if (quads <= kMaxQuads) return;
-  throw InputError("too_many_quads", "these parameters ask for about " + std::to_string(quads) + " quads; at most " +
+  const std::string count = quads == std::numeric_limits<std::size_t>::max() ? "more than 1e18" : "about " + std::to_string(quads);
+  throw InputError("too_many_quads", "these parameters ask for " + count + " quads; at most " +
                                          std::to_string(kMaxQuads) +
                                          " (give fewer isolines, fewer target_quads or a longer target_edge_length)",
                    at_field(options.target_edge_length ? "params.target_edge_length" : "params.target_quads"));

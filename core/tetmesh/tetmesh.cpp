@@ -3,6 +3,7 @@
 #include <CGAL/Random.h>
 
 #include <chrono>
+#include <cstdio>
 #include <cstdlib>
 #include <cmath>
 #include <limits>
@@ -32,12 +33,17 @@ double seconds_since(std::chrono::steady_clock::time_point start) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }
 
+// Relative to a vertex of the mesh: about the coordinate origin, a model far
+// from it (a unit cube at 1e6, as in UTM coordinates) cancelled to nonsense.
 double enclosed_volume(const TriangleMesh& mesh) {
+  const Point3 origin = mesh.positions.empty() ? Point3{0, 0, 0} : mesh.positions[0];
   double six_volume = 0;
   for (const auto& t : mesh.triangles)
-    six_volume += dot(mesh.positions[t[0]], cross(mesh.positions[t[1]], mesh.positions[t[2]]));
+    six_volume += dot(sub(mesh.positions[t[0]], origin), cross(sub(mesh.positions[t[1]], origin), sub(mesh.positions[t[2]], origin)));
   return std::abs(six_volume) / 6;
 }
+
+constexpr double kSmallestApproximationFraction = 1e-9;
 
 ResolvedCriteria resolve(const Criteria& c, double diagonal) {
   ResolvedCriteria r;
@@ -140,6 +146,7 @@ double expected_vertices(const TriangleMesh& surface, const Features& features, 
 
 void check_surface(const TriangleMesh& surface, const TetmeshOptions& options, Progress& progress) {
   if (surface.triangles.empty()) throw InputError("empty", "the surface has no faces", at_field("input"));
+  require_coordinates_in_range(surface.positions);
   ValidationReport report = validate(to_polygon_mesh(surface), 1);
   require_no_degenerate_faces(report);
   require_manifold(report);
@@ -158,6 +165,14 @@ void check_surface(const TriangleMesh& surface, const TetmeshOptions& options, P
                                               " pairs of faces): it bounds no well-defined volume", at_field("input"));
   const double diagonal = bounding_box_diagonal(surface.positions);
   const ResolvedCriteria criteria = resolve(options.criteria, diagonal);
+  // Below this, rounding in the surface intersections exceeds ε even on flat
+  // faces: refinement would run to the vertex cap.
+  if (!(criteria.approximation >= kSmallestApproximationFraction * diagonal)) {
+    char text[96];
+    std::snprintf(text, sizeof text, "approximation %g is below %g, 1e-9 of the bounding-box diagonal",
+                  criteria.approximation, kSmallestApproximationFraction * diagonal);
+    throw InputError("invalid_parameter", text, at_field("params.approximation"));
+  }
   const SizingOptions& sizing = options.criteria.sizing;
   if (!(std::isfinite(sizing.feature_size) && sizing.feature_size >= 0))
     throw InputError("invalid_parameter", "sizing.feature_size must be a finite length, at least 0", at_field("params.sizing.feature_size"));
@@ -174,11 +189,17 @@ void check_surface(const TriangleMesh& surface, const TetmeshOptions& options, P
                        at_field("params.sizing.vertex_sizes[" + std::to_string(v) + "]"));
   const Features features = detect_features(surface, adjacency, resolve_features(options, diagonal));  // throws on bad sharp edges or tips
   const double expected = expected_vertices(surface, features, criteria, sizing);
-  if (expected > double(options.max_vertices))
+  if (expected > double(options.max_vertices)) {
+    // A size near 0 gives an estimate past any integer (llround would be undefined).
+    char count[48];
+    if (expected < 1e15) std::snprintf(count, sizeof count, "about %lld", std::llround(expected));
+    else if (std::isfinite(expected)) std::snprintf(count, sizeof count, "about %.2g", expected);
+    else std::snprintf(count, sizeof count, "more than 1e308");
     throw InputError("invalid_parameter",
-                     "the sizing would need about " + std::to_string(std::llround(expected)) +
-                         " vertices, more than the limit of " + std::to_string(options.max_vertices),
+                     "the sizing would need " + std::string(count) + " vertices, more than the limit of " +
+                         std::to_string(options.max_vertices),
                      at_field(sizing.empty() ? "params.size" : "params.sizing"));
+  }
 }
 
 TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options, Progress& progress) {

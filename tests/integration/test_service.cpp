@@ -327,6 +327,10 @@ TEST_F(Service, TetmeshJobGivesAVolumeMeshInEveryVolumeFormat) {
   auto bad_measure = submit(c, "tetmesh", input, {{"size_measure", "volume"}});
   EXPECT_EQ(bad_measure.status, 422);
   EXPECT_EQ(problem_of(bad_measure)["field"], "params.size_measure") << bad_measure.body;
+  // An ε below rounding: refused at once (it ran to the vertex cap).
+  auto exact = submit(c, "tetmesh", input, {{"approximation", 1e-300}});
+  EXPECT_EQ(exact.status, 422);
+  EXPECT_EQ(problem_of(exact)["field"], "params.approximation") << exact.body;
 }
 
 TEST_F(Service, QuadrangulateJobTilesATorusAndReturnsQuadsAndItsParameterization) {
@@ -672,6 +676,11 @@ TEST_F(Service, ErrorsAreProblemDetailsNamingTheField) {
   auto range = c.request("POST", "/v1/inputs", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 7\n", "application/octet-stream");
   EXPECT_EQ(range.status, 422);
   EXPECT_EQ(problem_of(range)["code"], "index_out_of_range");
+  // Finite coordinates whose areas overflow (they crashed the approximate job).
+  auto huge = c.request("POST", "/v1/inputs", "OFF\n3 1 0\n0 0 0\n1e200 0 0\n0 1 0\n3 0 1 2\n", "application/octet-stream");
+  EXPECT_EQ(huge.status, 422);
+  EXPECT_EQ(problem_of(huge)["code"], "coordinate_out_of_range");
+  EXPECT_EQ(problem_of(huge)["element"], 1) << huge.body;
 
   std::string input = upload(c, sphere_off(4));
   auto bad_param = submit(c, "inspect", input, {{"max_findings", -3}});

@@ -289,6 +289,28 @@ TEST(Approximate, RefusesBadInputs) {
     EXPECT_EQ(e.where().field, "params.k");
   }
   EXPECT_THROW(run(TriangleMesh{}, 1), InputError);
+  // A flipped face: its normal points inwards, and the boundary walks ran off
+  // the region (an out-of-bounds read, found by a sanitized sweep of the daemon).
+  for (std::size_t k : {1, 2, 6}) {
+    try {
+      run(triangulate(fixtures::cube_with_flipped_face()), k);
+      FAIL() << "inconsistent orientation must be refused, k = " << k;
+    } catch (const InputError& e) {
+      EXPECT_EQ(e.code(), "inconsistent_orientation");
+      EXPECT_EQ(e.where().element_kind, "edge");
+    }
+  }
+  // Coordinates whose squared areas overflow: the partition read freed memory.
+  TriangleMesh huge = cube_3x3();
+  for (Point3& p : huge.positions)
+    for (double& c : p) c *= 1e200;
+  try {
+    run(huge, 6);
+    FAIL() << "coordinates of 1e200 must be refused";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.code(), "coordinate_out_of_range");
+    EXPECT_EQ(e.where().element_kind, "vertex");
+  }
 }
 
 TEST(Approximate, TorusMeshIsClosedAndManifold) {
@@ -511,6 +533,14 @@ TEST(Approximate, EconomyRemovesVerticesTheToleranceDoesNotNeed) {
   const Approximation cube = approximate(cube_3x3(), o, progress);
   EXPECT_EQ(cube.meshing->mesh.vertex_count(), 8u);
   EXPECT_EQ(cube.meshing->mesh.face_count(), 12u);
+  // A tolerance near the schema's lower limit (above 0): on a sphere no vertex
+  // can go. (The per-face sample count converted an out-of-range double to
+  // int before clamping it, which is undefined behaviour.)
+  o.partition.proxies = 12;
+  o.meshing.chord_tolerance = 1e-300;
+  const Approximation exact = approximate(triangulate(fixtures::uv_sphere(8, 16)), o, progress);
+  EXPECT_EQ(exact.meshing->vertices_removed, 0u);
+  EXPECT_TRUE(validate(exact.meshing->mesh).ok());
 }
 
 // Above the parallel threshold the regions are flooded and checked in

@@ -592,6 +592,16 @@ TEST(Errors, NonFinite) {
   read_error(stl, Format::Auto, {"non_finite", {"facet 1", "byte offset 146"}});
 }
 
+TEST(Errors, CoordinateOutOfRange) {
+  // Finite, but areas and volumes of such values overflow.
+  const InputError e = read_error("OFF\n3 1 0\n0 0 0\n1 0 0\n0 -2e200 0\n3 0 1 2\n", Format::Auto,
+                                  {"coordinate_out_of_range", {"vertex 2", "-2e+200"}});
+  EXPECT_EQ(e.where().element, 2);
+  read_error("1 2 3\n1e31 0 0\n", Format::Auto, {"coordinate_out_of_range", {"vertex 1"}});
+  // At the bound, and far below 1 in magnitude: accepted.
+  EXPECT_EQ(read_geometry("OFF\n3 1 0\n0 0 0\n1e30 0 0\n0 1e-300 0\n3 0 1 2\n").surface.vertex_count(), 3u);
+}
+
 TEST(Errors, IndexOutOfRangeAndNegative) {
   const InputError e = read_error("OFF\n3 2 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n3 0 7 2\n", Format::Auto,
                                   {"index_out_of_range", {"face 1 refers to vertex 7 but the file has 3 vertices (line 7)"}});

@@ -251,6 +251,20 @@ TEST(Quadrangulate, BadGraphsAreRejectedWithTheirReason) {
   } catch (const InputError& e) {
     EXPECT_EQ(e.code(), "too_many_quads") << e.what();
   }
+  // So is an edge length that makes the counts overflow an integer (they
+  // were rounded with lround, undefined past 2^63, and came out as 1).
+  vq::QuadrangulateOptions vanishing;
+  vanishing.graph = torus_generators(16, 6);
+  vanishing.graph.meta_edges[0].isolines = vanishing.graph.meta_edges[1].isolines = std::nullopt;
+  vanishing.target_edge_length = 1e-300;
+  try {
+    NullProgress progress;
+    vq::plan_tiling(t, vanishing, progress);
+    ADD_FAILURE() << "an edge length of 1e-300 was not refused";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.code(), "too_many_quads") << e.what();
+    EXPECT_EQ(e.where().field, "params.target_edge_length");
+  }
 
   vq::SingularityGraphSpec conflict = cylinder_graph();
   conflict.meta_edges[0].isolines = 12;

@@ -325,6 +325,33 @@ TEST(Tetmesh, BadSurfacesAndParametersAreRefusedWithPreciseErrors) {
   tiny_features.criteria.sizing.feature_size = 1e-5;  // the creases alone need too many vertices
   tiny_features.criteria.sizing.growth = 0.01;
   EXPECT_EQ(code_of([&] { vt::check_surface(cube(), tiny_features, progress); }), "invalid_parameter @ params.sizing");
+
+  // Found by a sanitized sweep of the daemon with absurd parameters:
+  // a size whose estimate is past any integer is refused with a readable count,
+  vt::TetmeshOptions vanishing = options;
+  vanishing.criteria.size = 1e-300;
+  try {
+    vt::check_surface(cube(), vanishing, progress);
+    ADD_FAILURE() << "size 1e-300 must be refused";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.where().field, "params.size");
+    EXPECT_NE(std::string(e.what()).find("more than 1e308 vertices"), std::string::npos) << e.what();
+  }
+  // an ε below rounding is refused at once (it ran to the vertex cap),
+  vt::TetmeshOptions exact = options;
+  exact.criteria.approximation = 1e-300;
+  EXPECT_EQ(code_of([&] { vt::check_surface(cube(), exact, progress); }), "invalid_parameter @ params.approximation");
+  // a cube far from the origin (as in UTM coordinates) is admitted: its volume
+  // estimate cancelled to about 10^18 vertices,
+  TriangleMesh far = cube();
+  for (Point3& p : far.positions)
+    for (double& c : p) c += 1e9;
+  EXPECT_EQ(code_of([&] { vt::check_surface(far, options, progress); }), "no error");
+  // and coordinates whose areas overflow are refused.
+  TriangleMesh huge = cube();
+  for (Point3& p : huge.positions)
+    for (double& c : p) c *= 1e200;
+  EXPECT_EQ(code_of([&] { vt::check_surface(huge, options, progress); }), "coordinate_out_of_range @ ");
 }
 
 // Distance from a point of the unit cube to the nearest of its 12 edges.
