@@ -9,6 +9,7 @@
 #include <cstdlib>
 #include <new>
 #include <cmath>
+#include <limits>
 #include <numeric>
 
 namespace varimesh::approximate {
@@ -103,10 +104,14 @@ void flood_free_faces(const FaceGeometry& faces, const TriangleAdjacency& adjace
   // An entry that cannot beat one already queued for the same face would only
   // be popped and dropped: skip it (the queue then holds about one entry a face).
   std::vector<float> best_queued(adjacency.neighbor.size(), INFINITY);
+  // L2,1 errors scale with the area, L2 errors with area × distance².
+  const double scale = metric == Metric::L2 ? faces.priority_scale * faces.priority_scale : faces.priority_scale;
   auto push_neighbours = [&](Index f, Index proxy) {
     for (Index g : adjacency.neighbor[f]) {
       if (g < 0 || label[g] >= 0) continue;
-      float error = float(face_error(faces, g, proxies[proxy], metric));
+      // Clamped below float infinity, the "nothing queued" mark: an error
+      // past it would leave the face unlabelled.
+      float error = std::min(float(face_error(faces, g, proxies[proxy], metric) * scale), std::numeric_limits<float>::max());
       if (error >= best_queued[g]) continue;
       best_queued[g] = error;
       queue.push(error, g, proxy);

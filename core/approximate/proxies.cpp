@@ -30,6 +30,8 @@ FaceGeometry face_geometry(const TriangleMesh& mesh) {
       hi[k] = std::max(hi[k], p[k]);
     }
   for (int k = 0; k < 3; ++k) g.origin[k] = 0.5 * (lo[k] + hi[k]);
+  const double diagonal_squared = dot(sub(hi, lo), sub(hi, lo));
+  if (diagonal_squared > 0 && std::isfinite(diagonal_squared)) g.priority_scale = std::ldexp(1.0, -std::ilogb(diagonal_squared));
 
   const std::size_t n = mesh.triangles.size();
   g.area.resize(n);

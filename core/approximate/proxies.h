@@ -25,6 +25,10 @@ struct FaceGeometry {
   std::vector<std::array<double, 6>> second_moment;  // ∫ x xᵀ dA (xx, xy, xz, yy, yz, zz), relative to origin
   std::vector<std::array<Point3, 3>> corners;         // relative to origin
   std::vector<std::array<Index, 3>> vertices;          // the mesh's vertex ids
+  // A power of two near 1 / diagonal²: flooding keys errors as floats, which
+  // overflow for large models (areas past 3e38) without it. A power of two
+  // keeps the keys' order and ties exactly as they were.
+  double priority_scale = 1;
 };
 
 FaceGeometry face_geometry(const TriangleMesh& mesh);

@@ -3,6 +3,7 @@
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <numeric>
 
@@ -102,8 +103,14 @@ DistinctPoints checked_distinct_points(const PointSet& points, const Reconstruct
   if (d.positions.size() < kMinimumPoints)
     throw InputError("too_few_points", "reconstruct needs at least " + std::to_string(kMinimumPoints) +
                                            " distinct points, got " + std::to_string(d.positions.size()), at_field("input"));
-  if (flatness(d.positions) < 1e-6)
-    throw InputError("degenerate_points", "the points lie on one plane or line: they bound no volume", at_field("input"));
+  if (const double thickness = flatness(d.positions); thickness < 1e-6) {
+    char text[256];
+    std::snprintf(text, sizeof text,
+                  "the points lie on one plane or line: their thinnest spread is %.2g of their widest (at least 1e-6 is "
+                  "needed), so they bound no volume; a few points far from the others also give this",
+                  thickness);
+    throw InputError("degenerate_points", text, at_field("input"));
+  }
   if (points.has_normals() && points.normals.size() != points.size())
     throw InputError("bad_normals", "the point set has " + std::to_string(points.normals.size()) + " normals for " +
                                         std::to_string(points.size()) + " points", at_field("input"));

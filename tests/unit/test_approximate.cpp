@@ -313,6 +313,30 @@ TEST(Approximate, RefusesBadInputs) {
   }
 }
 
+// Scaling by a power of two scales every area and error exactly: the same
+// partition must come out for models 10^24 times larger or smaller (flooding
+// keyed errors as floats, which overflowed past 3e38 and left faces
+// unlabelled, then read freed memory).
+TEST(Approximate, PartitionIsTheSameAtAnyScale) {
+  const TriangleMesh unit = triangulate(fixtures::uv_sphere(12, 24));
+  for (Metric metric : {Metric::L21, Metric::L2}) {
+    ApproximateOptions o;
+    o.partition.proxies = 20;
+    o.partition.metric = metric;
+    NullProgress progress;
+    const Approximation reference = approximate(unit, o, progress);
+    for (int exponent : {80, -80}) {
+      TriangleMesh scaled = unit;
+      for (Point3& p : scaled.positions)
+        for (double& c : p) c = std::ldexp(c, exponent);
+      const Approximation a = approximate(scaled, o, progress);
+      EXPECT_EQ(a.partition.face_label, reference.partition.face_label) << exponent;
+      EXPECT_EQ(a.meshing->mesh.face_vertices, reference.meshing->mesh.face_vertices) << exponent;
+      EXPECT_DOUBLE_EQ(a.partition.normalized_energy, reference.partition.normalized_energy) << exponent;
+    }
+  }
+}
+
 TEST(Approximate, TorusMeshIsClosedAndManifold) {
   TriangleMesh torus = triangulate(fixtures::torus(60, 30));
   for (std::size_t k : {20, 60}) {

@@ -458,6 +458,16 @@ TEST(Reconstruct, BadInputsAreRefusedWithPreciseErrors) {
   PointSet line;
   for (int i = 0; i < 100; ++i) line.positions.push_back({double(i), 2.0 * i, -double(i)});
   EXPECT_EQ(code_of(line), "degenerate_points");
+  // One point far away makes a sphere look like a line; the message says so.
+  PointSet outlier = sphere_points(100);
+  outlier.positions.push_back({1e20, 0, 0});
+  try {
+    vr::check_points(outlier);
+    ADD_FAILURE() << "a sphere with a point at 1e20 was accepted";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.code(), "degenerate_points");
+    EXPECT_NE(std::string(e.what()).find("far from the others"), std::string::npos) << e.what();
+  }
   PointSet wrong_normals = sphere_points(100);
   wrong_normals.normals.resize(3);
   EXPECT_EQ(code_of(wrong_normals), "bad_normals");
