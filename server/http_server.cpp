@@ -487,7 +487,11 @@ void handle_submit(Exchange& x, Store& store, JobManager& jobs, const jobs::Regi
   if (!kind) {
     std::string known;
     for (const auto& n : registry.names()) known += (known.empty() ? "" : ", ") + n;
-    throw HttpProblem(422, "unknown_kind", "unknown job kind '" + kind_name + "' (known: " + known + ")", "kind");
+    // Quoted as JSON (a NUL or control character shows escaped, not cut) and
+    // shortened: the detail echoes client input.
+    const std::string shown = json(kind_name.substr(0, 64)).dump(-1, ' ', false, json::error_handler_t::replace) +
+                              (kind_name.size() > 64 ? "..." : "");
+    throw HttpProblem(422, "unknown_kind", "unknown job kind " + shown + " (known: " + known + ")", "kind");
   }
   if (const json* schema = proto::params_schema(kind_name)) {
     if (auto violation = proto::check(*schema, params, "params"))

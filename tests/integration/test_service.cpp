@@ -327,6 +327,10 @@ TEST_F(Service, TetmeshJobGivesAVolumeMeshInEveryVolumeFormat) {
   auto bad_measure = submit(c, "tetmesh", input, {{"size_measure", "volume"}});
   EXPECT_EQ(bad_measure.status, 422);
   EXPECT_EQ(problem_of(bad_measure)["field"], "params.size_measure") << bad_measure.body;
+  // An index past the 32-bit range: refused by the schema (it wrapped to -1).
+  auto wrapped = submit(c, "tetmesh", input, {{"sharp_edges", json::array({json::array({0, 4294967296})})}});
+  EXPECT_EQ(wrapped.status, 422);
+  EXPECT_EQ(problem_of(wrapped)["field"], "params.sharp_edges[0][1]") << wrapped.body;
   // An ε below rounding: refused at once (it ran to the vertex cap).
   auto exact = submit(c, "tetmesh", input, {{"approximation", 1e-300}});
   EXPECT_EQ(exact.status, 422);
@@ -386,6 +390,13 @@ TEST_F(Service, QuadrangulateJobTilesATorusAndReturnsQuadsAndItsParameterization
   auto out_of_range = submit(c, "quadrangulate", input, {{"graph", far}});
   EXPECT_EQ(out_of_range.status, 422);
   EXPECT_EQ(problem_of(out_of_range)["field"], "params.graph.meta_vertices[0]");
+  // Past the 32-bit range the id wrapped into the mesh (and a meta-edge's end to 0).
+  json wrapped = far;
+  wrapped["meta_vertices"][0] = 99999999999LL;
+  auto wrapped_id = submit(c, "quadrangulate", input, {{"graph", wrapped}});
+  EXPECT_EQ(wrapped_id.status, 422);
+  EXPECT_EQ(problem_of(wrapped_id)["field"], "params.graph.meta_vertices[0]") << wrapped_id.body;
+  EXPECT_NE(problem_of(wrapped_id)["detail"].get<std::string>().find("2147483647"), std::string::npos) << wrapped_id.body;
   auto bad_tag = submit(c, "quadrangulate", input,
                         {{"graph", {{"meta_vertices", {0}}, {"meta_edges", {{{"from", 0}, {"to", 0}, {"tags", {"u", "w"}}}}}}}});
   EXPECT_EQ(bad_tag.status, 422);
@@ -690,6 +701,10 @@ TEST_F(Service, ErrorsAreProblemDetailsNamingTheField) {
   EXPECT_EQ(problem_of(unknown_param)["field"], "params.colour");
   auto bad_kind = submit(c, "transmogrify", input);
   EXPECT_EQ(problem_of(bad_kind)["field"], "kind");
+  // Echoed quoted as JSON: a NUL shows escaped instead of cutting the detail.
+  auto nul_kind = submit(c, std::string("inspect\0x", 9), input);
+  EXPECT_NE(problem_of(nul_kind)["detail"].get<std::string>().find(R"("inspect\u0000x" (known: )"), std::string::npos)
+      << nul_kind.body;
   auto bad_input = submit(c, "inspect", "in_missing");
   EXPECT_EQ(problem_of(bad_input)["field"], "input");
 
