@@ -5,7 +5,9 @@ info:
   description: |
     Variational geometry processing as a service. Upload an input, submit a job of
     one of the registered kinds, follow its progress, download the result
-    (Draco by default). Every error is an RFC 9457 problem+json body.
+    (Draco by default). Every error is an RFC 9457 problem+json body. The
+    endpoints that take query parameters refuse ones they do not list (400,
+    code invalid_query, naming the parameter), so a misspelt one is not ignored.
     When the daemon has tokens configured, every /v1 request needs
     `Authorization: Bearer <token>`; jobs, inputs and results are visible only to
     the token that created them.

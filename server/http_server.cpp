@@ -97,6 +97,20 @@ std::int64_t parse_int_param(const std::map<std::string, std::string>& query, co
   return value;
 }
 
+// A misspelt parameter ("position_quantization") would otherwise be ignored
+// without a word: the endpoints with parameters refuse the ones they lack.
+void require_known_query(const std::map<std::string, std::string>& query, std::initializer_list<std::string_view> known) {
+  for (const auto& [name, value] : query)
+    if (std::find(known.begin(), known.end(), name) == known.end()) {
+      std::string list;
+      for (std::string_view k : known) list += (list.empty() ? "" : ", ") + std::string(k);
+      throw HttpProblem(400, "invalid_query",
+                        "unknown query parameter " + nlohmann::json(name.substr(0, 64)).dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) +
+                            " (this endpoint takes " + list + ")",
+                        name.substr(0, 64));
+    }
+}
+
 const char* content_type_for(const std::string& format) {
   if (format == "obj" || format == "off" || format == "xyz" || format == "pwn" || format == "mesh" || format == "msh")
     return "text/plain; charset=utf-8";
@@ -419,6 +433,7 @@ void handle_kinds(Exchange& x, const jobs::Registry& registry) {
 }
 
 void handle_upload(Exchange& x, Store& store, const jobs::Registry& registry) {
+  require_known_query(x.query, {"format"});
   const std::string& body = x.request.body();
   if (body.empty()) throw HttpProblem(422, "empty", "the upload is empty", "body");
   std::string format;
@@ -535,6 +550,7 @@ void handle_submit(Exchange& x, Store& store, JobManager& jobs, const jobs::Regi
 }
 
 void handle_list(Exchange& x, Store& store, const jobs::Registry& registry) {
+  require_known_query(x.query, {"limit", "before", "state", "kind"});
   JobQuery q;
   q.owner = x.owner;
   q.limit = parse_int_param(x.query, "limit", 50, 1, 500);
@@ -611,6 +627,7 @@ void handle_events(Exchange& x, JobManager& jobs, const jobs::Registry& registry
 }
 
 void handle_result(Exchange& x, JobManager& jobs, Store& store, const jobs::Registry& registry) {
+  require_known_query(x.query, {"format", "artifact", "quantization", "compression_level", "normal_quantization"});
   JobRecord job = require_job(x, jobs);
   if (job.state != "succeeded")
     throw HttpProblem(409, "not_ready", "job " + job.id + " is " + job.state + "; results exist only for succeeded jobs");
@@ -807,7 +824,7 @@ void HttpServer::serve_connection(tcp::socket raw_socket) {
       else if (route == "/v1/jobs/{id}/result") handle_result(x, jobs_, store_, registry_);
     } catch (const HttpProblem& p) {
       if (x.streaming) x.keep_alive = false;
-      else x.send_problem(make_problem(p.status, p.code, p.what(), p.field), p.retry_after);
+      else x.send_problem(make_problem(p.status, p.code, p.detail, p.field), p.retry_after);
     } catch (const InputError& e) {
       if (x.streaming) x.keep_alive = false;
       else x.send_problem(make_problem(e, 422));

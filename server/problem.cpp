@@ -31,7 +31,7 @@ nlohmann::json make_problem(int status, const std::string& code, const std::stri
 
 nlohmann::json make_problem(const InputError& error, int status) {
   const auto& where = error.where();
-  nlohmann::json p = make_problem(status, error.code(), error.what(), where.field);
+  nlohmann::json p = make_problem(status, error.code(), error.message(), where.field);
   if (where.line) p["line"] = *where.line;
   if (where.byte_offset) p["byte_offset"] = *where.byte_offset;
   if (where.element) p["element"] = *where.element;

@@ -12,9 +12,10 @@ namespace varimesh::server {
 class HttpProblem : public std::runtime_error {
  public:
   HttpProblem(int status, std::string code, const std::string& detail, std::string field = {})
-      : std::runtime_error(detail), status(status), code(std::move(code)), field(std::move(field)) {}
+      : std::runtime_error(detail), status(status), code(std::move(code)), detail(detail), field(std::move(field)) {}
   int status;
   std::string code;
+  std::string detail;  // whole: what() stops at a NUL that echoed input may hold
   std::string field;
   int retry_after = 0;  // seconds, for 503
 };

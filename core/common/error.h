@@ -20,13 +20,16 @@ class InputError : public std::runtime_error {
   };
 
   InputError(std::string code, const std::string& message, Location where = {})
-      : std::runtime_error(message), code_(std::move(code)), where_(std::move(where)) {}
+      : std::runtime_error(message), code_(std::move(code)), message_(message), where_(std::move(where)) {}
 
   const std::string& code() const { return code_; }
+  // The whole message: what() stops at a NUL that echoed input may hold.
+  const std::string& message() const { return message_; }
   const Location& where() const { return where_; }
 
  private:
   std::string code_;
+  std::string message_;
   Location where_;
 };
 

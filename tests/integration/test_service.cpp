@@ -187,6 +187,14 @@ TEST_F(Service, DracoResultDecodesToTheInput) {
   auto bad = c.request("GET", "/v1/jobs/" + job + "/result?format=vtu");
   EXPECT_EQ(bad.status, 422);
   EXPECT_EQ(problem_of(bad)["field"], "format");
+  // A misspelt parameter is named, not ignored.
+  auto misspelt = c.request("GET", "/v1/jobs/" + job + "/result?position_quantization=0");
+  EXPECT_EQ(misspelt.status, 400);
+  EXPECT_EQ(problem_of(misspelt)["field"], "position_quantization") << misspelt.body;
+  // A NUL in an echoed value no longer cuts the detail short.
+  auto nul = c.request("GET", "/v1/jobs/" + job + "/result?format=o%00bj");
+  EXPECT_EQ(nul.status, 422);
+  EXPECT_NE(problem_of(nul)["detail"].get<std::string>().find("bj'"), std::string::npos) << nul.body;
 }
 
 TEST_F(Service, ReconstructJobGivesAClosedSurfaceAndOrientedPoints) {
