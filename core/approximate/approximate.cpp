@@ -108,6 +108,87 @@ TriangleAdjacency checked_adjacency(const TriangleMesh& mesh) {
   return adjacency;
 }
 
+bool is_closed(const TriangleAdjacency& adjacency) {
+  for (const auto& around : adjacency.neighbor)
+    for (Index g : around)
+      if (g < 0) return false;
+  return true;
+}
+
+// A closed 2-manifold: every directed edge once and its reverse once (two
+// faces an edge, consistently oriented), and the faces around each vertex one
+// fan. Outgoing edges bucketed by vertex, searched linearly (a handful each):
+// this runs on every job, and a sort of all edges cost a tenth of joint's.
+bool closed_manifold(const PolygonMesh& m) {
+  const std::size_t n = m.positions.size();
+  if (m.face_count() == 0) return false;
+  std::vector<Index> start(n + 1, 0);
+  for (Index v : m.face_vertices) ++start[std::size_t(v) + 1];
+  for (std::size_t v = 0; v < n; ++v) start[v + 1] += start[v];
+  struct Outgoing {
+    Index to, previous;  // the edge v -> to of a face, and that face's vertex before v
+  };
+  std::vector<Outgoing> out(m.face_vertices.size());
+  std::vector<Index> fill(start.begin(), start.end() - 1);
+  for (std::size_t f = 0; f < m.face_count(); ++f)
+    for (std::size_t i = 0, d = m.degree(f); i < d; ++i) {
+      const Index v = m.face(f)[i];
+      out[std::size_t(fill[v]++)] = {m.face(f)[(i + 1) % d], m.face(f)[(i + d - 1) % d]};
+    }
+  auto find = [&](Index from, Index to) -> const Outgoing* {
+    for (Index k = start[from]; k < start[from + 1]; ++k)
+      if (out[std::size_t(k)].to == to) return &out[std::size_t(k)];
+    return nullptr;
+  };
+  for (std::size_t v = 0; v < n; ++v) {
+    const Index first = start[v], last = start[v + 1];
+    for (Index k = first; k < last; ++k) {
+      for (Index j = first; j < k; ++j)
+        if (out[std::size_t(j)].to == out[std::size_t(k)].to) return false;  // a directed edge twice
+      if (!find(out[std::size_t(k)].to, Index(v))) return false;                 // a border edge, or flipped
+    }
+    if (first == last) continue;
+    // From the first outgoing edge, the face before each one shares the edge
+    // (v, previous): one fan must visit them all.
+    Index steps = 0;
+    const Outgoing* e = &out[std::size_t(first)];
+    do {
+      e = find(Index(v), e->previous);
+      ++steps;
+    } while (e && e != &out[std::size_t(first)] && steps <= last - first);
+    if (steps != last - first) return false;
+  }
+  return true;
+}
+
+constexpr int kClosingRetries = 4;
+
+// A closed component covered by one region has no region boundary, so no
+// anchors: its output would be empty. Refused, naming the parameter to change
+// (this only happens for k below twice the closed components, or a tolerance
+// a single plane per component meets).
+void require_two_regions_per_closed_component(const TriangleAdjacency& adjacency, const std::vector<Index>& component,
+                                              std::size_t components, const Partition& partition,
+                                              const PartitionOptions& options) {
+  std::vector<char> open(components, 0);
+  std::vector<Index> region(components, -1);
+  std::vector<char> several(components, 0);
+  for (std::size_t f = 0; f < component.size(); ++f) {
+    const Index c = component[f];
+    for (Index g : adjacency.neighbor[f]) open[c] |= g < 0;
+    const Index r = partition.face_label[f];
+    if (region[c] < 0) region[c] = r;
+    else several[c] |= region[c] != r;
+  }
+  for (std::size_t c = 0; c < components; ++c)
+    if (!open[c] && !several[c])
+      throw InputError("too_few_proxies",
+                       "connected component " + std::to_string(c) +
+                           " is closed and got a single proxy, which leaves no region boundary to mesh; " +
+                           (options.proxies ? "give a larger k (at least 2 per closed component)" : "give a smaller tolerance"),
+                       at_field(options.proxies ? "params.k" : "params.tolerance"));
+}
+
 }  // namespace
 
 std::size_t check_input(const TriangleMesh& mesh, const PartitionOptions& options) {
@@ -131,8 +212,29 @@ Approximation approximate(const TriangleMesh& mesh, const ApproximateOptions& op
   result.partition = partition_mesh(faces, adjacency, component, result.components, diagonal, options.partition,
                                     partition_progress);
   if (options.build_mesh) {
+    require_two_regions_per_closed_component(adjacency, component, result.components, result.partition, options.partition);
     ProgressRange meshing_progress(progress, 0.8, 1.0);
     result.meshing = mesh_proxies(mesh, adjacency, faces, result.partition, options.meshing, meshing_progress);
+    // A chord tolerance near the diagonal can leave two regions on the same
+    // few anchors (a pillow, which the meshing drops) and the output open or
+    // non-manifold. Tighter tolerances add anchors until it closes.
+    const bool closed_input = is_closed(adjacency);
+    bool closed_output = !closed_input || closed_manifold(result.meshing->mesh);
+    for (int retry = 0; retry < kClosingRetries && !closed_output; ++retry) {
+      MeshingOptions tighter = options.meshing;
+      tighter.chord_tolerance = result.meshing->tolerance / 16;
+      result.meshing = mesh_proxies(mesh, adjacency, faces, result.partition, tighter, meshing_progress);
+      closed_output = closed_manifold(result.meshing->mesh);
+    }
+    // Still open, or a vertex joins two fans: too few regions for the shape
+    // (two on a torus: one wraps around a handle). Refused rather than
+    // returned broken: the output is closed and manifold whenever the input is.
+    if (!closed_output)
+      throw InputError("too_few_proxies",
+                       "the " + std::to_string(result.partition.proxies.size()) +
+                           " regions do not mesh into a closed manifold surface (a region wraps around a handle "
+                           "or meets itself): give " + (options.partition.proxies ? "a larger k" : "a smaller tolerance"),
+                       at_field(options.partition.proxies ? "params.k" : "params.tolerance"));
   }
   for (auto& p : result.partition.proxies)
     for (int k = 0; k < 3; ++k) p.point[k] += faces.origin[k];

@@ -313,6 +313,58 @@ TEST(Approximate, RefusesBadInputs) {
   }
 }
 
+// Closed input, closed and manifold output, or a precise refusal: found by a
+// sweep of random shapes and options, where k = 1 on a closed component gave
+// an empty mesh, a chord tolerance near the diagonal dropped pillows and left
+// holes, and two regions on a torus joined two fans at a vertex.
+TEST(Approximate, ClosedInputGivesClosedManifoldOutputOrARefusal) {
+  NullProgress progress;
+  auto refusal = [&](const TriangleMesh& mesh, std::size_t k) {
+    try {
+      ApproximateOptions o;
+      o.partition.proxies = k;
+      approximate(mesh, o, progress);
+    } catch (const InputError& e) {
+      return e.code() + " @ " + e.where().field;
+    }
+    return std::string("none");
+  };
+  EXPECT_EQ(refusal(cube_3x3(), 1), "too_few_proxies @ params.k");
+  // Two cubes and k = 2: each closed component gets a single region.
+  PolygonMesh two = fixtures::unit_cube();
+  PolygonMesh shifted = fixtures::unit_cube();
+  for (std::size_t f = 0; f < shifted.face_count(); ++f) {
+    std::vector<Index> face(shifted.face(f), shifted.face(f) + shifted.degree(f));
+    for (Index& v : face) v += Index(two.positions.size());
+    two.add_face(face.data(), face.size());
+  }
+  for (Point3 p : shifted.positions) two.positions.push_back({p[0] + 3, p[1], p[2]});
+  EXPECT_EQ(refusal(triangulate(two), 2), "too_few_proxies @ params.k");
+  // A chord tolerance of nearly the diagonal on two regions: meshed again tighter.
+  ApproximateOptions coarse;
+  coarse.partition.proxies = 2;
+  coarse.meshing.chord_tolerance = 0.95;
+  const Approximation pillow = approximate(cube_3x3(), coarse, progress);
+  SurfaceStatistics s = surface_statistics(pillow.meshing->mesh, {}, progress);
+  EXPECT_TRUE(s.closed && s.manifold);
+  EXPECT_LT(pillow.meshing->tolerance, 0.95);
+  // Few regions on tori: whatever k, a closed manifold mesh or the refusal.
+  for (std::size_t k : {2, 3, 4, 6}) {
+    for (const TriangleMesh& torus : {triangulate(fixtures::torus(8, 6)), triangulate(fixtures::double_torus())}) {
+      ApproximateOptions o;
+      o.partition.proxies = k;
+      o.meshing.polygons = true;
+      try {
+        const Approximation a = approximate(torus, o, progress);
+        SurfaceStatistics t = surface_statistics(a.meshing->mesh, {.self_intersections = false}, progress);
+        EXPECT_TRUE(t.closed && t.manifold) << k;
+      } catch (const InputError& e) {
+        EXPECT_EQ(e.code(), "too_few_proxies") << k << ": " << e.what();
+      }
+    }
+  }
+}
+
 // Scaling by a power of two scales every area and error exactly: the same
 // partition must come out for models 10^24 times larger or smaller (flooding
 // keyed errors as floats, which overflowed past 3e38 and left faces
