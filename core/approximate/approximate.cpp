@@ -115,13 +115,16 @@ bool is_closed(const TriangleAdjacency& adjacency) {
   return true;
 }
 
-// A closed 2-manifold: every directed edge once and its reverse once (two
-// faces an edge, consistently oriented), and the faces around each vertex one
-// fan. Outgoing edges bucketed by vertex, searched linearly (a handful each):
-// this runs on every job, and a sort of all edges cost a tenth of joint's.
-bool closed_manifold(const PolygonMesh& m) {
+// Whether a polygon mesh is a closed 2-manifold: every directed edge once and
+// its reverse once (two faces an edge, consistently oriented), and the faces
+// around each vertex one fan. Outgoing edges are bucketed by vertex and sorted
+// by target: O(E log valence). This runs on every job (a sort of all edges
+// cost a tenth of joint's).
+enum class Closure { closed_manifold, has_border, not_manifold };
+
+Closure closure(const PolygonMesh& m) {
   const std::size_t n = m.positions.size();
-  if (m.face_count() == 0) return false;
+  if (m.face_count() == 0) return Closure::has_border;
   std::vector<Index> start(n + 1, 0);
   for (Index v : m.face_vertices) ++start[std::size_t(v) + 1];
   for (std::size_t v = 0; v < n; ++v) start[v + 1] += start[v];
@@ -135,19 +138,22 @@ bool closed_manifold(const PolygonMesh& m) {
       const Index v = m.face(f)[i];
       out[std::size_t(fill[v]++)] = {m.face(f)[(i + 1) % d], m.face(f)[(i + d - 1) % d]};
     }
+  for (std::size_t v = 0; v < n; ++v)
+    std::sort(out.begin() + start[v], out.begin() + start[v + 1], [](const Outgoing& a, const Outgoing& b) { return a.to < b.to; });
   auto find = [&](Index from, Index to) -> const Outgoing* {
-    for (Index k = start[from]; k < start[from + 1]; ++k)
-      if (out[std::size_t(k)].to == to) return &out[std::size_t(k)];
-    return nullptr;
+    auto first = out.begin() + start[from], last = out.begin() + start[from + 1];
+    auto it = std::lower_bound(first, last, to, [](const Outgoing& e, Index key) { return e.to < key; });
+    return it != last && it->to == to ? &*it : nullptr;
   };
+  bool border = false, not_manifold = false;
   for (std::size_t v = 0; v < n; ++v) {
     const Index first = start[v], last = start[v + 1];
     for (Index k = first; k < last; ++k) {
-      for (Index j = first; j < k; ++j)
-        if (out[std::size_t(j)].to == out[std::size_t(k)].to) return false;  // a directed edge twice
-      if (!find(out[std::size_t(k)].to, Index(v))) return false;                 // a border edge, or flipped
+      const Index to = out[std::size_t(k)].to;
+      if (to == Index(v) || (k > first && out[std::size_t(k - 1)].to == to)) not_manifold = true;  // a loop, or an edge twice
+      else if (!find(to, Index(v))) border = true;  // a border edge, or a flipped face
     }
-    if (first == last) continue;
+    if (first == last || not_manifold) continue;
     // From the first outgoing edge, the face before each one shares the edge
     // (v, previous): one fan must visit them all.
     Index steps = 0;
@@ -156,17 +162,19 @@ bool closed_manifold(const PolygonMesh& m) {
       e = find(Index(v), e->previous);
       ++steps;
     } while (e && e != &out[std::size_t(first)] && steps <= last - first);
-    if (steps != last - first) return false;
+    if (e && steps != last - first) not_manifold = true;  // (a walk that ran off a border is the border's)
   }
-  return true;
+  return not_manifold ? Closure::not_manifold : border ? Closure::has_border : Closure::closed_manifold;
 }
 
 constexpr int kClosingRetries = 4;
+constexpr double kRetryTolerance = 1e-3;  // of the diagonal
 
 // A closed component covered by one region has no region boundary, so no
-// anchors: its output would be empty. Refused, naming the parameter to change
-// (this only happens for k below twice the closed components, or a tolerance
-// a single plane per component meets).
+// anchors: its output would be empty. Refused, naming the parameter to change.
+// Below two proxies per closed component it always happens; above, a small
+// closed part beside large ones can still end with one region (insertion
+// follows the error), which a larger k usually, not always, mends.
 void require_two_regions_per_closed_component(const TriangleAdjacency& adjacency, const std::vector<Index>& component,
                                               std::size_t components, const Partition& partition,
                                               const PartitionOptions& options) {
@@ -215,21 +223,26 @@ Approximation approximate(const TriangleMesh& mesh, const ApproximateOptions& op
     require_two_regions_per_closed_component(adjacency, component, result.components, result.partition, options.partition);
     ProgressRange meshing_progress(progress, 0.8, 1.0);
     result.meshing = mesh_proxies(mesh, adjacency, faces, result.partition, options.meshing, meshing_progress);
-    // A chord tolerance near the diagonal can leave two regions on the same
-    // few anchors (a pillow, which the meshing drops) and the output open or
-    // non-manifold. Tighter tolerances add anchors until it closes.
-    const bool closed_input = is_closed(adjacency);
-    bool closed_output = !closed_input || closed_manifold(result.meshing->mesh);
-    for (int retry = 0; retry < kClosingRetries && !closed_output; ++retry) {
+    // A coarse chord tolerance (a good part of the diagonal) can leave two
+    // regions on the same few anchors (a pillow, which the meshing drops) and
+    // a hole in the output. Tighter tolerances add anchors until it closes;
+    // below kRetryTolerance the output is fine-grained and the cause is the
+    // regions' topology, which anchors cannot mend.
+    Closure closed = is_closed(adjacency) ? closure(result.meshing->mesh) : Closure::closed_manifold;
+    for (int retry = 0; retry < kClosingRetries && closed != Closure::closed_manifold &&
+                        result.meshing->tolerance > kRetryTolerance;
+         ++retry) {
       MeshingOptions tighter = options.meshing;
       tighter.chord_tolerance = result.meshing->tolerance / 16;
-      result.meshing = mesh_proxies(mesh, adjacency, faces, result.partition, tighter, meshing_progress);
-      closed_output = closed_manifold(result.meshing->mesh);
+      ProgressRange retry_progress(progress, 1.0, 1.0);  // the meshing's range is spent: no going back
+      result.meshing = mesh_proxies(mesh, adjacency, faces, result.partition, tighter, retry_progress);
+      closed = closure(result.meshing->mesh);
     }
     // Still open, or a vertex joins two fans: too few regions for the shape
-    // (two on a torus: one wraps around a handle). Refused rather than
-    // returned broken: the output is closed and manifold whenever the input is.
-    if (!closed_output)
+    // (two on a torus: one wraps around a handle), which anchors cannot mend.
+    // Refused rather than returned broken: the output is closed and manifold
+    // whenever the input is.
+    if (closed != Closure::closed_manifold)
       throw InputError("too_few_proxies",
                        "the " + std::to_string(result.partition.proxies.size()) +
                            " regions do not mesh into a closed manifold surface (a region wraps around a handle "

@@ -111,7 +111,7 @@ void flood_free_faces(const FaceGeometry& faces, const TriangleAdjacency& adjace
       if (g < 0 || label[g] >= 0) continue;
       // Clamped below float infinity, the "nothing queued" mark: an error
       // past it would leave the face unlabelled.
-      float error = std::min(float(face_error(faces, g, proxies[proxy], metric) * scale), std::numeric_limits<float>::max());
+      float error = float(std::min(face_error(faces, g, proxies[proxy], metric) * scale, double(std::numeric_limits<float>::max())));
       if (error >= best_queued[g]) continue;
       best_queued[g] = error;
       queue.push(error, g, proxy);

@@ -2,6 +2,7 @@
 #include "mesh/vector_math.h"
 
 #include <Eigen/Eigenvalues>
+#include <algorithm>
 #include <cmath>
 
 namespace varimesh::approximate {
@@ -31,7 +32,9 @@ FaceGeometry face_geometry(const TriangleMesh& mesh) {
     }
   for (int k = 0; k < 3; ++k) g.origin[k] = 0.5 * (lo[k] + hi[k]);
   const double diagonal_squared = dot(sub(hi, lo), sub(hi, lo));
-  if (diagonal_squared > 0 && std::isfinite(diagonal_squared)) g.priority_scale = std::ldexp(1.0, -std::ilogb(diagonal_squared));
+  // Clamped so that its square (for L2) stays finite on tiny models.
+  if (diagonal_squared > 0 && std::isfinite(diagonal_squared))
+    g.priority_scale = std::ldexp(1.0, std::clamp(-std::ilogb(diagonal_squared), -500, 500));
 
   const std::size_t n = mesh.triangles.size();
   g.area.resize(n);

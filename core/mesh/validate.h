@@ -38,7 +38,8 @@ void require_manifold(const ValidationReport& report);
 void require_oriented(const ValidationReport& report);
 
 // Coordinates must lie within ±kMaxCoordinate: the algorithms square and cube
-// lengths (areas, volumes, covariances), which overflow past about 1e100.
+// lengths (areas, volumes, covariances), and L2 energies reach the fourth
+// power; 1e30 keeps all of them far inside the double range.
 // Throws InputError("coordinate_out_of_range") naming the first vertex beyond.
 inline constexpr double kMaxCoordinate = 1e30;
 void require_coordinates_in_range(const std::vector<Point3>& positions);

@@ -187,10 +187,17 @@ TEST_F(Service, DracoResultDecodesToTheInput) {
   auto bad = c.request("GET", "/v1/jobs/" + job + "/result?format=vtu");
   EXPECT_EQ(bad.status, 422);
   EXPECT_EQ(problem_of(bad)["field"], "format");
-  // A misspelt parameter is named, not ignored.
+  // A misspelt parameter is named, not ignored, wherever parameters are taken.
   auto misspelt = c.request("GET", "/v1/jobs/" + job + "/result?position_quantization=0");
   EXPECT_EQ(misspelt.status, 400);
   EXPECT_EQ(problem_of(misspelt)["field"], "position_quantization") << misspelt.body;
+  auto misspelt_list = c.request("GET", "/v1/jobs?limt=5");
+  EXPECT_EQ(misspelt_list.status, 400);
+  EXPECT_EQ(problem_of(misspelt_list)["field"], "limt") << misspelt_list.body;
+  auto misspelt_upload = c.request("POST", "/v1/inputs?fromat=off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n",
+                                   "application/octet-stream");
+  EXPECT_EQ(misspelt_upload.status, 400);
+  EXPECT_EQ(problem_of(misspelt_upload)["field"], "fromat") << misspelt_upload.body;
   // A NUL in an echoed value no longer cuts the detail short.
   auto nul = c.request("GET", "/v1/jobs/" + job + "/result?format=o%00bj");
   EXPECT_EQ(nul.status, 422);

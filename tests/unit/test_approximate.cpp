@@ -348,8 +348,10 @@ TEST(Approximate, ClosedInputGivesClosedManifoldOutputOrARefusal) {
   SurfaceStatistics s = surface_statistics(pillow.meshing->mesh, {}, progress);
   EXPECT_TRUE(s.closed && s.manifold);
   EXPECT_LT(pillow.meshing->tolerance, 0.95);
-  // Few regions on tori: whatever k, a closed manifold mesh or the refusal.
-  for (std::size_t k : {2, 3, 4, 6}) {
+  // Few regions on tori: whatever k, a closed manifold mesh or the refusal,
+  // and enough regions mesh.
+  std::size_t meshed = 0;
+  for (std::size_t k : {2, 3, 4, 6, 12}) {
     for (const TriangleMesh& torus : {triangulate(fixtures::torus(8, 6)), triangulate(fixtures::double_torus())}) {
       ApproximateOptions o;
       o.partition.proxies = k;
@@ -358,11 +360,13 @@ TEST(Approximate, ClosedInputGivesClosedManifoldOutputOrARefusal) {
         const Approximation a = approximate(torus, o, progress);
         SurfaceStatistics t = surface_statistics(a.meshing->mesh, {.self_intersections = false}, progress);
         EXPECT_TRUE(t.closed && t.manifold) << k;
+        meshed += k == 12;
       } catch (const InputError& e) {
         EXPECT_EQ(e.code(), "too_few_proxies") << k << ": " << e.what();
       }
     }
   }
+  EXPECT_EQ(meshed, 2u);  // both tori at k = 12
 }
 
 // Scaling by a power of two scales every area and error exactly: the same
