@@ -4,6 +4,7 @@
 #include "jobs/artifacts.h"
 #include "jobs/kinds.h"
 #include "jobs/statistics_json.h"
+#include "mesh/adjacency.h"
 #include "mesh/convert.h"
 #include "mesh/distance.h"
 #include "mesh/statistics.h"
@@ -25,12 +26,21 @@ TriangleMesh read_surface(const Input& input) {
   return triangulate(geometry.surface);
 }
 
-va::ApproximateOptions options_from(const json& params, std::size_t face_count) {
+// Without k or tolerance: 200 proxies, and two per connected component for
+// assemblies of many parts (a closed part needs two to be meshed), within the
+// face count.
+std::size_t default_k(const TriangleMesh& mesh) {
+  std::vector<Index> component;
+  const std::size_t components = face_components(build_adjacency(mesh), component);
+  return std::min(std::max(default_proxies, 2 * components), mesh.triangles.size());
+}
+
+va::ApproximateOptions options_from(const json& params, const TriangleMesh& mesh) {
   va::ApproximateOptions o;
   o.partition.metric = params.value("metric", "l21") == "l2" ? va::Metric::L2 : va::Metric::L21;
   if (params.contains("k")) o.partition.proxies = params["k"].get<std::size_t>();
   else if (params.contains("tolerance")) o.partition.tolerance = params["tolerance"].get<double>();
-  else o.partition.proxies = std::min(default_proxies, face_count);
+  else o.partition.proxies = default_k(mesh);
   o.partition.max_iterations = params.value("iterations", 30);
   o.partition.convergence = params.value("convergence", 1e-4);
   o.partition.teleportation = params.value("teleportation", true);
@@ -51,12 +61,12 @@ JobKind approximate_kind() {
   kind.summary = "Variational Shape Approximation: k planar proxies (L2 or L2,1), meshed into a concise triangle or polygon mesh";
   kind.admit = [](const Input& input, const json& params) {
     TriangleMesh mesh = read_surface(input);
-    va::check_input(mesh, options_from(params, mesh.triangles.size()).partition);
+    va::check_input(mesh, options_from(params, mesh).partition);
   };
   kind.run = [](const Input& input, const json& params, Progress& progress) {
     progress.report("read", 0.0);
     TriangleMesh mesh = read_surface(input);
-    va::ApproximateOptions options = options_from(params, mesh.triangles.size());
+    va::ApproximateOptions options = options_from(params, mesh);
     ProgressRange algorithm_progress(progress, 0.0, 0.85);
     va::Approximation result = va::approximate(mesh, options, algorithm_progress);
     const va::Partition& partition = result.partition;

@@ -367,6 +367,22 @@ TEST(Approximate, ClosedInputGivesClosedManifoldOutputOrARefusal) {
     }
   }
   EXPECT_EQ(meshed, 2u);  // both tori at k = 12
+  // An assembly of 20 small closed parts at two proxies each (the job kind's
+  // default k gives that much): every part meshes, closed.
+  TriangleMesh parts;
+  for (int i = 0; i < 20; ++i) {
+    const Index base = Index(parts.positions.size());
+    const double x = 3.0 * i;
+    for (Point3 p : std::vector<Point3>{{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0, 0, 1}}) parts.positions.push_back({p[0] + x, p[1], p[2]});
+    for (std::array<Index, 3> t : std::vector<std::array<Index, 3>>{{0, 2, 1}, {0, 1, 3}, {0, 3, 2}, {1, 2, 3}})
+      parts.triangles.push_back({base + t[0], base + t[1], base + t[2]});
+  }
+  ApproximateOptions two_each;
+  two_each.partition.proxies = 40;
+  const Approximation assembly = approximate(parts, two_each, progress);
+  SurfaceStatistics a = surface_statistics(assembly.meshing->mesh, {.self_intersections = false}, progress);
+  EXPECT_TRUE(a.closed && a.manifold);
+  EXPECT_EQ(assembly.meshing->mesh.positions.size(), 80u);
 }
 
 // Scaling by a power of two scales every area and error exactly: the same
