@@ -16,10 +16,12 @@ foreach(source ${UNIT_TESTS})
   target_link_libraries(${name} PRIVATE varimesh_fixtures varimesh_server GTest::gtest_main Eigen3::Eigen)
   target_compile_definitions(${name} PRIVATE VARIMESH_SHARED_DATA="${VARIMESH_SHARED_DATA}"
                                            VARIMESH_EXAMPLES="${PROJECT_SOURCE_DIR}/docs/examples")
-  # I/O and wire-contract tests also run in the sanitizer build.
+  # I/O, wire-contract, mesh-checking and algorithm tests also run in the
+  # sanitizer build (it found a heap overrun in reconstruct's normals and
+  # freed-memory reads in approximate that the release tests ran past).
   # One label each (gtest_discover_tests flattens lists); ctest -L matches by regex.
   set(labels unit)
-  if(name MATCHES "^test_(mesh_io|draco|proto)$")
+  if(name MATCHES "^test_(mesh_io|draco|proto|mesh_validate|mesh_statistics|approximate|quadrangulate|reconstruct|tetmesh|tetmesh_optimize)$")
     set(labels unit-sanitize)
   endif()
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "${labels}")

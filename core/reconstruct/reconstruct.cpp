@@ -321,11 +321,12 @@ std::vector<Vector3> oriented_normals(const TetComplex& complex, const Eigen::Ve
   std::vector<Vector3> gradients = vertex_gradients(complex, f, located.empty() ? point_count : complex.vertex_count());
   std::vector<Vector3> normals(point_count);
   for (std::size_t i = 0; i < point_count; ++i) {
-    Vector3 g = gradients[i];
-    if (!located.empty()) {
-      g = {0, 0, 0};
+    // Subsampled: gradients has one entry per complex vertex, fewer than the
+    // points (reading gradients[i] first overran it).
+    Vector3 g{0, 0, 0};
+    if (located.empty()) g = gradients[i];
+    else
       for (int k = 0; k < 4; ++k) g = add(g, scale(gradients[located[i].vertices[k]], located[i].weights[k]));
-    }
     normals[i] = normalized(g, {0, 0, 1});
   }
   return normals;
