@@ -118,13 +118,12 @@ bool is_closed(const TriangleAdjacency& adjacency) {
 // Whether a polygon mesh is a closed 2-manifold: every directed edge once and
 // its reverse once (two faces an edge, consistently oriented), and the faces
 // around each vertex one fan. Outgoing edges are bucketed by vertex and sorted
-// by target: O(E log valence). This runs on every job (a sort of all edges
-// cost a tenth of joint's).
-enum class Closure { closed_manifold, has_border, not_manifold };
-
-Closure closure(const PolygonMesh& m) {
+// by target: O(E log valence). This runs on every job; validate() and
+// surface_statistics() answer it too, but through a sort of all edges, which
+// cost a tenth of joint's instructions.
+bool closed_manifold(const PolygonMesh& m) {
   const std::size_t n = m.positions.size();
-  if (m.face_count() == 0) return Closure::has_border;
+  if (m.face_count() == 0) return false;
   std::vector<Index> start(n + 1, 0);
   for (Index v : m.face_vertices) ++start[std::size_t(v) + 1];
   for (std::size_t v = 0; v < n; ++v) start[v + 1] += start[v];
@@ -145,15 +144,14 @@ Closure closure(const PolygonMesh& m) {
     auto it = std::lower_bound(first, last, to, [](const Outgoing& e, Index key) { return e.to < key; });
     return it != last && it->to == to ? &*it : nullptr;
   };
-  bool border = false, not_manifold = false;
   for (std::size_t v = 0; v < n; ++v) {
     const Index first = start[v], last = start[v + 1];
     for (Index k = first; k < last; ++k) {
       const Index to = out[std::size_t(k)].to;
-      if (to == Index(v) || (k > first && out[std::size_t(k - 1)].to == to)) not_manifold = true;  // a loop, or an edge twice
-      else if (!find(to, Index(v))) border = true;  // a border edge, or a flipped face
+      if (to == Index(v) || (k > first && out[std::size_t(k - 1)].to == to)) return false;  // a loop, or an edge twice
+      if (!find(to, Index(v))) return false;  // a border edge, or a flipped face
     }
-    if (first == last || not_manifold) continue;
+    if (first == last) continue;
     // From the first outgoing edge, the face before each one shares the edge
     // (v, previous): one fan must visit them all.
     Index steps = 0;
@@ -162,9 +160,9 @@ Closure closure(const PolygonMesh& m) {
       e = find(Index(v), e->previous);
       ++steps;
     } while (e && e != &out[std::size_t(first)] && steps <= last - first);
-    if (e && steps != last - first) not_manifold = true;  // (a walk that ran off a border is the border's)
+    if (steps != last - first) return false;
   }
-  return not_manifold ? Closure::not_manifold : border ? Closure::has_border : Closure::closed_manifold;
+  return true;
 }
 
 constexpr int kClosingRetries = 4;
@@ -228,21 +226,21 @@ Approximation approximate(const TriangleMesh& mesh, const ApproximateOptions& op
     // a hole in the output. Tighter tolerances add anchors until it closes;
     // below kRetryTolerance the output is fine-grained and the cause is the
     // regions' topology, which anchors cannot mend.
-    Closure closed = is_closed(adjacency) ? closure(result.meshing->mesh) : Closure::closed_manifold;
-    for (int retry = 0; retry < kClosingRetries && closed != Closure::closed_manifold &&
+    bool closed = !is_closed(adjacency) || closed_manifold(result.meshing->mesh);
+    for (int retry = 0; retry < kClosingRetries && !closed &&
                         result.meshing->tolerance > kRetryTolerance;
          ++retry) {
       MeshingOptions tighter = options.meshing;
       tighter.chord_tolerance = result.meshing->tolerance / 16;
       ProgressRange retry_progress(progress, 1.0, 1.0);  // the meshing's range is spent: no going back
       result.meshing = mesh_proxies(mesh, adjacency, faces, result.partition, tighter, retry_progress);
-      closed = closure(result.meshing->mesh);
+      closed = closed_manifold(result.meshing->mesh);
     }
     // Still open, or a vertex joins two fans: too few regions for the shape
     // (two on a torus: one wraps around a handle), which anchors cannot mend.
     // Refused rather than returned broken: the output is closed and manifold
     // whenever the input is.
-    if (closed != Closure::closed_manifold)
+    if (!closed)
       throw InputError("too_few_proxies",
                        "the " + std::to_string(result.partition.proxies.size()) +
                            " regions do not mesh into a closed manifold surface (a region wraps around a handle "
