@@ -59,7 +59,14 @@ Matchings nearest_matchings(const TriangleAdjacency& adjacency, const FaceFrames
   for (std::size_t t = 0; t < angle.size(); ++t)
     for (int i = 0; i < 3; ++i) {
       Index u = adjacency.neighbor[t][i];
-      if (u >= 0) q[t][i] = period_jump(frames, angle, Index(t), i, u, edge_towards(adjacency, u, Index(t)));
+      if (u < Index(t)) continue;  // each edge once; skips the boundary
+      // The twin's jump by the same formula is -q - 4 (the transport's pi
+      // turns the other way), except where the difference lies exactly
+      // half-way between two quarter turns, as it can on a symmetric mesh:
+      // rounding both sides then broke the fans' turn counts.
+      const int j = edge_towards(adjacency, u, Index(t));
+      q[t][i] = period_jump(frames, angle, Index(t), i, u, j);
+      q[u][j] = -q[t][i] - 4;
     }
   return q;
 }
@@ -801,6 +808,7 @@ SeamlessParameterization seamless_parameterization(const TriangleMesh& mesh, con
   // Re-comb over the uncut edges: the cut surface is a disk per component,
   // so every uncut edge then has no turn.
   comb(adjacency, angle, matching, [&](Index t, int i) { return !cut[t][i]; });
+
 
   const CutChains cut_chains = trace_chains(mesh, adjacency, fans, cut, loop_turns, matching);
   const auto& chain_of = cut_chains.chain_of;

@@ -565,6 +565,21 @@ TEST(Quadrangulate, TorusInAutomaticModeIsAFullyRegularGrid) {
   EXPECT_LT(q.statistics.angle_deviation_mean, 5.0);
 }
 
+// A coarse torus is so symmetric that cross-field differences across some
+// edges lie exactly half-way between two quarter turns. Rounded separately
+// on each side, the two matchings of such an edge disagreed, and the seamless
+// stage stopped with "a turning fan at a regular vertex" at every quad count.
+TEST(Quadrangulate, CoarseSymmetricTorusInAutomaticModeTilesAsATorus) {
+  for (std::size_t target : {100u, 200u}) {
+    SCOPED_TRACE(target);
+    vq::Quadrangulation q = automatic(triangulate(fixtures::torus(8, 6)), target);
+    ASSERT_EQ(q.statistics.faces_by_degree.size(), 1u);
+    EXPECT_GT(q.statistics.faces_by_degree.at(4), target / 2);
+    EXPECT_EQ(q.statistics.degenerate_faces, 0u);
+    EXPECT_EQ(euler_characteristic(q.tiling), 0);
+  }
+}
+
 // A fine input is parameterized on a simplified copy and the tiling put back
 // onto the input: a torus of 46K triangles, simplified to 6,000, still tiles as
 // a regular grid whose vertices lie on the fine torus.
