@@ -1242,6 +1242,62 @@ std::vector<std::vector<std::array<Index, 3>>> triangulate_regions(
   return region_triangles;
 }
 
+// A triangle of three (nearly) collinear output vertices, which the ear
+// clipping of a curved region's projection can leave, flips its longest edge
+// with the region's triangle across it when both new triangles have area and
+// face the way that neighbour did. Works on the output positions (anchors
+// placed on the proxy planes can line up where the input vertices did not).
+// Returns the flips made.
+std::size_t flip_degenerate_triangles(PolygonMesh& triangles, double diagonal) {
+  const auto& p = triangles.positions;
+  auto& corners = triangles.face_vertices;  // three per face
+  const std::size_t faces = triangles.face_count();
+  auto doubled_normal = [&](Index a, Index b, Index c) { return cross(sub(p[b], p[a]), sub(p[c], p[a])); };
+  const double min_doubled_area = kDegenerateArea * diagonal * diagonal;
+  auto degenerate = [&](std::size_t f) {
+    return !(norm(doubled_normal(corners[3 * f], corners[3 * f + 1], corners[3 * f + 2])) > min_doubled_area);
+  };
+  std::vector<std::size_t> bad;
+  for (std::size_t f = 0; f < faces; ++f)
+    if (degenerate(f)) bad.push_back(f);
+  if (bad.empty()) return 0;
+  std::map<std::pair<Index, Index>, std::size_t> face_of;  // directed edge -> face
+  for (std::size_t f = 0; f < faces; ++f)
+    for (int i = 0; i < 3; ++i) face_of[{corners[3 * f + i], corners[3 * f + (i + 1) % 3]}] = f;
+  std::size_t flips = 0;
+  for (std::size_t f : bad) {
+    if (!degenerate(f)) continue;
+    // Rotate so that c -> a is the longest edge and b the vertex between.
+    int longest = 0;
+    double length = -1;
+    for (int i = 0; i < 3; ++i) {
+      double l = norm(sub(p[corners[3 * f + (i + 1) % 3]], p[corners[3 * f + i]]));
+      if (l > length) length = l, longest = i;
+    }
+    const Index c = corners[3 * f + longest], a = corners[3 * f + (longest + 1) % 3], b = corners[3 * f + (longest + 2) % 3];
+    auto across = face_of.find({a, c});
+    if (across == face_of.end()) continue;
+    const std::size_t g = across->second;
+    if (triangles.face_labels[g] != triangles.face_labels[f]) continue;
+    Index d = -1;
+    for (int i = 0; i < 3; ++i)
+      if (corners[3 * g + i] != a && corners[3 * g + i] != c) d = corners[3 * g + i];
+    if (d < 0 || d == b || face_of.count({b, d}) || face_of.count({d, b})) continue;
+    const Vector3 facing = doubled_normal(a, c, d);
+    const Vector3 first = doubled_normal(a, b, d), second = doubled_normal(b, c, d);
+    if (!(norm(first) > min_doubled_area && norm(second) > min_doubled_area && dot(first, facing) > 0 &&
+          dot(second, facing) > 0))
+      continue;
+    for (auto [u, v] : {std::pair{a, b}, {b, c}, {c, a}, {a, c}, {c, d}, {d, a}}) face_of.erase({u, v});
+    const Index new_f[3] = {a, b, d}, new_g[3] = {b, c, d};
+    for (int i = 0; i < 3; ++i) corners[3 * f + i] = new_f[i], corners[3 * g + i] = new_g[i];
+    for (std::size_t h : {f, g})
+      for (int i = 0; i < 3; ++i) face_of[{corners[3 * h + i], corners[3 * h + (i + 1) % 3]}] = h;
+    ++flips;
+  }
+  return flips;
+}
+
 }  // namespace
 
 Meshing mesh_proxies(const TriangleMesh& mesh, const TriangleAdjacency& adjacency, const FaceGeometry& faces,
@@ -1288,6 +1344,7 @@ Meshing mesh_proxies(const TriangleMesh& mesh, const TriangleAdjacency& adjacenc
       triangles.add_face(ids, 3);
       triangles.face_labels.push_back(Index(r));
     }
+  flip_degenerate_triangles(triangles, diagonal);
   if (options.economy) {
     progress.report("economy", 0.85, {{"vertices", double(triangles.positions.size())}});
     result.vertices_removed = remove_redundant_vertices(triangles, result.anchor_vertex, mesh, tolerance, progress);

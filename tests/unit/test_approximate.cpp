@@ -385,6 +385,29 @@ TEST(Approximate, ClosedInputGivesClosedManifoldOutputOrARefusal) {
   EXPECT_EQ(assembly.meshing->mesh.positions.size(), 80u);
 }
 
+// The double torus at two proxies leaves a curved region the flooding cannot
+// triangulate; ear clipping its projection fanned three collinear anchors
+// into a zero-area triangle (found by a random sweep at these scales). The
+// degenerate triangle's longest edge is flipped with its neighbour's.
+TEST(Approximate, NoDegenerateTrianglesWhereARegionIsEarClipped) {
+  NullProgress progress;
+  for (auto [scale, iterations] : {std::pair{2953.815368171337, 29}, {2.8280474251798415e-06, 9}}) {
+    SCOPED_TRACE(scale);
+    TriangleMesh mesh = triangulate(fixtures::double_torus());
+    for (Point3& p : mesh.positions)
+      for (double& x : p) x *= scale;
+    ApproximateOptions o;
+    o.partition.proxies = 2;
+    o.partition.max_iterations = iterations;
+    const Approximation a = approximate(mesh, o, progress);
+    EXPECT_GT(a.meshing->regions_fallback, 0u);
+    const ValidationReport report = validate(a.meshing->mesh);
+    EXPECT_EQ(report.zero_area_faces, 0u);
+    SurfaceStatistics t = surface_statistics(a.meshing->mesh, {.self_intersections = false}, progress);
+    EXPECT_TRUE(t.closed && t.manifold);
+  }
+}
+
 // Scaling by a power of two scales every area and error exactly: the same
 // partition must come out for models 10^24 times larger or smaller (flooding
 // keyed errors as floats, which overflowed past 3e38 and left faces
