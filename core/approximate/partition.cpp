@@ -153,6 +153,10 @@ struct State {
   std::vector<std::uint32_t> listed{};
   std::vector<char> pending{};
   std::uint32_t pass_stamp = 0;
+  // Per face its connected component, and per component whether merges must
+  // leave it two regions (see keep_two_regions below); empty: no such rule.
+  const std::vector<Index>* component = nullptr;
+  std::vector<char> keep_two{};
 
   std::size_t face_count() const { return label.size(); }
 };
@@ -553,8 +557,23 @@ struct Merge {
   double added_error = INFINITY;
 };
 
-// The adjacent pair whose merge adds the least distortion (closed form, from moments).
+// The adjacent pair whose merge adds the least distortion (closed form, from
+// moments), among the pairs whose merge leaves every component that must keep
+// two regions with two.
 Merge cheapest_merge(const State& s) {
+  std::vector<char> last_two;  // per region: its component has two regions and must keep them
+  if (!s.keep_two.empty()) {
+    std::vector<Index> region_component(s.proxies.size(), -1);
+    for (std::size_t f = 0; f < s.face_count(); ++f) region_component[s.label[f]] = (*s.component)[f];
+    std::vector<int> regions_in(s.keep_two.size(), 0);
+    for (Index c : region_component)
+      if (c >= 0) ++regions_in[c];
+    last_two.assign(s.proxies.size(), 0);
+    for (std::size_t r = 0; r < s.proxies.size(); ++r) {
+      const Index c = region_component[r];
+      last_two[r] = c >= 0 && s.keep_two[c] && regions_in[c] <= 2;
+    }
+  }
   std::vector<std::uint64_t> pairs;
   for (std::size_t f = 0; f < s.face_count(); ++f)
     for (Index g : s.adjacency.neighbor[f])
@@ -567,6 +586,7 @@ Merge cheapest_merge(const State& s) {
   Merge best;
   for (auto key : pairs) {
     Index a = Index(key >> 32), b = Index(key & 0xffffffffu);
+    if (!last_two.empty() && last_two[a]) continue;  // b lies in the same component
     ProxyMoments merged = s.moments[a];
     merged.add(s.moments[b]);
     double added = fitted_error(merged, s.metric) - fitted_error(s.moments[a], s.metric) -
@@ -624,6 +644,40 @@ Teleport teleport(State& s) {
   return t;
 }
 
+// A closed component covered by a single region has no region boundary, so
+// the meshing has nothing to build it from. On a mesh of several components,
+// insertion by error seldom reaches a small closed part beside large ones
+// (its error is small because its area is), so each closed component gets a
+// second proxy at its worst face up front, and merges (teleportation) keep
+// two there, whenever k leaves room for two per closed component. Under a
+// tolerance the same holds for a single closed component (one region may
+// meet a coarse tolerance); with k, a single component needs no rule: k >= 2
+// proxies all land on it.
+void keep_two_regions(State& s, const std::vector<Index>& component, std::size_t component_count,
+                      const PartitionOptions& options, std::vector<Index>& seeds, CancelPoller& poller) {
+  if (component_count < 2 && options.proxies) return;
+  std::vector<char> closed(component_count, 1);
+  for (std::size_t f = 0; f < s.face_count(); ++f)
+    for (Index g : s.adjacency.neighbor[f])
+      if (g < 0) closed[component[f]] = 0;
+  const auto closed_count = std::size_t(std::count(closed.begin(), closed.end(), 1));
+  if (closed_count == 0 || (options.proxies && *options.proxies < component_count + closed_count)) return;
+  std::vector<Index> worst(component_count, -1);
+  for (std::size_t f = 0; f < s.face_count(); ++f) {
+    const Index c = component[f];
+    if (!closed[c] || Index(f) == seeds[c]) continue;
+    if (worst[c] < 0 || s.face_error_cache[f] > s.face_error_cache[worst[c]]) worst[c] = Index(f);
+  }
+  for (std::size_t c = 0; c < component_count; ++c)
+    if (closed[c] && worst[c] >= 0) {
+      seeds.push_back(worst[c]);
+      s.proxies.push_back({s.faces.centroid[worst[c]], s.faces.normal[worst[c]]});
+    }
+  reflood(s, seeds, poller);
+  s.component = &component;
+  s.keep_two = std::move(closed);
+}
+
 double normalize(double energy, double area, double diagonal, Metric metric) {
   if (!(area > 0)) return 0;
   return metric == Metric::L21 ? energy / area : energy / (area * diagonal * diagonal);
@@ -662,6 +716,7 @@ Partition partition_mesh(const FaceGeometry& faces, const TriangleAdjacency& adj
     if (seeds[component[f]] < 0) seeds[component[f]] = Index(f);
   for (Index f : seeds) s.proxies.push_back({faces.centroid[f], faces.normal[f]});
   reflood(s, seeds, poller);
+  keep_two_regions(s, component, component_count, options, seeds, poller);
 
   std::vector<Index> moved(face_count);  // the faces the last flooding moved to another region (at first: all)
   std::iota(moved.begin(), moved.end(), Index(0));

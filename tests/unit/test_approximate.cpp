@@ -408,6 +408,57 @@ TEST(Approximate, NoDegenerateTrianglesWhereARegionIsEarClipped) {
   }
 }
 
+// A small closed part beside a large one: insertion by error gave the part a
+// single region (its error is small because its area is), and the job was
+// refused although k left room for two per closed component.
+TEST(Approximate, SmallClosedPartsBesideALargeOneGetTwoRegionsEach) {
+  NullProgress progress;
+  auto assembly = [](int cubes) {
+    TriangleMesh m = triangulate(fixtures::uv_sphere(24, 48));
+    for (int i = 0; i < cubes; ++i) {
+      const TriangleMesh cube = triangulate(fixtures::unit_cube());
+      const Index base = Index(m.positions.size());
+      for (Point3 p : cube.positions) m.positions.push_back({p[0] * 0.02 + 2 + 0.1 * i, p[1] * 0.02, p[2] * 0.02});
+      for (auto t : cube.triangles) m.triangles.push_back({t[0] + base, t[1] + base, t[2] + base});
+    }
+    return m;
+  };
+  auto run = [&](const TriangleMesh& mesh, std::size_t k, bool teleportation) {
+    ApproximateOptions o;
+    o.partition.proxies = k;
+    o.partition.teleportation = teleportation;
+    try {
+      const Approximation a = approximate(mesh, o, progress);
+      EXPECT_EQ(a.partition.proxies.size(), k);
+      SurfaceStatistics t = surface_statistics(a.meshing->mesh, {.self_intersections = false}, progress);
+      return std::string(t.closed && t.manifold ? "closed" : "open");
+    } catch (const InputError& e) {
+      return e.code() + " @ " + e.where().field;
+    }
+  };
+  const TriangleMesh one = assembly(1), five = assembly(5);
+  for (bool teleportation : {true, false}) {
+    for (std::size_t k : {4u, 10u, 50u}) EXPECT_EQ(run(one, k, teleportation), "closed") << k;
+    EXPECT_EQ(run(five, 12, teleportation), "closed");
+    // Fewer than two per closed component: the refusal names k.
+    EXPECT_EQ(run(one, 3, teleportation), "too_few_proxies @ params.k");
+    EXPECT_EQ(run(five, 11, teleportation), "too_few_proxies @ params.k");
+  }
+  // Under a tolerance one region may meet it; a closed component gets two
+  // anyway, a single one too.
+  for (const TriangleMesh* mesh : {&one, &five}) {
+    const TriangleMesh single = triangulate(fixtures::uv_sphere(8, 16));
+    for (const TriangleMesh* m : {mesh, &single}) {
+      ApproximateOptions o;
+      o.partition.tolerance = 4;
+      const Approximation a = approximate(*m, o, progress);
+      SurfaceStatistics t = surface_statistics(a.meshing->mesh, {.self_intersections = false}, progress);
+      EXPECT_TRUE(t.closed && t.manifold);
+      EXPECT_EQ(a.partition.proxies.size(), m == &single ? 2u : m == &one ? 4u : 12u);
+    }
+  }
+}
+
 // Scaling by a power of two scales every area and error exactly: the same
 // partition must come out for models 10^24 times larger or smaller (flooding
 // keyed errors as floats, which overflowed past 3e38 and left faces
