@@ -946,11 +946,12 @@ std::vector<std::vector<Index>> add_interior_anchors(const Context& c, const std
       others.push_back({cell, {tolerance, Index(-1)}});
       return others.back().second;
     };
-    // The distance from q to the triangles around the given colours, once it
+    // The distance from q to the triangles around colours[from..], once it
     // is known to exceed `bar` (else some value at most the bar).
-    auto distance_above = [&](const Point3& q, const std::vector<Index>& colours, double bar) {
+    auto distance_above = [&](const Point3& q, const std::vector<Index>& colours, double bar, std::size_t from = 0) {
       double d = INFINITY;
-      for (Index a : colours) {
+      for (std::size_t i = from; i < colours.size(); ++i) {
+        const Index a = colours[i];
         auto it = std::lower_bound(around.begin(), around.end(), std::pair<Index, Index>{a, Index(-1)});
         for (; it != around.end() && it->first == a; ++it) {
           const auto& t = triangles[it->second];
@@ -979,9 +980,10 @@ std::vector<std::vector<Index>> add_interior_anchors(const Context& c, const std
       if (anchor[v] || color[v] < 0) continue;
       const double bar = farthest_in(color[v]).first;
       colours.assign(1, color[v]);
-      if (distance_above(p[v], colours, bar) <= bar) continue;
-      add_ring_colours(v);
-      offer(v, distance_above(p[v], colours, bar));
+      const double own = distance_above(p[v], colours, bar);
+      if (own <= bar) continue;
+      add_ring_colours(v);  // appends only colours not measured yet
+      offer(v, std::min(own, distance_above(p[v], colours, bar, 1)));
     }
     for (Index f : region_faces[r]) {
       const auto& t = c.mesh.triangles[f];
@@ -996,9 +998,11 @@ std::vector<std::vector<Index>> add_interior_anchors(const Context& c, const std
                             (p[t[0]][2] + p[t[1]][2] + p[t[2]][2]) / 3};
       colours.clear();
       for (Index v : t) add_colour(v);
-      if (distance_above(centroid, colours, bar) <= bar) continue;
+      const double own = distance_above(centroid, colours, bar);
+      if (own <= bar) continue;
+      const std::size_t measured = colours.size();
       for (Index v : t) add_ring_colours(v);
-      offer(candidate, distance_above(centroid, colours, bar));
+      offer(candidate, std::min(own, distance_above(centroid, colours, bar, measured)));
     }
     // The cells' farthest points, farthest first.
     std::vector<std::pair<double, Index>> candidates;
