@@ -2,6 +2,7 @@
 
 #include <Eigen/Eigenvalues>
 #include <algorithm>
+#include <optional>
 
 #include "reconstruct/neighbours.h"
 
@@ -18,7 +19,16 @@ struct Covariance {
   double anisotropy = 0;
 };
 
-Covariance covariance_of(const CellMoments& m) {
+// Voronoi cell moments are sums over sub-tetrahedra through the Delaunay
+// tetrahedra's circumcentres. Where four points lie nearly on a circle (a
+// symmetric sampling: a torus's rings), a circumcentre is ill-conditioned,
+// the signed pieces no longer cancel, and the sum is noise: a covariance
+// far from positive semi-definite (a smallest eigenvalue of -1e16 against a
+// largest of 1 was seen), which the most-anisotropic choice below would
+// prefer. Such a covariance is no cell's: nullopt.
+constexpr double kIndefinite = 1e-9;
+
+std::optional<Covariance> covariance_of(const CellMoments& m) {
   Covariance c{{1, 0, 0, 1, 0, 1}, {0, 0, 1}, 0};
   if (!(m.volume > 0)) return c;
   Eigen::Matrix3d cov;
@@ -30,6 +40,10 @@ Covariance covariance_of(const CellMoments& m) {
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eigen(cov);
   const Eigen::Vector3d values = eigen.eigenvalues();  // ascending
   if (!(values[2] > 0)) return c;
+  // Rounding alone leaves the smallest eigenvalue within about 1e-16 of the
+  // uncentred second moment's trace of zero.
+  const double rounding = 1e-12 * std::abs(m.second[0] + m.second[3] + m.second[5]);
+  if (values[0] < -(kIndefinite * values[2] + rounding)) return std::nullopt;
   // Scaled so its smallest eigenvalue is 1 (capped at kMaxElongation below the
   // largest): an isotropic cell gives the identity, the tensor of Steiner
   // points, and a reliable, elongated cell outweighs it along its axis.
@@ -62,15 +76,16 @@ PointTensors voronoi_pca_tensors(const std::vector<Point3>& points, const std::v
     for (std::size_t j : nearest) {
       unioned.add(cells[j]);
       if (++k < k_min) continue;
-      Covariance c = covariance_of(unioned);
-      if (c.anisotropy > best.anisotropy) {
-        best = c;
+      const std::optional<Covariance> c = covariance_of(unioned);
+      if (!c) break;  // unions with this cell are noise too
+      if (c->anisotropy > best.anisotropy) {
+        best = *c;
         out.neighbours[i] = k;
       }
       if (best.anisotropy >= options.anisotropy_stop) break;
     }
-    if (best.anisotropy < 0) {  // fewer neighbours than k_min
-      best = covariance_of(unioned);
+    if (best.anisotropy < 0) {  // fewer neighbours than k_min, or only noise: isotropic
+      best = covariance_of(unioned).value_or(Covariance{{1, 0, 0, 1, 0, 1}, {0, 0, 1}, 0});
       out.neighbours[i] = k;
     }
     out.tensor[i] = best.tensor;

@@ -5,6 +5,7 @@
 #include <random>
 
 #include "common/error.h"
+#include "fixtures/shapes.h"
 #include "mesh/convert.h"
 #include "mesh/statistics.h"
 #include "mesh/vector_math.h"
@@ -292,6 +293,25 @@ TEST(Reconstruct, SampledTorusGivesAClosedGenusOneSurface) {
     error += std::abs(std::sqrt(ring * ring + p[2] * p[2]) - 0.4);
   }
   EXPECT_LT(error / double(r.surface.positions.size()), 0.01);
+}
+
+// The vertices of a coarse torus lie in rings: sets of four nearly on a
+// circle make ill-conditioned circumcentres, whose Voronoi cell moments came
+// out as noise (a covariance with an eigenvalue of -1e16). The most
+// anisotropic choice preferred it, the operator lost definiteness, and the
+// eigen-solver failed with an internal error. Found by a random sweep at
+// these scales.
+TEST(Reconstruct, SymmetricRingsOfPointsDoNotBreakTheTensors) {
+  for (double scale : {0.85705037994697342, 1.0}) {
+    SCOPED_TRACE(scale);
+    PointSet points;
+    for (const Point3& p : fixtures::torus(11, 5).positions) points.positions.push_back({p[0] * scale, p[1] * scale, p[2] * scale});
+    NullProgress progress;
+    vr::Reconstruction r = vr::reconstruct(points, {}, progress);
+    SurfaceStatistics s = statistics_of(r.surface);
+    EXPECT_TRUE(s.closed && s.manifold);
+    EXPECT_LT(r.eigen_residual, 1e-6);
+  }
 }
 
 // The surface mesher refines in the order of handle sets: with handles
