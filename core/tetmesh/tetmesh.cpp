@@ -2,6 +2,8 @@
 
 #include <CGAL/Random.h>
 
+#include <algorithm>
+#include <array>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -140,6 +142,49 @@ double expected_vertices(const TriangleMesh& surface, const Features& features, 
       }
   if (inside == 0) return per_volume * volume / std::pow(sizing.smallest(), 3);
   return per_volume * volume * inverse_cubes / double(inside);
+}
+
+// Whether the boundary facets form a closed 2-manifold surface (each edge on
+// two facets, one fan of facets at each vertex).
+bool boundary_is_closed_manifold(const TetMesh& mesh) {
+  TriangleMesh boundary;
+  boundary.positions = mesh.positions;
+  boundary.triangles = mesh.boundary_facets;
+  if (boundary.triangles.empty()) return false;
+  const TriangleAdjacency adjacency = build_adjacency(boundary);
+  if (adjacency.non_manifold_edges > 0) return false;
+  for (const auto& around : adjacency.neighbor)
+    for (Index g : around)
+      if (g < 0) return false;
+  const ValidationReport report = validate(to_polygon_mesh(boundary), 1);
+  return report.non_manifold_vertices == 0;
+}
+
+// The input's smallest dihedral angle (inside the volume) in degrees, and an
+// edge with it: where refinement has the hardest time recovering the boundary.
+std::pair<double, std::array<Index, 2>> sharpest_edge(const TriangleMesh& surface) {
+  const TriangleAdjacency adjacency = build_adjacency(surface);
+  const auto& p = surface.positions;
+  auto normal = [&](Index f) {
+    const auto& t = surface.triangles[f];
+    return normalized(cross(sub(p[t[1]], p[t[0]]), sub(p[t[2]], p[t[0]])), {0, 0, 0});
+  };
+  std::pair<double, std::array<Index, 2>> sharpest{360.0, {-1, -1}};
+  for (std::size_t f = 0; f < surface.triangles.size(); ++f)
+    for (int i = 0; i < 3; ++i) {
+      const Index g = adjacency.neighbor[f][i];
+      if (g < Index(f)) continue;
+      const Index a = surface.triangles[f][i], b = surface.triangles[f][(i + 1) % 3];
+      const Vector3 nf = normal(Index(f)), ng = normal(g);
+      const double turn = std::acos(std::clamp(dot(nf, ng), -1.0, 1.0)) * 180 / 3.14159265358979323846;
+      Index d = -1;  // g's corner off the edge
+      for (Index v : surface.triangles[g])
+        if (v != a && v != b) d = v;
+      const bool concave = d >= 0 && dot(nf, sub(p[d], p[a])) > 0;
+      const double dihedral = concave ? 180 + turn : 180 - turn;
+      if (dihedral < sharpest.first) sharpest = {dihedral, {a, b}};
+    }
+  return sharpest;
 }
 
 }  // namespace
@@ -321,6 +366,19 @@ TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options
 
   result.steiner_points = dt.number_of_vertices() - initial_vertices;
   result.mesh = extract_mesh(dt, domain, restricted);
+  // Refinement can stall (no Steiner point left to insert) with boundary
+  // facets still failing the disk condition; the boundary is then not a
+  // manifold, and no volume mesh of the input. Refused, not returned broken.
+  if (!result.hit_vertex_cap && !boundary_is_closed_manifold(result.mesh)) {
+    const auto [dihedral, edge] = sharpest_edge(surface);
+    char text[400];
+    std::snprintf(text, sizeof text,
+                  "the boundary could not be recovered: refinement stopped with %zu elements still failing its criteria "
+                  "and the boundary facets do not form a closed manifold surface; the input's sharpest dihedral angle "
+                  "is %.1f degrees, at edge (%d, %d)",
+                  result.bad_left, dihedral, int(edge[0]), int(edge[1]));
+    throw InputError("unrecoverable_boundary", text, at_field("input"));
+  }
   // Crease deviation: how far the output's crease edges stray from their creases.
   for (std::size_t e = 0; e < result.mesh.feature_edges.size(); ++e) {
     const Point3& a = result.mesh.positions[result.mesh.feature_edges[e][0]];

@@ -354,6 +354,27 @@ TEST(Tetmesh, BadSurfacesAndParametersAreRefusedWithPreciseErrors) {
   EXPECT_EQ(code_of([&] { vt::check_surface(huge, options, progress); }), "coordinate_out_of_range @ ");
 }
 
+// A very coarse torus (4 x 3 segments: wedges of about 50 degrees between
+// twisted quads) stalls the refinement with boundary facets failing the disk
+// condition; the boundary facets then did not form a manifold, and that
+// broken mesh was returned as a success. It is refused now, naming the
+// sharpest edge. The same ring at 8 x 6 meshes.
+TEST(Tetmesh, AnUnrecoverableBoundaryIsRefusedNotReturnedBroken) {
+  NullProgress progress;
+  vt::TetmeshOptions options;
+  try {
+    vt::tetmesh(triangulate(fixtures::torus(4, 3)), options, progress);
+    ADD_FAILURE() << "the 4 x 3 torus must be refused";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.code(), "unrecoverable_boundary");
+    EXPECT_EQ(e.where().field, "input");
+    EXPECT_NE(std::string(e.what()).find("sharpest dihedral angle is 50.8 degrees"), std::string::npos) << e.what();
+  }
+  const vt::TetmeshResult r = vt::tetmesh(triangulate(fixtures::torus(8, 6)), options, progress);
+  EXPECT_EQ(r.bad_left, 0u);
+  EXPECT_FALSE(r.mesh.boundary_facets.empty());
+}
+
 // Distance from a point of the unit cube to the nearest of its 12 edges.
 double distance_to_cube_edges(const Point3& p) {
   double best = 1e9;
