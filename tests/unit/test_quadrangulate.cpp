@@ -580,6 +580,32 @@ TEST(Quadrangulate, CoarseSymmetricTorusInAutomaticModeTilesAsATorus) {
   }
 }
 
+// A collapsed parameterization contoured into no tiling, or a broken one,
+// and was returned as a success. A 5 x 5 torus has creases (turns of 72
+// degrees) at every segment: at the default feature angle they pin the
+// integer parameterization to an area of 3 quads for 100 planned. Refused
+// now, naming feature_angle, which mends it here; a genus-2 block asked for
+// a single quad names target_quads.
+TEST(Quadrangulate, ABrokenTilingIsRefusedNamingWhatMendsIt) {
+  auto refusal = [](const TriangleMesh& mesh, std::size_t quads, double feature_angle) {
+    vq::QuadrangulateOptions options;
+    options.mode = vq::QuadrangulateOptions::Mode::Automatic;
+    options.target_quads = quads;
+    options.feature_angle_degrees = feature_angle;
+    NullProgress progress;
+    try {
+      vq::quadrangulate(mesh, options, progress);
+    } catch (const InputError& e) {
+      return e.code() + " @ " + e.where().field;
+    }
+    return std::string("none");
+  };
+  const TriangleMesh ring = triangulate(fixtures::torus(5, 5));
+  EXPECT_EQ(refusal(ring, 100, 40), "tiling_failed @ params.feature_angle");
+  EXPECT_EQ(refusal(ring, 100, 80), "none");
+  EXPECT_EQ(refusal(triangulate(fixtures::double_torus()), 1, 180), "tiling_failed @ params.target_quads");
+}
+
 // A fine input is parameterized on a simplified copy and the tiling put back
 // onto the input: a torus of 46K triangles, simplified to 6,000, still tiles as
 // a regular grid whose vertices lie on the fine torus.
