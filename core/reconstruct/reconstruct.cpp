@@ -310,7 +310,9 @@ SurfaceMesh mesh_level_set(const TetComplex& complex, const ImplicitFunction& im
   criteria.fitting_iterations = options.vertex_fitting;
   // About 200 evaluations per output vertex are typical; a level set that
   // needs far more vertices than there are points is noise, not surface.
-  criteria.max_evaluations = 200 * std::max<std::uint64_t>(20'000, 10 * complex.point_count);
+  // (A floor of 20,000 vertices let 10 to 20 points run the mesher 1.9 s
+  // before it gave up for marching tetrahedra; at 2,000, 0.2 s.)
+  criteria.max_evaluations = 200 * std::max<std::uint64_t>(2'000, 10 * complex.point_count);
   return delaunay_surface_mesh(complex, implicit.f, implicit.iso, inside, bounding_radius, seeds, criteria, progress);
 }
 
