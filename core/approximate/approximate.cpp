@@ -170,9 +170,10 @@ constexpr double kRetryTolerance = 1e-3;  // of the diagonal
 
 // A closed component covered by one region has no region boundary, so no
 // anchors: its output would be empty. Refused, naming the parameter to change.
-// Below two proxies per closed component it always happens; above, a small
-// closed part beside large ones can still end with one region (insertion
-// follows the error), which a larger k usually, not always, mends.
+// The partition gives each closed component two regions whenever k is at
+// least the components plus the closed ones (keep_two_regions in
+// partition.cpp), and always under a tolerance, so this happens only below
+// that k.
 void require_two_regions_per_closed_component(const TriangleAdjacency& adjacency, const std::vector<Index>& component,
                                               std::size_t components, const Partition& partition,
                                               const PartitionOptions& options) {
@@ -191,7 +192,8 @@ void require_two_regions_per_closed_component(const TriangleAdjacency& adjacency
       throw InputError("too_few_proxies",
                        "connected component " + std::to_string(c) +
                            " is closed and got a single proxy, which leaves no region boundary to mesh; " +
-                           (options.proxies ? "give a larger k (at least 2 per closed component)" : "give a smaller tolerance"),
+                           (options.proxies ? "give a larger k (two for each closed component and one for each open one)"
+                                            : "give a smaller tolerance"),
                        at_field(options.proxies ? "params.k" : "params.tolerance"));
 }
 

@@ -1348,7 +1348,7 @@ Meshing mesh_proxies(const TriangleMesh& mesh, const TriangleAdjacency& adjacenc
       triangles.add_face(ids, 3);
       triangles.face_labels.push_back(Index(r));
     }
-  flip_degenerate_triangles(triangles, diagonal);
+  result.degenerate_flips = flip_degenerate_triangles(triangles, diagonal);
   if (options.economy) {
     progress.report("economy", 0.85, {{"vertices", double(triangles.positions.size())}});
     result.vertices_removed = remove_redundant_vertices(triangles, result.anchor_vertex, mesh, tolerance, progress);

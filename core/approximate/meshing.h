@@ -40,6 +40,7 @@ struct Meshing {
   std::size_t interior_anchors = 0;     // anchors inside regions, where the surface strays from the triangles
   std::size_t anchors_added = 0;        // anchors added on arcs around regions the flooding failed on
   std::size_t regions_fallback = 0;     // regions the flooding still could not triangulate, ear-clipped instead
+  std::size_t degenerate_flips = 0;     // zero-area triangles (collinear anchors) mended by an edge flip
   std::size_t vertices_removed = 0;     // by the economy stage
 };
 

@@ -98,6 +98,7 @@ JobKind approximate_kind() {
     if (result.meshing) {
       const PolygonMesh& output = result.meshing->mesh;
       s["regions_ear_clipped"] = result.meshing->regions_fallback;
+      s["degenerate_triangles_flipped"] = result.meshing->degenerate_flips;
       s["chord_tolerance"] = result.meshing->tolerance;
       s["interior_anchors"] = result.meshing->interior_anchors;
       s["vertices_removed"] = result.meshing->vertices_removed;

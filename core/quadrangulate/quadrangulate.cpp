@@ -73,6 +73,9 @@ void require_sound_tiling(const Quadrangulation& q, const InputTopology& topolog
     text += "; the " + std::to_string(q.feature_edges) + " crease edges sharper than feature_angle " +
             std::to_string(int(std::lround(options.feature_angle_degrees))) +
             " constrain it, and a larger feature_angle (fewer creases) often mends it";
+  } else if (options.target_edge_length) {
+    field = "params.target_edge_length";
+    text += "; more quads (a shorter target_edge_length) often mend it";
   } else {
     field = "params.target_quads";
     text += "; more quads (target_quads) often mend it";
@@ -236,10 +239,10 @@ Quadrangulation quadrangulate(const TriangleMesh& mesh, const QuadrangulateOptio
   q.dropped_faces = contouring.dropped_faces;
   // Auto mode promises quads only; a designed graph may ask for other faces
   // (the triangle fans of a pole), so its tiling is kept as traced.
-  if (options.mode == QuadrangulateOptions::Mode::Automatic)
-    q.repair = repair_non_quads(q.tiling, input_topology(working, adjacency));
+  const InputTopology topology = input_topology(working, adjacency);
+  if (options.mode == QuadrangulateOptions::Mode::Automatic) q.repair = repair_non_quads(q.tiling, topology);
   if (options.remove_degree_two) q.degree_two_removed = remove_degree_two_vertices(q.tiling);
-  require_sound_tiling(q, input_topology(working, adjacency), options, progress);
+  require_sound_tiling(q, topology, options, progress);
   progress.report("untangling", 0.95, {{"faces", double(q.tiling.face_count())},
                                       {"non_quads_found", double(q.repair.bad_faces)},
                                       {"non_quads_left", double(q.repair.unrepaired)}});

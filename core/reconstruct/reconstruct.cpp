@@ -310,9 +310,11 @@ SurfaceMesh mesh_level_set(const TetComplex& complex, const ImplicitFunction& im
   criteria.fitting_iterations = options.vertex_fitting;
   // About 200 evaluations per output vertex are typical; a level set that
   // needs far more vertices than there are points is noise, not surface.
-  // (A floor of 20,000 vertices let 10 to 20 points run the mesher 1.9 s
-  // before it gave up for marching tetrahedra; at 2,000, 0.2 s.)
-  criteria.max_evaluations = 200 * std::max<std::uint64_t>(2'000, 10 * complex.point_count);
+  // Under 200 points the allowance is 100 vertices a point, at least 2,000:
+  // a flat 20,000 let 10 to 20 points run the mesher 1.9 s before it gave up
+  // for marching tetrahedra (now 0.2 s, the same surfaces).
+  const std::uint64_t points = complex.point_count;
+  criteria.max_evaluations = 200 * std::max<std::uint64_t>(std::clamp<std::uint64_t>(100 * points, 2'000, 20'000), 10 * points);
   return delaunay_surface_mesh(complex, implicit.f, implicit.iso, inside, bounding_radius, seeds, criteria, progress);
 }
 

@@ -30,7 +30,7 @@ constexpr double kIndefinite = 1e-9;
 
 std::optional<Covariance> covariance_of(const CellMoments& m) {
   Covariance c{{1, 0, 0, 1, 0, 1}, {0, 0, 1}, 0};
-  if (!(m.volume > 0)) return c;
+  if (!(m.volume > 0)) return std::nullopt;  // no cell has that: noise too
   Eigen::Matrix3d cov;
   const int row[6] = {0, 0, 0, 1, 1, 2}, col[6] = {0, 1, 2, 1, 2, 2};
   for (int k = 0; k < 6; ++k) {
@@ -39,7 +39,7 @@ std::optional<Covariance> covariance_of(const CellMoments& m) {
   }
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eigen(cov);
   const Eigen::Vector3d values = eigen.eigenvalues();  // ascending
-  if (!(values[2] > 0)) return c;
+  if (!(values[2] > 0)) return std::nullopt;
   // Rounding alone leaves the smallest eigenvalue within about 1e-16 of the
   // uncentred second moment's trace of zero.
   const double rounding = 1e-12 * std::abs(m.second[0] + m.second[3] + m.second[5]);
@@ -48,6 +48,10 @@ std::optional<Covariance> covariance_of(const CellMoments& m) {
   // largest): an isotropic cell gives the identity, the tensor of Steiner
   // points, and a reliable, elongated cell outweighs it along its axis.
   const double unit = std::max(values[0], values[2] / kMaxElongation);
+  if (values[0] < 0) {  // rounding: rebuilt without the negative part, so the tensor stays semi-definite
+    const Eigen::Vector3d clamped = values.cwiseMax(0.0);
+    cov = eigen.eigenvectors() * clamped.asDiagonal() * eigen.eigenvectors().transpose();
+  }
   for (int k = 0; k < 6; ++k) c.tensor[k] = cov(row[k], col[k]) / unit;
   Eigen::Vector3d axis = eigen.eigenvectors().col(2);
   c.direction = {axis[0], axis[1], axis[2]};

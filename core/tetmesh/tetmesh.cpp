@@ -9,6 +9,7 @@
 #include <cstdlib>
 #include <cmath>
 #include <limits>
+#include <stdexcept>
 
 #include "common/error.h"
 #include "mesh/adjacency.h"
@@ -144,9 +145,11 @@ double expected_vertices(const TriangleMesh& surface, const Features& features, 
   return per_volume * volume * inverse_cubes / double(inside);
 }
 
-// Whether the boundary facets form a closed 2-manifold surface (each edge on
-// two facets, one fan of facets at each vertex).
-bool boundary_is_closed_manifold(const TetMesh& mesh) {
+// Whether the boundary facets close up: each edge on two facets, oriented
+// consistently, and (with `fans`) one fan of facets at each vertex. Without
+// the manifold criterion a vertex may join several fans (the disk condition
+// is off at creases and corners), so only the edges are checked.
+bool boundary_is_closed(const TetMesh& mesh, bool fans) {
   TriangleMesh boundary;
   boundary.positions = mesh.positions;
   boundary.triangles = mesh.boundary_facets;
@@ -157,7 +160,7 @@ bool boundary_is_closed_manifold(const TetMesh& mesh) {
     for (Index g : around)
       if (g < 0) return false;
   const ValidationReport report = validate(to_polygon_mesh(boundary), 1);
-  return report.non_manifold_vertices == 0;
+  return report.orientation_conflicts == 0 && (!fans || report.non_manifold_vertices == 0);
 }
 
 // The input's smallest dihedral angle (inside the volume) in degrees, and an
@@ -367,16 +370,33 @@ TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options
   result.steiner_points = dt.number_of_vertices() - initial_vertices;
   result.mesh = extract_mesh(dt, domain, restricted);
   // Refinement can stall (no Steiner point left to insert) with boundary
-  // facets still failing the disk condition; the boundary is then not a
-  // manifold, and no volume mesh of the input. Refused, not returned broken.
-  if (!result.hit_vertex_cap && !boundary_is_closed_manifold(result.mesh)) {
+  // facets still failing the disk condition, or the vertex cap can stop it
+  // first; the boundary may then not close up, and the mesh is no volume
+  // mesh of the input. Refused, not returned broken. (No tetrahedron at all
+  // is the job's own, clearer error.)
+  if (!result.mesh.tets.empty() && !boundary_is_closed(result.mesh, options.criteria.manifold)) {
+    char text[480];
+    if (result.hit_vertex_cap) {
+      std::snprintf(text, sizeof text,
+                    "the vertex limit of %zu stopped the refinement before the boundary was recovered (%zu elements "
+                    "still failed its criteria, and the boundary facets do not close up); raise max_vertices or the size",
+                    options.max_vertices, result.bad_left);
+      throw InputError("unrecoverable_boundary", text, at_field("params.max_vertices"));
+    }
+    // With every criterion met the boundary is a closed manifold by
+    // construction: a broken one then is this code's fault, not the input's.
+    if (result.bad_left == 0 && !options.criteria.topology)
+      throw InputError("unrecoverable_boundary",
+                       "the boundary facets do not close up: with the topology criterion off nothing makes them",
+                       at_field("params.topology"));
+    if (result.bad_left == 0)
+      throw std::runtime_error("the boundary facets do not close up although every refinement criterion holds");
     const auto [dihedral, edge] = sharpest_edge(surface);
-    char text[400];
     std::snprintf(text, sizeof text,
                   "the boundary could not be recovered: refinement stopped with %zu elements still failing its criteria "
-                  "and the boundary facets do not form a closed manifold surface; the input's sharpest dihedral angle "
-                  "is %.1f degrees, at edge (%d, %d)",
-                  result.bad_left, dihedral, int(edge[0]), int(edge[1]));
+                  "and the boundary facets do not form a closed%s surface; the input's sharpest dihedral angle is %.1f "
+                  "degrees, at edge (%d, %d)",
+                  result.bad_left, options.criteria.manifold ? " manifold" : "", dihedral, int(edge[0]), int(edge[1]));
     throw InputError("unrecoverable_boundary", text, at_field("input"));
   }
   // Crease deviation: how far the output's crease edges stray from their creases.

@@ -64,7 +64,7 @@ struct PhaseTimes {
 struct TetmeshResult {
   TetMesh mesh;                     // boundary facets tagged by patch, feature edges by crease
   std::size_t batches = 0, steiner_points = 0;
-  std::size_t bad_left = 0;         // bad elements when refinement stopped (0 unless a cap was hit)
+  std::size_t bad_left = 0;         // bad elements when refinement stopped (a cap, or no Steiner point left to insert)
   bool hit_vertex_cap = false;
   std::size_t perturbed_vertices = 0, slivers_before_perturbation = 0;
   std::size_t slivers_broken_from_outside = 0;  // by a neighbour moved into their circumsphere

@@ -401,6 +401,7 @@ TEST(Approximate, NoDegenerateTrianglesWhereARegionIsEarClipped) {
     o.partition.max_iterations = iterations;
     const Approximation a = approximate(mesh, o, progress);
     EXPECT_GT(a.meshing->regions_fallback, 0u);
+    EXPECT_GT(a.meshing->degenerate_flips, 0u);  // the degenerate triangle was there, and mended
     const ValidationReport report = validate(a.meshing->mesh);
     EXPECT_EQ(report.zero_area_faces, 0u);
     SurfaceStatistics t = surface_statistics(a.meshing->mesh, {.self_intersections = false}, progress);

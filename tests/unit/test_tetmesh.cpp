@@ -373,6 +373,11 @@ TEST(Tetmesh, AnUnrecoverableBoundaryIsRefusedNotReturnedBroken) {
   const vt::TetmeshResult r = vt::tetmesh(triangulate(fixtures::torus(8, 6)), options, progress);
   EXPECT_EQ(r.bad_left, 0u);
   EXPECT_FALSE(r.mesh.boundary_facets.empty());
+  // Without the manifold criterion a vertex may join several fans: only the
+  // edges must close up, and the cube meshes.
+  vt::TetmeshOptions loose = options;
+  loose.criteria.manifold = false;
+  EXPECT_FALSE(vt::tetmesh(cube(), loose, progress).mesh.tets.empty());
 }
 
 // Distance from a point of the unit cube to the nearest of its 12 edges.
