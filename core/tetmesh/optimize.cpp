@@ -923,6 +923,7 @@ std::size_t count_slivers(const Delaunay& dt, const Domain& domain, double bound
 void perturbation_round(Delaunay& dt, const Domain& domain, const ResolvedCriteria& criteria, double bound_degrees,
                                int tries, bool hold_facets, std::mt19937_64& rng, PerturbResult& result) {
   std::vector<CellHandle> changed;
+  std::vector<VertexHandle> touched;
   std::normal_distribution<double> gauss(0, 1);
   std::vector<VertexHandle> candidates;
   for (CellHandle c : dt.finite_cell_handles()) {
@@ -953,8 +954,20 @@ void perturbation_round(Delaunay& dt, const Domain& domain, const ResolvedCriter
       LocalQuality after = local_quality(dt, v, domain, bound_degrees);
       const bool better = after.slivers < before.slivers ||
                           (after.slivers == before.slivers && after.min_dihedral > before.min_dihedral);
-      const bool keep = better && after.boundary_facets == before.boundary_facets && boundary_stays_on_surface(dt, changed, domain) &&
-                        longest_incident_edge_ratio(dt, v, criteria) <= size_ratio_limit;
+      bool keep = better && after.boundary_facets == before.boundary_facets && boundary_stays_on_surface(dt, changed, domain) &&
+                  longest_incident_edge_ratio(dt, v, criteria) <= size_ratio_limit;
+      // Nothing refines after the perturbation: the boundary must stay a disk
+      // around every vertex the move touched (a move on the rotor pinched
+      // two fans together at one vertex, with the facet count unchanged).
+      if (keep) {
+        touched.assign(1, v);
+        for (CellHandle c : changed)
+          for (int k = 0; k < 4; ++k) touched.push_back(c->vertex(k));
+        std::sort(touched.begin(), touched.end(), [](VertexHandle a, VertexHandle b) { return a->info().serial < b->info().serial; });
+        touched.erase(std::unique(touched.begin(), touched.end()), touched.end());
+        for (VertexHandle w : touched)
+          if (keep && !dt.is_infinite(w) && w->info().site != Site::box) keep = boundary_fan_is_disk(dt, w, domain);
+      }
       const double facet_error_after = keep && hold_facets ? facet_error_at(dt, v, domain) : 0;
       if (keep && (!hold_facets || keeps_facets_close(facet_error, facet_error_after, criteria.approximation, 1.0))) {
         before = after;

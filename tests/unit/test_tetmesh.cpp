@@ -297,6 +297,26 @@ TEST(Tetmesh, CloseCreasesDoNotPileUpSliversWhateverTheSeed) {
   EXPECT_GE(s.min_dihedral, 15.0);
 }
 
+// Nothing refines after the sliver perturbation: a move there pinched two
+// fans of the rotor's boundary together at one vertex (the facet count
+// unchanged), and that mesh was returned as a success. Each move must now
+// keep the boundary a disk around every vertex it touched.
+TEST(Tetmesh, SliverPerturbationKeepsTheBoundaryManifold) {
+  const std::string path = std::string(VARIMESH_SHARED_DATA) + "/meshes/rotor.off";
+  std::ifstream file(path);
+  if (!file) GTEST_SKIP() << "no shared data at " << path;
+  std::string bytes((std::istreambuf_iterator<char>(file)), {});
+  const TriangleMesh part = triangulate(read_geometry(bytes).surface);
+  NullProgress progress;
+  const vt::TetmeshResult r = vt::tetmesh(part, vt::TetmeshOptions{}, progress);  // refused before the fix
+  PolygonMesh boundary;
+  boundary.positions = r.mesh.positions;
+  for (const auto& f : r.mesh.boundary_facets) boundary.add_face(f.data(), 3);
+  SurfaceStatistics s = surface_statistics(boundary, {.self_intersections = false}, progress);
+  EXPECT_TRUE(s.closed && s.manifold);
+  EXPECT_GE(statistics_of(r.mesh).min_dihedral, 15.0);
+}
+
 TEST(Tetmesh, BadSurfacesAndParametersAreRefusedWithPreciseErrors) {
   NullProgress progress;
   vt::TetmeshOptions options;
