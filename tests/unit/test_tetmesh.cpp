@@ -6,6 +6,7 @@
 #include <functional>
 #include <limits>
 #include <map>
+#include <optional>
 #include <set>
 
 #include "common/error.h"
@@ -283,12 +284,20 @@ TEST(Tetmesh, CloseParallelCreasesMeshAboveFifteenDegrees) {
 // couplingdown's step (crease points 0.0007 apart at a size of 0.097): with
 // seed 2, 127 tetrahedra under 15 degrees, down to 0.04 (4, at 9.1, after
 // that fix; none since slivers are also broken by moving a neighbour).
-TEST(Tetmesh, CloseCreasesDoNotPileUpSliversWhateverTheSeed) {
-  const std::string path = std::string(VARIMESH_SHARED_DATA) + "/meshes/couplingdown.off";
-  std::ifstream file(path);
-  if (!file) GTEST_SKIP() << "no shared data at " << path;
+namespace {
+// A model from ../shared/data/meshes, or nullopt when the data is absent.
+std::optional<TriangleMesh> shared_model(const std::string& name) {
+  std::ifstream file(std::string(VARIMESH_SHARED_DATA) + "/meshes/" + name);
+  if (!file) return std::nullopt;
   std::string bytes((std::istreambuf_iterator<char>(file)), {});
-  const TriangleMesh part = triangulate(read_geometry(bytes).surface);
+  return triangulate(read_geometry(bytes).surface);
+}
+}  // namespace
+
+TEST(Tetmesh, CloseCreasesDoNotPileUpSliversWhateverTheSeed) {
+  const std::optional<TriangleMesh> model = shared_model("couplingdown.off");
+  if (!model) GTEST_SKIP() << "no shared data at " << VARIMESH_SHARED_DATA;
+  const TriangleMesh& part = *model;
   vt::TetmeshOptions options;
   options.seed = 2;
   NullProgress progress;
@@ -302,11 +311,9 @@ TEST(Tetmesh, CloseCreasesDoNotPileUpSliversWhateverTheSeed) {
 // unchanged), and that mesh was returned as a success. Each move must now
 // keep the boundary a disk around every vertex it touched.
 TEST(Tetmesh, SliverPerturbationKeepsTheBoundaryManifold) {
-  const std::string path = std::string(VARIMESH_SHARED_DATA) + "/meshes/rotor.off";
-  std::ifstream file(path);
-  if (!file) GTEST_SKIP() << "no shared data at " << path;
-  std::string bytes((std::istreambuf_iterator<char>(file)), {});
-  const TriangleMesh part = triangulate(read_geometry(bytes).surface);
+  const std::optional<TriangleMesh> model = shared_model("rotor.off");
+  if (!model) GTEST_SKIP() << "no shared data at " << VARIMESH_SHARED_DATA;
+  const TriangleMesh& part = *model;
   NullProgress progress;
   const vt::TetmeshResult r = vt::tetmesh(part, vt::TetmeshOptions{}, progress);  // refused before the fix
   PolygonMesh boundary;
