@@ -352,6 +352,30 @@ TEST_F(Service, TetmeshJobGivesAVolumeMeshInEveryVolumeFormat) {
   EXPECT_EQ(problem_of(exact)["field"], "params.approximation") << exact.body;
 }
 
+// Refusals found only while a job runs (a collapsed parameterization, a
+// boundary refinement cannot recover) fail the job with a 422 problem that
+// names the field, like the refusals at submission.
+TEST_F(Service, RefusalsDuringAJobAreProblemsNamingTheField) {
+  start();
+  auto c = daemon->client();
+  Geometry ring;
+  ring.surface = fixtures::torus(5, 5);  // creases at every segment
+  std::string job = submit_ok(c, "quadrangulate", upload(c, write_geometry(ring, Format::Off)),
+                              {{"mode", "auto"}, {"target_quads", 100}});
+  json done = wait_state(c, job, {"succeeded", "failed"});
+  ASSERT_EQ(done["state"], "failed") << done.dump();
+  EXPECT_EQ(done["error"]["code"], "tiling_failed");
+  EXPECT_EQ(done["error"]["status"], 422);
+  EXPECT_EQ(done["error"]["field"], "params.feature_angle");
+  Geometry coarse;
+  coarse.surface = fixtures::torus(4, 3);  // wedges of 50.8 degrees
+  job = submit_ok(c, "tetmesh", upload(c, write_geometry(coarse, Format::Off)));
+  done = wait_state(c, job, {"succeeded", "failed"});
+  ASSERT_EQ(done["state"], "failed") << done.dump();
+  EXPECT_EQ(done["error"]["code"], "unrecoverable_boundary");
+  EXPECT_EQ(done["error"]["field"], "input");
+}
+
 TEST_F(Service, QuadrangulateJobTilesATorusAndReturnsQuadsAndItsParameterization) {
   start();
   auto c = daemon->client();
