@@ -187,13 +187,16 @@ void require_two_regions_per_closed_component(const TriangleAdjacency& adjacency
     if (region[c] < 0) region[c] = r;
     else several[c] |= region[c] != r;
   }
+  const auto closed = std::size_t(std::count(open.begin(), open.end(), 0));
   for (std::size_t c = 0; c < components; ++c)
     if (!open[c] && !several[c])
       throw InputError("too_few_proxies",
                        "connected component " + std::to_string(c) +
                            " is closed and got a single proxy, which leaves no region boundary to mesh; " +
-                           (options.proxies ? "give a larger k (two for each closed component and one for each open one)"
-                                            : "give a smaller tolerance"),
+                           (options.proxies ? "give k >= " + std::to_string(components + closed) +
+                                                  " (two for each closed component and one for each open one)"
+                                            // not expected: under a tolerance every closed component gets two
+                                            : std::string("give a smaller tolerance")),
                        at_field(options.proxies ? "params.k" : "params.tolerance"));
 }
 

@@ -160,10 +160,8 @@ JobKind quadrangulate_kind() {
     progress.report("read", 0.0);
     TriangleMesh mesh = read_surface(input);
     ProgressRange algorithm_progress(progress, 0.0, 0.9);
+    // An empty or broken tiling is refused inside (tiling_failed).
     vq::Quadrangulation q = vq::quadrangulate(mesh, options_from(params), algorithm_progress);
-    if (q.tiling.face_count() == 0)
-      throw InputError("empty_tiling", "the isolines enclose no face: give more isolines or a smaller target_edge_length",
-                       at_field(params.value("mode", "designed") == "auto" ? "params.target_quads" : "params.graph"));
 
     Outcome outcome;
     outcome.statistics = statistics_of(q);

@@ -768,6 +768,15 @@ bool on_boundary(const Delaunay& dt, VertexHandle v, const Domain& domain) {
   return !boundary_facets_at(dt, v, finite_incident_cells(dt, v), domain).empty();
 }
 
+// Whether a move must leave the boundary a disk around a vertex: everywhere
+// but the bounding box's corners, except that without the manifold criterion
+// creases and corners may join several fans (as in the refinement's disk
+// condition, refine.cpp), so moves there are not held to it.
+bool disk_required(const VertexInfo& info, bool manifold) {
+  if (info.site == Site::box) return false;
+  return manifold || (info.site != Site::crease && info.site != Site::feature);
+}
+
 // Whether the boundary facets at v form one closed fan, as on a manifold
 // surface (true when there are none: `on_boundary` tells those apart).
 bool boundary_fan_is_disk(const Delaunay& dt, VertexHandle v, const Domain& domain) {
@@ -888,7 +897,7 @@ std::size_t break_slivers_from_outside(Delaunay& dt, const Domain& domain, const
           std::sort(touched.begin(), touched.end(), by_serial);
           touched.erase(std::unique(touched.begin(), touched.end()), touched.end());
           for (VertexHandle v : touched)
-            if (keep && !dt.is_infinite(v) && v->info().site != Site::box) keep = boundary_fan_is_disk(dt, v, domain);
+            if (keep && !dt.is_infinite(v) && disk_required(v->info(), criteria.manifold)) keep = boundary_fan_is_disk(dt, v, domain);
           for (VertexHandle v : was_on_boundary)
             if (keep) keep = on_boundary(dt, v, domain);
         }
@@ -966,7 +975,7 @@ void perturbation_round(Delaunay& dt, const Domain& domain, const ResolvedCriter
         std::sort(touched.begin(), touched.end(), [](VertexHandle a, VertexHandle b) { return a->info().serial < b->info().serial; });
         touched.erase(std::unique(touched.begin(), touched.end()), touched.end());
         for (VertexHandle w : touched)
-          if (keep && !dt.is_infinite(w) && w->info().site != Site::box) keep = boundary_fan_is_disk(dt, w, domain);
+          if (keep && !dt.is_infinite(w) && disk_required(w->info(), criteria.manifold)) keep = boundary_fan_is_disk(dt, w, domain);
       }
       const double facet_error_after = keep && hold_facets ? facet_error_at(dt, v, domain) : 0;
       if (keep && (!hold_facets || keeps_facets_close(facet_error, facet_error_after, criteria.approximation, 1.0))) {

@@ -146,10 +146,10 @@ double expected_vertices(const TriangleMesh& surface, const Features& features, 
 }
 
 // Whether the boundary facets close up: each edge on two facets, oriented
-// consistently, and (with `fans`) one fan of facets at each vertex. Without
-// the manifold criterion a vertex may join several fans (the disk condition
-// is off at creases and corners), so only the edges are checked.
-bool boundary_is_closed(const TetMesh& mesh, bool fans) {
+// consistently, and one fan of facets at each vertex. Without the manifold
+// criterion (`crease_fans` false) a crease or corner vertex may join several
+// fans, as the disk condition is off there; elsewhere it still holds.
+bool boundary_is_closed(const TetMesh& mesh, bool crease_fans) {
   TriangleMesh boundary;
   boundary.positions = mesh.positions;
   boundary.triangles = mesh.boundary_facets;
@@ -159,8 +159,14 @@ bool boundary_is_closed(const TetMesh& mesh, bool fans) {
   for (const auto& around : adjacency.neighbor)
     for (Index g : around)
       if (g < 0) return false;
-  const ValidationReport report = validate(to_polygon_mesh(boundary), 1);
-  return report.orientation_conflicts == 0 && (!fans || report.non_manifold_vertices == 0);
+  const ValidationReport report = validate(to_polygon_mesh(boundary), crease_fans ? 1 : boundary.positions.size());
+  if (report.orientation_conflicts > 0) return false;
+  if (crease_fans || report.non_manifold_vertices == 0) return report.non_manifold_vertices == 0;
+  std::vector<char> on_crease(mesh.positions.size(), 0);
+  for (const auto& e : mesh.feature_edges) on_crease[e[0]] = on_crease[e[1]] = 1;
+  for (const Finding& f : report.findings)
+    if (f.code == "non_manifold_vertex" && !on_crease[f.element]) return false;
+  return true;
 }
 
 // The input's smallest dihedral angle (inside the volume) in degrees, and an
@@ -383,12 +389,16 @@ TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options
                     options.max_vertices, result.bad_left);
       throw InputError("unrecoverable_boundary", text, at_field("params.max_vertices"));
     }
-    // With every criterion met the boundary is a closed manifold by
-    // construction: a broken one then is this code's fault, not the input's.
-    if (result.bad_left == 0 && !options.criteria.topology)
+    // Without the manifold criterion nothing holds creases and corners to a
+    // disk, and an edge between two crease vertices can join four facets
+    // with every criterion met.
+    if (result.bad_left == 0 && !options.criteria.manifold)
       throw InputError("unrecoverable_boundary",
-                       "the boundary facets do not close up: with the topology criterion off nothing makes them",
-                       at_field("params.topology"));
+                       "the boundary facets do not close up at the creases: with manifold off, an edge between crease "
+                       "vertices can join four facets; turn manifold on",
+                       at_field("params.manifold"));
+    // With every criterion met, the manifold one included, the boundary is a
+    // closed manifold by construction: a broken one is this code's fault.
     if (result.bad_left == 0)
       throw std::runtime_error("the boundary facets do not close up although every refinement criterion holds");
     const auto [dihedral, edge] = sharpest_edge(surface);

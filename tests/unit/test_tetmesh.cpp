@@ -315,7 +315,12 @@ TEST(Tetmesh, SliverPerturbationKeepsTheBoundaryManifold) {
   if (!model) GTEST_SKIP() << "no shared data at " << VARIMESH_SHARED_DATA;
   const TriangleMesh& part = *model;
   NullProgress progress;
-  const vt::TetmeshResult r = vt::tetmesh(part, vt::TetmeshOptions{}, progress);  // refused before the fix
+  vt::TetmeshResult r;
+  try {
+    r = vt::tetmesh(part, vt::TetmeshOptions{}, progress);
+  } catch (const std::exception& e) {
+    FAIL() << "refused before the fix: " << e.what();
+  }
   PolygonMesh boundary;
   boundary.positions = r.mesh.positions;
   for (const auto& f : r.mesh.boundary_facets) boundary.add_face(f.data(), 3);
@@ -396,6 +401,15 @@ TEST(Tetmesh, AnUnrecoverableBoundaryIsRefusedNotReturnedBroken) {
     EXPECT_EQ(e.code(), "unrecoverable_boundary");
     EXPECT_EQ(e.where().field, "input");
     EXPECT_NE(std::string(e.what()).find("sharpest dihedral angle is 50.8 degrees"), std::string::npos) << e.what();
+  }
+  // The vertex cap stopping refinement first names the cap.
+  vt::TetmeshOptions capped = options;
+  capped.max_vertices = 800;
+  try {
+    vt::tetmesh(triangulate(fixtures::torus(4, 3)), capped, progress);
+    ADD_FAILURE() << "the capped 4 x 3 torus must be refused";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.code() + " @ " + e.where().field, "unrecoverable_boundary @ params.max_vertices");
   }
   const vt::TetmeshResult r = vt::tetmesh(triangulate(fixtures::torus(8, 6)), options, progress);
   EXPECT_EQ(r.bad_left, 0u);
