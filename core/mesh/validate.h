@@ -37,6 +37,11 @@ void require_no_degenerate_faces(const ValidationReport& report);
 void require_manifold(const ValidationReport& report);
 void require_oriented(const ValidationReport& report);
 
+// Whether a mesh is a closed, consistently oriented 2-manifold: every
+// directed edge once with its reverse once, and the faces around each used
+// vertex one fan. False for a mesh without faces. Cheaper than validate().
+bool is_closed_manifold(const PolygonMesh& mesh);
+
 // Coordinates must lie within ±kMaxCoordinate: the algorithms square and cube
 // lengths (areas, volumes, covariances), and L2 energies reach the fourth
 // power; 1e30 keeps all of them far inside the double range.

@@ -153,15 +153,16 @@ bool boundary_is_closed(const TetMesh& mesh, bool crease_fans) {
   TriangleMesh boundary;
   boundary.positions = mesh.positions;
   boundary.triangles = mesh.boundary_facets;
-  if (boundary.triangles.empty()) return false;
+  const PolygonMesh polygons = to_polygon_mesh(boundary);
+  if (is_closed_manifold(polygons)) return true;
+  if (crease_fans || boundary.triangles.empty()) return false;
   const TriangleAdjacency adjacency = build_adjacency(boundary);
   if (adjacency.non_manifold_edges > 0) return false;
   for (const auto& around : adjacency.neighbor)
     for (Index g : around)
       if (g < 0) return false;
-  const ValidationReport report = validate(to_polygon_mesh(boundary), crease_fans ? 1 : boundary.positions.size());
+  const ValidationReport report = validate(polygons, boundary.positions.size());
   if (report.orientation_conflicts > 0) return false;
-  if (crease_fans || report.non_manifold_vertices == 0) return report.non_manifold_vertices == 0;
   std::vector<char> on_crease(mesh.positions.size(), 0);
   for (const auto& e : mesh.feature_edges) on_crease[e[0]] = on_crease[e[1]] = 1;
   for (const Finding& f : report.findings)
