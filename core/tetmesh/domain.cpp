@@ -381,6 +381,17 @@ Point3 Domain::closest_on_crease(const Point3& p, Index crease) const {
   return from_cgal(tree->closest_point(to_cgal(p)));
 }
 
+void Domain::set_crease_tubes(std::vector<double> radius) {
+  crease_tubes_.clear();
+  if (std::any_of(radius.begin(), radius.end(), [](double r) { return r > 0; })) crease_tubes_ = std::move(radius);
+}
+
+bool Domain::in_crease_tube(const Point3& p) const {
+  if (crease_tubes_.empty()) return false;
+  const CreaseHit hit = closest_crease(p);
+  return hit.crease >= 0 && norm(sub(hit.point, p)) < crease_tube(hit.crease);
+}
+
 Domain::CreaseHit Domain::closest_crease(const Point3& p) const {
   if (!trees_->all_creases || !finite(p)) return {p, -1};
   auto [point, id] = trees_->all_creases->closest_point_and_primitive(to_cgal(p));

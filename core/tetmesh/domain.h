@@ -46,6 +46,13 @@ class Domain {
     Index crease = -1;
   };
   CreaseHit closest_crease(const Point3& p) const;
+  // Tubes around acute creases (acute_crease_tubes in refine.cpp): per
+  // crease a radius, 0 for none. Only crease vertices may lie inside one.
+  void set_crease_tubes(std::vector<double> radius);
+  double crease_tube(Index crease) const { return crease_tubes_.empty() || crease < 0 ? 0 : crease_tubes_[std::size_t(crease)]; }
+  bool has_crease_tubes() const { return !crease_tubes_.empty(); }
+  // Whether p lies inside the tube of its closest crease.
+  bool in_crease_tube(const Point3& p) const;
 
   const TriangleMesh& surface() const { return surface_; }
   const Features& features() const { return features_; }
@@ -56,6 +63,7 @@ class Domain {
   const TriangleMesh& surface_;
   const Features& features_;
   std::vector<std::vector<std::array<Index, 2>>> crease_segments_;
+  std::vector<double> crease_tubes_;  // empty: no crease has one
   std::vector<Vector3> face_normals_, vertex_pseudo_normals_;
   std::vector<std::array<Vector3, 3>> edge_pseudo_normals_;  // per face, edge i = (corner i, corner i+1)
   struct Closest {

@@ -64,6 +64,16 @@ void drop_short_chains(const TriangleMesh& mesh, const std::vector<EdgeFaces>& e
 
 }  // namespace
 
+double interior_dihedral_degrees(const TriangleMesh& mesh, Index f, Index g, Index a, Index b) {
+  const Vector3 nf = face_normal(mesh, std::size_t(f)), ng = face_normal(mesh, std::size_t(g));
+  const double turn = std::acos(std::clamp(dot(nf, ng), -1.0, 1.0)) * 180 / M_PI;
+  Index d = -1;  // g's corner off the edge
+  for (Index v : mesh.triangles[g])
+    if (v != a && v != b) d = v;
+  const bool concave = d >= 0 && dot(nf, sub(mesh.positions[d], mesh.positions[a])) > 0;
+  return concave ? 180 + turn : 180 - turn;
+}
+
 Features detect_features(const TriangleMesh& mesh, const TriangleAdjacency& adjacency, const FeatureOptions& options) {
   const std::size_t n = mesh.positions.size();
   Features out;
@@ -118,10 +128,12 @@ Features detect_features(const TriangleMesh& mesh, const TriangleAdjacency& adja
 
   // Creases: walk the sharp edges from each feature vertex, then the cycles left.
   std::vector<std::vector<Index>> sharp_at(n);  // sharp edge indices (into out.sharp_edges) at each vertex
+  std::vector<std::size_t> sharp_edge_source;  // index into edges of each sharp edge
   for (std::size_t e = 0; e < edges.size(); ++e)
     if (sharp[e]) {
       Index id = Index(out.sharp_edges.size());
       out.sharp_edges.push_back(edges[e].ends);
+      sharp_edge_source.push_back(e);
       sharp_at[edges[e].ends[0]].push_back(id);
       sharp_at[edges[e].ends[1]].push_back(id);
     }
@@ -155,6 +167,13 @@ Features detect_features(const TriangleMesh& mesh, const TriangleAdjacency& adja
       if (out.sharp_edge_crease[e] < 0) walk(v, e);
   for (std::size_t e = 0; e < out.sharp_edges.size(); ++e)
     if (out.sharp_edge_crease[e] < 0) walk(out.sharp_edges[e][0], Index(e));
+  out.crease_angle.assign(out.creases.size(), 360.0);
+  for (std::size_t e = 0; e < out.sharp_edges.size(); ++e) {
+    const EdgeFaces& faces = edges[sharp_edge_source[e]];
+    if (faces.other < 0) continue;  // a border: no angle
+    double& angle = out.crease_angle[out.sharp_edge_crease[e]];
+    angle = std::min(angle, interior_dihedral_degrees(mesh, faces.face, faces.other, faces.ends[0], faces.ends[1]));
+  }
 
   // Patches: faces connected across edges that are not sharp.
   out.face_patch.assign(mesh.triangles.size(), -1);

@@ -46,7 +46,12 @@ struct Features {
   std::vector<Crease> creases;
   std::vector<Index> face_patch;                     // patch of each input face
   std::size_t patch_count = 0;
+  std::vector<double> crease_angle;                  // per crease: its smallest dihedral angle inside the volume, degrees
 };
+
+// The dihedral angle inside the volume at edge (a, b) between faces f and g,
+// in degrees: below 180 where the surface is convex, above where it is concave.
+double interior_dihedral_degrees(const TriangleMesh& mesh, Index f, Index g, Index a, Index b);
 
 // Throws InputError naming the request field for a given sharp edge that is
 // not an edge of the mesh, or a tip vertex out of range.

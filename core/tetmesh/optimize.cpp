@@ -20,6 +20,11 @@ double volume(CellHandle c) {
 
 bool fixed(const VertexInfo& info) { return info.site == Site::feature || info.site == Site::box; }
 
+// A surface or interior vertex at p would enter an acute crease's tube (refine.cpp).
+bool off_crease_in_tube(const VertexInfo& info, const Point3& p, const Domain& domain) {
+  return (info.site == Site::surface || info.site == Site::interior) && domain.in_crease_tube(p);
+}
+
 // The projection of p onto the part of the domain vertex v lives on.
 Point3 onto_site(const VertexInfo& info, const Point3& p, const Domain& domain) {
   if (info.site == Site::surface) return domain.closest_on_surface(p).point;
@@ -546,6 +551,7 @@ PassResult nodt_pass(Delaunay& dt, const Domain& domain, double excellent_min, d
     } else if (!domain.inside(target)) {
       continue;
     }
+    if (off_crease_in_tube(v->info(), target, domain)) continue;
     neighbours.clear();
     dt.finite_adjacent_vertices(v, std::back_inserter(neighbours));
     double shortest = std::numeric_limits<double>::infinity(), shortest_after = shortest, mean = 0;
@@ -883,6 +889,7 @@ std::size_t break_slivers_from_outside(Delaunay& dt, const Domain& domain, const
         Point3 p = add(middle, scale(side, radius * (0.5 + 0.4 * (gauss(rng) * spread))));
         p = onto_site(w->info(), add(p, scale(jitter, 0.2 * radius * spread)), domain);
         if (w->info().site == Site::interior && !domain.inside(p)) continue;
+        if (off_crease_in_tube(w->info(), p, domain)) continue;
         if (!move_vertex(dt, w, p, &changed)) continue;
         const SliverTally after = region_quality(dt, watched, changed, domain, bound);
         bool keep = after.slivers < before.slivers && after.min_dihedral >= before.min_dihedral &&
@@ -958,6 +965,7 @@ void perturbation_round(Delaunay& dt, const Domain& domain, const ResolvedCriter
       const double step = reach * 0.3 * double(t + 1) / tries;  // small first, then wider
       Point3 p = onto_site(v->info(), add(to_point(v->point()), scale(direction, step)), domain);
       if (v->info().site == Site::interior && !domain.inside(p)) continue;
+      if (off_crease_in_tube(v->info(), p, domain)) continue;
       const Point3 previous = to_point(v->point());
       if (!move_vertex(dt, v, p, &changed)) continue;
       LocalQuality after = local_quality(dt, v, domain, bound_degrees);

@@ -86,6 +86,13 @@ class Membership {
 };
 
 constexpr double kCreaseProtection = 0.2;       // in multiples of the size criterion
+// Acute creases, those with a dihedral angle under kAcuteCreaseDegrees
+// somewhere, get a tube of kCreaseTubeFraction × the size around them that
+// only crease vertices may enter (see acute_crease_tubes below); crease points
+// snapped into it keep kTubeSpacing × its radius apart.
+constexpr double kAcuteCreaseDegrees = 56;
+constexpr double kCreaseTubeFraction = 0.7;
+constexpr double kTubeSpacing = 0.5;
 constexpr double kTopologyErrorFraction = 0.1;  // of ε, see the facet criteria
 
 // The size criterion at p: the sizing field's, else the constant size.
@@ -216,6 +223,12 @@ class IndependentSet {
     Domain::CreaseHit hit = domain_.closest_crease(candidate.point);
     if (hit.crease < 0) return true;
     const double distance = norm(sub(hit.point, candidate.point));
+    if (const double tube = domain_.crease_tube(hit.crease); tube > 0) {
+      if (distance >= tube) return true;
+      if (norm(sub(to_point(dt_.nearest_vertex(to_cgal(hit.point))->point()), hit.point)) < kTubeSpacing * tube) return false;
+      candidate = {hit.point, Site::crease, hit.crease, candidate.badness};
+      return true;
+    }
     if (distance >= kCreaseProtection * criteria_.size) return true;
     const double protection = kCreaseProtection * size_at(hit.point, criteria_);
     if (distance >= protection) return true;
@@ -379,6 +392,30 @@ std::size_t add_crease_disk_candidates(const RestrictedDelaunay& restricted, dou
 
 }  // namespace
 
+// A wedge sharper than about 57 degrees stalled the refinement: a surface
+// point near the crease is nearer the other patch's points than the crease
+// vertices are, so facets joined the two patches across the wedge and every
+// Steiner point meant to mend them landed next to a vertex already there.
+// CGAL protects creases with weighted balls; this Delaunay triangulation
+// keeps a tube around an acute crease free of all but crease vertices
+// instead (Steiner points inside snap to the crease or are dropped, patch
+// samples and optimisation moves stay out), with the crease sampled at the
+// tube's radius. Triangular prisms with 50° to 56° wedges, refused before,
+// mesh with their boundary on the input; at 45° and under refinement still
+// stalls and the job is refused (tetmesh.cpp). Creases of 56° and more get
+// no tube, so every model that meshed before meshes as it did.
+std::vector<double> acute_crease_tubes(const Domain& domain, const ResolvedCriteria& criteria) {
+  const Features& features = domain.features();
+  std::vector<double> tubes(features.creases.size(), 0.0);
+  for (std::size_t c = 0; c < features.creases.size(); ++c) {
+    if (!(features.crease_angle[c] < kAcuteCreaseDegrees)) continue;
+    double size = std::numeric_limits<double>::infinity();
+    for (Index v : features.creases[c].vertices) size = std::min(size, size_at(domain.surface().positions[v], criteria));
+    tubes[c] = kCreaseTubeFraction * size;
+  }
+  return tubes;
+}
+
 double edge_size_ratio(const Point3& a, const Point3& b, const ResolvedCriteria& criteria) {
   const double length = norm(sub(a, b));
   // No point's size is below the field's smallest: shorter edges are fine anyway.
@@ -407,7 +444,9 @@ void insert_initial_vertices(Delaunay& dt, const Domain& domain, const ResolvedC
     if (crease.cyclic) polyline.push_back(polyline.front());
     double length = 0;
     for (std::size_t i = 1; i < polyline.size(); ++i) length += norm(sub(polyline[i], polyline[i - 1]));
-    const int samples = std::max(crease.cyclic ? 3 : 2, int(std::ceil(length / criteria.size)) - 1);
+    const double tube = domain.crease_tube(Index(c));
+    const double spacing = tube > 0 ? std::min(criteria.size, tube) : criteria.size;
+    const int samples = std::max(crease.cyclic ? 3 : 2, int(std::ceil(length / spacing)) - 1);
     std::vector<double> fractions;
     for (int i = 0; i < samples; ++i) fractions.push_back((i + (crease.cyclic ? 0.0 : 1.0)) / (samples + (crease.cyclic ? 0.0 : 1.0)));
     for (const Point3& p : along(polyline, fractions)) insert_vertex(dt, p, Site::crease, Index(c));
@@ -434,6 +473,7 @@ void insert_initial_vertices(Delaunay& dt, const Domain& domain, const ResolvedC
       const double r1 = std::sqrt(unit(rng)), r2 = unit(rng);
       const Point3 p = add(add(scale(mesh.positions[t[0]], 1 - r1), scale(mesh.positions[t[1]], r1 * (1 - r2))), scale(mesh.positions[t[2]], r1 * r2));
       if (s >= 3 && norm(sub(to_point(dt.nearest_vertex(to_cgal(p))->point()), p)) < 0.5 * criteria.size) continue;
+      if (domain.in_crease_tube(p)) continue;
       insert_vertex(dt, p, Site::surface, Index(patch));
     }
   }

@@ -174,24 +174,13 @@ bool boundary_is_closed(const TetMesh& mesh, bool crease_fans) {
 // edge with it: where refinement has the hardest time recovering the boundary.
 std::pair<double, std::array<Index, 2>> sharpest_edge(const TriangleMesh& surface) {
   const TriangleAdjacency adjacency = build_adjacency(surface);
-  const auto& p = surface.positions;
-  auto normal = [&](Index f) {
-    const auto& t = surface.triangles[f];
-    return normalized(cross(sub(p[t[1]], p[t[0]]), sub(p[t[2]], p[t[0]])), {0, 0, 0});
-  };
   std::pair<double, std::array<Index, 2>> sharpest{360.0, {-1, -1}};
   for (std::size_t f = 0; f < surface.triangles.size(); ++f)
     for (int i = 0; i < 3; ++i) {
       const Index g = adjacency.neighbor[f][i];
       if (g < Index(f)) continue;
       const Index a = surface.triangles[f][i], b = surface.triangles[f][(i + 1) % 3];
-      const Vector3 nf = normal(Index(f)), ng = normal(g);
-      const double turn = std::acos(std::clamp(dot(nf, ng), -1.0, 1.0)) * 180 / 3.14159265358979323846;
-      Index d = -1;  // g's corner off the edge
-      for (Index v : surface.triangles[g])
-        if (v != a && v != b) d = v;
-      const bool concave = d >= 0 && dot(nf, sub(p[d], p[a])) > 0;
-      const double dihedral = concave ? 180 + turn : 180 - turn;
+      const double dihedral = interior_dihedral_degrees(surface, Index(f), g, a, b);
       if (dihedral < sharpest.first) sharpest = {dihedral, {a, b}};
     }
   return sharpest;
@@ -267,9 +256,10 @@ TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options
   result.creases = features.creases.size();
   result.patches = features.patch_count;
   ResolvedCriteria criteria = resolve(options.criteria, bounding_box_diagonal(surface.positions));
-  const Domain domain(surface, features, smallest_size(criteria.size, options.criteria.sizing));
+  Domain domain(surface, features, smallest_size(criteria.size, options.criteria.sizing));
   const SizingField sizing(criteria.size, options.criteria.sizing, domain);
   if (!options.criteria.sizing.empty()) criteria.sizing = &sizing;
+  domain.set_crease_tubes(acute_crease_tubes(domain, criteria));
   result.size = criteria.size;
   result.approximation = criteria.approximation;
   std::mt19937_64 rng(options.seed);
@@ -408,6 +398,19 @@ TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options
                   "and the boundary facets do not form a closed%s surface; the input's sharpest dihedral angle is %.1f "
                   "degrees, at edge (%d, %d)",
                   result.bad_left, options.criteria.manifold ? " manifold" : "", dihedral, int(edge[0]), int(edge[1]));
+    throw InputError("unrecoverable_boundary", text, at_field("input"));
+  }
+  // Around an acute crease's tube (refine.cpp) a closed boundary is not
+  // enough: a 45-degree wedge stalled with 15 facets left across it and came
+  // out closed but 1.2% of the diagonal off the input. Such a mesh is refused
+  // unless refinement met every criterion.
+  if (result.bad_left > 0 && !result.hit_vertex_cap && domain.has_crease_tubes()) {
+    const auto [dihedral, edge] = sharpest_edge(surface);
+    char text[480];
+    std::snprintf(text, sizeof text,
+                  "the boundary could not be recovered: refinement stopped with %zu elements still failing its criteria "
+                  "next to a sharp wedge; the input's sharpest dihedral angle is %.1f degrees, at edge (%d, %d)",
+                  result.bad_left, dihedral, int(edge[0]), int(edge[1]));
     throw InputError("unrecoverable_boundary", text, at_field("input"));
   }
   // Crease deviation: how far the output's crease edges stray from their creases.

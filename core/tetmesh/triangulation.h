@@ -150,6 +150,10 @@ struct ResolvedCriteria {
 // An edge's length over the size at its midpoint (refine.cpp): above 1, too long.
 double edge_size_ratio(const Point3& a, const Point3& b, const ResolvedCriteria& criteria);
 
+// The radius of the tube around each acute crease, 0 for the others
+// (refine.cpp): set on the domain before the initial vertices.
+std::vector<double> acute_crease_tubes(const Domain& domain, const ResolvedCriteria& criteria);
+
 // Section 2.5.2.3 (refine.cpp): box corners, feature vertices, and the
 // minimum samples of each crease and patch.
 void insert_initial_vertices(Delaunay& dt, const Domain& domain, const ResolvedCriteria& criteria);

@@ -13,8 +13,10 @@
 #include "fixtures/shapes.h"
 #include "mesh/adjacency.h"
 #include "mesh/convert.h"
+#include "mesh/distance.h"
 #include "mesh/io.h"
 #include "mesh/statistics.h"
+#include "mesh/validate.h"
 #include "mesh/vector_math.h"
 #include "tetmesh/features.h"
 #include "tetmesh/tetmesh.h"
@@ -404,7 +406,7 @@ TEST(Tetmesh, AnUnrecoverableBoundaryIsRefusedNotReturnedBroken) {
   }
   // The vertex cap stopping refinement first names the cap.
   vt::TetmeshOptions capped = options;
-  capped.max_vertices = 800;
+  capped.max_vertices = 400;  // with the crease tubes, refinement stalls below 800
   try {
     vt::tetmesh(triangulate(fixtures::torus(4, 3)), capped, progress);
     ADD_FAILURE() << "the capped 4 x 3 torus must be refused";
@@ -419,6 +421,46 @@ TEST(Tetmesh, AnUnrecoverableBoundaryIsRefusedNotReturnedBroken) {
   vt::TetmeshOptions loose = options;
   loose.criteria.manifold = false;
   EXPECT_FALSE(vt::tetmesh(cube(), loose, progress).mesh.tets.empty());
+}
+
+// Wedges of 50 to 56 degrees stalled the refinement (no Steiner point could
+// mend the facets joining the two patches across the wedge) and were refused;
+// the tube around an acute crease lets them mesh. A 45-degree wedge still
+// stalls, and a boundary that then closes but strays is refused too.
+TEST(Tetmesh, AcuteWedgesMeshWithTheirBoundaryOnTheInput) {
+  NullProgress progress;
+  vt::TetmeshOptions options;
+  for (double apex : {80.0, 50.0}) {  // wedges of 50 degrees: two, then one (and two of 65)
+    SCOPED_TRACE(apex);
+    const TriangleMesh prism = triangulate(fixtures::triangular_prism(apex, 0.5));
+    const vt::TetmeshResult r = vt::tetmesh(prism, options, progress);
+    EXPECT_EQ(r.bad_left, 0u);
+    const PolygonMesh boundary = boundary_surface(r.mesh);
+    EXPECT_TRUE(is_closed_manifold(boundary));
+    const double diagonal = bounding_box_diagonal(prism.positions);
+    EXPECT_LT(surface_distance(triangulate(boundary), prism, progress, 20'000).hausdorff(), 1e-9 * diagonal);
+    EXPECT_LT(r.crease_deviation, 1e-9 * diagonal);
+    const TetStatistics s = statistics_of(r.mesh);
+    EXPECT_GE(s.min_dihedral, 15.0);
+    EXPECT_LE(s.max_dihedral, 165.0);
+  }
+  try {
+    vt::tetmesh(triangulate(fixtures::triangular_prism(45, 0.5)), options, progress);
+    ADD_FAILURE() << "the 45-degree wedge must be refused";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.code() + " @ " + e.where().field, "unrecoverable_boundary @ input");
+    EXPECT_NE(std::string(e.what()).find("sharpest dihedral angle is 45.0 degrees"), std::string::npos) << e.what();
+  }
+}
+
+TEST(Tetmesh, CreaseAnglesAreTheDihedralAnglesInsideTheVolume) {
+  const TriangleMesh prism = triangulate(fixtures::triangular_prism(50, 0.5));
+  const vt::Features f = vt::detect_features(prism, build_adjacency(prism), {});
+  ASSERT_EQ(f.crease_angle.size(), f.creases.size());
+  std::multiset<long> angles;
+  for (double a : f.crease_angle) angles.insert(std::lround(a * 10));
+  // Three side edges (50, 65, 65) and the six end edges (90).
+  EXPECT_EQ(angles, (std::multiset<long>{500, 650, 650, 900, 900, 900, 900, 900, 900}));
 }
 
 // Distance from a point of the unit cube to the nearest of its 12 edges.
