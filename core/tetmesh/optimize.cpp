@@ -769,6 +769,31 @@ SliverTally region_quality(const Delaunay& dt, const std::vector<VertexHandle>& 
   return tally_slivers(cells, domain, bound);
 }
 
+// How far from the surface the farthest centroid of a boundary facet among
+// `cells` lies. Nothing refines after the perturbation, and neither the
+// patch facet error nor the disk test sees a facet folded across a crease:
+// a move next to a 64-degree crease of a prism left its boundary 1% of the
+// diagonal off the input.
+double farthest_boundary_centroid(const Delaunay& dt, const std::vector<CellHandle>& cells, const Domain& domain) {
+  double farthest = 0;
+  for (CellHandle c : cells) {
+    if (dt.is_infinite(c)) continue;
+    classify(c, domain);
+    if (!c->info().inside) continue;
+    for (int i = 0; i < 4; ++i) {
+      CellHandle n = c->neighbor(i);
+      if (!dt.is_infinite(n)) {
+        classify(n, domain);
+        if (n->info().inside) continue;
+      }
+      Point3 centroid{0, 0, 0};
+      for (int k = 1; k < 4; ++k) centroid = add(centroid, scale(to_point(c->vertex((i + k) % 4)->point()), 1.0 / 3));
+      farthest = std::max(farthest, norm(sub(domain.closest_on_surface(centroid).point, centroid)));
+    }
+  }
+  return farthest;
+}
+
 // Whether v has boundary facets (cells classified).
 bool on_boundary(const Delaunay& dt, VertexHandle v, const Domain& domain) {
   return !boundary_facets_at(dt, v, finite_incident_cells(dt, v), domain).empty();
@@ -879,6 +904,7 @@ std::size_t break_slivers_from_outside(Delaunay& dt, const Domain& domain, const
         if (v->info().site != Site::box && on_boundary(dt, v, domain)) was_on_boundary.push_back(v);
       const double size_ratio_limit = std::max(kPerturbedSizeRatio, longest_incident_edge_ratio(dt, w, criteria));
       const Point3 origin = to_point(w->point());
+      const double centroid_error = farthest_boundary_centroid(dt, finite_incident_cells(dt, w), domain);
       // Over the middle of the quadrilateral on w's side, about half the
       // radius off its plane: the cells that replace the sliver join w to its
       // facets, and are well shaped when w is that far from them.
@@ -894,7 +920,8 @@ std::size_t break_slivers_from_outside(Delaunay& dt, const Domain& domain, const
         const SliverTally after = region_quality(dt, watched, changed, domain, bound);
         bool keep = after.slivers < before.slivers && after.min_dihedral >= before.min_dihedral &&
                     boundary_stays_on_surface(dt, changed, domain) &&
-                    longest_incident_edge_ratio(dt, w, criteria) <= size_ratio_limit;
+                    longest_incident_edge_ratio(dt, w, criteria) <= size_ratio_limit &&
+                    farthest_boundary_centroid(dt, changed, domain) <= std::max(centroid_error, criteria.approximation);
         // The boundary may be retriangulated around the sliver, but must stay a
         // manifold surface at every vertex the move touched.
         if (keep) {
@@ -958,6 +985,7 @@ void perturbation_round(Delaunay& dt, const Domain& domain, const ResolvedCriter
     const double size_ratio_limit = std::max(kPerturbedSizeRatio, longest_incident_edge_ratio(dt, v, criteria));
     const Point3 origin = to_point(v->point());
     double facet_error = hold_facets ? facet_error_at(dt, v, domain) : 0;
+    double centroid_error = farthest_boundary_centroid(dt, finite_incident_cells(dt, v), domain);
     const double reach = shortest_incident_edge(dt, v);
     bool improved = false;
     for (int t = 0; t < tries && before.slivers > 0; ++t) {
@@ -986,9 +1014,12 @@ void perturbation_round(Delaunay& dt, const Domain& domain, const ResolvedCriter
           if (keep && !dt.is_infinite(w) && disk_required(w->info(), criteria.manifold)) keep = boundary_fan_is_disk(dt, w, domain);
       }
       const double facet_error_after = keep && hold_facets ? facet_error_at(dt, v, domain) : 0;
-      if (keep && (!hold_facets || keeps_facets_close(facet_error, facet_error_after, criteria.approximation, 1.0))) {
+      const double centroid_error_after = keep ? farthest_boundary_centroid(dt, changed, domain) : 0;
+      if (keep && (!hold_facets || keeps_facets_close(facet_error, facet_error_after, criteria.approximation, 1.0)) &&
+          centroid_error_after <= std::max(centroid_error, criteria.approximation)) {
         before = after;
         facet_error = facet_error_after;
+        centroid_error = std::max(centroid_error, centroid_error_after);
         improved = true;
       } else {
         move_vertex(dt, v, previous, &changed);

@@ -400,10 +400,11 @@ std::size_t add_crease_disk_candidates(const RestrictedDelaunay& restricted, dou
 // keeps a tube around an acute crease free of all but crease vertices
 // instead (Steiner points inside snap to the crease or are dropped, patch
 // samples and optimisation moves stay out), with the crease sampled at the
-// tube's radius. Triangular prisms with 50° to 56° wedges, refused before,
-// mesh with their boundary on the input; at 45° and under refinement still
-// stalls and the job is refused (tetmesh.cpp). Creases of 56° and more get
-// no tube, so every model that meshed before meshes as it did.
+// tube's radius. Of 272 triangular prisms (docs/tetmesh.md), 37 that were
+// refused now mesh with their boundary on the input, and 13 that meshed
+// (11 of them with bad elements left and their boundary off the input) are
+// refused (tetmesh.cpp); most wedges of 45° and under still stall. Creases
+// of 56° and more get no tube: the shared models mesh as they did.
 std::vector<double> acute_crease_tubes(const Domain& domain, const ResolvedCriteria& criteria) {
   const Features& features = domain.features();
   std::vector<double> tubes(features.creases.size(), 0.0);

@@ -453,6 +453,23 @@ TEST(Tetmesh, AcuteWedgesMeshWithTheirBoundaryOnTheInput) {
   }
 }
 
+// Nothing refines after the sliver perturbation, and a move beside the
+// 64-degree crease of this prism folded boundary facets across it: the
+// mesh came out with every criterion met and its boundary 1% of the
+// diagonal off the input. Moves now keep every boundary facet they reshape
+// within ε of the surface (or no farther than before).
+TEST(Tetmesh, SliverPerturbationKeepsFacetsAcrossCreasesOnTheSurface) {
+  NullProgress progress;
+  vt::TetmeshOptions options;
+  options.criteria.size = 0.08;
+  const TriangleMesh prism = triangulate(fixtures::triangular_prism(52, 1.0));
+  const vt::TetmeshResult r = vt::tetmesh(prism, options, progress);
+  EXPECT_EQ(r.bad_left, 0u);
+  EXPECT_LT(surface_distance(triangulate(boundary_surface(r.mesh)), prism, progress, 20'000).hausdorff(),
+            1e-9 * bounding_box_diagonal(prism.positions));
+  EXPECT_GE(statistics_of(r.mesh).min_dihedral, 15.0);
+}
+
 TEST(Tetmesh, CreaseAnglesAreTheDihedralAnglesInsideTheVolume) {
   const TriangleMesh prism = triangulate(fixtures::triangular_prism(50, 0.5));
   const vt::Features f = vt::detect_features(prism, build_adjacency(prism), {});
