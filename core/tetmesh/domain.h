@@ -47,7 +47,9 @@ class Domain {
   };
   CreaseHit closest_crease(const Point3& p) const;
   // Tubes around acute creases (acute_crease_tubes in refine.cpp): per
-  // crease a radius, 0 for none. Only crease vertices may lie inside one.
+  // crease a radius, 0 for none. Refinement and optimisation keep surface and
+  // interior vertices out of the tube of the crease closest to them (near a
+  // crease's end another crease can be closer: there the rule is weaker).
   void set_crease_tubes(std::vector<double> radius);
   double crease_tube(Index crease) const { return crease_tubes_.empty() || crease < 0 ? 0 : crease_tubes_[std::size_t(crease)]; }
   bool has_crease_tubes() const { return !crease_tubes_.empty(); }

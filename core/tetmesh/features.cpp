@@ -64,13 +64,22 @@ void drop_short_chains(const TriangleMesh& mesh, const std::vector<EdgeFaces>& e
 
 }  // namespace
 
-double interior_dihedral_degrees(const TriangleMesh& mesh, Index f, Index g, Index a, Index b) {
+bool faces_outward(const TriangleMesh& mesh) {
+  if (mesh.triangles.empty()) return true;
+  const Point3 origin = mesh.positions[mesh.triangles[0][0]];  // a used vertex: no cancellation far from 0
+  double six_volume = 0;
+  for (const auto& t : mesh.triangles)
+    six_volume += dot(sub(mesh.positions[t[0]], origin), cross(sub(mesh.positions[t[1]], origin), sub(mesh.positions[t[2]], origin)));
+  return six_volume >= 0;
+}
+
+double interior_dihedral_degrees(const TriangleMesh& mesh, Index f, Index g, Index a, Index b, bool outward) {
   const Vector3 nf = face_normal(mesh, std::size_t(f)), ng = face_normal(mesh, std::size_t(g));
   const double turn = std::acos(std::clamp(dot(nf, ng), -1.0, 1.0)) * 180 / M_PI;
   Index d = -1;  // g's corner off the edge
   for (Index v : mesh.triangles[g])
     if (v != a && v != b) d = v;
-  const bool concave = d >= 0 && dot(nf, sub(mesh.positions[d], mesh.positions[a])) > 0;
+  const bool concave = d >= 0 && (dot(nf, sub(mesh.positions[d], mesh.positions[a])) > 0) == outward;
   return concave ? 180 + turn : 180 - turn;
 }
 
@@ -168,11 +177,12 @@ Features detect_features(const TriangleMesh& mesh, const TriangleAdjacency& adja
   for (std::size_t e = 0; e < out.sharp_edges.size(); ++e)
     if (out.sharp_edge_crease[e] < 0) walk(out.sharp_edges[e][0], Index(e));
   out.crease_angle.assign(out.creases.size(), 360.0);
+  const bool outward = faces_outward(mesh);
   for (std::size_t e = 0; e < out.sharp_edges.size(); ++e) {
     const EdgeFaces& faces = edges[sharp_edge_source[e]];
     if (faces.other < 0) continue;  // a border: no angle
     double& angle = out.crease_angle[out.sharp_edge_crease[e]];
-    angle = std::min(angle, interior_dihedral_degrees(mesh, faces.face, faces.other, faces.ends[0], faces.ends[1]));
+    angle = std::min(angle, interior_dihedral_degrees(mesh, faces.face, faces.other, faces.ends[0], faces.ends[1], outward));
   }
 
   // Patches: faces connected across edges that are not sharp.

@@ -49,9 +49,13 @@ struct Features {
   std::vector<double> crease_angle;                  // per crease: its smallest dihedral angle inside the volume, degrees
 };
 
+// Whether a closed, consistently oriented surface faces outward (encloses a
+// positive volume); the mesher accepts both orientations.
+bool faces_outward(const TriangleMesh& mesh);
 // The dihedral angle inside the volume at edge (a, b) between faces f and g,
-// in degrees: below 180 where the surface is convex, above where it is concave.
-double interior_dihedral_degrees(const TriangleMesh& mesh, Index f, Index g, Index a, Index b);
+// in degrees: below 180 where the surface is convex, above where it is
+// concave. `outward`: faces_outward(mesh).
+double interior_dihedral_degrees(const TriangleMesh& mesh, Index f, Index g, Index a, Index b, bool outward);
 
 // Throws InputError naming the request field for a given sharp edge that is
 // not an edge of the mesh, or a tip vertex out of range.

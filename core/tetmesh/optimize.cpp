@@ -541,6 +541,7 @@ PassResult nodt_pass(Delaunay& dt, const Domain& domain, double excellent_min, d
         b = add(b, scale(f.inward_area_normal, spokes / 6));
       }
       target = onto_site(v->info(), sub(target, scale(b, 0.5 * density_at_vertex / total)), domain);
+      if (off_crease_in_tube(v->info(), target, domain)) continue;
       if (approximation > 0 && v->info().site == Site::surface) {
         // The error before the move matters only when the one after is over the bound.
         after = patch_facet_error(v->info(), boundary, target, domain);
@@ -548,10 +549,9 @@ PassResult nodt_pass(Delaunay& dt, const Domain& domain, double excellent_min, d
             !keeps_facets_close(patch_facet_error_here(v->info(), boundary, p, domain), after, approximation))
           continue;
       }
-    } else if (!domain.inside(target)) {
+    } else if (!domain.inside(target) || off_crease_in_tube(v->info(), target, domain)) {
       continue;
     }
-    if (off_crease_in_tube(v->info(), target, domain)) continue;
     neighbours.clear();
     dt.finite_adjacent_vertices(v, std::back_inserter(neighbours));
     double shortest = std::numeric_limits<double>::infinity(), shortest_after = shortest, mean = 0;
@@ -779,13 +779,17 @@ double farthest_boundary_centroid(const Delaunay& dt, const std::vector<CellHand
   for (CellHandle c : cells) {
     if (dt.is_infinite(c)) continue;
     classify(c, domain);
-    if (!c->info().inside) continue;
     for (int i = 0; i < 4; ++i) {
+      // A facet between an inside and an outside cell, from either side: a
+      // reshaped cell that turned outside makes its inside neighbour's facet
+      // a boundary facet.
       CellHandle n = c->neighbor(i);
+      bool n_inside = false;
       if (!dt.is_infinite(n)) {
         classify(n, domain);
-        if (n->info().inside) continue;
+        n_inside = n->info().inside;
       }
+      if (n_inside == c->info().inside) continue;
       Point3 centroid{0, 0, 0};
       for (int k = 1; k < 4; ++k) centroid = add(centroid, scale(to_point(c->vertex((i + k) % 4)->point()), 1.0 / 3));
       farthest = std::max(farthest, norm(sub(domain.closest_on_surface(centroid).point, centroid)));
@@ -1019,7 +1023,7 @@ void perturbation_round(Delaunay& dt, const Domain& domain, const ResolvedCriter
           centroid_error_after <= std::max(centroid_error, criteria.approximation)) {
         before = after;
         facet_error = facet_error_after;
-        centroid_error = std::max(centroid_error, centroid_error_after);
+        centroid_error = farthest_boundary_centroid(dt, finite_incident_cells(dt, v), domain);
         improved = true;
       } else {
         move_vertex(dt, v, previous, &changed);
@@ -1054,7 +1058,8 @@ PerturbResult perturb_slivers(Delaunay& dt, const Domain& domain, const Resolved
     slivers = left;
     if (stalled) break;
   }
-  // Then the angle bound comes first: a round that may move facets past ε,
+  // Then the angle bound comes first: a round that may move a facet of the
+  // vertex's patch past ε (its circumcentre; centroids still stay within ε),
   // and slivers broken from outside (breaking one can make a neighbour
   // breakable, or movable by its own vertices: another cycle follows a
   // cycle that broke some).

@@ -136,6 +136,9 @@ class IndependentSet {
       if (!encroached) break;
       candidate = *encroached;
       candidate.hint = conflict_.front();
+      // A facet's surface point stands in for the candidate: it must keep
+      // out of an acute crease's tube too.
+      if (candidate.site == Site::surface && domain_.has_crease_tubes() && !keep_out_of_tube(candidate)) return false;
       if (!conflicts(candidate.point, candidate.hint)) return false;
     }
     for (CellHandle c : conflict_)
@@ -209,6 +212,25 @@ class IndependentSet {
     return best;
   }
 
+  // A point inside an acute crease's tube becomes the crease point nearest
+  // it when no vertex lies within kTubeSpacing × the radius of that point;
+  // otherwise it is dropped (false).
+  bool snap_into_tube(Candidate& candidate, const Domain::CreaseHit& hit, double tube) const {
+    if (norm(sub(to_point(dt_.nearest_vertex(to_cgal(hit.point))->point()), hit.point)) < kTubeSpacing * tube) return false;
+    candidate = {hit.point, Site::crease, hit.crease, candidate.badness};
+    return true;
+  }
+  // The same for a point that replaced an encroaching one.
+  bool keep_out_of_tube(Candidate& candidate) {
+    const Domain::CreaseHit hit = domain_.closest_crease(candidate.point);
+    const double tube = domain_.crease_tube(hit.crease);
+    if (!(tube > 0) || norm(sub(hit.point, candidate.point)) >= tube) return true;
+    const CellHandle hint = candidate.hint;
+    if (!snap_into_tube(candidate, hit, tube)) return false;
+    candidate.hint = hint;
+    return true;
+  }
+
   // A point closer to a crease than the protection distance (0.2 × the size
   // there) becomes the crease point nearest it when no vertex lies within
   // half that distance of the crease point. Otherwise a surface point (or
@@ -223,12 +245,7 @@ class IndependentSet {
     Domain::CreaseHit hit = domain_.closest_crease(candidate.point);
     if (hit.crease < 0) return true;
     const double distance = norm(sub(hit.point, candidate.point));
-    if (const double tube = domain_.crease_tube(hit.crease); tube > 0) {
-      if (distance >= tube) return true;
-      if (norm(sub(to_point(dt_.nearest_vertex(to_cgal(hit.point))->point()), hit.point)) < kTubeSpacing * tube) return false;
-      candidate = {hit.point, Site::crease, hit.crease, candidate.badness};
-      return true;
-    }
+    if (const double tube = domain_.crease_tube(hit.crease); tube > 0 && distance < tube) return snap_into_tube(candidate, hit, tube);
     if (distance >= kCreaseProtection * criteria_.size) return true;
     const double protection = kCreaseProtection * size_at(hit.point, criteria_);
     if (distance >= protection) return true;
@@ -400,11 +417,11 @@ std::size_t add_crease_disk_candidates(const RestrictedDelaunay& restricted, dou
 // keeps a tube around an acute crease free of all but crease vertices
 // instead (Steiner points inside snap to the crease or are dropped, patch
 // samples and optimisation moves stay out), with the crease sampled at the
-// tube's radius. Of 272 triangular prisms (docs/tetmesh.md), 37 that were
-// refused now mesh with their boundary on the input, and 13 that meshed
-// (11 of them with bad elements left and their boundary off the input) are
+// tube's radius. Of 272 triangular prisms (docs/tetmesh.md), 33 that were
+// refused now mesh with their boundary on the input, and 11 that meshed
+// (10 of them with bad elements left and their boundary off the input) are
 // refused (tetmesh.cpp); most wedges of 45° and under still stall. Creases
-// of 56° and more get no tube: the shared models mesh as they did.
+// of 56° and more get no tube: the shared models' vertex counts are as before.
 std::vector<double> acute_crease_tubes(const Domain& domain, const ResolvedCriteria& criteria) {
   const Features& features = domain.features();
   std::vector<double> tubes(features.creases.size(), 0.0);
@@ -446,7 +463,9 @@ void insert_initial_vertices(Delaunay& dt, const Domain& domain, const ResolvedC
     double length = 0;
     for (std::size_t i = 1; i < polyline.size(); ++i) length += norm(sub(polyline[i], polyline[i - 1]));
     const double tube = domain.crease_tube(Index(c));
-    const double spacing = tube > 0 ? std::min(criteria.size, tube) : criteria.size;
+    // Not below half the size: a small feature size in a sizing field
+    // would otherwise sample the whole crease at its smallest.
+    const double spacing = tube > 0 ? std::min(criteria.size, std::max(tube, 0.5 * criteria.size)) : criteria.size;
     const int samples = std::max(crease.cyclic ? 3 : 2, int(std::ceil(length / spacing)) - 1);
     std::vector<double> fractions;
     for (int i = 0; i < samples; ++i) fractions.push_back((i + (crease.cyclic ? 0.0 : 1.0)) / (samples + (crease.cyclic ? 0.0 : 1.0)));
@@ -468,11 +487,17 @@ void insert_initial_vertices(Delaunay& dt, const Domain& domain, const ResolvedC
       cumulative.push_back(area);
     }
     const auto samples = std::size_t(std::clamp(area / (criteria.size * criteria.size), 3.0, 100000.0));
-    for (std::size_t s = 0; s < samples; ++s) {
+    auto sample = [&] {
       const std::size_t k = std::min(cumulative.size() - 1, std::size_t(std::lower_bound(cumulative.begin(), cumulative.end(), unit(rng) * area) - cumulative.begin()));
       const auto& t = mesh.triangles[patch_faces[patch][k]];
       const double r1 = std::sqrt(unit(rng)), r2 = unit(rng);
-      const Point3 p = add(add(scale(mesh.positions[t[0]], 1 - r1), scale(mesh.positions[t[1]], r1 * (1 - r2))), scale(mesh.positions[t[2]], r1 * r2));
+      return add(add(scale(mesh.positions[t[0]], 1 - r1), scale(mesh.positions[t[1]], r1 * (1 - r2))), scale(mesh.positions[t[2]], r1 * r2));
+    };
+    for (std::size_t s = 0; s < samples; ++s) {
+      Point3 p = sample();
+      // The first three keep their place outside the tubes (a few tries):
+      // a thin patch beside an acute crease still gets its samples.
+      for (int retry = 0; s < 3 && retry < 20 && domain.in_crease_tube(p); ++retry) p = sample();
       if (s >= 3 && norm(sub(to_point(dt.nearest_vertex(to_cgal(p))->point()), p)) < 0.5 * criteria.size) continue;
       if (domain.in_crease_tube(p)) continue;
       insert_vertex(dt, p, Site::surface, Index(patch));

@@ -175,12 +175,13 @@ bool boundary_is_closed(const TetMesh& mesh, bool crease_fans) {
 std::pair<double, std::array<Index, 2>> sharpest_edge(const TriangleMesh& surface) {
   const TriangleAdjacency adjacency = build_adjacency(surface);
   std::pair<double, std::array<Index, 2>> sharpest{360.0, {-1, -1}};
+  const bool outward = faces_outward(surface);
   for (std::size_t f = 0; f < surface.triangles.size(); ++f)
     for (int i = 0; i < 3; ++i) {
       const Index g = adjacency.neighbor[f][i];
       if (g < Index(f)) continue;
       const Index a = surface.triangles[f][i], b = surface.triangles[f][(i + 1) % 3];
-      const double dihedral = interior_dihedral_degrees(surface, Index(f), g, a, b);
+      const double dihedral = interior_dihedral_degrees(surface, Index(f), g, a, b, outward);
       if (dihedral < sharpest.first) sharpest = {dihedral, {a, b}};
     }
   return sharpest;

@@ -478,6 +478,13 @@ TEST(Tetmesh, CreaseAnglesAreTheDihedralAnglesInsideTheVolume) {
   for (double a : f.crease_angle) angles.insert(std::lround(a * 10));
   // Three side edges (50, 65, 65) and the six end edges (90).
   EXPECT_EQ(angles, (std::multiset<long>{500, 650, 650, 900, 900, 900, 900, 900, 900}));
+  // The mesher accepts an inward-facing surface too: the same angles, not 360 minus them.
+  TriangleMesh inward = prism;
+  for (auto& t : inward.triangles) std::swap(t[1], t[2]);
+  const vt::Features g = vt::detect_features(inward, build_adjacency(inward), {});
+  std::multiset<long> inward_angles;
+  for (double a : g.crease_angle) inward_angles.insert(std::lround(a * 10));
+  EXPECT_EQ(inward_angles, angles);
 }
 
 // Distance from a point of the unit cube to the nearest of its 12 edges.
