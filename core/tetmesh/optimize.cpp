@@ -770,7 +770,8 @@ SliverTally region_quality(const Delaunay& dt, const std::vector<VertexHandle>& 
 }
 
 // How far from the surface the farthest centroid of a boundary facet among
-// `cells` lies. Nothing refines after the perturbation, and neither the
+// `cells` lies, over the facets not on one patch (crease or feature
+// vertices, or surface vertices of two patches). Nothing refines after the perturbation, and neither the
 // patch facet error nor the disk test sees a facet folded across a crease:
 // a move next to a 64-degree crease of a prism left its boundary 1% of the
 // diagonal off the input.
@@ -790,6 +791,15 @@ double farthest_boundary_centroid(const Delaunay& dt, const std::vector<CellHand
         n_inside = n->info().inside;
       }
       if (n_inside == c->info().inside) continue;
+      // A facet on one patch is the patch facet error's (and refinement's)
+      // business; the closest-point queries go to the few across creases.
+      const VertexInfo& first = c->vertex((i + 1) % 4)->info();
+      bool one_patch = first.site == Site::surface;
+      for (int k = 2; k < 4 && one_patch; ++k) {
+        const VertexInfo& other = c->vertex((i + k) % 4)->info();
+        one_patch = other.site == Site::surface && other.feature == first.feature;
+      }
+      if (one_patch) continue;
       Point3 centroid{0, 0, 0};
       for (int k = 1; k < 4; ++k) centroid = add(centroid, scale(to_point(c->vertex((i + k) % 4)->point()), 1.0 / 3));
       farthest = std::max(farthest, norm(sub(domain.closest_on_surface(centroid).point, centroid)));
