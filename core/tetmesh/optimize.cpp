@@ -737,17 +737,23 @@ double longest_incident_edge_ratio(const Delaunay& dt, VertexHandle v, const Res
 // (classified here) has its vertices on the surface: a move that breaks the
 // Delaunay property reshapes cells away from the moved vertex too, and could
 // bring an interior vertex onto the boundary.
+// Whether facet i of the classified cell c lies between an inside and an
+// outside cell (the neighbour is classified here).
+bool on_inside_outside_border(const Delaunay& dt, CellHandle c, int i, const Domain& domain) {
+  CellHandle n = c->neighbor(i);
+  bool n_inside = false;
+  if (!dt.is_infinite(n)) {
+    classify(n, domain);
+    n_inside = n->info().inside;
+  }
+  return n_inside != c->info().inside;
+}
+
 bool boundary_stays_on_surface(const Delaunay& dt, const std::vector<CellHandle>& cells, const Domain& domain) {
   for (CellHandle c : cells) classify(c, domain);
   for (CellHandle c : cells)
     for (int i = 0; i < 4; ++i) {
-      CellHandle n = c->neighbor(i);
-      bool n_inside = false;
-      if (!dt.is_infinite(n)) {
-        classify(n, domain);
-        n_inside = n->info().inside;
-      }
-      if (n_inside == c->info().inside) continue;
+      if (!on_inside_outside_border(dt, c, i, domain)) continue;
       for (int k = 1; k < 4; ++k) {
         const Site site = c->vertex((i + k) % 4)->info().site;
         if (site == Site::interior || site == Site::box) return false;
@@ -781,16 +787,9 @@ double farthest_boundary_centroid(const Delaunay& dt, const std::vector<CellHand
     if (dt.is_infinite(c)) continue;
     classify(c, domain);
     for (int i = 0; i < 4; ++i) {
-      // A facet between an inside and an outside cell, from either side: a
-      // reshaped cell that turned outside makes its inside neighbour's facet
-      // a boundary facet.
-      CellHandle n = c->neighbor(i);
-      bool n_inside = false;
-      if (!dt.is_infinite(n)) {
-        classify(n, domain);
-        n_inside = n->info().inside;
-      }
-      if (n_inside == c->info().inside) continue;
+      // From either side: a reshaped cell that turned outside makes its
+      // inside neighbour's facet a boundary facet.
+      if (!on_inside_outside_border(dt, c, i, domain)) continue;
       // A facet on one patch is the patch facet error's (and refinement's)
       // business; the closest-point queries go to the few across creases.
       const VertexInfo& first = c->vertex((i + 1) % 4)->info();
