@@ -64,13 +64,15 @@ void drop_short_chains(const TriangleMesh& mesh, const std::vector<EdgeFaces>& e
 
 }  // namespace
 
-bool faces_outward(const TriangleMesh& mesh) {
-  if (mesh.triangles.empty()) return true;
-  const Point3 origin = mesh.positions[mesh.triangles[0][0]];  // a used vertex: no cancellation far from 0
+// Relative to a vertex of the mesh: about the coordinate origin, a model far
+// from it (a unit cube at 1e6, as in UTM coordinates) cancelled to nonsense.
+double signed_enclosed_volume(const TriangleMesh& mesh) {
+  if (mesh.triangles.empty()) return 0;
+  const Point3 origin = mesh.positions[mesh.triangles[0][0]];  // a used one
   double six_volume = 0;
   for (const auto& t : mesh.triangles)
     six_volume += dot(sub(mesh.positions[t[0]], origin), cross(sub(mesh.positions[t[1]], origin), sub(mesh.positions[t[2]], origin)));
-  return six_volume >= 0;
+  return six_volume / 6;
 }
 
 double interior_dihedral_degrees(const TriangleMesh& mesh, Index f, Index g, Index a, Index b, bool outward) {

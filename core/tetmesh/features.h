@@ -49,9 +49,10 @@ struct Features {
   std::vector<double> crease_angle;                  // per crease: its smallest dihedral angle inside the volume, degrees
 };
 
-// Whether a closed, consistently oriented surface faces outward (encloses a
-// positive volume); the mesher accepts both orientations.
-bool faces_outward(const TriangleMesh& mesh);
+// The volume a closed, consistently oriented surface encloses, positive when
+// it faces outward (the mesher accepts both orientations).
+double signed_enclosed_volume(const TriangleMesh& mesh);
+inline bool faces_outward(const TriangleMesh& mesh) { return signed_enclosed_volume(mesh) >= 0; }
 // The dihedral angle inside the volume at edge (a, b) between faces f and g,
 // in degrees: below 180 where the surface is convex, above where it is
 // concave. `outward`: faces_outward(mesh).

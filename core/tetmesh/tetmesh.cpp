@@ -36,15 +36,7 @@ double seconds_since(std::chrono::steady_clock::time_point start) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }
 
-// Relative to a vertex of the mesh: about the coordinate origin, a model far
-// from it (a unit cube at 1e6, as in UTM coordinates) cancelled to nonsense.
-double enclosed_volume(const TriangleMesh& mesh) {
-  const Point3 origin = mesh.triangles.empty() ? Point3{0, 0, 0} : mesh.positions[mesh.triangles[0][0]];  // a used one
-  double six_volume = 0;
-  for (const auto& t : mesh.triangles)
-    six_volume += dot(sub(mesh.positions[t[0]], origin), cross(sub(mesh.positions[t[1]], origin), sub(mesh.positions[t[2]], origin)));
-  return std::abs(six_volume) / 6;
-}
+double enclosed_volume(const TriangleMesh& mesh) { return std::abs(signed_enclosed_volume(mesh)); }
 
 constexpr double kSmallestApproximationFraction = 1e-9;
 
