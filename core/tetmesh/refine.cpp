@@ -407,6 +407,41 @@ std::size_t add_crease_disk_candidates(const RestrictedDelaunay& restricted, dou
   return failed;
 }
 
+// Interior vertices on a body-centred cubic lattice (departure from 2.5.2.3,
+// which starts from the boundary samples alone). Refining the interior from
+// scratch inserts circumcentres, each leaving cells at half to two thirds of
+// the size bound around it, and NODT then evens out the spacing but keeps
+// the count. The BCC lattice covers space with the fewest points for a given
+// circumradius, and its Delaunay tetrahedra (all congruent, dihedral angles
+// 60 and 90 degrees) meet the shape criteria; with its spacing just inside
+// the size bound, refinement only has the layer along the surface left to
+// fill. Measured on the bench models (radius criteria): the sphere 1,516 ->
+// 1,363 vertices, the cube 2,199 -> 2,092, in less time.
+constexpr double kLatticeSpacing = 0.95;    // of the spacing whose tetrahedra meet the size bound exactly
+constexpr double kLatticeClearance = 0.5;   // of the spacing: no lattice point nearer the surface
+void insert_interior_lattice(Delaunay& dt, const Domain& domain, const ResolvedCriteria& criteria, const Point3& lo,
+                             const Point3& hi) {
+  // BCC cells of cube edge a: edges a and a sqrt(3) / 2, circumradius a sqrt(5) / 4.
+  const double bound = criteria.size_by_radius ? criteria.size * std::sqrt(6.0) / std::sqrt(5.0)  // radius size sqrt(6) / 4
+                                               : criteria.size;                                   // longest edge
+  const double a = kLatticeSpacing * bound, clearance_needed = kLatticeClearance * a;
+  const Point3 centre = scale(add(lo, hi), 0.5);
+  std::array<long, 3> half{};
+  for (int k = 0; k < 3; ++k) half[k] = long(std::ceil(0.5 * (hi[k] - lo[k]) / a));
+  CellHandle hint;  // the last point's cell: the lattice is walked in order, so point location stays short
+  for (long i = -half[0]; i <= half[0]; ++i)
+    for (long j = -half[1]; j <= half[1]; ++j)
+      for (long k = -half[2]; k <= half[2]; ++k)
+        for (const double offset : {0.0, 0.5}) {
+          const Point3 p{centre[0] + (double(i) + offset) * a, centre[1] + (double(j) + offset) * a,
+                         centre[2] + (double(k) + offset) * a};
+          double clearance = 0;
+          if (!domain.inside(p, &clearance)) continue;
+          if (clearance < clearance_needed && norm(sub(domain.closest_on_surface(p).point, p)) < clearance_needed) continue;
+          if (const VertexHandle v = insert_vertex(dt, p, Site::interior, -1, hint); v != VertexHandle()) hint = v->cell();
+        }
+}
+
 }  // namespace
 
 // A wedge sharper than about 57 degrees stalled the refinement: a surface
@@ -503,6 +538,12 @@ void insert_initial_vertices(Delaunay& dt, const Domain& domain, const ResolvedC
       insert_vertex(dt, p, Site::surface, Index(patch));
     }
   }
+  // Not with a sizing field (the lattice has one spacing), nor beside acute
+  // creases: there the recovery of the wedge depends on the samples around
+  // its tube, and with the lattice 10 fewer of the 272 prisms of the wedge
+  // sweep (docs/tetmesh.md) meshed, the 50-degree one among them, even with
+  // lattice points kept three spacings beyond the tubes.
+  if (!criteria.sizing && !domain.has_crease_tubes()) insert_interior_lattice(dt, domain, criteria, lo, hi);
 }
 
 BatchResult refine_batch(Delaunay& dt, const Domain& domain, const RestrictedDelaunay& restricted,

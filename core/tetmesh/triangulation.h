@@ -154,8 +154,9 @@ double edge_size_ratio(const Point3& a, const Point3& b, const ResolvedCriteria&
 // (refine.cpp): set on the domain before the initial vertices.
 std::vector<double> acute_crease_tubes(const Domain& domain, const ResolvedCriteria& criteria);
 
-// Section 2.5.2.3 (refine.cpp): box corners, feature vertices, and the
-// minimum samples of each crease and patch.
+// Section 2.5.2.3 (refine.cpp): box corners, feature vertices, the minimum
+// samples of each crease and patch, and (with a constant size and no acute
+// crease) interior vertices on a body-centred cubic lattice.
 void insert_initial_vertices(Delaunay& dt, const Domain& domain, const ResolvedCriteria& criteria);
 
 // Sections 2.5.2.5 to 2.5.2.7 (refine.cpp): one batch. Finds the bad crease

@@ -12,6 +12,7 @@
 #include "fixtures/shapes.h"
 #include "mesh/adjacency.h"
 #include "mesh/convert.h"
+#include "mesh/vector_math.h"
 #include "tetmesh/domain.h"
 #include "tetmesh/features.h"
 #include "tetmesh/triangulation.h"
@@ -275,4 +276,94 @@ TEST(MoveVertex, GivesTheTriangulationOfARemovalAndReinsertion) {
   EXPECT_TRUE(by_move.is_valid());
   EXPECT_EQ(cells_by_serial(by_move), cells_by_serial(by_cgal));
   EXPECT_LT(kept_connectivity, 400);  // most moves here change it
+}
+
+// The initial interior vertices lie on a body-centred cubic lattice whose
+// tetrahedra meet the size bound and have dihedral angles of 60 and 90
+// degrees, half a spacing clear of the surface; none with a sizing field or
+// beside acute creases.
+TEST(Initialisation, InteriorStartsOnABodyCentredCubicLattice) {
+  const TriangleMesh sphere = triangulate(fixtures::uv_sphere(32, 64, 1.0));
+  const Features features = detect_features(sphere, build_adjacency(sphere), FeatureOptions{});
+  const Domain domain(sphere, features);
+  for (const bool by_radius : {false, true}) {
+    SCOPED_TRACE(by_radius);
+    ResolvedCriteria criteria;
+    criteria.size = 0.15;
+    criteria.approximation = 0.01;
+    criteria.size_by_radius = by_radius;
+    Delaunay dt;
+    insert_initial_vertices(dt, domain, criteria);
+    // The spacing: the longest BCC edge is the cube's a, the circumradius a √5 / 4.
+    const double a = 0.95 * (by_radius ? criteria.size * std::sqrt(6.0 / 5.0) : criteria.size);
+    std::size_t interior = 0;
+    for (VertexHandle v : dt.finite_vertex_handles()) {
+      if (v->info().site != Site::interior) continue;
+      ++interior;
+      const Point3 p = to_point(v->point());
+      EXPECT_TRUE(domain.inside(p));
+      EXPECT_GE(norm(sub(domain.closest_on_surface(p).point, p)), 0.5 * a - 1e-9);
+      // 2 p / a: integers, all even (cube corners) or all odd (cube centres); the sphere's box is centred at 0.
+      std::array<long, 3> twice{};
+      for (int k = 0; k < 3; ++k) {
+        twice[k] = std::lround(2 * p[k] / a);
+        EXPECT_NEAR(2 * p[k] / a, double(twice[k]), 1e-9);
+      }
+      EXPECT_TRUE((twice[0] - twice[1]) % 2 == 0 && (twice[1] - twice[2]) % 2 == 0) << p[0] << " " << p[1] << " " << p[2];
+    }
+    // A ball of radius 1 - a/2 at 2 / a³ points per volume, less what the
+    // surface's faceting and the lattice's edge cut off.
+    const double ball = 4.0 / 3.0 * M_PI * std::pow(1 - 0.5 * a, 3);
+    EXPECT_GT(double(interior), 0.6 * ball * 2 / std::pow(a, 3));
+    std::size_t lattice_cells = 0;
+    for (CellHandle c : dt.finite_cell_handles()) {
+      // Cells deep inside the lattice (along its edge, cells join points across the gaps it leaves).
+      bool deep = true;
+      std::array<Point3, 4> corners;
+      for (int i = 0; i < 4; ++i) {
+        corners[i] = to_point(c->vertex(i)->point());
+        deep = deep && c->vertex(i)->info().site == Site::interior && norm(corners[i]) < 1 - 2.5 * a;
+      }
+      if (!deep) continue;
+      ++lattice_cells;
+      const Point3 centre = to_point(CGAL::circumcenter(c->vertex(0)->point(), c->vertex(1)->point(), c->vertex(2)->point(),
+                                                        c->vertex(3)->point()));
+      double longest = 0;
+      for (int i = 0; i < 4; ++i)
+        for (int j = i + 1; j < 4; ++j) longest = std::max(longest, norm(sub(corners[i], corners[j])));
+      if (by_radius) EXPECT_LT(norm(sub(centre, corners[0])), criteria.size * std::sqrt(6.0) / 4);  // the regular tetrahedron's
+      else EXPECT_LT(longest, criteria.size);
+      const auto [lowest, highest] = dihedral_range(c);
+      EXPECT_NEAR(lowest, 60.0, 1e-6);
+      EXPECT_NEAR(highest, 90.0, 1e-6);
+    }
+    EXPECT_GT(lattice_cells, interior);
+  }
+  // With tubes around acute creases, and with a sizing field: boundary samples only.
+  auto interior_vertices = [](const Delaunay& dt) {
+    std::size_t n = 0;
+    for (VertexHandle v : dt.finite_vertex_handles()) n += v->info().site == Site::interior;
+    return n;
+  };
+  const TriangleMesh wedge = triangulate(fixtures::triangular_prism(45, 2.0));
+  const Features wedge_features = detect_features(wedge, build_adjacency(wedge), FeatureOptions{});
+  Domain wedge_domain(wedge, wedge_features);
+  ResolvedCriteria criteria;
+  criteria.size = 0.2;
+  criteria.approximation = 0.01;
+  Delaunay untubed, tubed, sized;
+  insert_initial_vertices(untubed, wedge_domain, criteria);
+  EXPECT_GT(interior_vertices(untubed), 0u);
+  SizingOptions grading;
+  grading.feature_size = 0.05;
+  grading.growth = 0.5;
+  const SizingField field(criteria.size, grading, wedge_domain);
+  ResolvedCriteria graded = criteria;
+  graded.sizing = &field;
+  insert_initial_vertices(sized, wedge_domain, graded);
+  EXPECT_EQ(interior_vertices(sized), 0u);
+  wedge_domain.set_crease_tubes(acute_crease_tubes(wedge_domain, criteria));
+  ASSERT_TRUE(wedge_domain.has_crease_tubes());
+  insert_initial_vertices(tubed, wedge_domain, criteria);
+  EXPECT_EQ(interior_vertices(tubed), 0u);
 }
