@@ -13,10 +13,12 @@
 namespace varimesh::approximate {
 
 struct MeshingOptions {
-  // The distance, as a fraction of the bounding-box diagonal, the output may
-  // stray from the input: boundary arcs are split at their farthest vertex
-  // while it is farther from the chord, and regions get interior anchors where
-  // the surface is farther from their triangles. Unset: half the partition's
+  // The distance, as a fraction of the bounding-box diagonal, the meshing
+  // keeps the input within of the output: boundary arcs are split at their
+  // farthest vertex while it is farther from the chord, and regions get
+  // interior anchors where the surface is farther from their triangles. A
+  // target, not a bound: the output's edges can cut below curved parts by
+  // more (docs/approximate.md). Unset: half the partition's
   // RMS distance to its proxy planes (so the meshing is about as faithful as
   // the proxies are), within [1e-5, 0.01].
   std::optional<double> chord_tolerance;
