@@ -13,10 +13,10 @@
 namespace varimesh::approximate {
 
 struct MeshingOptions {
-  // The distance, as a fraction of the bounding-box diagonal, the meshing
-  // keeps the input within of the output: boundary arcs are split at their
-  // farthest vertex while it is farther from the chord, and regions get
-  // interior anchors where the surface is farther from their triangles. A
+  // A distance from the output, as a fraction of the bounding-box diagonal:
+  // boundary arcs are split at their farthest vertex while it is farther
+  // from the chord, and regions get interior anchors where the surface is
+  // farther from their triangles. A
   // target, not a bound: the output's edges can cut below curved parts by
   // more (docs/approximate.md). Unset: half the partition's
   // RMS distance to its proxy planes (so the meshing is about as faithful as

@@ -419,7 +419,7 @@ std::size_t add_crease_disk_candidates(const RestrictedDelaunay& restricted, dou
 // 1,363 vertices, the cube 2,199 -> 2,092, in less time.
 constexpr double kLatticeSpacing = 0.95;    // of the spacing whose tetrahedra meet the size bound exactly
 constexpr double kLatticeClearance = 0.5;   // of the spacing: no lattice point nearer the surface
-constexpr double kLatticeBoxPerVolume = 64;  // no lattice when the box is more than this many times the volume
+constexpr double kLatticeWalkPerPoint = 64;  // no lattice when the box holds more than this many times the points the volume does
 void insert_interior_lattice(Delaunay& dt, const Domain& domain, const ResolvedCriteria& criteria, const Point3& lo,
                              const Point3& hi) {
   // BCC cells of cube edge a: edges a and a sqrt(3) / 2, circumradius a sqrt(5) / 4.
@@ -427,12 +427,19 @@ void insert_interior_lattice(Delaunay& dt, const Domain& domain, const ResolvedC
                                                : criteria.size;                                   // longest edge
   const double a = kLatticeSpacing * bound, clearance_needed = kLatticeClearance * a;
   // The walk covers the bounding box: for a thin part lying across it (a
-  // rod along the diagonal) that is thousands of inside tests per vertex.
-  const double box_volume = (hi[0] - lo[0]) * (hi[1] - lo[1]) * (hi[2] - lo[2]);
-  if (!(box_volume <= kLatticeBoxPerVolume * std::abs(signed_enclosed_volume(domain.surface())))) return;
+  // rod along the diagonal, a thin plate) that is thousands of inside tests
+  // per lattice point the volume holds.
+  std::array<double, 3> half_extent{};
+  double walk = 2;  // lattice points in the box
+  for (int k = 0; k < 3; ++k) {
+    half_extent[k] = std::ceil(0.5 * (hi[k] - lo[k]) / a);
+    walk *= 2 * half_extent[k] + 1;
+  }
+  const double held = 2 * std::abs(signed_enclosed_volume(domain.surface())) / (a * a * a);
+  if (!(walk <= kLatticeWalkPerPoint * std::max(held, 1.0))) return;
   const Point3 centre = scale(add(lo, hi), 0.5);
   std::array<long, 3> half{};
-  for (int k = 0; k < 3; ++k) half[k] = long(std::ceil(0.5 * (hi[k] - lo[k]) / a));
+  for (int k = 0; k < 3; ++k) half[k] = long(half_extent[k]);
   CellHandle hint;  // the last point's cell: the lattice is walked in order, so point location stays short
   for (long i = -half[0]; i <= half[0]; ++i)
     for (long j = -half[1]; j <= half[1]; ++j)
