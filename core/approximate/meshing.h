@@ -16,11 +16,10 @@ struct MeshingOptions {
   // A distance from the output, as a fraction of the bounding-box diagonal:
   // boundary arcs are split at their farthest vertex while it is farther
   // from the chord, and regions get interior anchors where the surface is
-  // farther from their triangles. A
-  // target, not a bound: the output's edges can cut below curved parts by
-  // more (docs/approximate.md). Unset: half the partition's
-  // RMS distance to its proxy planes (so the meshing is about as faithful as
-  // the proxies are), within [1e-5, 0.01].
+  // farther from their triangles. A target, not a bound: the output's edges
+  // can cut below curved parts by more (docs/approximate.md). Unset: half
+  // the partition's RMS distance to its proxy planes (so the meshing is
+  // about as faithful as the proxies are), within [1e-5, 0.01].
   std::optional<double> chord_tolerance;
   bool polygons = false;  // merge triangles into quads, then convex polygons
   // Anchor positions: the point nearest the incident proxy planes (sharp CAD

@@ -411,9 +411,10 @@ std::size_t add_crease_disk_candidates(const RestrictedDelaunay& restricted, dou
 // which starts from the boundary samples alone). Refining the interior from
 // scratch inserts circumcentres, each leaving cells at half to two thirds of
 // the size bound around it, and NODT then evens out the spacing but keeps
-// the count. The BCC lattice covers space with the fewest points for a given
-// circumradius, and its Delaunay tetrahedra (all congruent, dihedral angles
-// 60 and 90 degrees) meet the shape criteria; with its spacing just inside
+// the count. The BCC lattice is the thinnest lattice covering of space (the
+// fewest points per volume for a covering radius), and its Delaunay
+// tetrahedra (all congruent, dihedral angles 60 and 90 degrees) meet the
+// shape criteria; with its spacing just inside
 // the size bound, refinement only has the layer along the surface left to
 // fill. Measured on the bench models (radius criteria): the sphere 1,516 ->
 // 1,363 vertices, the cube 2,199 -> 2,092, in less time.
@@ -422,9 +423,10 @@ constexpr double kLatticeClearance = 0.5;   // of the spacing: no lattice point 
 constexpr double kLatticeWalkPerPoint = 64;  // no lattice when the box holds more than this many times the points the volume does
 void insert_interior_lattice(Delaunay& dt, const Domain& domain, const ResolvedCriteria& criteria, const Point3& lo,
                              const Point3& hi) {
-  // BCC cells of cube edge a: edges a and a sqrt(3) / 2, circumradius a sqrt(5) / 4.
-  const double bound = criteria.size_by_radius ? criteria.size * std::sqrt(6.0) / std::sqrt(5.0)  // radius size sqrt(6) / 4
-                                               : criteria.size;                                   // longest edge
+  // BCC tetrahedra of cube edge a: edges a and a sqrt(3) / 2, circumradius
+  // a sqrt(5) / 4. The a at which they meet the bound: circumradius
+  // size sqrt(6) / 4 (radius criteria), or longest edge size.
+  const double bound = criteria.size_by_radius ? criteria.size * std::sqrt(6.0) / std::sqrt(5.0) : criteria.size;
   const double a = kLatticeSpacing * bound, clearance_needed = kLatticeClearance * a;
   // The walk covers the bounding box: for a thin part lying across it (a
   // rod along the diagonal, a thin plate) that is thousands of inside tests
