@@ -371,12 +371,11 @@ TEST(Initialisation, InteriorStartsOnABodyCentredCubicLattice) {
   TriangleMesh rod = triangulate(fixtures::triangular_prism(60, 20.0));
   for (const bool turned : {false, true}) {
     SCOPED_TRACE(turned);
-    if (turned)  // z onto (1, 1, 1) / sqrt 3: about the axis z x (1, 1, 1), by acos(1 / sqrt 3)
-      for (Point3& p : rod.positions) {
-        const Vector3 axis{-1 / std::sqrt(2.0), 1 / std::sqrt(2.0), 0};
-        const double c = 1 / std::sqrt(3.0), s = std::sqrt(2.0 / 3.0);
-        p = add(add(scale(p, c), scale(cross(axis, p), s)), scale(axis, dot(axis, p) * (1 - c)));
-      }
+    if (turned) {  // z onto (1, 1, 1) / sqrt 3: about the axis z x (1, 1, 1), by acos(1 / sqrt 3)
+      const Vector3 axis{-1 / std::sqrt(2.0), 1 / std::sqrt(2.0), 0};
+      const double c = 1 / std::sqrt(3.0), s = std::sqrt(2.0 / 3.0);
+      for (Point3& p : rod.positions) p = add(add(scale(p, c), scale(cross(axis, p), s)), scale(axis, dot(axis, p) * (1 - c)));
+    }
     const Features rod_features = detect_features(rod, build_adjacency(rod), FeatureOptions{});
     const Domain rod_domain(rod, rod_features);
     Delaunay rod_dt;
