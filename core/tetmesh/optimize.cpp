@@ -479,8 +479,38 @@ QualitySummary restricted_quality(const Delaunay& dt, double sliver_degrees) {
   return q;
 }
 
+namespace {
+
+// Whether moving crease vertex v from p to target would stretch an edge to a
+// vertex along its crease (on the same crease, or a corner ending it) from
+// within the size bound to past it: refinement would then split that edge.
+// Letting NODT do so on the cube inserted about 18 of its 161 crease vertices.
+bool stretches_crease_edge(const VertexInfo& info, const Point3& p, const Point3& target,
+                           const std::vector<VertexHandle>& neighbours, const Domain& domain,
+                           const ResolvedCriteria& criteria) {
+  // Not beside acute creases, whose tubes (refine.cpp) set the spacing
+  // there: held crease vertices left a 52-degree prism with facets it could
+  // not refine.
+  if (domain.has_crease_tubes()) return false;
+  const Crease& crease = domain.features().creases[info.feature];
+  for (VertexHandle w : neighbours) {
+    const VertexInfo& other = w->info();
+    const bool along = (other.site == Site::crease && other.feature == info.feature) ||
+                       (other.site == Site::feature && !crease.cyclic &&
+                        (other.feature == crease.vertices.front() || other.feature == crease.vertices.back()));
+    if (!along) continue;
+    const Point3 q = to_point(w->point());
+    if (edge_size_ratio(p, q, criteria) <= 1 && edge_size_ratio(target, q, criteria) > 1) return true;
+  }
+  return false;
+}
+
+}  // namespace
+
 PassResult nodt_pass(Delaunay& dt, const Domain& domain, double excellent_min, double excellent_max, bool measure,
-                     const SizingField* sizing, double approximation) {
+                     const ResolvedCriteria* criteria) {
+  const SizingField* sizing = criteria ? criteria->sizing : nullptr;
+  const double approximation = criteria ? criteria->approximation : 0;
   PassResult result;
   std::vector<VertexHandle> vertices;
   for (VertexHandle v : dt.finite_vertex_handles())
@@ -569,6 +599,8 @@ PassResult nodt_pass(Delaunay& dt, const Domain& domain, double excellent_min, d
       continue;
     }
     if (v->info().site != Site::interior && shortest_after < 0.5 * shortest && shortest_after < kCollapseFraction * mean) continue;
+    if (criteria && v->info().site == Site::crease && stretches_crease_edge(v->info(), p, target, neighbours, domain, *criteria))
+      continue;
     bool same_cells = false;
     if (!move_vertex(dt, v, target, nullptr, &same_cells)) continue;
     ++result.moved;

@@ -561,7 +561,7 @@ void insert_initial_vertices(Delaunay& dt, const Domain& domain, const ResolvedC
 }
 
 BatchResult refine_batch(Delaunay& dt, const Domain& domain, const RestrictedDelaunay& restricted,
-                         const ResolvedCriteria& criteria, std::mt19937_64& rng) {
+                         const ResolvedCriteria& criteria, std::mt19937_64& rng, bool last_resort) {
   Membership membership(domain);
   BatchResult result;
   const double smallest_size = criteria.sizing ? criteria.sizing->smallest() : criteria.size;
@@ -660,6 +660,14 @@ BatchResult refine_batch(Delaunay& dt, const Domain& domain, const RestrictedDel
     tets.pop_back();
   }
   result.inserted = set.insert_all();
+  if (last_resort && result.inserted == 0 && result.bad_vertices > 0) {
+    IndependentSet near_ends(dt, restricted, domain, criteria);
+    std::vector<Candidate> candidates;
+    add_crease_disk_candidates(restricted, 0, candidates);
+    add_disk_condition_candidates(restricted, criteria.manifold, 0, candidates);
+    for (const Candidate& c : candidates) near_ends.try_claim(c);
+    result.inserted = near_ends.insert_all();
+  }
   return result;
 }
 

@@ -287,6 +287,7 @@ TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options
   // passes; refined again when those passes broke a criterion (the last
   // passes can pull a boundary facet off the surface), up to a few rounds.
   int batch = 0;
+  std::size_t disk_failures_left = 0;
   auto refine_until_done = [&] {
     std::size_t inserted_total = 0, inserted_since_optimisation = 0;
     for (;; ++batch) {
@@ -295,6 +296,7 @@ TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options
       BatchResult b = refine_batch(dt, domain, restricted, criteria, rng);
       result.seconds.refinement += seconds_since(refine_start);
       result.bad_left = b.bad();
+      disk_failures_left = b.bad_vertices;
       if (b.inserted == 0) break;
       inserted_total += b.inserted;
       ++result.batches;
@@ -306,7 +308,7 @@ TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options
       if (double(inserted_since_optimisation) >= kOptimiseAfterFraction * double(dt.number_of_vertices())) {
         auto optimise_start = std::chrono::steady_clock::now();
         if (options.sizing_lipschitz > 0) update_dynamic_sizing(dt, options.sizing_lipschitz);
-        for (int p = 0; p < options.passes_per_batch; ++p) nodt_pass(dt, domain, options.excellent_min, options.excellent_max, false, criteria.sizing, criteria.approximation);
+        for (int p = 0; p < options.passes_per_batch; ++p) nodt_pass(dt, domain, options.excellent_min, options.excellent_max, false, &criteria);
         result.seconds.optimisation += seconds_since(optimise_start);
         inserted_since_optimisation = 0;
       }
@@ -332,7 +334,7 @@ TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options
     const int passes = round == 0 ? options.final_passes : std::min(options.final_passes, kLaterRoundPasses);
     if (options.sizing_lipschitz > 0) update_dynamic_sizing(dt, options.sizing_lipschitz);
     for (int p = 0; p < passes; ++p) {
-      PassResult pass = nodt_pass(dt, domain, options.excellent_min, options.excellent_max, true, criteria.sizing, criteria.approximation);
+      PassResult pass = nodt_pass(dt, domain, options.excellent_min, options.excellent_max, true, &criteria);
       progress.report("optimisation", 0.6 + 0.25 * double(p + 1) / double(passes),
                       {{"round", double(round + 1)}, {"pass", double(p + 1)}, {"energy", pass.energy},
                        {"worst_dihedral", pass.min_dihedral}, {"moved", double(pass.moved)}, {"locked", double(pass.locked)}});
@@ -340,6 +342,21 @@ TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options
       if (pass.moved == 0) break;
     }
     result.seconds.optimisation += seconds_since(optimise_start);
+  }
+
+  // A refinement stalled on the disk condition alone (every candidate too
+  // near an end of its edge or facet: a surface vertex between two close
+  // sheets of a thin part) takes those candidates as a last resort.
+  auto boundary_closes = [&] {
+    restricted = restrict_to_domain(dt, domain, &restricted);
+    const TetMesh mesh = extract_mesh(dt, domain, restricted);
+    return mesh.tets.empty() || boundary_is_closed(mesh, options.criteria.manifold);
+  };
+  for (int attempt = 0; attempt < 3 && disk_failures_left > 0 && !result.hit_vertex_cap && batch + 1 < options.max_batches &&
+                        !boundary_closes();
+       ++attempt) {
+    if (refine_batch(dt, domain, restricted, criteria, rng, /*last_resort=*/true).inserted == 0) break;
+    refine_until_done();
   }
 
   // 4. Sliver perturbation.

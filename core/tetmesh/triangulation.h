@@ -172,8 +172,11 @@ struct BatchResult {
   double worst_dihedral = 180;   // over the restricted tetrahedra before the batch
   std::size_t bad() const { return bad_edges + bad_facets + bad_tetrahedra + bad_vertices; }
 };
+// `last_resort`: when nothing else can be inserted, the disk condition's
+// candidates are taken however near the ends of their edges (facets) they
+// lie: for a refinement that would otherwise stall on them.
 BatchResult refine_batch(Delaunay& dt, const Domain& domain, const RestrictedDelaunay& restricted,
-                         const ResolvedCriteria& criteria, std::mt19937_64& rng);
+                         const ResolvedCriteria& criteria, std::mt19937_64& rng, bool last_resort = false);
 
 // Section 2.5.2.8 (optimize.cpp): one Natural-ODT pass over the unlocked
 // vertices, boundary vertices projected back onto their patch or crease;
@@ -183,12 +186,14 @@ struct PassResult {
   double energy = 0;         // ODT energy of the restricted tetrahedra after the pass (when measured)
   double min_dihedral = 180; // over the restricted tetrahedra after the pass (when measured)
 };
-// With approximation ε > 0, a surface vertex does not move where one of its
+// With `criteria` (null: one constant size, no ε): sizes from its field;
+// with approximation ε > 0, a surface vertex does not move where one of its
 // boundary facets on its own patch would have its circumcentre farther than
-// ε/2 from the surface (and farther than before), nor does any boundary
-// vertex move where its shortest edge would collapse.
+// ε/2 from the surface (and farther than before); a crease vertex does not
+// move where an edge along its crease would grow past the size bound. No
+// boundary vertex moves where its shortest edge would collapse.
 PassResult nodt_pass(Delaunay& dt, const Domain& domain, double excellent_min, double excellent_max, bool measure,
-                     const SizingField* sizing = nullptr, double approximation = 0);
+                     const ResolvedCriteria* criteria = nullptr);
 
 // Section 2.5.2.8, variable sizing (optimize.cpp): each vertex of a restricted
 // tetrahedron gets the mean length of its edges in restricted tetrahedra,

@@ -104,6 +104,58 @@ TEST(Nodt, NoPassIncreasesTheOdtEnergy) {
   }
 }
 
+// A crease vertex off the middle of its two crease neighbours moves towards
+// the middle; where that would stretch the edge behind it past the size, it
+// stays (refinement would only split that edge again).
+TEST(Nodt, CreaseVertexDoesNotStretchACreaseEdgePastTheSize) {
+  BigBox box;
+  const Domain::CreaseHit hit = box.domain->closest_crease({0, -10, -10});
+  ASSERT_GE(hit.crease, 0);
+  struct Star {
+    Delaunay dt;
+    VertexHandle moving;
+  };
+  // Crease neighbours at x = ±4 (locked: this pass leaves them), the moving
+  // vertex at x = -2, and fixed points on the two faces and inside, all
+  // symmetric about x = 0.
+  auto build = [&](Star& star) {
+    for (double x : {-4.0, 4.0}) {
+      VertexHandle end = add(star.dt, {x, -10, -10}, Site::crease);
+      end->info().feature = hit.crease;
+      end->info().locked = true;
+    }
+    for (double x : {-6.0, -3.0, 0.0, 3.0, 6.0})
+      for (const Point3& p : {Point3{x, -7, -10}, Point3{x, -10, -7}, Point3{x, -7, -7}}) add(star.dt, p, Site::feature);
+    for (double x : {-8.0, 8.0}) add(star.dt, {x, -10, -10}, Site::feature);
+    star.moving = add(star.dt, {-2, -10, -10}, Site::crease);
+    star.moving->info().feature = hit.crease;
+  };
+  Star free_star;
+  build(free_star);
+  nodt_pass(free_star.dt, *box.domain, 45, 95, false);
+  const Point3 moved = to_point(free_star.moving->point());
+  EXPECT_NEAR(moved[1], -10, 1e-9);
+  EXPECT_NEAR(moved[2], -10, 1e-9);
+  ASSERT_GT(moved[0], -1.5) << "the vertex should move towards the middle of its crease neighbours";
+  const double before = 2, after = moved[0] + 4;  // the edge to the neighbour at x = -4
+
+  // A size between the two lengths: the move would make that edge too long.
+  ResolvedCriteria tight;
+  tight.size = 0.5 * (before + after);
+  Star held;
+  build(held);
+  nodt_pass(held.dt, *box.domain, 45, 95, false, &tight);
+  EXPECT_EQ(to_point(held.moving->point())[0], -2);
+
+  // A size above both: the same move as without criteria.
+  ResolvedCriteria loose;
+  loose.size = 2 * after;
+  Star let_go;
+  build(let_go);
+  nodt_pass(let_go.dt, *box.domain, 45, 95, false, &loose);
+  EXPECT_NEAR(to_point(let_go.moving->point())[0], moved[0], 1e-12);
+}
+
 // Section 2.5.2.9: a sliver whose four vertices cannot move (here: features)
 // is broken by a neighbour moved into its circumsphere.
 TEST(SliverPerturbation, ASliverOfFixedVerticesIsBrokenByAMovedNeighbour) {
