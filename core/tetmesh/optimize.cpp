@@ -488,9 +488,9 @@ namespace {
 bool stretches_crease_edge(const VertexInfo& info, const Point3& p, const Point3& target,
                            const std::vector<VertexHandle>& neighbours, const Domain& domain,
                            const ResolvedCriteria& criteria) {
-  // Not beside acute creases, whose tubes (refine.cpp) set the spacing
-  // there: held crease vertices left a 52-degree prism with facets it could
-  // not refine.
+  // Not in a domain with acute creases, whose tubes (refine.cpp) set the
+  // spacing there: held crease vertices (on its 64- and 90-degree creases)
+  // left a 52-degree prism with facets it could not refine.
   if (domain.has_crease_tubes()) return false;
   const Crease& crease = domain.features().creases[info.feature];
   for (VertexHandle w : neighbours) {

@@ -661,10 +661,13 @@ BatchResult refine_batch(Delaunay& dt, const Domain& domain, const RestrictedDel
   }
   result.inserted = set.insert_all();
   if (last_resort && result.inserted == 0 && result.bad_vertices > 0) {
+    // A tenth of the usual spacing: near enough for the thin blade that
+    // needed it, not a vertex on top of another.
+    const double near_spacing = 0.1 * min_crease_spacing;
     IndependentSet near_ends(dt, restricted, domain, criteria);
     std::vector<Candidate> candidates;
-    add_crease_disk_candidates(restricted, 0, candidates);
-    add_disk_condition_candidates(restricted, criteria.manifold, 0, candidates);
+    add_crease_disk_candidates(restricted, near_spacing, candidates);
+    add_disk_condition_candidates(restricted, criteria.manifold, near_spacing, candidates);
     for (const Candidate& c : candidates) near_ends.try_claim(c);
     result.inserted = near_ends.insert_all();
   }

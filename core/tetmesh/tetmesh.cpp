@@ -288,12 +288,14 @@ TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options
   // passes can pull a boundary facet off the surface), up to a few rounds.
   int batch = 0;
   std::size_t disk_failures_left = 0;
-  auto refine_until_done = [&] {
+  // `last_resort`: the first batch may take the disk condition's candidates
+  // near the ends of their edges and facets (refine_batch).
+  auto refine_until_done = [&](bool last_resort = false) {
     std::size_t inserted_total = 0, inserted_since_optimisation = 0;
     for (;; ++batch) {
       auto refine_start = std::chrono::steady_clock::now();
       restricted = restrict_to_domain(dt, domain, &restricted);
-      BatchResult b = refine_batch(dt, domain, restricted, criteria, rng);
+      BatchResult b = refine_batch(dt, domain, restricted, criteria, rng, last_resort && inserted_total == 0);
       result.seconds.refinement += seconds_since(refine_start);
       result.bad_left = b.bad();
       disk_failures_left = b.bad_vertices;
@@ -344,9 +346,11 @@ TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options
     result.seconds.optimisation += seconds_since(optimise_start);
   }
 
-  // A refinement stalled on the disk condition alone (every candidate too
-  // near an end of its edge or facet: a surface vertex between two close
-  // sheets of a thin part) takes those candidates as a last resort.
+  // A refinement that stopped with the disk condition failing (every
+  // candidate too near an end of its edge or facet: a surface vertex between
+  // two close sheets of a thin part) and a boundary that does not close takes
+  // those candidates as a last resort. Where the boundary closes, nothing
+  // changes.
   auto boundary_closes = [&] {
     restricted = restrict_to_domain(dt, domain, &restricted);
     const TetMesh mesh = extract_mesh(dt, domain, restricted);
@@ -354,10 +358,8 @@ TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options
   };
   for (int attempt = 0; attempt < 3 && disk_failures_left > 0 && !result.hit_vertex_cap && batch + 1 < options.max_batches &&
                         !boundary_closes();
-       ++attempt) {
-    if (refine_batch(dt, domain, restricted, criteria, rng, /*last_resort=*/true).inserted == 0) break;
-    refine_until_done();
-  }
+       ++attempt)
+    if (refine_until_done(/*last_resort=*/true) == 0) break;
 
   // 4. Sliver perturbation.
   restricted = restrict_to_domain(dt, domain, &restricted);

@@ -173,8 +173,8 @@ struct BatchResult {
   std::size_t bad() const { return bad_edges + bad_facets + bad_tetrahedra + bad_vertices; }
 };
 // `last_resort`: when nothing else can be inserted, the disk condition's
-// candidates are taken however near the ends of their edges (facets) they
-// lie: for a refinement that would otherwise stall on them.
+// candidates are taken down to a tenth of the usual distance from the ends
+// of their edges (facets): for a refinement that would otherwise stall on them.
 BatchResult refine_batch(Delaunay& dt, const Domain& domain, const RestrictedDelaunay& restricted,
                          const ResolvedCriteria& criteria, std::mt19937_64& rng, bool last_resort = false);
 
@@ -186,12 +186,15 @@ struct PassResult {
   double energy = 0;         // ODT energy of the restricted tetrahedra after the pass (when measured)
   double min_dihedral = 180; // over the restricted tetrahedra after the pass (when measured)
 };
-// With `criteria` (null: one constant size, no ε): sizes from its field;
-// with approximation ε > 0, a surface vertex does not move where one of its
+// `criteria` null: tetrahedra weighted by the dynamic sizes only, no ε or
+// size checks. Otherwise the weights also follow its sizing field; with
+// approximation ε > 0, a surface vertex does not move where one of its
 // boundary facets on its own patch would have its circumcentre farther than
-// ε/2 from the surface (and farther than before); a crease vertex does not
-// move where an edge along its crease would grow past the size bound. No
-// boundary vertex moves where its shortest edge would collapse.
+// ε/2 from the surface (and farther than before); and, unless the domain has
+// acute-crease tubes, a crease vertex does not move where an edge to a
+// neighbour on its crease (or a corner ending it) would go from within the
+// size bound to past it. No boundary vertex moves where its shortest edge
+// would collapse.
 PassResult nodt_pass(Delaunay& dt, const Domain& domain, double excellent_min, double excellent_max, bool measure,
                      const ResolvedCriteria* criteria = nullptr);
 

@@ -118,10 +118,18 @@ TEST(Nodt, CreaseVertexDoesNotStretchACreaseEdgePastTheSize) {
   // Crease neighbours at x = ±4 (locked: this pass leaves them), the moving
   // vertex at x = -2, and fixed points on the two faces and inside, all
   // symmetric about x = 0.
-  auto build = [&](Star& star) {
+  // `behind`: the neighbour at x = -4, on the crease or a fixed vertex with
+  // that input vertex index (a corner counts when it ends the crease).
+  struct Neighbour {
+    Site site;
+    Index feature;
+  };
+  const Neighbour on_crease{Site::crease, hit.crease};
+  auto build = [&](Star& star, Neighbour behind = {Site::crease, -1}) {
+    if (behind.feature < 0) behind = on_crease;
     for (double x : {-4.0, 4.0}) {
-      VertexHandle end = add(star.dt, {x, -10, -10}, Site::crease);
-      end->info().feature = hit.crease;
+      VertexHandle end = add(star.dt, {x, -10, -10}, x < 0 ? behind.site : Site::crease);
+      end->info().feature = x < 0 ? behind.feature : hit.crease;
       end->info().locked = true;
     }
     for (double x : {-6.0, -3.0, 0.0, 3.0, 6.0})
@@ -154,6 +162,21 @@ TEST(Nodt, CreaseVertexDoesNotStretchACreaseEdgePastTheSize) {
   build(let_go);
   nodt_pass(let_go.dt, *box.domain, 45, 95, false, &loose);
   EXPECT_NEAR(to_point(let_go.moving->point())[0], moved[0], 1e-12);
+
+  // The neighbour behind as a corner: held when the corner ends the crease,
+  // not when it is some other feature vertex.
+  const Crease& crease = box.features.creases[std::size_t(hit.crease)];
+  ASSERT_FALSE(crease.cyclic);
+  Star corner_end;
+  build(corner_end, {Site::feature, crease.vertices.front()});
+  nodt_pass(corner_end.dt, *box.domain, 45, 95, false, &tight);
+  EXPECT_EQ(to_point(corner_end.moving->point())[0], -2);
+  Index elsewhere = 0;
+  while (elsewhere == crease.vertices.front() || elsewhere == crease.vertices.back()) ++elsewhere;
+  Star other_feature;
+  build(other_feature, {Site::feature, elsewhere});
+  nodt_pass(other_feature.dt, *box.domain, 45, 95, false, &tight);
+  EXPECT_NEAR(to_point(other_feature.moving->point())[0], moved[0], 1e-12);
 }
 
 // Section 2.5.2.9: a sliver whose four vertices cannot move (here: features)
