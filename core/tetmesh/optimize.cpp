@@ -1086,6 +1086,8 @@ PerturbResult perturb_slivers(Delaunay& dt, const Domain& domain, const Resolved
   // with 100 in every round, fandisk kept one tetrahedron at 14.8 degrees
   // and couplingdown one at 9.9.)
   constexpr int kFirstTries = 30, kTries = 300, kHeldRounds = 4, kCycles = 3;
+  constexpr int kLastTries = 3000;
+  constexpr std::size_t kLastRoundSlivers = 16;
   PerturbResult result;
   std::size_t slivers = count_slivers(dt, domain, bound_degrees);
   result.slivers_before = slivers;
@@ -1117,6 +1119,14 @@ PerturbResult perturb_slivers(Delaunay& dt, const Domain& domain, const Resolved
     }
     result.broken_from_outside += broken;
     if (broken == 0) break;
+  }
+  // A few slivers still left (none could be broken from outside) get one
+  // long search: the elephant with seed 2 kept one at 14.0 degrees after
+  // the rounds above, and 3,000 tries moved it past 15 in no measurable time.
+  // Only a few: on a mesh left with many, this would be the slow part.
+  if (slivers > 0 && slivers <= kLastRoundSlivers) {
+    perturbation_round(dt, domain, criteria, bound_degrees, kLastTries, false, rng, result);
+    slivers = count_slivers(dt, domain, bound_degrees);
   }
   result.slivers_after = slivers;
   return result;

@@ -308,6 +308,23 @@ TEST(Tetmesh, CloseCreasesDoNotPileUpSliversWhateverTheSeed) {
   EXPECT_GE(s.min_dihedral, 15.0);
 }
 
+// With seed 2 and CGAL's radius criteria the elephant kept one tetrahedron
+// at 14.0 degrees that neither the perturbation rounds nor the breaking from
+// outside removed; a last, long search for the few slivers left does.
+TEST(Tetmesh, LastSliversGetALongerSearch) {
+  const std::optional<TriangleMesh> model = shared_model("elephant.off");
+  if (!model) GTEST_SKIP() << "no shared data at " << VARIMESH_SHARED_DATA;
+  vt::TetmeshOptions options;
+  options.seed = 2;
+  options.criteria.size_measure = vt::SizeMeasure::radius;
+  NullProgress progress;
+  const vt::TetmeshResult r = vt::tetmesh(*model, options, progress);
+  EXPECT_GT(r.slivers_before_perturbation, 0u);
+  const TetStatistics s = statistics_of(r.mesh);
+  EXPECT_EQ(s.dihedral_below_15, 0u);
+  EXPECT_GE(s.min_dihedral, 15.0);
+}
+
 // Nothing refines after the sliver perturbation: a move there pinched two
 // fans of the rotor's boundary together at one vertex (the facet count
 // unchanged), and that mesh was returned as a success. Each move must now
