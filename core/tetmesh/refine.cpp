@@ -195,19 +195,24 @@ class IndependentSet {
       for (CellHandle c : conflict_)
         for (int i = 0; i < 4; ++i) {
           if (!(c->info().restricted_facets & (1u << i))) continue;
-          auto it = restricted_.facets.find(facet_key({c, i}));
+          // The ball's radius from the facet's first vertex by serial: a
+          // cell's vertex order depends on memory layout, and the radius
+          // from another vertex differs in the last bits.
+          const FacetKey key = facet_key({c, i});
+          auto it = restricted_.facets.find(key);
           if (it == restricted_.facets.end()) continue;
           const Point3& center = it->second.surface_point;
-          consider(center, norm(sub(to_point(c->vertex((i + 1) % 4)->point()), center)), Site::surface, it->second.patch);
+          consider(center, norm(sub(to_point(key[0]->point()), center)), Site::surface, it->second.patch);
         }
     if (best) return best;
     for (CellHandle c : conflict_)
       for (int i = 0; i < 4; ++i)
         for (int j = i + 1; j < 4; ++j) {
-          auto it = restricted_.edges.find(edge_key(c->vertex(i), c->vertex(j)));
+          const EdgeKey key = edge_key(c->vertex(i), c->vertex(j));
+          auto it = restricted_.edges.find(key);
           if (it == restricted_.edges.end()) continue;
           const Point3& center = it->second.crease_point;
-          consider(center, norm(sub(to_point(c->vertex(i)->point()), center)), Site::crease, it->second.crease);
+          consider(center, norm(sub(to_point(key[0]->point()), center)), Site::crease, it->second.crease);
         }
     return best;
   }

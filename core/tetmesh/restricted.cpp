@@ -144,10 +144,9 @@ RestrictedDelaunay restrict_to_domain(Delaunay& dt, const Domain& domain, const 
       std::vector<SurfaceHit> hits = domain.intersections(to_point((forward ? cell : other)->info().circumcenter),
                                                           to_point((forward ? other : cell)->info().circumcenter));
       if (hits.empty()) continue;
-      std::array<Point3, 3> corners;
-      for (int k = 0, j = 0; k < 4; ++k)
-        if (k != index) corners[j++] = to_point(cell->vertex(k)->point());
-      const Point3 center = triangle_circumcenter(corners[0], corners[1], corners[2]);
+      // Corners in serial order, for the same reason.
+      const FacetKey key = facet_key({cell, index});
+      const Point3 center = triangle_circumcenter(to_point(key[0]->point()), to_point(key[1]->point()), to_point(key[2]->point()));
       RestrictedFacet r;
       r.error = -1;
       for (const SurfaceHit& hit : hits) {
