@@ -1087,7 +1087,7 @@ PerturbResult perturb_slivers(Delaunay& dt, const Domain& domain, const Resolved
   // and couplingdown one at 9.9.)
   constexpr int kFirstTries = 30, kTries = 300, kHeldRounds = 4, kCycles = 3;
   constexpr int kLastTries = 3000;
-  constexpr std::size_t kLastRoundSlivers = 16;
+  constexpr std::size_t kLastRoundSlivers = 16, kLastTriesInAll = 24000;
   PerturbResult result;
   std::size_t slivers = count_slivers(dt, domain, bound_degrees);
   result.slivers_before = slivers;
@@ -1120,12 +1120,15 @@ PerturbResult perturb_slivers(Delaunay& dt, const Domain& domain, const Resolved
     result.broken_from_outside += broken;
     if (broken == 0) break;
   }
-  // A few slivers still left (none could be broken from outside) get one
-  // long search: the elephant with seed 2 kept one at 14.0 degrees after
-  // the rounds above, and 3,000 tries moved it past 15 in no measurable time.
-  // Only a few: on a mesh left with many, this would be the slow part.
+  // A few slivers the cycles left get one long search (facets not held to
+  // ε, as in the cycles): the elephant with seed 2 kept one at 14.0 degrees
+  // after them, and 3,000 tries moved it past 15 in no measurable time. Only
+  // a few, and the tries shared out (at most kLastTriesInAll): on a mesh left
+  // with many, this would be the slow part.
   if (slivers > 0 && slivers <= kLastRoundSlivers) {
-    perturbation_round(dt, domain, criteria, bound_degrees, kLastTries, false, rng, result);
+    progress.check_cancelled();
+    const int tries = int(std::min<std::size_t>(kLastTries, kLastTriesInAll / (4 * slivers)));
+    perturbation_round(dt, domain, criteria, bound_degrees, std::max(tries, kTries), false, rng, result);
     slivers = count_slivers(dt, domain, bound_degrees);
   }
   result.slivers_after = slivers;
