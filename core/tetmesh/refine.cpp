@@ -580,6 +580,8 @@ BatchResult refine_batch(Delaunay& dt, const Domain& domain, const RestrictedDel
   // them kept failing the topology test and each insertion halved the
   // spacing: crease points 0.0007 apart, and with seeds 2 and 3 127 and 160
   // slivers down to 0.02 degrees (2 to 4 left with the spacing).
+  // The disk condition on patch fans keeps its candidates as far from the
+  // facets' vertices (below).
   const double min_crease_spacing = 0.5 * kCreaseProtection * smallest_size;
   for (const auto& [key, edge] : restricted.edges) {
     const std::array<Point3, 2> ends{to_point(key[0]->point()), to_point(key[1]->point())};
@@ -623,7 +625,7 @@ BatchResult refine_batch(Delaunay& dt, const Domain& domain, const RestrictedDel
     if (badness > 1) facets.push_back({facet.surface_point, Site::surface, facet.patch, badness, false, key[0]->cell()});
   }
   result.bad_facets = facets.size();
-  result.bad_vertices += add_disk_condition_candidates(restricted, criteria.manifold, 0.5 * kCreaseProtection * smallest_size, facets);
+  result.bad_vertices += add_disk_condition_candidates(restricted, criteria.manifold, min_crease_spacing, facets);
   std::sort(facets.begin(), facets.end(), [](const Candidate& a, const Candidate& b) { return a.badness > b.badness; });
   for (const Candidate& c : facets) set.try_claim(c);
 
@@ -666,8 +668,9 @@ BatchResult refine_batch(Delaunay& dt, const Domain& domain, const RestrictedDel
   }
   result.inserted = set.insert_all();
   if (last_resort && result.inserted == 0 && result.bad_vertices > 0) {
-    // A tenth of the usual spacing: near enough for the thin blade that
-    // needed it, not a vertex on top of another.
+    // A tenth of the usual spacing (for crease and fan candidates alike):
+    // near enough for the thin blade that needed it, not a vertex on top of
+    // another.
     const double near_spacing = 0.1 * min_crease_spacing;
     IndependentSet near_ends(dt, restricted, domain, criteria);
     std::vector<Candidate> candidates;
