@@ -24,6 +24,9 @@ class Domain {
   // `element_size`: the smallest longest edge the mesh may ask for, if
   // known; it sets how coarse the grid below may be.
   Domain(const TriangleMesh& surface, const Features& features, double element_size = 0);
+  // The domain keeps references to both: temporaries would dangle.
+  Domain(TriangleMesh&&, const Features&, double = 0) = delete;
+  Domain(const TriangleMesh&, Features&&, double = 0) = delete;
   ~Domain();
   Domain(const Domain&) = delete;
   Domain& operator=(const Domain&) = delete;

@@ -528,6 +528,14 @@ void insert_initial_vertices(Delaunay& dt, const Domain& domain, const ResolvedC
   // Patches: area-uniform samples, about one per size² of area and at least
   // three, none within half a size of another vertex. Fewer let the dual
   // Voronoi edges of the first mesh miss a thin patch entirely (a torus's tube).
+  // Beyond the first three, none within half a size of a crease either: the
+  // crease vertices are up to a size apart, so a sample nearer than that can
+  // be the nearest vertex of a crease point between two of them, and the
+  // restricted crease edges through it fail the topology test, which inserts
+  // a crease point there (the cube kept 12 to 14 more vertices, scratch
+  // driver, seeds 1 to 8). Not beside acute creases, whose tubes keep
+  // samples out already and whose wedges need the samples near their other
+  // creases (11 fewer prisms of the wedge sweep meshed).
   std::mt19937_64 rng(1);
   std::uniform_real_distribution<double> unit(0, 1);
   std::vector<std::vector<Index>> patch_faces(features.patch_count);
@@ -547,12 +555,17 @@ void insert_initial_vertices(Delaunay& dt, const Domain& domain, const ResolvedC
       const double r1 = std::sqrt(unit(rng)), r2 = unit(rng);
       return add(add(scale(mesh.positions[t[0]], 1 - r1), scale(mesh.positions[t[1]], r1 * (1 - r2))), scale(mesh.positions[t[2]], r1 * r2));
     };
+    auto near_a_crease = [&](const Point3& p) {
+      const Domain::CreaseHit hit = domain.closest_crease(p);
+      return hit.crease >= 0 && norm(sub(hit.point, p)) < 0.5 * criteria.size;
+    };
     for (std::size_t s = 0; s < samples; ++s) {
       Point3 p = sample();
       // The first three keep their place outside the tubes (a few tries):
       // a thin patch beside an acute crease still gets its samples.
       for (int retry = 0; s < 3 && retry < 20 && domain.in_crease_tube(p); ++retry) p = sample();
       if (s >= 3 && norm(sub(to_point(dt.nearest_vertex(to_cgal(p))->point()), p)) < 0.5 * criteria.size) continue;
+      if (s >= 3 && !domain.has_crease_tubes() && near_a_crease(p)) continue;
       if (domain.in_crease_tube(p)) continue;
       insert_vertex(dt, p, Site::surface, Index(patch));
     }

@@ -459,3 +459,42 @@ TEST(Initialisation, InteriorStartsOnABodyCentredCubicLattice) {
     else EXPECT_GT(interior_vertices(rod_dt), 20u);
   }
 }
+
+// Patch samples keep half a size from the creases (beyond the first three of
+// a patch, which a thin patch needs wherever they fall): a nearer one can be
+// the nearest vertex of a crease point between two crease samples, and the
+// topology test then inserts a crease point beside it. Not with tubes around
+// acute creases, which keep samples out of the tubes instead.
+TEST(Initialisation, PatchSamplesKeepHalfASizeFromCreases) {
+  auto samples_near_creases = [](const Domain& domain, const ResolvedCriteria& criteria) {
+    Delaunay dt;
+    insert_initial_vertices(dt, domain, criteria);
+    std::size_t near = 0, surface = 0;
+    for (VertexHandle v : dt.finite_vertex_handles()) {
+      if (v->info().site != Site::surface) continue;
+      ++surface;
+      const Point3 p = to_point(v->point());
+      const Domain::CreaseHit hit = domain.closest_crease(p);
+      near += hit.crease >= 0 && norm(sub(hit.point, p)) < 0.5 * criteria.size;
+    }
+    return std::pair{near, surface};
+  };
+  ResolvedCriteria criteria;
+  criteria.size = 0.05;
+  criteria.approximation = 0.01;
+  const TriangleMesh cube = triangulate(fixtures::unit_cube());
+  const Features cube_features = detect_features(cube, build_adjacency(cube), FeatureOptions{});
+  const Domain cube_domain(cube, cube_features);  // keeps references to both
+  ASSERT_FALSE(cube_domain.has_crease_tubes());
+  const auto [near, surface] = samples_near_creases(cube_domain, criteria);
+  EXPECT_LE(near, 6u * 3u);  // the first three of each face at most
+  EXPECT_GT(surface, 6u * 150u);  // one per size² would be 400 a face, less those too near another
+  // The 45-degree wedge gets tubes around its apex: its samples may come
+  // nearer its other creases (its caps' edges and the two 67.5-degree ones).
+  const TriangleMesh wedge = triangulate(fixtures::triangular_prism(45, 2.0));
+  const Features wedge_features = detect_features(wedge, build_adjacency(wedge), FeatureOptions{});
+  Domain wedge_domain(wedge, wedge_features);
+  wedge_domain.set_crease_tubes(acute_crease_tubes(wedge_domain, criteria));
+  ASSERT_TRUE(wedge_domain.has_crease_tubes());
+  EXPECT_GT(samples_near_creases(wedge_domain, criteria).first, 5u * 3u);
+}
