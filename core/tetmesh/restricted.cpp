@@ -34,17 +34,19 @@ bool near_surface(CellHandle c) {
   return false;
 }
 
-// Walks the Voronoi cells the segment [p, q] crosses: each crossing from the
-// cell of v into that of w is a point of the dual face of the edge (v, w).
-void walk_crease_segment(const Delaunay& dt, const Point3& p, const Point3& q, Index crease,
-                         RestrictedDelaunay& restricted) {
+void record_crossing(VertexHandle v, VertexHandle w, const Point3& x, Index crease, RestrictedDelaunay& restricted) {
+  const Point3 mid = scale(add(to_point(v->point()), to_point(w->point())), 0.5);
+  const double error = norm(sub(x, mid));
+  auto [it, inserted] = restricted.edges.try_emplace(edge_key(v, w), RestrictedEdge{x, error, crease});
+  if (!inserted && error > it->second.error) it->second = {x, error, crease};
+}
+
+// Walks the Voronoi cells the segment [p, q] crosses, from the cell of v
+// (which contains p): each crossing from the cell of v into that of w is a
+// point of the dual face of the edge (v, w). Returns the cell containing q.
+VertexHandle walk_crease_segment(const Delaunay& dt, VertexHandle v, const Point3& p, const Point3& q, Index crease,
+                                 RestrictedDelaunay& restricted) {
   const Vector3 d = sub(q, p);
-  // From CGAL's default start, not from the last walk's end: where p is as
-  // near two vertices (evenly spaced crease points often are), the start
-  // picks the walk. Both a hinted start and a canonical choice among such
-  // vertices (the lowest serial) changed anchor's mesh, the second taking
-  // its boundary from 3.2 to 5.0 per mille of the input.
-  VertexHandle v = dt.nearest_vertex(to_cgal(p));
   double t = 0;
   std::vector<VertexHandle> neighbours;
   for (int step = 0; step < 100000; ++step) {
@@ -63,15 +65,59 @@ void walk_crease_segment(const Delaunay& dt, const Point3& p, const Point3& q, I
       if (tw > t && (tw < best_t || (tw == best_t && next != VertexHandle() && w->info().serial < next->info().serial)))
         best_t = tw, next = w;
     }
-    if (next == VertexHandle()) return;
-    const Point3 x = add(p, scale(d, best_t));
-    const EdgeKey key = edge_key(v, next);
-    const Point3 mid = scale(add(to_point(v->point()), to_point(next->point())), 0.5);
-    const double error = norm(sub(x, mid));
-    auto [it, inserted] = restricted.edges.try_emplace(key, RestrictedEdge{x, error, crease});
-    if (!inserted && error > it->second.error) it->second = {x, error, crease};
+    if (next == VertexHandle()) return v;
+    record_crossing(v, next, add(p, scale(d, best_t)), crease, restricted);
     v = next;
     t = best_t;
+  }
+  return v;
+}
+
+// Where a segment starts on the face between two cells (the last segment
+// ended there: on a polyline crease sampled evenly around one of its input
+// vertices, that vertex is as near the two samples beside it), the crossing
+// is at its very start, which the walk above (crossings after t = 0) and the
+// last segment's (before t = 1) both miss. So before walking on, the walk
+// enters the cell of a neighbour at least as near p that the segment heads
+// into, recording the crossing at p. Without this, cube-meshed's creases
+// lost the restricted edge between the two samples around their middle
+// input vertex, and the disk condition inserted 33 crease points.
+VertexHandle enter_cell_at(const Delaunay& dt, VertexHandle v, const Point3& p, const Point3& q, Index crease,
+                           RestrictedDelaunay& restricted) {
+  const Vector3 d = sub(q, p);
+  std::vector<VertexHandle> neighbours;
+  for (int step = 0; step < 8; ++step) {
+    neighbours.clear();
+    dt.finite_adjacent_vertices(v, std::back_inserter(neighbours));
+    const Point3 pv = to_point(v->point());
+    const double own = dot(sub(p, pv), sub(p, pv));
+    VertexHandle next;
+    for (VertexHandle w : neighbours) {
+      const Point3 pw = to_point(w->point());
+      if (!(dot(d, sub(pw, pv)) > 0) || dot(sub(p, pw), sub(p, pw)) > own) continue;
+      if (next == VertexHandle() || w->info().serial < next->info().serial) next = w;
+    }
+    if (next == VertexHandle()) break;
+    record_crossing(v, next, p, crease, restricted);
+    v = next;
+  }
+  return v;
+}
+
+// Walks a crease's segments in order, each from the cell the last one ended
+// in (where a segment's start is as near two vertices, the nearest vertex
+// CGAL finds for it need not be that cell). The first starts from that
+// nearest vertex: a canonical choice among tied ones (the lowest serial) took
+// anchor's boundary from 3.2 to 5.0 per mille of the input.
+void walk_crease(const Delaunay& dt, const std::vector<Point3>& positions, const std::vector<std::array<Index, 2>>& segments,
+                 Index crease, RestrictedDelaunay& restricted) {
+  VertexHandle v;
+  for (std::size_t i = 0; i < segments.size(); ++i) {
+    const Point3& p = positions[segments[i][0]];
+    const Point3& q = positions[segments[i][1]];
+    if (i == 0 || segments[i][0] != segments[i - 1][1]) v = dt.nearest_vertex(to_cgal(p));
+    else v = enter_cell_at(dt, v, p, q, crease, restricted);
+    v = walk_crease_segment(dt, v, p, q, crease, restricted);
   }
 }
 
@@ -168,8 +214,7 @@ RestrictedDelaunay restrict_to_domain(Delaunay& dt, const Domain& domain, const 
 
   const auto& segments = domain.crease_segments();
   const auto& positions = domain.surface().positions;
-  for (std::size_t c = 0; c < segments.size(); ++c)
-    for (const auto& [a, b] : segments[c]) walk_crease_segment(dt, positions[a], positions[b], Index(c), restricted);
+  for (std::size_t c = 0; c < segments.size(); ++c) walk_crease(dt, positions, segments[c], Index(c), restricted);
   for (CellHandle c : dt.finite_cell_handles()) c->info().changed = false;
   return restricted;
 }

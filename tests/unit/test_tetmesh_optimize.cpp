@@ -498,3 +498,39 @@ TEST(Initialisation, PatchSamplesKeepHalfASizeFromCreases) {
   ASSERT_TRUE(wedge_domain.has_crease_tubes());
   EXPECT_GT(samples_near_creases(wedge_domain, criteria).first, 5u * 3u);
 }
+
+// The restricted crease edges come from walking a crease's input segments
+// through the Voronoi cells. Two crease samples placed symmetrically around
+// one of its input vertices have their dual face exactly there, where one
+// segment ends and the next starts: the edge between them must still be
+// found, else the disk condition inserts crease points beside every such
+// vertex (cube-meshed, whose creases are polylines, got 33).
+TEST(RestrictedDelaunay, CreaseEdgeAcrossAnInputVertexOfTheCreaseIsFound) {
+  std::vector<std::array<int, 3>> cells;
+  for (int i = 0; i < 8; ++i) cells.push_back({i & 1, i >> 1 & 1, i >> 2 & 1});
+  const TriangleMesh block = triangulate(fixtures::voxel_surface(cells, true));  // [0, 2]³: each cube edge two input edges
+  const Features features = detect_features(block, build_adjacency(block), FeatureOptions{});
+  ASSERT_EQ(features.creases.size(), 12u);
+  const Domain domain(block, features);
+  Delaunay dt;
+  for (Index v : features.feature_vertices) add(dt, block.positions[v], Site::feature)->info().feature = v;
+  for (std::size_t c = 0; c < features.creases.size(); ++c) {
+    const std::vector<Index>& polyline = features.creases[c].vertices;
+    ASSERT_EQ(polyline.size(), 3u);
+    const Point3& middle = block.positions[polyline[1]];
+    for (Index end : {polyline[0], polyline[2]})  // a quarter of the way from the middle to each end
+      add(dt, varimesh::add(middle, scale(sub(block.positions[end], middle), 0.25)), Site::crease)->info().feature = Index(c);
+  }
+  const RestrictedDelaunay restricted = restrict_to_domain(dt, domain);
+  std::map<Index, int> edges_at;  // by serial
+  for (const auto& [key, edge] : restricted.edges)
+    for (const VertexHandle& v : key) ++edges_at[v->info().serial];
+  std::size_t samples = 0;
+  for (VertexHandle v : dt.finite_vertex_handles()) {
+    if (v->info().site != Site::crease) continue;
+    ++samples;
+    EXPECT_EQ(edges_at[v->info().serial], 2) << "crease " << v->info().feature;
+  }
+  EXPECT_EQ(samples, 24u);
+  EXPECT_EQ(restricted.edges.size(), 3u * 12u);  // corner, sample, sample, corner on each crease
+}
