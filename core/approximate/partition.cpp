@@ -103,7 +103,8 @@ void flood_free_faces(const FaceGeometry& faces, const TriangleAdjacency& adjace
   queue.clear();
   // An entry that cannot beat one already queued for the same face would only
   // be popped and dropped: skip it (the queue then holds about one entry a face).
-  std::vector<float> best_queued(adjacency.neighbor.size(), INFINITY);
+  thread_local std::vector<float> best_queued;  // reused: small models flood many times a job
+  best_queued.assign(adjacency.neighbor.size(), INFINITY);
   // L2,1 errors scale with the area, L2 errors with area × distance².
   const double scale = metric == Metric::L2 ? faces.priority_scale * faces.priority_scale : faces.priority_scale;
   auto push_neighbours = [&](Index f, Index proxy) {
@@ -134,6 +135,7 @@ void flood_free_faces(const FaceGeometry& faces, const TriangleAdjacency& adjace
     push_neighbours(face, proxy);
   }
   queue.trim(std::size_t(1) << 22);
+  if (best_queued.capacity() > (std::size_t(1) << 22)) std::vector<float>().swap(best_queued);  // not kept past a large job
 }
 
 // The working state of the optimisation.
@@ -152,6 +154,7 @@ struct State {
   // and whether it waits in the current pass's list.
   std::vector<std::uint32_t> listed{};
   std::vector<char> pending{};
+  std::vector<Index> next_candidates{};  // storage the passes hand back and forth
   std::uint32_t pass_stamp = 0;
   // Per face its connected component, and per component whether merges must
   // leave it two regions (see keep_two_regions below); empty: no such rule.
@@ -183,6 +186,11 @@ std::size_t chunk_count(const State& s) {
 void accumulate_moments(State& s) {
   const std::size_t k = s.proxies.size(), n = s.face_count(), chunks = chunk_count(s);
   const bool second_order = s.metric == Metric::L2;
+  if (chunks == 1) {  // the same sums in the same order, without the per-chunk copies
+    s.moments.assign(k, ProxyMoments{});
+    for (std::size_t f = 0; f < n; ++f) s.moments[s.label[f]].add(s.faces, Index(f), second_order);
+    return;
+  }
   std::vector<std::vector<ProxyMoments>> partial(chunks, std::vector<ProxyMoments>(k));
   for_each_face_chunk(n, chunks, [&](std::size_t c, std::size_t begin, std::size_t end) {
     for (std::size_t f = begin; f < end; ++f) partial[c][s.label[f]].add(s.faces, Index(f), second_order);
@@ -207,6 +215,16 @@ void fit_proxies(State& s) {
 void measure(State& s) {
   const std::size_t k = s.proxies.size(), n = s.face_count(), chunks = chunk_count(s);
   s.face_error_cache.resize(n);
+  if (chunks == 1) {  // the same sums in the same order, without the per-chunk copies
+    s.region_error.assign(k, 0.0);
+    for (std::size_t f = 0; f < n; ++f) {
+      const double e = face_error(s.faces, Index(f), s.proxies[s.label[f]], s.metric);
+      s.face_error_cache[f] = e;
+      s.region_error[s.label[f]] += e;
+    }
+    s.energy = std::accumulate(s.region_error.begin(), s.region_error.end(), 0.0);
+    return;
+  }
   std::vector<std::vector<double>> partial(chunks, std::vector<double>(k, 0.0));
   for_each_face_chunk(n, chunks, [&](std::size_t c, std::size_t begin, std::size_t end) {
     for (std::size_t f = begin; f < end; ++f) {
@@ -231,6 +249,16 @@ void fit_and_measure(State& s) {
 // For each region, the face that fits its proxy best: the next flooding's seeds.
 std::vector<Index> best_seeds(const State& s) {
   const std::size_t k = s.proxies.size(), chunks = chunk_count(s);
+  if (chunks == 1) {
+    std::vector<Index> seed(k, -1);
+    std::vector<double> lowest(k, INFINITY);
+    for (std::size_t f = 0; f < s.face_count(); ++f)
+      if (s.face_error_cache[f] < lowest[s.label[f]]) {
+        lowest[s.label[f]] = s.face_error_cache[f];
+        seed[s.label[f]] = Index(f);
+      }
+    return seed;
+  }
   // Per chunk, then merged in chunk order: ties go to the lowest face, as in one pass.
   std::vector<std::vector<std::pair<double, Index>>> best(chunks, std::vector<std::pair<double, Index>>(k, {INFINITY, -1}));
   for_each_face_chunk(s.face_count(), chunks, [&](std::size_t c, std::size_t begin, std::size_t end) {
@@ -342,7 +370,8 @@ std::size_t refine_boundaries(State& s, std::vector<Index>& candidates, bool upd
     s.pending.assign(s.face_count(), 0);
   }
   const std::uint32_t stamp = ++s.pass_stamp;
-  std::vector<Index> next;
+  std::vector<Index>& next = s.next_candidates;
+  next.clear();
   if (candidates.empty()) {
     candidates.resize(s.face_count());
     std::iota(candidates.begin(), candidates.end(), Index(0));
@@ -398,7 +427,7 @@ std::size_t refine_boundaries(State& s, std::vector<Index>& candidates, bool upd
       s.moments[best].add(s.faces, f, s.metric == Metric::L2);
     }
   }
-  candidates = std::move(next);
+  candidates.swap(next);
   return moves;
 }
 
