@@ -532,7 +532,7 @@ void insert_initial_vertices(Delaunay& dt, const Domain& domain, const ResolvedC
   // crease vertices are up to a size apart, so a sample nearer than that can
   // be the nearest vertex of a crease point between two of them, and the
   // restricted crease edges through it fail the topology test, which inserts
-  // a crease point there (the cube, radius criteria: 2,086 -> 2,072
+  // a crease point there (cube.off, radius criteria: 2,086 -> 2,072
   // vertices at seed 1, 9 fewer over seeds 1 to 8; scratch driver). Not
   // beside acute creases, whose tubes keep samples out already and whose
   // wedges need the samples near their other creases (11 fewer prisms of

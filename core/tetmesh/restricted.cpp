@@ -43,7 +43,8 @@ void record_crossing(VertexHandle v, VertexHandle w, const Point3& x, Index crea
 
 // Walks the Voronoi cells the segment [p, q] crosses, from the cell of v
 // (which contains p): each crossing from the cell of v into that of w is a
-// point of the dual face of the edge (v, w). Returns the cell containing q.
+// point of the dual face of the edge (v, w). Returns the cell it ended in:
+// the one containing q, but for rounding or the step cap.
 VertexHandle walk_crease_segment(const Delaunay& dt, VertexHandle v, const Point3& p, const Point3& q, Index crease,
                                  RestrictedDelaunay& restricted) {
   const Vector3 d = sub(q, p);
@@ -73,28 +74,39 @@ VertexHandle walk_crease_segment(const Delaunay& dt, VertexHandle v, const Point
   return v;
 }
 
+// Squared distances within this relative difference count as a tie.
+constexpr double kTie = 1e-12;
+
 // Where a segment starts on the face between two cells (the last segment
 // ended there: on a polyline crease sampled evenly around one of its input
 // vertices, that vertex is as near the two samples beside it), the crossing
 // is at its very start, which the walk above (crossings after t = 0) and the
-// last segment's (before t = 1) both miss. So before walking on, the walk
-// enters the cell of a neighbour at least as near p that the segment heads
-// into, recording the crossing at p. Without this, cube-meshed's creases
-// lost the restricted edge between the two samples around their middle
-// input vertex, and the disk condition inserted 33 crease points.
+// last segment's (before t = 1) both miss. So before walking on from the
+// last segment's cell v, the walk enters the cell of a neighbour as near p
+// that the segment heads into (the lowest serial among several), recording
+// the crossing at p. Without this, cube-meshed's creases lost the restricted
+// edge between the two samples around their middle input vertex, and the
+// disk condition inserted 33 crease points. Where v is not the nearest
+// vertex to p after all (the last walk ended in the wrong cell: rounding, or
+// its step cap), the walk starts afresh from the nearest vertex.
 VertexHandle enter_cell_at(const Delaunay& dt, VertexHandle v, const Point3& p, const Point3& q, Index crease,
                            RestrictedDelaunay& restricted) {
+  auto squared_distance_to_p = [&](VertexHandle u) {
+    const Vector3 e = sub(p, to_point(u->point()));
+    return dot(e, e);
+  };
+  const VertexHandle nearest = dt.nearest_vertex(to_cgal(p));
+  if (squared_distance_to_p(nearest) < squared_distance_to_p(v) * (1 - kTie)) return nearest;
   const Vector3 d = sub(q, p);
   std::vector<VertexHandle> neighbours;
   for (int step = 0; step < 8; ++step) {
     neighbours.clear();
     dt.finite_adjacent_vertices(v, std::back_inserter(neighbours));
     const Point3 pv = to_point(v->point());
-    const double own = dot(sub(p, pv), sub(p, pv));
+    const double own = squared_distance_to_p(v);
     VertexHandle next;
     for (VertexHandle w : neighbours) {
-      const Point3 pw = to_point(w->point());
-      if (!(dot(d, sub(pw, pv)) > 0) || dot(sub(p, pw), sub(p, pw)) > own) continue;
+      if (!(dot(d, sub(to_point(w->point()), pv)) > 0) || squared_distance_to_p(w) > own * (1 + kTie)) continue;
       if (next == VertexHandle() || w->info().serial < next->info().serial) next = w;
     }
     if (next == VertexHandle()) break;
@@ -105,12 +117,16 @@ VertexHandle enter_cell_at(const Delaunay& dt, VertexHandle v, const Point3& p, 
 }
 
 // Walks a crease's segments in order, each from the cell the last one ended
-// in (where a segment's start is as near two vertices, the nearest vertex
-// CGAL finds for it need not be that cell). The first starts from that
-// nearest vertex: a canonical choice among tied ones (the lowest serial) took
-// anchor's boundary from 3.2 to 5.0 per mille of the input.
+// in (entered as above), and on a cyclic crease past the closing vertex into
+// the first segment's cell. The first segment starts from the nearest vertex
+// CGAL finds: an open crease's first point is a feature vertex, at distance
+// 0; a cyclic crease's can be as near two vertices. (Before the walk went
+// on from segment to segment, every segment started there, and a canonical
+// choice among tied starts, the lowest serial, had taken anchor's boundary
+// from 3.2 to 5.0 per mille of the input.)
 void walk_crease(const Delaunay& dt, const std::vector<Point3>& positions, const std::vector<std::array<Index, 2>>& segments,
                  Index crease, RestrictedDelaunay& restricted) {
+  if (segments.empty()) return;
   VertexHandle v;
   for (std::size_t i = 0; i < segments.size(); ++i) {
     const Point3& p = positions[segments[i][0]];
@@ -119,6 +135,8 @@ void walk_crease(const Delaunay& dt, const std::vector<Point3>& positions, const
     else v = enter_cell_at(dt, v, p, q, crease, restricted);
     v = walk_crease_segment(dt, v, p, q, crease, restricted);
   }
+  if (segments.size() > 1 && segments.back()[1] == segments.front()[0])  // cyclic: the crossing at the closing vertex
+    enter_cell_at(dt, v, positions[segments.front()[0]], positions[segments.front()[1]], crease, restricted);
 }
 
 // How far the circumcentre of a classified cell is from the surface, at

@@ -534,3 +534,49 @@ TEST(RestrictedDelaunay, CreaseEdgeAcrossAnInputVertexOfTheCreaseIsFound) {
   EXPECT_EQ(samples, 24u);
   EXPECT_EQ(restricted.edges.size(), 3u * 12u);  // corner, sample, sample, corner on each crease
 }
+
+// The same where a cyclic crease closes: the walk passes its first input
+// vertex again at the end, and two samples placed symmetrically around it
+// (and around the opposite vertex) must be joined there too.
+TEST(RestrictedDelaunay, CreaseEdgeWhereACyclicCreaseClosesIsFound) {
+  // A prism over an octagon mirror-symmetric about the x axis: its rims are
+  // cyclic creases (90 degrees) from (2, 0); its sides turn by 45 degrees.
+  const std::vector<std::array<double, 2>> ring = {{2, 0}, {1.2, 1.6}, {0, 2}, {-1.2, 1.6}, {-2, 0}, {-1.2, -1.6}, {0, -2}, {1.2, -1.6}};
+  const Index n = Index(ring.size());
+  TriangleMesh prism;
+  for (double z : {-1.0, 1.0})
+    for (const auto& [x, y] : ring) prism.positions.push_back({x, y, z});
+  prism.positions.push_back({0, 0, -1});
+  prism.positions.push_back({0, 0, 1});
+  for (Index i = 0; i < n; ++i) {
+    const Index j = (i + 1) % n;
+    prism.triangles.push_back({i, j, n + j});
+    prism.triangles.push_back({i, n + j, n + i});
+    prism.triangles.push_back({2 * n, j, i});
+    prism.triangles.push_back({2 * n + 1, n + i, n + j});
+  }
+  const Features features = detect_features(prism, build_adjacency(prism), FeatureOptions{});
+  ASSERT_EQ(features.creases.size(), 2u);
+  const Domain domain(prism, features);
+  Delaunay dt;
+  for (std::size_t c = 0; c < features.creases.size(); ++c) {
+    const Crease& crease = features.creases[c];
+    ASSERT_TRUE(crease.cyclic);
+    ASSERT_EQ(crease.vertices.size(), std::size_t(n));
+    ASSERT_EQ(prism.positions[crease.vertices[0]][0], 2.0);  // the walk starts on the axis of symmetry
+    for (Index middle : {Index(0), n / 2}) {  // a quarter of the way to each neighbour
+      const Point3& at = prism.positions[crease.vertices[middle]];
+      for (Index step : {Index(1), n - 1}) {
+        const Point3& towards = prism.positions[crease.vertices[(middle + step) % n]];
+        add(dt, varimesh::add(at, scale(sub(towards, at), 0.25)), Site::crease)->info().feature = Index(c);
+      }
+    }
+  }
+  const RestrictedDelaunay restricted = restrict_to_domain(dt, domain);
+  std::map<Index, int> edges_at;  // by serial
+  for (const auto& [key, edge] : restricted.edges)
+    for (const VertexHandle& v : key) ++edges_at[v->info().serial];
+  for (VertexHandle v : dt.finite_vertex_handles())
+    EXPECT_EQ(edges_at[v->info().serial], 2) << "crease " << v->info().feature << " at " << v->point();
+  EXPECT_EQ(restricted.edges.size(), 2u * 4u);  // a cycle of four samples on each rim
+}
