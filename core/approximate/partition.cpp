@@ -182,22 +182,21 @@ std::size_t chunk_count(const State& s) {
   return std::clamp<std::size_t>(std::min(s.face_count() / kFacesPerChunk, per_region), 1, 8);
 }
 
-// The moments of every region, summed from its faces.
+// The moments of every region, summed from its faces. Chunk 0 sums straight
+// into the state and the others (if any) into their own copies, added on in
+// chunk order: a mesh of one chunk needs no copies.
 void accumulate_moments(State& s) {
   const std::size_t k = s.proxies.size(), n = s.face_count(), chunks = chunk_count(s);
   const bool second_order = s.metric == Metric::L2;
-  if (chunks == 1) {  // the same sums in the same order, without the per-chunk copies
-    s.moments.assign(k, ProxyMoments{});
-    for (std::size_t f = 0; f < n; ++f) s.moments[s.label[f]].add(s.faces, Index(f), second_order);
-    return;
-  }
-  std::vector<std::vector<ProxyMoments>> partial(chunks, std::vector<ProxyMoments>(k));
+  s.moments.assign(k, ProxyMoments{});
+  std::vector<std::vector<ProxyMoments>> other(chunks - 1);
+  for (auto& sums : other) sums.resize(k);
   for_each_face_chunk(n, chunks, [&](std::size_t c, std::size_t begin, std::size_t end) {
-    for (std::size_t f = begin; f < end; ++f) partial[c][s.label[f]].add(s.faces, Index(f), second_order);
+    auto& sums = c == 0 ? s.moments : other[c - 1];
+    for (std::size_t f = begin; f < end; ++f) sums[s.label[f]].add(s.faces, Index(f), second_order);
   });
-  s.moments = std::move(partial[0]);
-  for (std::size_t c = 1; c < chunks; ++c)
-    for (std::size_t r = 0; r < k; ++r) s.moments[r].add(partial[c][r]);
+  for (const auto& sums : other)
+    for (std::size_t r = 0; r < k; ++r) s.moments[r].add(sums[r]);
 }
 
 void fit_proxies(State& s) {
@@ -211,31 +210,24 @@ void fit_proxies(State& s) {
   }
 }
 
-// Error of every face against its region's proxy, per region and in total.
+// Error of every face against its region's proxy, per region and in total
+// (chunks summed as in accumulate_moments).
 void measure(State& s) {
   const std::size_t k = s.proxies.size(), n = s.face_count(), chunks = chunk_count(s);
   s.face_error_cache.resize(n);
-  if (chunks == 1) {  // the same sums in the same order, without the per-chunk copies
-    s.region_error.assign(k, 0.0);
-    for (std::size_t f = 0; f < n; ++f) {
-      const double e = face_error(s.faces, Index(f), s.proxies[s.label[f]], s.metric);
-      s.face_error_cache[f] = e;
-      s.region_error[s.label[f]] += e;
-    }
-    s.energy = std::accumulate(s.region_error.begin(), s.region_error.end(), 0.0);
-    return;
-  }
-  std::vector<std::vector<double>> partial(chunks, std::vector<double>(k, 0.0));
+  s.region_error.assign(k, 0.0);
+  std::vector<std::vector<double>> other(chunks - 1);
+  for (auto& sums : other) sums.assign(k, 0.0);
   for_each_face_chunk(n, chunks, [&](std::size_t c, std::size_t begin, std::size_t end) {
+    auto& sums = c == 0 ? s.region_error : other[c - 1];
     for (std::size_t f = begin; f < end; ++f) {
       double e = face_error(s.faces, Index(f), s.proxies[s.label[f]], s.metric);
       s.face_error_cache[f] = e;
-      partial[c][s.label[f]] += e;
+      sums[s.label[f]] += e;
     }
   });
-  s.region_error = std::move(partial[0]);
-  for (std::size_t c = 1; c < chunks; ++c)
-    for (std::size_t r = 0; r < k; ++r) s.region_error[r] += partial[c][r];
+  for (const auto& sums : other)
+    for (std::size_t r = 0; r < k; ++r) s.region_error[r] += sums[r];
   s.energy = std::accumulate(s.region_error.begin(), s.region_error.end(), 0.0);
 }
 
@@ -249,33 +241,23 @@ void fit_and_measure(State& s) {
 // For each region, the face that fits its proxy best: the next flooding's seeds.
 std::vector<Index> best_seeds(const State& s) {
   const std::size_t k = s.proxies.size(), chunks = chunk_count(s);
-  if (chunks == 1) {
-    std::vector<Index> seed(k, -1);
-    std::vector<double> lowest(k, INFINITY);
-    for (std::size_t f = 0; f < s.face_count(); ++f)
-      if (s.face_error_cache[f] < lowest[s.label[f]]) {
-        lowest[s.label[f]] = s.face_error_cache[f];
-        seed[s.label[f]] = Index(f);
-      }
-    return seed;
-  }
   // Per chunk, then merged in chunk order: ties go to the lowest face, as in one pass.
-  std::vector<std::vector<std::pair<double, Index>>> best(chunks, std::vector<std::pair<double, Index>>(k, {INFINITY, -1}));
+  using Best = std::vector<std::pair<double, Index>>;
+  Best best(k, {INFINITY, -1});
+  std::vector<Best> other(chunks - 1);
+  for (Best& chunk_best : other) chunk_best.assign(k, {INFINITY, -1});
   for_each_face_chunk(s.face_count(), chunks, [&](std::size_t c, std::size_t begin, std::size_t end) {
+    Best& chunk_best = c == 0 ? best : other[c - 1];
     for (std::size_t f = begin; f < end; ++f) {
-      auto& b = best[c][s.label[f]];
+      auto& b = chunk_best[s.label[f]];
       if (s.face_error_cache[f] < b.first) b = {s.face_error_cache[f], Index(f)};
     }
   });
-  std::vector<Index> seed(k, -1);
-  for (std::size_t r = 0; r < k; ++r) {
-    double lowest = INFINITY;
-    for (std::size_t c = 0; c < chunks; ++c)
-      if (best[c][r].first < lowest) {
-        lowest = best[c][r].first;
-        seed[r] = best[c][r].second;
-      }
-  }
+  for (const Best& chunk_best : other)
+    for (std::size_t r = 0; r < k; ++r)
+      if (chunk_best[r].first < best[r].first) best[r] = chunk_best[r];
+  std::vector<Index> seed(k);
+  for (std::size_t r = 0; r < k; ++r) seed[r] = best[r].second;
   return seed;
 }
 

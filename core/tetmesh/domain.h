@@ -61,7 +61,8 @@ class Domain {
 
   const TriangleMesh& surface() const { return surface_; }
   const Features& features() const { return features_; }
-  // Segments of each crease, as pairs of input vertices.
+  // Segments of each crease, as pairs of input vertices, in order along it
+  // (each starts where the last ended; a cyclic crease's last ends at its first).
   const std::vector<std::vector<std::array<Index, 2>>>& crease_segments() const { return crease_segments_; }
 
  private:

@@ -116,7 +116,8 @@ VertexHandle enter_cell_at(const Delaunay& dt, VertexHandle v, const Point3& p, 
   return v;
 }
 
-// Walks a crease's segments in order, each from the cell the last one ended
+// Walks a crease's segments (in order, each starting where the last ended:
+// Domain::crease_segments), each from the cell the last one ended
 // in (entered as above), and on a cyclic crease past the closing vertex into
 // the first segment's cell. The first segment starts from the nearest vertex
 // CGAL finds: an open crease's first point is a feature vertex, at distance
@@ -127,12 +128,11 @@ VertexHandle enter_cell_at(const Delaunay& dt, VertexHandle v, const Point3& p, 
 void walk_crease(const Delaunay& dt, const std::vector<Point3>& positions, const std::vector<std::array<Index, 2>>& segments,
                  Index crease, RestrictedDelaunay& restricted) {
   if (segments.empty()) return;
-  VertexHandle v;
+  VertexHandle v = dt.nearest_vertex(to_cgal(positions[segments.front()[0]]));
   for (std::size_t i = 0; i < segments.size(); ++i) {
     const Point3& p = positions[segments[i][0]];
     const Point3& q = positions[segments[i][1]];
-    if (i == 0 || segments[i][0] != segments[i - 1][1]) v = dt.nearest_vertex(to_cgal(p));
-    else v = enter_cell_at(dt, v, p, q, crease, restricted);
+    if (i > 0) v = enter_cell_at(dt, v, p, q, crease, restricted);
     v = walk_crease_segment(dt, v, p, q, crease, restricted);
   }
   if (segments.size() > 1 && segments.back()[1] == segments.front()[0])  // cyclic: the crossing at the closing vertex
