@@ -286,7 +286,35 @@ std::vector<std::vector<Index>> interior_vertices(const std::vector<Index>& inte
   return vertices;
 }
 
-void color_vertices(const Context& c, const std::vector<Arc>& arcs, const std::vector<bool>& anchor,
+// Each vertex's neighbours with the edge lengths, for the floodings of every
+// round: the rings of faces list each neighbour twice, and the lengths do not
+// change between rounds. Neighbours in the order the ring of faces first
+// lists them, so the floodings push (and break ties) as they would walking it.
+struct VertexEdges {
+  std::vector<Index> start;      // vertex v's edges: [start[v], start[v + 1])
+  std::vector<Index> neighbour;
+  std::vector<double> length;
+};
+
+VertexEdges vertex_edges(const Context& c) {
+  const std::size_t n = c.mesh.positions.size();
+  VertexEdges edges;
+  edges.start.assign(n + 1, 0);
+  for (std::size_t u = 0; u < n; ++u) {
+    const Index first = Index(edges.neighbour.size());
+    for (Index k = c.adjacency.vertex_start[u]; k < c.adjacency.vertex_start[u + 1]; ++k)
+      for (Index w : c.mesh.triangles[c.adjacency.vertex_faces[k]]) {
+        if (w == Index(u) || std::find(edges.neighbour.begin() + first, edges.neighbour.end(), w) != edges.neighbour.end())
+          continue;
+        edges.neighbour.push_back(w);
+        edges.length.push_back(norm(sub(c.mesh.positions[w], c.mesh.positions[u])));
+      }
+    edges.start[u + 1] = Index(edges.neighbour.size());
+  }
+  return edges;
+}
+
+void color_vertices(const Context& c, const VertexEdges& edges, const std::vector<Arc>& arcs, const std::vector<bool>& anchor,
                     const std::vector<Index>& interior_region, const std::vector<std::vector<Index>>& region_interior,
                     const std::vector<char>& dirty, Coloring& state) {
   const std::size_t n = c.mesh.positions.size();
@@ -352,16 +380,14 @@ void color_vertices(const Context& c, const std::vector<Arc>& arcs, const std::v
       auto [d, u] = heap.back();
       heap.pop_back();
       if (d > distance[u]) continue;
-      for (Index k = c.adjacency.vertex_start[u]; k < c.adjacency.vertex_start[u + 1]; ++k) {
-        const auto& t = c.mesh.triangles[c.adjacency.vertex_faces[k]];
-        for (Index w : t) {
-          if (w == u || interior_region[w] != Index(r) || distance[w] == 0) continue;
-          double dw = d + norm(sub(c.mesh.positions[w], c.mesh.positions[u]));
-          if (dw < distance[w]) {
-            distance[w] = dw;
-            color[w] = color[u];
-            push({dw, w});
-          }
+      for (Index e = edges.start[u]; e < edges.start[u + 1]; ++e) {
+        const Index w = edges.neighbour[e];
+        if (interior_region[w] != Index(r) || distance[w] == 0) continue;
+        const double dw = d + edges.length[e];
+        if (dw < distance[w]) {
+          distance[w] = dw;
+          color[w] = color[u];
+          push({dw, w});
         }
       }
     }
@@ -1144,6 +1170,7 @@ std::vector<std::vector<std::array<Index, 3>>> triangulate_regions(
   std::vector<Arc> arcs;
   std::vector<std::size_t> arc_begin;  // where each loop's arcs start in `arcs`
   const std::vector<std::vector<Index>> region_interior = interior_vertices(interior_region, regions);
+  const VertexEdges edges = vertex_edges(c);
   Coloring coloring;
   // Flags per region, as char: regions are processed in parallel.
   std::vector<char> dirty(regions, 1), failing(regions, 0), clipped(regions, 0);
@@ -1160,7 +1187,7 @@ std::vector<std::vector<std::array<Index, 3>>> triangulate_regions(
     update_arcs(c, loops, anchor, dirty, arcs, arc_begin);
     update_region_polygons(c, loops, anchor, dirty, polygons);
     progress.report("flooding", 0.3 + 0.6 * std::min(1.0, round / double(2 * (kRefinementRounds + kInteriorRounds))));
-    color_vertices(c, arcs, anchor, interior_region, region_interior, dirty, coloring);
+    color_vertices(c, edges, arcs, anchor, interior_region, region_interior, dirty, coloring);
     parallel_for_if(c.label.size() >= kParallelMeshingFaces, regions, [&](std::size_t r) {
       if (!dirty[r]) return;
       interior_unchecked[r] = 1;
