@@ -90,6 +90,7 @@ JobKind tetmesh_kind() {
     s["steiner_points"] = r.steiner_points;
     s["bad_elements_left"] = r.bad_left;
     s["hit_vertex_limit"] = r.hit_vertex_cap;
+    s["rolled_back_vertices"] = r.rolled_back_vertices;
     s["perturbation"] = {{"slivers_before", r.slivers_before_perturbation},
                          {"vertices_moved", r.perturbed_vertices},
                          {"broken_from_outside", r.slivers_broken_from_outside}};

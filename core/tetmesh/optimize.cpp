@@ -632,6 +632,59 @@ PassResult nodt_pass(Delaunay& dt, const Domain& domain, double excellent_min, d
   return result;
 }
 
+PositionSnapshot snapshot_positions(const Delaunay& dt) {
+  PositionSnapshot snapshot;
+  for (VertexHandle v : dt.finite_vertex_handles()) {
+    const auto serial = std::size_t(v->info().serial);
+    if (snapshot.size() <= serial) snapshot.resize(serial + 1);
+    snapshot[serial] = v->point();
+  }
+  return snapshot;
+}
+
+std::size_t roll_back_failures(Delaunay& dt, const Domain& domain, RestrictedDelaunay& restricted,
+                               const ResolvedCriteria& criteria, const PositionSnapshot& before) {
+  constexpr int kRounds = 6;
+  std::size_t restored = 0;
+  std::vector<VertexHandle> around, neighbours;
+  for (int round = 0; round < kRounds; ++round) {
+    restricted = restrict_to_domain(dt, domain, &restricted);
+    const std::vector<Failure> failures = find_failures(dt, domain, restricted, criteria);
+    if (failures.empty()) break;
+    around.clear();
+    for (const Failure& f : failures) {
+      const CellHandle cell = f.cell != CellHandle() ? f.cell : dt.locate(to_cgal(f.point));
+      for (int i = 0; i < 4; ++i)
+        if (!dt.is_infinite(cell->vertex(i))) around.push_back(cell->vertex(i));
+    }
+    if (round > 0) {  // failures left after the first undo: their neighbours too
+      const std::size_t first = around.size();
+      for (std::size_t i = 0; i < first; ++i) {
+        neighbours.clear();
+        dt.finite_adjacent_vertices(around[i], std::back_inserter(neighbours));
+        around.insert(around.end(), neighbours.begin(), neighbours.end());
+      }
+    }
+    std::sort(around.begin(), around.end(), [](VertexHandle a, VertexHandle b) { return a->info().serial < b->info().serial; });
+    around.erase(std::unique(around.begin(), around.end()), around.end());
+    // Positions first: a move can replace the handles of other vertices' cells, not of vertices.
+    std::vector<std::pair<VertexHandle, CgalPoint>> moves;
+    for (VertexHandle v : around) {
+      const auto serial = std::size_t(v->info().serial);
+      if (fixed(v->info()) || serial >= before.size() || !before[serial] || *before[serial] == v->point()) continue;
+      moves.push_back({v, *before[serial]});
+    }
+    if (moves.empty()) break;
+    for (const auto& [v, p] : moves)
+      if (move_vertex(dt, v, to_point(p))) {
+        ++restored;
+        v->info().locked = false;
+      }
+  }
+  restricted = restrict_to_domain(dt, domain, &restricted);
+  return restored;
+}
+
 void update_dynamic_sizing(Delaunay& dt, double lipschitz) {
   std::vector<VertexHandle> vertices;
   for (VertexHandle v : dt.finite_vertex_handles()) vertices.push_back(v);

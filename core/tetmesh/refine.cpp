@@ -579,24 +579,39 @@ void insert_initial_vertices(Delaunay& dt, const Domain& domain, const ResolvedC
   if (!criteria.sizing && !domain.has_crease_tubes()) insert_interior_lattice(dt, domain, criteria, lo, hi);
 }
 
-BatchResult refine_batch(Delaunay& dt, const Domain& domain, const RestrictedDelaunay& restricted,
-                         const ResolvedCriteria& criteria, std::mt19937_64& rng, bool last_resort) {
-  Membership membership(domain);
-  BatchResult result;
+namespace {
+
+// The elements failing a criterion (2.5.2.5), each with its Steiner point
+// (2.5.2.6): crease edges and facets worst first, the tetrahedra in serial
+// order; with their counts, and the smallest dihedral angle over the
+// restricted tetrahedra.
+struct BadElements {
+  std::vector<Candidate> edges, facets, tetrahedra;
+  BatchResult counts;
+};
+
+// Topology and the disk condition insert crease points only this far from
+// the edge's ends. Where two creases run closer than a few times this (a
+// step on couplingdown 0.025 high, a quarter of the size), edges between
+// them kept failing the topology test and each insertion halved the
+// spacing: crease points 0.0007 apart, and with seeds 2 and 3 127 and 160
+// slivers down to 0.02 degrees (2 to 4 left with the spacing).
+// The disk condition on patch fans keeps its candidates as far from the
+// facets' vertices (below).
+double min_crease_spacing(const ResolvedCriteria& criteria) {
   const double smallest_size = criteria.sizing ? criteria.sizing->smallest() : criteria.size;
-  IndependentSet set(dt, restricted, domain, criteria);
+  return 0.5 * kCreaseProtection * smallest_size;
+}
+
+BadElements find_bad_elements(Delaunay& dt, const Domain& domain, const RestrictedDelaunay& restricted,
+                              const ResolvedCriteria& criteria) {
+  Membership membership(domain);
+  BadElements bad;
+  BatchResult& result = bad.counts;
 
   // Crease edges, worst first.
-  std::vector<Candidate> edges;
-  // Topology and the disk condition insert crease points only this far from
-  // the edge's ends. Where two creases run closer than a few times this (a
-  // step on couplingdown 0.025 high, a quarter of the size), edges between
-  // them kept failing the topology test and each insertion halved the
-  // spacing: crease points 0.0007 apart, and with seeds 2 and 3 127 and 160
-  // slivers down to 0.02 degrees (2 to 4 left with the spacing).
-  // The disk condition on patch fans keeps its candidates as far from the
-  // facets' vertices (below).
-  const double min_crease_spacing = 0.5 * kCreaseProtection * smallest_size;
+  std::vector<Candidate>& edges = bad.edges;
+  const double min_crease_spacing = tetmesh::min_crease_spacing(criteria);
   for (const auto& [key, edge] : restricted.edges) {
     const std::array<Point3, 2> ends{to_point(key[0]->point()), to_point(key[1]->point())};
     double badness = std::max(longest_edge_ratio(ends, criteria), edge.error / criteria.approximation);
@@ -608,10 +623,9 @@ BatchResult refine_batch(Delaunay& dt, const Domain& domain, const RestrictedDel
   result.bad_edges = edges.size();
   result.bad_vertices = add_crease_disk_candidates(restricted, min_crease_spacing, edges);
   std::sort(edges.begin(), edges.end(), [](const Candidate& a, const Candidate& b) { return a.badness > b.badness; });
-  for (const Candidate& c : edges) set.try_claim(c);
 
   // Facets, worst first.
-  std::vector<Candidate> facets;
+  std::vector<Candidate>& facets = bad.facets;
   for (const auto& [key, facet] : restricted.facets) {
     const std::array<Point3, 3> corners{to_point(key[0]->point()), to_point(key[1]->point()), to_point(key[2]->point())};
     double badness = std::max(facet_size_ratio(corners, facet.surface_point, criteria), facet.error / criteria.approximation);
@@ -641,13 +655,11 @@ BatchResult refine_batch(Delaunay& dt, const Domain& domain, const RestrictedDel
   result.bad_facets = facets.size();
   result.bad_vertices += add_disk_condition_candidates(restricted, criteria.manifold, min_crease_spacing, facets);
   std::sort(facets.begin(), facets.end(), [](const Candidate& a, const Candidate& b) { return a.badness > b.badness; });
-  for (const Candidate& c : facets) set.try_claim(c);
 
-  // Tetrahedra, by multiple choice among the bad ones.
-  // The bad ones are put in serial order (the random choices pick by
-  // position), not all the inside ones: sorting every cell each batch was
-  // O(n log n) a batch.
-  std::vector<std::pair<std::array<Index, 4>, Candidate>> bad;
+  // Tetrahedra. The bad ones are put in serial order (refine_batch's random
+  // choices pick by position), not all the inside ones: sorting every cell
+  // each batch was O(n log n) a batch.
+  std::vector<std::pair<std::array<Index, 4>, Candidate>> bad_cells;
   for (CellHandle c : dt.finite_cell_handles()) {
     if (!c->info().inside) continue;
     std::array<Point3, 4> corners;  // per cell per batch: no allocation
@@ -662,13 +674,26 @@ BatchResult refine_batch(Delaunay& dt, const Domain& domain, const RestrictedDel
     bool between_creases = true;
     for (int i = 0; i < 4; ++i)
       between_creases = between_creases && (c->vertex(i)->info().site == Site::crease || c->vertex(i)->info().site == Site::feature);
-    bad.push_back({serial_key(c), {to_point(c->info().circumcenter), Site::interior, -1, badness, between_creases, c}});
+    bad_cells.push_back({serial_key(c), {to_point(c->info().circumcenter), Site::interior, -1, badness, between_creases, c}});
   }
-  std::sort(bad.begin(), bad.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
-  std::vector<Candidate> tets;
-  tets.reserve(bad.size());
-  for (const auto& [key, candidate] : bad) tets.push_back(candidate);
-  result.bad_tetrahedra = tets.size();
+  std::sort(bad_cells.begin(), bad_cells.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+  bad.tetrahedra.reserve(bad_cells.size());
+  for (const auto& [key, candidate] : bad_cells) bad.tetrahedra.push_back(candidate);
+  result.bad_tetrahedra = bad.tetrahedra.size();
+  return bad;
+}
+
+}  // namespace
+
+BatchResult refine_batch(Delaunay& dt, const Domain& domain, const RestrictedDelaunay& restricted,
+                         const ResolvedCriteria& criteria, std::mt19937_64& rng, bool last_resort) {
+  BadElements bad = find_bad_elements(dt, domain, restricted, criteria);
+  BatchResult result = bad.counts;
+  IndependentSet set(dt, restricted, domain, criteria);
+  for (const Candidate& c : bad.edges) set.try_claim(c);
+  for (const Candidate& c : bad.facets) set.try_claim(c);
+  // Tetrahedra by multiple choice (2.5.2.7).
+  std::vector<Candidate>& tets = bad.tetrahedra;
   constexpr int kChoices = 20, kMisses = 50;
   for (int misses = 0; !tets.empty() && misses < kMisses;) {
     std::size_t best = 0;
@@ -685,7 +710,7 @@ BatchResult refine_batch(Delaunay& dt, const Domain& domain, const RestrictedDel
     // A tenth of the usual spacing (for crease and fan candidates alike):
     // near enough for the thin blade that needed it, not a vertex on top of
     // another.
-    const double near_spacing = 0.1 * min_crease_spacing;
+    const double near_spacing = 0.1 * min_crease_spacing(criteria);
     IndependentSet near_ends(dt, restricted, domain, criteria);
     std::vector<Candidate> candidates;
     add_crease_disk_candidates(restricted, near_spacing, candidates);
@@ -694,6 +719,15 @@ BatchResult refine_batch(Delaunay& dt, const Domain& domain, const RestrictedDel
     result.inserted = near_ends.insert_all();
   }
   return result;
+}
+
+std::vector<Failure> find_failures(Delaunay& dt, const Domain& domain, const RestrictedDelaunay& restricted,
+                                   const ResolvedCriteria& criteria) {
+  BadElements bad = find_bad_elements(dt, domain, restricted, criteria);
+  std::vector<Failure> failures;
+  for (const auto* list : {&bad.edges, &bad.facets, &bad.tetrahedra})
+    for (const Candidate& c : *list) failures.push_back({c.point, c.hint});
+  return failures;
 }
 
 }  // namespace varimesh::tetmesh

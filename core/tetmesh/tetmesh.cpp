@@ -6,7 +6,6 @@
 #include <array>
 #include <chrono>
 #include <cstdio>
-#include <cstdlib>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -325,7 +324,8 @@ TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options
     return inserted_total;
   };
 
-  // 3. Final optimisation. A round ends with refinement, so that the
+  // 3. Final optimisation. A round ends with the rollback of the moves that
+  // broke a criterion, then refinement for what is left, so that the
   // criteria hold at the end (unless a cap stopped it: bad_left says).
   constexpr int kRounds = 5;
   for (int round = 0; round < kRounds; ++round) {
@@ -335,6 +335,7 @@ TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options
     // Later rounds follow a few insertions: a few passes settle them.
     const int passes = round == 0 ? options.final_passes : std::min(options.final_passes, kLaterRoundPasses);
     if (options.sizing_lipschitz > 0) update_dynamic_sizing(dt, options.sizing_lipschitz);
+    const PositionSnapshot before_passes = snapshot_positions(dt);
     for (int p = 0; p < passes; ++p) {
       PassResult pass = nodt_pass(dt, domain, options.excellent_min, options.excellent_max, true, &criteria);
       progress.report("optimisation", 0.6 + 0.25 * double(p + 1) / double(passes),
@@ -343,6 +344,9 @@ TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options
       progress.check_cancelled();
       if (pass.moved == 0) break;
     }
+    // Where the passes broke a criterion (mostly facets across a crease),
+    // their moves are undone rather than refined (docs/tetmesh.md).
+    result.rolled_back_vertices += roll_back_failures(dt, domain, restricted, criteria, before_passes);
     result.seconds.optimisation += seconds_since(optimise_start);
   }
 

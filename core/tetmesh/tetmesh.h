@@ -5,7 +5,8 @@
 //   2. an initial Delaunay mesh of feature vertices, box corners and crease
 //      and patch samples, refined once with doubled (looser) criteria;
 //   3. while batched Delaunay refinement inserts Steiner points: Natural-ODT
-//      optimisation passes;
+//      optimisation passes; the final passes' moves that broke a criterion
+//      are rolled back;
 //   4. sliver perturbation;
 //   5. the restricted tetrahedra, with boundary facets tagged by patch and
 //      crease edges by crease.
@@ -68,6 +69,7 @@ struct TetmeshResult {
   bool hit_vertex_cap = false;
   std::size_t perturbed_vertices = 0, slivers_before_perturbation = 0;
   std::size_t slivers_broken_from_outside = 0;  // by a neighbour moved into their circumsphere
+  std::size_t rolled_back_vertices = 0;  // moved back after the final passes where those broke a criterion
   double size = 0, approximation = 0;  // the criteria used
   double crease_deviation = 0;         // farthest point of an output crease edge from its input crease
   std::size_t feature_vertices = 0, creases = 0, patches = 0;

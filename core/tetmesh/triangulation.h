@@ -9,6 +9,7 @@
 
 #include <array>
 #include <map>
+#include <optional>
 #include <random>
 #include <vector>
 
@@ -178,6 +179,17 @@ struct BatchResult {
 BatchResult refine_batch(Delaunay& dt, const Domain& domain, const RestrictedDelaunay& restricted,
                          const ResolvedCriteria& criteria, std::mt19937_64& rng, bool last_resort = false);
 
+// The elements failing a criterion now, as refine_batch finds them (refine.cpp):
+// each one's Steiner point, and a cell at one of its vertices (a
+// tetrahedron's own). Disk-condition failures have no cell. `restricted` as
+// for refine_batch.
+struct Failure {
+  Point3 point;
+  CellHandle cell;
+};
+std::vector<Failure> find_failures(Delaunay& dt, const Domain& domain, const RestrictedDelaunay& restricted,
+                                   const ResolvedCriteria& criteria);
+
 // Section 2.5.2.8 (optimize.cpp): one Natural-ODT pass over the unlocked
 // vertices, boundary vertices projected back onto their patch or crease;
 // tetrahedra weighted by the density 1 / size³ when the size varies.
@@ -205,6 +217,16 @@ PassResult nodt_pass(Delaunay& dt, const Domain& domain, double excellent_min, d
 // 1 / h³ of these sizes, so that it keeps the density the refinement put
 // where the surface needed it instead of spreading it back to uniform.
 void update_dynamic_sizing(Delaunay& dt, double lipschitz);
+
+// Positions by vertex serial, to undo optimisation moves (optimize.cpp).
+using PositionSnapshot = std::vector<std::optional<CgalPoint>>;
+PositionSnapshot snapshot_positions(const Delaunay& dt);
+// Rollback ([KS07]): moves the vertices around each failing element back to
+// where `before` had them (the criteria held there), widening to their
+// neighbours while failures remain, up to a few rounds. Leaves `restricted`
+// up to date; returns the vertices moved back.
+std::size_t roll_back_failures(Delaunay& dt, const Domain& domain, RestrictedDelaunay& restricted,
+                               const ResolvedCriteria& criteria, const PositionSnapshot& before);
 
 // Section 2.5.2.9 (optimize.cpp): random perturbation of the vertices of
 // slivers, each move kept only when it removes incident slivers (or raises

@@ -580,3 +580,54 @@ TEST(RestrictedDelaunay, CreaseEdgeWhereACyclicCreaseClosesIsFound) {
     EXPECT_EQ(edges_at[v->info().serial], 2) << "crease " << v->info().feature << " at " << v->point();
   EXPECT_EQ(restricted.edges.size(), 2u * 4u);  // a cycle of four samples on each rim
 }
+
+// After the final passes, moves that broke a criterion are undone where they
+// did (roll_back_failures): the vertices around each failing element go back
+// to where the refinement left them, and moves elsewhere stay.
+TEST(Rollback, UndoesTheMovesThatBrokeACriterionAndKeepsTheOthers) {
+  const TriangleMesh cube = triangulate(fixtures::unit_cube());
+  const Features features = detect_features(cube, build_adjacency(cube), FeatureOptions{});
+  const Domain domain(cube, features);
+  ResolvedCriteria criteria;
+  criteria.size = 0.25;
+  criteria.approximation = 0.01;
+  Delaunay dt;
+  insert_initial_vertices(dt, domain, criteria);
+  RestrictedDelaunay restricted = restrict_to_domain(dt, domain);
+  std::mt19937_64 rng(3);
+  for (int batch = 0; batch < 200; ++batch) {
+    if (batch > 0) restricted = restrict_to_domain(dt, domain, &restricted);
+    if (refine_batch(dt, domain, restricted, criteria, rng).inserted == 0) break;
+  }
+  restricted = restrict_to_domain(dt, domain, &restricted);
+  // Refinement can stall on a few elements (here by a crease): those stay.
+  const std::size_t failing_before = find_failures(dt, domain, restricted, criteria).size();
+  const PositionSnapshot before = snapshot_positions(dt);
+
+  // A surface vertex of the face z = 0 pushed half a size along it opens
+  // facets past the size; an interior vertex far from it moves a little.
+  VertexHandle pushed, nudged;
+  for (VertexHandle v : dt.finite_vertex_handles()) {
+    const Point3 p = to_point(v->point());
+    if (v->info().site == Site::surface && std::abs(p[2]) < 1e-12 && std::abs(p[0] - 0.5) < 0.2 && std::abs(p[1] - 0.5) < 0.2)
+      pushed = v;
+  }
+  ASSERT_NE(pushed, VertexHandle());
+  const Point3 start = to_point(pushed->point());
+  for (VertexHandle v : dt.finite_vertex_handles())
+    if (v->info().site == Site::interior && to_point(v->point())[2] > 0.7 &&
+        (nudged == VertexHandle() || norm(sub(to_point(v->point()), start)) > norm(sub(to_point(nudged->point()), start))))
+      nudged = v;
+  ASSERT_NE(nudged, VertexHandle());
+  const Point3 nudged_to = add(to_point(nudged->point()), Point3{0.001, 0, 0});
+  ASSERT_TRUE(move_vertex(dt, nudged, nudged_to));
+  ASSERT_TRUE(move_vertex(dt, pushed, add(start, Point3{start[0] < 0.5 ? 0.125 : -0.125, 0, 0})));
+  restricted = restrict_to_domain(dt, domain, &restricted);
+  ASSERT_GT(find_failures(dt, domain, restricted, criteria).size(), failing_before);
+
+  EXPECT_GT(roll_back_failures(dt, domain, restricted, criteria, before), 0u);
+  EXPECT_EQ(find_failures(dt, domain, restricted, criteria).size(), failing_before);
+  EXPECT_EQ(to_point(pushed->point()), start);
+  EXPECT_EQ(to_point(nudged->point()), nudged_to);
+  EXPECT_TRUE(dt.is_valid());
+}
