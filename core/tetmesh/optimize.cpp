@@ -1,5 +1,6 @@
 // Sections 2.5.2.8 and 2.5.2.9: Natural-ODT optimisation and sliver perturbation.
 #include <algorithm>
+#include <cstdlib>
 #include <bit>
 #include <cassert>
 #include <cmath>
@@ -632,31 +633,47 @@ PassResult nodt_pass(Delaunay& dt, const Domain& domain, double excellent_min, d
   return result;
 }
 
-PositionSnapshot snapshot_positions(const Delaunay& dt) {
+namespace {
+
+// The elements rollback watches: those failing a criterion, and slivers
+// (restricted tetrahedra with a dihedral angle under `sliver_degrees`).
+std::vector<Failure> watched_failures(Delaunay& dt, const Domain& domain, const RestrictedDelaunay& restricted,
+                                      const ResolvedCriteria& criteria, double sliver_degrees) {
+  std::vector<Failure> failures = find_failures(dt, domain, restricted, criteria);
+  for (CellHandle c : dt.finite_cell_handles()) {
+    if (!c->info().inside || dihedral_range(c)[0] >= sliver_degrees) continue;
+    const std::array<VertexHandle, 4> vertices = vertices_by_serial(c);
+    failures.push_back({{vertices.begin(), vertices.end()}, {}});
+    for (VertexHandle v : vertices) failures.back().serials.push_back(v->info().serial);
+  }
+  return failures;
+}
+
+}  // namespace
+
+PositionSnapshot snapshot_positions(Delaunay& dt, const Domain& domain, const RestrictedDelaunay& restricted,
+                                    const ResolvedCriteria& criteria, double sliver_degrees) {
   PositionSnapshot snapshot;
   for (VertexHandle v : dt.finite_vertex_handles()) {
     const auto serial = std::size_t(v->info().serial);
-    if (snapshot.size() <= serial) snapshot.resize(serial + 1);
-    snapshot[serial] = v->point();
+    if (snapshot.positions.size() <= serial) snapshot.positions.resize(serial + 1);
+    snapshot.positions[serial] = v->point();
   }
+  for (Failure& f : watched_failures(dt, domain, restricted, criteria, sliver_degrees)) snapshot.failing.insert(std::move(f.serials));
   return snapshot;
 }
 
 std::size_t roll_back_failures(Delaunay& dt, const Domain& domain, RestrictedDelaunay& restricted,
-                               const ResolvedCriteria& criteria, const PositionSnapshot& before) {
+                               const ResolvedCriteria& criteria, double sliver_degrees, const PositionSnapshot& before) {
   constexpr int kRounds = 6;
-  std::size_t restored = 0;
+  std::set<Index> restored;
   std::vector<VertexHandle> around, neighbours;
   for (int round = 0; round < kRounds; ++round) {
     restricted = restrict_to_domain(dt, domain, &restricted);
-    const std::vector<Failure> failures = find_failures(dt, domain, restricted, criteria);
-    if (failures.empty()) break;
     around.clear();
-    for (const Failure& f : failures) {
-      const CellHandle cell = f.cell != CellHandle() ? f.cell : dt.locate(to_cgal(f.point));
-      for (int i = 0; i < 4; ++i)
-        if (!dt.is_infinite(cell->vertex(i))) around.push_back(cell->vertex(i));
-    }
+    for (const Failure& f : watched_failures(dt, domain, restricted, criteria, sliver_degrees))
+      if (!before.failing.count(f.serials)) around.insert(around.end(), f.vertices.begin(), f.vertices.end());
+    if (around.empty()) return restored.size();
     if (round > 0) {  // failures left after the first undo: their neighbours too
       const std::size_t first = around.size();
       for (std::size_t i = 0; i < first; ++i) {
@@ -667,22 +684,20 @@ std::size_t roll_back_failures(Delaunay& dt, const Domain& domain, RestrictedDel
     }
     std::sort(around.begin(), around.end(), [](VertexHandle a, VertexHandle b) { return a->info().serial < b->info().serial; });
     around.erase(std::unique(around.begin(), around.end()), around.end());
-    // Positions first: a move can replace the handles of other vertices' cells, not of vertices.
-    std::vector<std::pair<VertexHandle, CgalPoint>> moves;
+    std::size_t moved = 0;
     for (VertexHandle v : around) {
       const auto serial = std::size_t(v->info().serial);
-      if (fixed(v->info()) || serial >= before.size() || !before[serial] || *before[serial] == v->point()) continue;
-      moves.push_back({v, *before[serial]});
+      if (fixed(v->info()) || serial >= before.positions.size() || !before.positions[serial]) continue;
+      const CgalPoint& p = *before.positions[serial];
+      if (p == v->point() || !move_vertex(dt, v, to_point(p))) continue;
+      v->info().locked = false;
+      restored.insert(v->info().serial);
+      ++moved;
     }
-    if (moves.empty()) break;
-    for (const auto& [v, p] : moves)
-      if (move_vertex(dt, v, to_point(p))) {
-        ++restored;
-        v->info().locked = false;
-      }
+    if (moved == 0) return restored.size();
   }
   restricted = restrict_to_domain(dt, domain, &restricted);
-  return restored;
+  return restored.size();
 }
 
 void update_dynamic_sizing(Delaunay& dt, double lipschitz) {

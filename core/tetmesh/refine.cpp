@@ -351,7 +351,7 @@ double shortest_edge(std::span<const Point3> corners) {
 // `min_radius` wide: a tiny facet's point would land on a vertex, again and
 // again. Returns how many vertices failed.
 std::size_t add_disk_condition_candidates(const RestrictedDelaunay& restricted, bool manifold, double min_radius,
-                                          std::vector<Candidate>& out) {
+                                          std::vector<Candidate>& out, std::vector<VertexHandle>* failing = nullptr) {
   // Each facet at each of its checked vertices, grouped by vertex serial (a
   // stable sort keeps the facets' order within a fan: ties for the worst go
   // to the first).
@@ -360,6 +360,7 @@ std::size_t add_disk_condition_candidates(const RestrictedDelaunay& restricted, 
     std::array<Index, 2> link;    // the facet's other two vertices, by serial
     const RestrictedFacet* facet;
     bool wide;
+    VertexHandle handle;
   };
   std::vector<Spoke> spokes;
   for (const auto& [key, facet] : restricted.facets)
@@ -367,7 +368,7 @@ std::size_t add_disk_condition_candidates(const RestrictedDelaunay& restricted, 
       const VertexInfo& info = key[i]->info();
       if (info.site != Site::surface && !(manifold && (info.site == Site::crease || info.site == Site::feature))) continue;
       const bool wide = norm(sub(facet.surface_point, to_point(key[0]->point()))) >= min_radius;
-      spokes.push_back({info.serial, {key[(i + 1) % 3]->info().serial, key[(i + 2) % 3]->info().serial}, &facet, wide});
+      spokes.push_back({info.serial, {key[(i + 1) % 3]->info().serial, key[(i + 2) % 3]->info().serial}, &facet, wide, key[i]});
     }
   std::stable_sort(spokes.begin(), spokes.end(), [](const Spoke& a, const Spoke& b) { return a.vertex < b.vertex; });
   std::size_t failed = 0;
@@ -381,6 +382,7 @@ std::size_t add_disk_condition_candidates(const RestrictedDelaunay& restricted, 
     }
     if (is_one_cycle(link)) continue;
     ++failed;
+    if (failing) failing->push_back(spokes[first].handle);
     if (worst) out.push_back({worst->surface_point, Site::surface, worst->patch, 2.0});
   }
   return failed;
@@ -389,16 +391,19 @@ std::size_t add_disk_condition_candidates(const RestrictedDelaunay& restricted, 
 // The 1-disk condition on creases: a crease vertex has exactly two restricted
 // crease edges. One that does not gets the Steiner point of its incident
 // edge farthest from the crease (among those at least `min_radius` long).
-std::size_t add_crease_disk_candidates(const RestrictedDelaunay& restricted, double min_radius, std::vector<Candidate>& out) {
+std::size_t add_crease_disk_candidates(const RestrictedDelaunay& restricted, double min_radius, std::vector<Candidate>& out,
+                                       std::vector<VertexHandle>* failing = nullptr) {
   struct Star {
     int edges = 0;
     const RestrictedEdge* worst = nullptr;
+    VertexHandle vertex;
   };
   std::map<Index, Star> stars;
   for (const auto& [key, edge] : restricted.edges)
     for (const VertexHandle& v : key) {
       if (v->info().site != Site::crease) continue;
       Star& star = stars[v->info().serial];
+      star.vertex = v;
       ++star.edges;
       const bool wide = norm(sub(edge.crease_point, to_point(key[0]->point()))) >= min_radius;
       if (wide && (!star.worst || edge.error > star.worst->error)) star.worst = &edge;
@@ -407,6 +412,7 @@ std::size_t add_crease_disk_candidates(const RestrictedDelaunay& restricted, dou
   for (const auto& [vertex, star] : stars) {
     if (star.edges == 2) continue;
     ++failed;
+    if (failing) failing->push_back(star.vertex);
     if (star.worst) out.push_back({star.worst->crease_point, Site::crease, star.worst->crease, 2.0});
   }
   return failed;
@@ -587,6 +593,9 @@ namespace {
 // restricted tetrahedra.
 struct BadElements {
   std::vector<Candidate> edges, facets, tetrahedra;
+  // The vertices of each bad edge, facet and tetrahedron, and each vertex
+  // failing a disk condition (also those with no candidate).
+  std::vector<std::vector<VertexHandle>> elements;
   BatchResult counts;
 };
 
@@ -618,10 +627,13 @@ BadElements find_bad_elements(Delaunay& dt, const Domain& domain, const Restrict
     const bool wide = std::min(norm(sub(edge.crease_point, ends[0])), norm(sub(edge.crease_point, ends[1]))) >= min_crease_spacing;
     if (criteria.topology && wide && !(membership.on_crease(key[0]->info(), edge.crease) && membership.on_crease(key[1]->info(), edge.crease)))
       badness = std::max(badness, 2.0);
-    if (badness > 1) edges.push_back({edge.crease_point, Site::crease, edge.crease, badness, false, key[0]->cell()});
+    if (!(badness > 1)) continue;
+    edges.push_back({edge.crease_point, Site::crease, edge.crease, badness, false, key[0]->cell()});
+    bad.elements.push_back({key[0], key[1]});
   }
   result.bad_edges = edges.size();
-  result.bad_vertices = add_crease_disk_candidates(restricted, min_crease_spacing, edges);
+  std::vector<VertexHandle> failing;
+  result.bad_vertices = add_crease_disk_candidates(restricted, min_crease_spacing, edges, &failing);
   std::sort(edges.begin(), edges.end(), [](const Candidate& a, const Candidate& b) { return a.badness > b.badness; });
 
   // Facets, worst first.
@@ -650,10 +662,13 @@ BadElements find_bad_elements(Delaunay& dt, const Domain& domain, const Restrict
     // far more than ε while the facet's circumcentre stays close.
     for (const VertexHandle& v : key)
       if (v->info().site == Site::interior || v->info().site == Site::box) badness = std::max(badness, 2.0);
-    if (badness > 1) facets.push_back({facet.surface_point, Site::surface, facet.patch, badness, false, key[0]->cell()});
+    if (!(badness > 1)) continue;
+    facets.push_back({facet.surface_point, Site::surface, facet.patch, badness, false, key[0]->cell()});
+    bad.elements.push_back({key[0], key[1], key[2]});
   }
   result.bad_facets = facets.size();
-  result.bad_vertices += add_disk_condition_candidates(restricted, criteria.manifold, min_crease_spacing, facets);
+  result.bad_vertices += add_disk_condition_candidates(restricted, criteria.manifold, min_crease_spacing, facets, &failing);
+  for (VertexHandle v : failing) bad.elements.push_back({v});
   std::sort(facets.begin(), facets.end(), [](const Candidate& a, const Candidate& b) { return a.badness > b.badness; });
 
   // Tetrahedra. The bad ones are put in serial order (refine_batch's random
@@ -675,6 +690,7 @@ BadElements find_bad_elements(Delaunay& dt, const Domain& domain, const Restrict
     for (int i = 0; i < 4; ++i)
       between_creases = between_creases && (c->vertex(i)->info().site == Site::crease || c->vertex(i)->info().site == Site::feature);
     bad_cells.push_back({serial_key(c), {to_point(c->info().circumcenter), Site::interior, -1, badness, between_creases, c}});
+    bad.elements.push_back({vertices.begin(), vertices.end()});
   }
   std::sort(bad_cells.begin(), bad_cells.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
   bad.tetrahedra.reserve(bad_cells.size());
@@ -725,8 +741,14 @@ std::vector<Failure> find_failures(Delaunay& dt, const Domain& domain, const Res
                                    const ResolvedCriteria& criteria) {
   BadElements bad = find_bad_elements(dt, domain, restricted, criteria);
   std::vector<Failure> failures;
-  for (const auto* list : {&bad.edges, &bad.facets, &bad.tetrahedra})
-    for (const Candidate& c : *list) failures.push_back({c.point, c.hint});
+  failures.reserve(bad.elements.size());
+  for (auto& vertices : bad.elements) {
+    Failure f;
+    f.vertices = std::move(vertices);
+    for (VertexHandle v : f.vertices) f.serials.push_back(v->info().serial);
+    std::sort(f.serials.begin(), f.serials.end());
+    failures.push_back(std::move(f));
+  }
   return failures;
 }
 

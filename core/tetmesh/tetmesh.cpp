@@ -335,7 +335,10 @@ TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options
     // Later rounds follow a few insertions: a few passes settle them.
     const int passes = round == 0 ? options.final_passes : std::min(options.final_passes, kLaterRoundPasses);
     if (options.sizing_lipschitz > 0) update_dynamic_sizing(dt, options.sizing_lipschitz);
-    const PositionSnapshot before_passes = snapshot_positions(dt);
+    // Tubes around acute creases: the wedge recovery leans on these moves
+    // (with the rollback the 50-degree prism of the tests stalled).
+    const bool roll_back = !domain.has_crease_tubes();
+    const PositionSnapshot before_passes = roll_back ? snapshot_positions(dt, domain, restricted, criteria, options.sliver_degrees) : PositionSnapshot{};
     for (int p = 0; p < passes; ++p) {
       PassResult pass = nodt_pass(dt, domain, options.excellent_min, options.excellent_max, true, &criteria);
       progress.report("optimisation", 0.6 + 0.25 * double(p + 1) / double(passes),
@@ -346,7 +349,7 @@ TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options
     }
     // Where the passes broke a criterion (mostly facets across a crease),
     // their moves are undone rather than refined (docs/tetmesh.md).
-    result.rolled_back_vertices += roll_back_failures(dt, domain, restricted, criteria, before_passes);
+    if (roll_back) result.rolled_back_vertices += roll_back_failures(dt, domain, restricted, criteria, options.sliver_degrees, before_passes);
     result.seconds.optimisation += seconds_since(optimise_start);
   }
 

@@ -69,7 +69,7 @@ struct TetmeshResult {
   bool hit_vertex_cap = false;
   std::size_t perturbed_vertices = 0, slivers_before_perturbation = 0;
   std::size_t slivers_broken_from_outside = 0;  // by a neighbour moved into their circumsphere
-  std::size_t rolled_back_vertices = 0;  // moved back after the final passes where those broke a criterion
+  std::size_t rolled_back_vertices = 0;  // moved back after final passes that broke a criterion (per round, each once)
   double size = 0, approximation = 0;  // the criteria used
   double crease_deviation = 0;         // farthest point of an output crease edge from its input crease
   std::size_t feature_vertices = 0, creases = 0, patches = 0;

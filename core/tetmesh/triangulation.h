@@ -11,6 +11,7 @@
 #include <map>
 #include <optional>
 #include <random>
+#include <set>
 #include <vector>
 
 #include "common/progress.h"
@@ -179,13 +180,13 @@ struct BatchResult {
 BatchResult refine_batch(Delaunay& dt, const Domain& domain, const RestrictedDelaunay& restricted,
                          const ResolvedCriteria& criteria, std::mt19937_64& rng, bool last_resort = false);
 
-// The elements failing a criterion now, as refine_batch finds them (refine.cpp):
-// each one's Steiner point, and a cell at one of its vertices (a
-// tetrahedron's own). Disk-condition failures have no cell. `restricted` as
-// for refine_batch.
+// The elements failing a criterion now, as refine_batch finds them
+// (refine.cpp): the bad crease edges, facets and tetrahedra, and the
+// vertices failing a disk condition, each by its vertices (and their
+// serials, sorted: the element's identity). `restricted` as for refine_batch.
 struct Failure {
-  Point3 point;
-  CellHandle cell;
+  std::vector<VertexHandle> vertices;
+  std::vector<Index> serials;
 };
 std::vector<Failure> find_failures(Delaunay& dt, const Domain& domain, const RestrictedDelaunay& restricted,
                                    const ResolvedCriteria& criteria);
@@ -218,15 +219,23 @@ PassResult nodt_pass(Delaunay& dt, const Domain& domain, double excellent_min, d
 // where the surface needed it instead of spreading it back to uniform.
 void update_dynamic_sizing(Delaunay& dt, double lipschitz);
 
-// Positions by vertex serial, to undo optimisation moves (optimize.cpp).
-using PositionSnapshot = std::vector<std::optional<CgalPoint>>;
-PositionSnapshot snapshot_positions(const Delaunay& dt);
-// Rollback ([KS07]): moves the vertices around each failing element back to
-// where `before` had them (the criteria held there), widening to their
-// neighbours while failures remain, up to a few rounds. Leaves `restricted`
-// up to date; returns the vertices moved back.
+// What optimisation passes are undone to (optimize.cpp): the positions by
+// vertex serial, and the elements failing then (a criterion, or slivers:
+// restricted tetrahedra with a dihedral angle under `sliver_degrees`).
+struct PositionSnapshot {
+  std::vector<std::optional<CgalPoint>> positions;
+  std::set<std::vector<Index>> failing;  // Failure::serials
+};
+// `restricted` must be the last restrict_to_domain result for dt.
+PositionSnapshot snapshot_positions(Delaunay& dt, const Domain& domain, const RestrictedDelaunay& restricted,
+                                    const ResolvedCriteria& criteria, double sliver_degrees);
+// Rollback ([KS07]): the vertices of each element failing now (as above) but
+// not at the snapshot go back to where the snapshot had them; while such
+// failures remain, their 1-ring neighbours too (up to six rounds in all).
+// `restricted` as for snapshot_positions; it is kept up to date. Returns the
+// vertices moved back (each once).
 std::size_t roll_back_failures(Delaunay& dt, const Domain& domain, RestrictedDelaunay& restricted,
-                               const ResolvedCriteria& criteria, const PositionSnapshot& before);
+                               const ResolvedCriteria& criteria, double sliver_degrees, const PositionSnapshot& before);
 
 // Section 2.5.2.9 (optimize.cpp): random perturbation of the vertices of
 // slivers, each move kept only when it removes incident slivers (or raises

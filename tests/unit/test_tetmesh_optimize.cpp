@@ -582,8 +582,9 @@ TEST(RestrictedDelaunay, CreaseEdgeWhereACyclicCreaseClosesIsFound) {
 }
 
 // After the final passes, moves that broke a criterion are undone where they
-// did (roll_back_failures): the vertices around each failing element go back
-// to where the refinement left them, and moves elsewhere stay.
+// did (roll_back_failures): the vertices of each newly failing element go
+// back to where the refinement left them, and moves elsewhere stay, as do
+// the elements that failed before.
 TEST(Rollback, UndoesTheMovesThatBrokeACriterionAndKeepsTheOthers) {
   const TriangleMesh cube = triangulate(fixtures::unit_cube());
   const Features features = detect_features(cube, build_adjacency(cube), FeatureOptions{});
@@ -602,7 +603,8 @@ TEST(Rollback, UndoesTheMovesThatBrokeACriterionAndKeepsTheOthers) {
   restricted = restrict_to_domain(dt, domain, &restricted);
   // Refinement can stall on a few elements (here by a crease): those stay.
   const std::size_t failing_before = find_failures(dt, domain, restricted, criteria).size();
-  const PositionSnapshot before = snapshot_positions(dt);
+  const PositionSnapshot before = snapshot_positions(dt, domain, restricted, criteria, 15);
+  EXPECT_GE(before.failing.size(), failing_before);  // and the slivers
 
   // A surface vertex of the face z = 0 pushed half a size along it opens
   // facets past the size; an interior vertex far from it moves a little.
@@ -625,7 +627,7 @@ TEST(Rollback, UndoesTheMovesThatBrokeACriterionAndKeepsTheOthers) {
   restricted = restrict_to_domain(dt, domain, &restricted);
   ASSERT_GT(find_failures(dt, domain, restricted, criteria).size(), failing_before);
 
-  EXPECT_GT(roll_back_failures(dt, domain, restricted, criteria, before), 0u);
+  EXPECT_GT(roll_back_failures(dt, domain, restricted, criteria, 15, before), 0u);
   EXPECT_EQ(find_failures(dt, domain, restricted, criteria).size(), failing_before);
   EXPECT_EQ(to_point(pushed->point()), start);
   EXPECT_EQ(to_point(nudged->point()), nudged_to);
