@@ -1,6 +1,5 @@
 // Sections 2.5.2.8 and 2.5.2.9: Natural-ODT optimisation and sliver perturbation.
 #include <algorithm>
-#include <cstdlib>
 #include <bit>
 #include <cassert>
 #include <cmath>

@@ -607,7 +607,7 @@ struct BadElements {
 // slivers down to 0.02 degrees (2 to 4 left with the spacing).
 // The disk condition on patch fans keeps its candidates as far from the
 // facets' vertices (below).
-double min_crease_spacing(const ResolvedCriteria& criteria) {
+double smallest_crease_spacing(const ResolvedCriteria& criteria) {
   const double smallest_size = criteria.sizing ? criteria.sizing->smallest() : criteria.size;
   return 0.5 * kCreaseProtection * smallest_size;
 }
@@ -620,7 +620,7 @@ BadElements find_bad_elements(Delaunay& dt, const Domain& domain, const Restrict
 
   // Crease edges, worst first.
   std::vector<Candidate>& edges = bad.edges;
-  const double min_crease_spacing = tetmesh::min_crease_spacing(criteria);
+  const double min_crease_spacing = smallest_crease_spacing(criteria);
   for (const auto& [key, edge] : restricted.edges) {
     const std::array<Point3, 2> ends{to_point(key[0]->point()), to_point(key[1]->point())};
     double badness = std::max(longest_edge_ratio(ends, criteria), edge.error / criteria.approximation);
@@ -726,7 +726,7 @@ BatchResult refine_batch(Delaunay& dt, const Domain& domain, const RestrictedDel
     // A tenth of the usual spacing (for crease and fan candidates alike):
     // near enough for the thin blade that needed it, not a vertex on top of
     // another.
-    const double near_spacing = 0.1 * min_crease_spacing(criteria);
+    const double near_spacing = 0.1 * smallest_crease_spacing(criteria);
     IndependentSet near_ends(dt, restricted, domain, criteria);
     std::vector<Candidate> candidates;
     add_crease_disk_candidates(restricted, near_spacing, candidates);
