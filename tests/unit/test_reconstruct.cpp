@@ -314,6 +314,25 @@ TEST(Reconstruct, SymmetricRingsOfPointsDoNotBreakTheTensors) {
   }
 }
 
+// A UV sphere's vertices are cospherical, and each ring of them coplanar:
+// the Delaunay complex then has flat cells with no circumcentre, which the
+// refinement must pass over (a fuzzer found CGAL's assertion on them in a
+// build with assertions on; without them the division by zero gave an
+// infinite centre that happened to be skipped).
+TEST(Reconstruct, TheVerticesOfAUvSphereGiveAClosedSphere) {
+  PointSet points;
+  points.positions = fixtures::uv_sphere(6, 8).positions;
+  NullProgress progress;
+  vr::Reconstruction r = vr::reconstruct(points, {}, progress);
+  SurfaceStatistics s = statistics_of(r.surface);
+  expect_watertight(s);
+  EXPECT_EQ(s.connected_components, 1u);
+  ASSERT_TRUE(s.genus.has_value());
+  EXPECT_EQ(*s.genus, 0);
+  ASSERT_TRUE(s.volume.has_value());
+  EXPECT_GT(*s.volume, 0);
+}
+
 // The surface mesher refines in the order of handle sets: with handles
 // ordered by address, a job's surface depended on what the process had
 // allocated before it.
