@@ -1,6 +1,8 @@
 // Section 2.5.2.5: the restricted Delaunay triangulation. Tetrahedra whose
 // circumcentre is inside the domain, facets whose dual Voronoi edge meets the
 // surface, and edges whose dual Voronoi face meets a crease.
+#include <CGAL/determinant.h>
+
 #include <algorithm>
 #include <cassert>
 #include <cmath>
@@ -290,10 +292,15 @@ void sort_by_serials(std::vector<CellHandle>& cells) {
 void classify(CellHandle c, const Domain& domain) {
   if (c->info().known) return;
   const std::array<VertexHandle, 4> v = vertices_by_serial(c);
-  c->info().circumcenter = CGAL::circumcenter(v[0]->point(), v[1]->point(), v[2]->point(), v[3]->point());
+  // A numerically flat cell has no circumcentre: CGAL::circumcenter would
+  // divide by this zero determinant (and assert, where assertions are on).
+  const CgalPoint &p = v[0]->point(), &q = v[1]->point(), &r = v[2]->point(), &s = v[3]->point();
+  const bool flat = CGAL::determinant(q.x() - p.x(), q.y() - p.y(), q.z() - p.z(), r.x() - p.x(), r.y() - p.y(),
+                                      r.z() - p.z(), s.x() - p.x(), s.y() - p.y(), s.z() - p.z()) == 0;
+  if (!flat) c->info().circumcenter = CGAL::circumcenter(p, q, r, s);
   const CgalPoint& x = c->info().circumcenter;
-  if (!std::isfinite(x.x()) || !std::isfinite(x.y()) || !std::isfinite(x.z()))  // a numerically flat cell
-    c->info().circumcenter = CGAL::centroid(v[0]->point(), v[1]->point(), v[2]->point(), v[3]->point());
+  if (flat || !std::isfinite(x.x()) || !std::isfinite(x.y()) || !std::isfinite(x.z()))
+    c->info().circumcenter = CGAL::centroid(p, q, r, s);
   CellInfo& info = c->info();
   const double margin = 0.999 * info.clearance;  // for rounding
   if (!(margin > 0 && CGAL::squared_distance(info.circumcenter, info.tested_at) < margin * margin)) {
