@@ -75,6 +75,17 @@ void expect_watertight(const SurfaceStatistics& s) {
   EXPECT_TRUE(s.oriented);
 }
 
+// One closed, manifold, oriented piece of genus 0 facing outwards.
+void expect_closed_sphere_topology(const TriangleMesh& surface) {
+  SurfaceStatistics s = statistics_of(surface);
+  expect_watertight(s);
+  EXPECT_EQ(s.connected_components, 1u);
+  ASSERT_TRUE(s.genus.has_value());
+  EXPECT_EQ(*s.genus, 0);
+  ASSERT_TRUE(s.volume.has_value());
+  EXPECT_GT(*s.volume, 0);  // outward facing
+}
+
 }  // namespace
 
 TEST(Reconstruct, VoronoiCellsOfTheDelaunayComplexTileItsHull) {
@@ -124,13 +135,7 @@ TEST(Reconstruct, SampledSphereGivesAClosedGenusZeroSurfaceWithinOnePercent) {
   PointSet points = sphere_points(2000);
   NullProgress progress;
   vr::Reconstruction r = vr::reconstruct(points, {}, progress);
-  SurfaceStatistics s = statistics_of(r.surface);
-  expect_watertight(s);
-  EXPECT_EQ(s.connected_components, 1u);
-  ASSERT_TRUE(s.genus.has_value());
-  EXPECT_EQ(*s.genus, 0);
-  ASSERT_TRUE(s.volume.has_value());
-  EXPECT_GT(*s.volume, 0);  // outward facing
+  expect_closed_sphere_topology(r.surface);
   EXPECT_LT(mean_radius_error(r.surface), 0.01);
   EXPECT_LT(r.eigen_residual, 1e-6);
   EXPECT_GT(r.steiner_points, 0u);
@@ -324,13 +329,7 @@ TEST(Reconstruct, TheVerticesOfAUvSphereGiveAClosedSphere) {
   points.positions = fixtures::uv_sphere(6, 8).positions;
   NullProgress progress;
   vr::Reconstruction r = vr::reconstruct(points, {}, progress);
-  SurfaceStatistics s = statistics_of(r.surface);
-  expect_watertight(s);
-  EXPECT_EQ(s.connected_components, 1u);
-  ASSERT_TRUE(s.genus.has_value());
-  EXPECT_EQ(*s.genus, 0);
-  ASSERT_TRUE(s.volume.has_value());
-  EXPECT_GT(*s.volume, 0);
+  expect_closed_sphere_topology(r.surface);
 }
 
 // The surface mesher refines in the order of handle sets: with handles
