@@ -4,7 +4,6 @@
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
 #include <CGAL/Spatial_sort_traits_adapter_3.h>
 #include <CGAL/Triangulation_vertex_base_with_info_3.h>
-#include <CGAL/determinant.h>
 #include <CGAL/property_map.h>
 #include <CGAL/spatial_sort.h>
 
@@ -12,6 +11,8 @@
 #include <array>
 #include <cmath>
 #include <numbers>
+
+#include "mesh/circumcenter.h"
 
 namespace varimesh::reconstruct {
 namespace {
@@ -79,14 +80,8 @@ TetComplex refine(const TetComplex& base, const RefinementOptions& options, Prog
     std::vector<Bad> bad;
     for (auto cell : dt.finite_cell_handles()) {
       const CgalPoint& a = cell->vertex(0)->point();
-      // Cospherical points (a UV sphere's vertices) make flat Delaunay cells
-      // with no circumcentre: the determinant CGAL::circumcenter divides by
-      // is zero (its assertion, where assertions are on; an infinite centre
-      // otherwise). Not every such cell is exactly coplanar.
-      const CgalPoint &q = cell->vertex(1)->point(), &r = cell->vertex(2)->point(), &s = cell->vertex(3)->point();
-      if (CGAL::determinant(q.x() - a.x(), q.y() - a.y(), q.z() - a.z(), r.x() - a.x(), r.y() - a.y(), r.z() - a.z(),
-                            s.x() - a.x(), s.y() - a.y(), s.z() - a.z()) == 0)
-        continue;
+      // Cospherical points (a UV sphere's vertices) make flat cells.
+      if (!has_circumcenter(a, cell->vertex(1)->point(), cell->vertex(2)->point(), cell->vertex(3)->point())) continue;
       double shortest = INFINITY;
       for (int i = 0; i < 4; ++i)
         for (int j = i + 1; j < 4; ++j)

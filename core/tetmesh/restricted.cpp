@@ -1,8 +1,6 @@
 // Section 2.5.2.5: the restricted Delaunay triangulation. Tetrahedra whose
 // circumcentre is inside the domain, facets whose dual Voronoi edge meets the
 // surface, and edges whose dual Voronoi face meets a crease.
-#include <CGAL/determinant.h>
-
 #include <algorithm>
 #include <cassert>
 #include <cmath>
@@ -10,6 +8,7 @@
 #include <tbb/concurrent_vector.h>
 #include <tbb/parallel_for.h>
 
+#include "mesh/circumcenter.h"
 #include "mesh/statistics.h"
 #include "mesh/vector_math.h"
 #include "tetmesh/triangulation.h"
@@ -292,15 +291,11 @@ void sort_by_serials(std::vector<CellHandle>& cells) {
 void classify(CellHandle c, const Domain& domain) {
   if (c->info().known) return;
   const std::array<VertexHandle, 4> v = vertices_by_serial(c);
-  // A numerically flat cell has no circumcentre: CGAL::circumcenter would
-  // divide by this zero determinant (and assert, where assertions are on).
   const CgalPoint &p = v[0]->point(), &q = v[1]->point(), &r = v[2]->point(), &s = v[3]->point();
-  const bool flat = CGAL::determinant(q.x() - p.x(), q.y() - p.y(), q.z() - p.z(), r.x() - p.x(), r.y() - p.y(),
-                                      r.z() - p.z(), s.x() - p.x(), s.y() - p.y(), s.z() - p.z()) == 0;
-  if (!flat) c->info().circumcenter = CGAL::circumcenter(p, q, r, s);
-  const CgalPoint& x = c->info().circumcenter;
-  if (flat || !std::isfinite(x.x()) || !std::isfinite(x.y()) || !std::isfinite(x.z()))
-    c->info().circumcenter = CGAL::centroid(p, q, r, s);
+  CgalPoint center = has_circumcenter(p, q, r, s) ? CGAL::circumcenter(p, q, r, s) : CGAL::centroid(p, q, r, s);
+  if (!std::isfinite(center.x()) || !std::isfinite(center.y()) || !std::isfinite(center.z()))  // numerically flat too
+    center = CGAL::centroid(p, q, r, s);
+  c->info().circumcenter = center;
   CellInfo& info = c->info();
   const double margin = 0.999 * info.clearance;  // for rounding
   if (!(margin > 0 && CGAL::squared_distance(info.circumcenter, info.tested_at) < margin * margin)) {
