@@ -13,7 +13,7 @@
 // edge column shows the density each tool reached.
 //
 // usage: bench_tetmesh [--models a.off,b.off] [--tools ours,ours-radius,cgal,tetgen] [--topology on|off]
-//                      [--size-divisor D] [--max-vertices N]
+//                      [--size-divisor D] [--max-vertices N] [--facet-angle A]
 //        (size = diagonal / D, 15 by default; N caps our vertices, 1,000,000 by default:
 //        the million-vertex run is --models fandisk.off --tools ours --size-divisor 176 --max-vertices 5000000)
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
@@ -23,6 +23,7 @@
 #include <CGAL/Polyhedral_mesh_domain_with_features_3.h>
 #include <CGAL/make_mesh_3.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -56,6 +57,10 @@ bool g_size_divisor_given = false;  // else ours keeps the library's default (th
 std::size_t g_max_vertices = 0;      // --max-vertices (0: the library's default)
 constexpr double kApproximationFraction = 1.0 / 500;
 bool g_topology = true;  // --topology: facets keep their vertices on one patch (both tools)
+// --facet-angle: the smallest angle a restricted facet may have, both tools'
+// shape bound for facets: CGAL's facet_angle, and ours as the radius-edge
+// bound of that angle, 1 / (2 sin angle). 25 is CGAL's usual value.
+double g_facet_angle = 25;
 
 Row quality(const TetMesh& mesh, const TriangleMesh& input, double seconds) {
   NullProgress progress;
@@ -67,6 +72,21 @@ Row quality(const TetMesh& mesh, const TriangleMesh& input, double seconds) {
           {"max_edge", s.max_edge_length / bounding_box_diagonal(input.positions)}};
   TriangleMesh boundary = triangulate(boundary_surface(mesh));  // faces of one tetrahedron only
   row["boundary_vertices"] = double(boundary.positions.size());
+  // Each boundary facet's smallest angle, against the facet-angle bound.
+  double facet_min_angle = 180;
+  std::size_t below = 0;
+  for (const auto& t : boundary.triangles) {
+    double smallest = 180;
+    for (int i = 0; i < 3; ++i) {
+      const Point3& a = boundary.positions[t[i]];
+      const Vector3 u = sub(boundary.positions[t[(i + 1) % 3]], a), v = sub(boundary.positions[t[(i + 2) % 3]], a);
+      smallest = std::min(smallest, std::atan2(norm(cross(u, v)), dot(u, v)) * 180 / M_PI);
+    }
+    facet_min_angle = std::min(facet_min_angle, smallest);
+    below += smallest < g_facet_angle;
+  }
+  row["facet_min_angle"] = facet_min_angle;
+  row["facets_below_angle"] = boundary.triangles.empty() ? 0 : 100.0 * double(below) / double(boundary.triangles.size());
   if (!boundary.triangles.empty())
     row["hausdorff"] = surface_distance(boundary, input, progress, 100'000).hausdorff() / bounding_box_diagonal(input.positions);
   return row;
@@ -76,6 +96,7 @@ Row run_ours(const TriangleMesh& input, tetmesh::SizeMeasure size_measure) {
   tetmesh::TetmeshOptions options;
   options.criteria.topology = g_topology;
   options.criteria.size_measure = size_measure;
+  options.criteria.facet_radius_edge = 1 / (2 * std::sin(g_facet_angle * M_PI / 180));
   if (g_size_divisor_given) options.criteria.size = g_size_fraction * bounding_box_diagonal(input.positions);
   if (g_max_vertices > 0) options.max_vertices = g_max_vertices;
   NullProgress progress;
@@ -94,7 +115,7 @@ Row run_cgal(const TriangleMesh& input, double radius_scale = 1) {
   Domain domain(surface);
   domain.detect_features(60);
   namespace params = CGAL::parameters;
-  Criteria criteria(params::edge_size = size, params::facet_angle = 25, params::facet_size = radius_scale * size / std::sqrt(3.0),
+  Criteria criteria(params::edge_size = size, params::facet_angle = g_facet_angle, params::facet_size = radius_scale * size / std::sqrt(3.0),
                     params::facet_distance = distance, params::cell_radius_edge_ratio = 2,
                     params::cell_size = radius_scale * size * std::sqrt(6.0) / 4,
                     params::facet_topology = g_topology ? CGAL::FACET_VERTICES_ON_SAME_SURFACE_PATCH : CGAL::FACET_VERTICES_ON_SURFACE);
@@ -185,6 +206,7 @@ int main(int argc, char** argv) {
     if (arg == "--models") models = split_list(value());
     else if (arg == "--tools") tools = split_list(value());
     else if (arg == "--topology") g_topology = value() != "off";
+    else if (arg == "--facet-angle") g_facet_angle = std::clamp(std::atof(value().c_str()), 1.0, 30.0);
     else if (arg == "--size-divisor") g_size_fraction = 1.0 / std::max(1.0, std::atof(value().c_str())), g_size_divisor_given = true;
     else if (arg == "--max-vertices") g_max_vertices = std::size_t(std::max(0L, std::atol(value().c_str())));
     else {
@@ -231,7 +253,7 @@ int main(int argc, char** argv) {
                                : tool == "cgal matched" ? "CGAL, radii x" + fixed(r.count("radius_scale") ? r.at("radius_scale") : 1, 2)
                                                         : "TetGen -pq1.414a";
       if (r.count("failed")) {
-        table.push_back({model, name, "failed", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-"});
+        table.push_back({model, name, "failed", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-"});
         continue;
       }
       auto ratio = [&](const char* key) {
@@ -244,12 +266,15 @@ int main(int argc, char** argv) {
       table.push_back({model, name, fixed(r.at("seconds"), 2), ratio("seconds"), fixed(r.at("peak_mib"), 0), count("vertices"), ratio("vertices"), count("boundary_vertices"),
                        count("tets"), fixed(r.at("min_dihedral"), 2), fixed(r.at("max_dihedral"), 2), count("below5"),
                        count("below10"), count("below15"), fixed(r.at("mean_edge") * 1000, 1), fixed(r.at("max_edge") * 1000, 1),
-                       r.count("hausdorff") ? fixed(r.at("hausdorff") * 1000, 3) : std::string("-"), ratio("hausdorff")});
+                       r.count("hausdorff") ? fixed(r.at("hausdorff") * 1000, 3) : std::string("-"), ratio("hausdorff"),
+                       fixed(r.at("facet_min_angle"), 1), fixed(r.at("facets_below_angle"), 1)});
     }
   }
-  std::printf("Criteria: size (longest edge) = diagonal / %g, distance = diagonal / 500, radius-edge 2, feature angle 60,\n"
+  std::printf("Criteria: size (longest edge) = diagonal / %g, distance = diagonal / 500, tetrahedra radius-edge 2, feature angle 60,\n"
+              "facets' smallest angle %g degrees (CGAL: facet_angle; ours: facet radius-edge 1 / (2 sin %g) = %.3f),\n"
               "topology %s (CGAL: facet_topology %s);\n",
-              1 / g_size_fraction, g_topology ? "on" : "off", g_topology ? "FACET_VERTICES_ON_SAME_SURFACE_PATCH" : "FACET_VERTICES_ON_SURFACE");
+              1 / g_size_fraction, g_facet_angle, g_facet_angle, 1 / (2 * std::sin(g_facet_angle * M_PI / 180)), g_topology ? "on" : "off",
+              g_topology ? "FACET_VERTICES_ON_SAME_SURFACE_PATCH" : "FACET_VERTICES_ON_SURFACE");
   std::printf(
               "CGAL gets facet_size = size / sqrt 3 and cell_size = size sqrt 6 / 4 (radii of regular elements of edge size);\n"
               "varimesh, radii: ours with size_measure radius, those same radius bounds.\n"
@@ -260,10 +285,11 @@ int main(int argc, char** argv) {
               "CGAL, radii x s: the same with both radii times s, so that its longest edge is within 2%% of size.\n"
               "mean and max edge: over the six edges of every tetrahedron (size is %.1f); Hausdorff: boundary to input\n"
               "(H/ours \"=\": both below 1e-9 of the diagonal, rounding);\n"
-              "all three per mille of the diagonal.\n\n",
+              "all three per mille of the diagonal.\n"
+              "facet min°: the smallest angle of a boundary facet; %% < bound: the boundary facets with one under the facet angle.\n\n",
               1000 * g_size_fraction);
   print_table({"model", "tool", "s", "s/ours", "MiB", "vertices", "v/ours", "on boundary", "tets", "min dih", "max dih", "<5", "<10", "<15",
-               "mean edge ‰", "max edge ‰", "Hausdorff ‰", "H/ours"},
+               "mean edge ‰", "max edge ‰", "Hausdorff ‰", "H/ours", "facet min°", "% < bound"},
               table);
   return 0;
 }
