@@ -15,7 +15,7 @@
 // usage: bench_tetmesh [--models a.off,b.off] [--tools ours,ours-radius,cgal,tetgen] [--topology on|off]
 //                      [--size-divisor D] [--max-vertices N] [--facet-angle A]
 //        (size = diagonal / D, 15 by default; N caps our vertices, 1,000,000 by default:
-//        the million-vertex run is --models fandisk.off --tools ours --size-divisor 176 --max-vertices 5000000)
+//        the million-vertex run is --models fandisk.off --tools ours --size-divisor 200 --max-vertices 5000000)
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
 #include <CGAL/Mesh_complex_3_in_triangulation_3.h>
 #include <CGAL/Mesh_criteria_3.h>
