@@ -1,10 +1,14 @@
 // Job kind `tetmesh`: a closed triangle surface in, a tetrahedral mesh of its volume out.
+#include <cmath>
+#include <numbers>
+
 #include "common/error.h"
 #include "jobs/artifacts.h"
 #include "jobs/kinds.h"
 #include "jobs/statistics_json.h"
 #include "mesh/convert.h"
 #include "mesh/distance.h"
+#include "mesh/mesh_topology.h"
 #include "mesh/statistics.h"
 #include "mesh/validate.h"
 #include "mesh/vector_math.h"
@@ -34,6 +38,17 @@ vt::TetmeshOptions options_from(const json& params) {
                      at_field("params.size_measure"));
   o.criteria.size_measure = size_measure == "radius" ? vt::SizeMeasure::radius : vt::SizeMeasure::edge;
   o.criteria.facet_radius_edge = params.value("facet_radius_edge", o.criteria.facet_radius_edge);
+  if (params.contains("facet_angle")) {
+    // CGAL's facet_angle: a triangle's circumradius over its shortest edge is
+    // 1 / (2 sin) of its smallest angle.
+    if (params.contains("facet_radius_edge"))
+      throw InputError("invalid_parameter", "give facet_angle or facet_radius_edge, not both: they are the same bound",
+                       at_field("params.facet_angle"));
+    const double degrees = params["facet_angle"].get<double>();
+    if (!(degrees > 0 && degrees <= 30))
+      throw InputError("invalid_parameter", "facet_angle must be above 0 and at most 30 degrees", at_field("params.facet_angle"));
+    o.criteria.facet_radius_edge = 1 / (2 * std::sin(degrees * std::numbers::pi / 180));
+  }
   o.criteria.cell_radius_edge = params.value("cell_radius_edge", o.criteria.cell_radius_edge);
   o.criteria.topology = params.value("topology", o.criteria.topology);
   o.criteria.manifold = params.value("manifold", o.criteria.manifold);
@@ -80,12 +95,14 @@ JobKind tetmesh_kind() {
     progress.report("read", 0.0);
     TriangleMesh surface = read_surface(input);
     ProgressRange algorithm_progress(progress, 0.0, 0.9);
-    vt::TetmeshResult r = vt::tetmesh(surface, options_from(params), algorithm_progress);
+    const vt::TetmeshOptions options = options_from(params);
+    vt::TetmeshResult r = vt::tetmesh(surface, options, algorithm_progress);
 
     Outcome outcome;
     json& s = outcome.statistics;
     s["features"] = {{"feature_vertices", r.feature_vertices}, {"creases", r.creases}, {"patches", r.patches}};
-    s["criteria"] = {{"size", r.size}, {"size_measure", params.value("size_measure", "edge")}, {"approximation", r.approximation}};
+    s["criteria"] = {{"size", r.size}, {"size_measure", params.value("size_measure", "edge")}, {"approximation", r.approximation},
+                     {"facet_radius_edge", options.criteria.facet_radius_edge}, {"cell_radius_edge", options.criteria.cell_radius_edge}};
     s["batches"] = r.batches;
     s["steiner_points"] = r.steiner_points;
     s["bad_elements_left"] = r.bad_left;
@@ -104,16 +121,36 @@ JobKind tetmesh_kind() {
     // Boundary Hausdorff distance to the input, relative to its diagonal.
     PolygonMesh boundary = boundary_surface(r.mesh);
     ProgressRange distance_progress(progress, 0.95, 1.0);
-    SurfaceDistance d = surface_distance(triangulate(boundary), surface, distance_progress, 100'000);
+    const TriangleMesh boundary_triangles = triangulate(boundary);
+    SurfaceDistance d = surface_distance(boundary_triangles, surface, distance_progress, 100'000);
     double diagonal = bounding_box_diagonal(surface.positions);
     if (!(diagonal > 0)) diagonal = 1;
     s["boundary_distance"] = {{"hausdorff", d.hausdorff() / diagonal}, {"mean", d.mean() / diagonal},
                               {"relative_to", "input bounding-box diagonal"}};
     s["crease_deviation"] = {{"max", r.crease_deviation / diagonal}, {"relative_to", "input bounding-box diagonal"}};
     const ValidationReport report = validate(boundary, 1);
+    // The facets' smallest angles against the facet bound's angle: the
+    // perturbation, and Steiner points refused next to a crease, can leave
+    // facets under it.
+    const double bound_degrees = std::asin(1 / (2 * options.criteria.facet_radius_edge)) * 180 / std::numbers::pi;
+    double smallest = 180;
+    std::size_t under_bound = 0, facets = 0;
+    const auto& corners = boundary_triangles.positions;
+    for (const auto& t : boundary_triangles.triangles) {
+      double facet_smallest = 180;
+      for (int i = 0; i < 3; ++i)
+        facet_smallest = std::min(facet_smallest, topology::angle_degrees(sub(corners[t[(i + 1) % 3]], corners[t[i]]),
+                                                                          sub(corners[t[(i + 2) % 3]], corners[t[i]])));
+      smallest = std::min(smallest, facet_smallest);
+      under_bound += facet_smallest < bound_degrees;
+      ++facets;
+    }
     s["boundary"] = {{"manifold", report.non_manifold_edges == 0 && report.non_manifold_vertices == 0},
                      {"non_manifold_edges", report.non_manifold_edges},
-                     {"non_manifold_vertices", report.non_manifold_vertices}};
+                     {"non_manifold_vertices", report.non_manifold_vertices},
+                     {"min_angle", facets ? smallest : 0.0},
+                     {"facets_under_bound", under_bound},
+                     {"facet_bound_degrees", bound_degrees}};
     Geometry volume;
     volume.volume = std::move(r.mesh);
     volume.surface = std::move(boundary);

@@ -318,6 +318,26 @@ TEST_F(Service, TetmeshJobGivesAVolumeMeshInEveryVolumeFormat) {
   EXPECT_EQ(decoded.volume->tets.size(), s["output"]["tetrahedra"].get<std::size_t>());
   auto boundary = c.request("GET", "/v1/jobs/" + job + "/result?format=drc");
   ASSERT_EQ(boundary.status, 200);
+  EXPECT_EQ(s["criteria"]["facet_radius_edge"], 2.0);  // the default: facets down to 14.5 degrees
+  EXPECT_NEAR(s["boundary"]["facet_bound_degrees"].get<double>(), 14.4775, 1e-3);
+
+  // CGAL's facet_angle, as the radius-edge bound of that angle.
+  std::string angled = submit_ok(c, "tetmesh", input, {{"size", 0.4}, {"facet_angle", 25}});
+  json angled_done = wait_state(c, angled, {"succeeded", "failed"});
+  ASSERT_EQ(angled_done["state"], "succeeded") << angled_done.dump();
+  const json& a = angled_done["statistics"];
+  EXPECT_NEAR(a["criteria"]["facet_radius_edge"].get<double>(), 1 / (2 * std::sin(25 * M_PI / 180)), 1e-12);
+  EXPECT_NEAR(a["boundary"]["facet_bound_degrees"].get<double>(), 25.0, 1e-9);
+  // With the default bound this cube has 11 of its 270 facets under 25
+  // degrees, the smallest at 16.9 (scratch driver); here two of 302 are left.
+  EXPECT_LE(a["boundary"]["facets_under_bound"].get<double>(), 3);
+  EXPECT_GT(a["boundary"]["min_angle"].get<double>(), 20);
+  auto both = submit(c, "tetmesh", input, {{"facet_angle", 25}, {"facet_radius_edge", 1.5}});
+  EXPECT_EQ(both.status, 422);
+  EXPECT_EQ(problem_of(both)["field"], "params.facet_angle") << both.body;
+  auto flat = submit(c, "tetmesh", input, {{"facet_angle", 40}});
+  EXPECT_EQ(flat.status, 422);
+  EXPECT_EQ(problem_of(flat)["field"], "params.facet_angle") << flat.body;
 
   // An open surface bounds no volume: refused at submission, naming the face.
   Geometry open;
