@@ -1,7 +1,8 @@
 // bench/tetmesh: this project's tetmesh, CGAL's make_mesh_3 (feature
 // detection, then ODT, perturb and exude) and TetGen (-pq1.414 with a volume
 // bound for a similar vertex count) on the same closed models, with matched
-// criteria: size = diagonal / 15, ε = diagonal / 500, radius-edge 2.
+// criteria: size = diagonal / 15, ε = diagonal / 500, tetrahedra radius-edge 2,
+// facets' smallest angle --facet-angle (25 degrees; ours as radius-edge 1/(2 sin)).
 // Size is the longest edge allowed (the reference's sizing). CGAL bounds
 // radii instead, so it gets the radii of the regular elements of that edge:
 // facet_size = size / √3 (surface Delaunay ball of an equilateral facet) and
@@ -206,7 +207,13 @@ int main(int argc, char** argv) {
     if (arg == "--models") models = split_list(value());
     else if (arg == "--tools") tools = split_list(value());
     else if (arg == "--topology") g_topology = value() != "off";
-    else if (arg == "--facet-angle") g_facet_angle = std::clamp(std::atof(value().c_str()), 1.0, 30.0);
+    else if (arg == "--facet-angle") {
+      g_facet_angle = std::atof(value().c_str());
+      if (!(g_facet_angle >= 1 && g_facet_angle <= 30)) {
+        std::fprintf(stderr, "--facet-angle must be within [1, 30] degrees\n");
+        return 2;
+      }
+    }
     else if (arg == "--size-divisor") g_size_fraction = 1.0 / std::max(1.0, std::atof(value().c_str())), g_size_divisor_given = true;
     else if (arg == "--max-vertices") g_max_vertices = std::size_t(std::max(0L, std::atol(value().c_str())));
     else {

@@ -44,9 +44,7 @@ vt::TetmeshOptions options_from(const json& params) {
     if (params.contains("facet_radius_edge"))
       throw InputError("invalid_parameter", "give facet_angle or facet_radius_edge, not both: they are the same bound",
                        at_field("params.facet_angle"));
-    const double degrees = params["facet_angle"].get<double>();
-    if (!(degrees > 0 && degrees <= 30))
-      throw InputError("invalid_parameter", "facet_angle must be above 0 and at most 30 degrees", at_field("params.facet_angle"));
+    const double degrees = params["facet_angle"].get<double>();  // within [1, 30]: the schema's range
     o.criteria.facet_radius_edge = 1 / (2 * std::sin(degrees * std::numbers::pi / 180));
   }
   o.criteria.cell_radius_edge = params.value("cell_radius_edge", o.criteria.cell_radius_edge);

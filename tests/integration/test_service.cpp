@@ -335,9 +335,12 @@ TEST_F(Service, TetmeshJobGivesAVolumeMeshInEveryVolumeFormat) {
   auto both = submit(c, "tetmesh", input, {{"facet_angle", 25}, {"facet_radius_edge", 1.5}});
   EXPECT_EQ(both.status, 422);
   EXPECT_EQ(problem_of(both)["field"], "params.facet_angle") << both.body;
-  auto flat = submit(c, "tetmesh", input, {{"facet_angle", 40}});
-  EXPECT_EQ(flat.status, 422);
-  EXPECT_EQ(problem_of(flat)["field"], "params.facet_angle") << flat.body;
+  // The schema's range [1, 30] degrees (σ_f from 28.6 down to 1).
+  for (double degrees : {0.5, 40.0}) {
+    auto outside = submit(c, "tetmesh", input, {{"facet_angle", degrees}});
+    EXPECT_EQ(outside.status, 422);
+    EXPECT_EQ(problem_of(outside)["field"], "params.facet_angle") << outside.body;
+  }
 
   // An open surface bounds no volume: refused at submission, naming the face.
   Geometry open;
