@@ -107,8 +107,9 @@ double patch_facet_error(const VertexInfo& v, const std::vector<BoundaryFacet>& 
   for (const BoundaryFacet& f : facets) {
     const VertexInfo &q = f.q->info(), &r = f.r->info();
     if (q.site != Site::surface || r.site != Site::surface || q.feature != v.feature || r.feature != v.feature) continue;
-    const Point3 center = triangle_circumcenter(at, to_point(f.q->point()), to_point(f.r->point()));
-    error = std::max(error, norm(sub(domain.closest_on_surface(center).point, center)));
+    const std::optional<Point3> center = triangle_circumcenter(at, to_point(f.q->point()), to_point(f.r->point()));
+    if (!center) return std::numeric_limits<double>::infinity();  // the move would flatten a facet
+    error = std::max(error, norm(sub(domain.closest_on_surface(*center).point, *center)));
   }
   return error;
 }

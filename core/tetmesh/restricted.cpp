@@ -211,11 +211,13 @@ RestrictedDelaunay restrict_to_domain(Delaunay& dt, const Domain& domain, const 
       if (hits.empty()) continue;
       // Corners in serial order, for the same reason.
       const FacetKey key = facet_key({cell, index});
-      const Point3 center = triangle_circumcenter(to_point(key[0]->point()), to_point(key[1]->point()), to_point(key[2]->point()));
+      // A collinear facet has its centre at infinity: as far off as can be.
+      const std::optional<Point3> center =
+          triangle_circumcenter(to_point(key[0]->point()), to_point(key[1]->point()), to_point(key[2]->point()));
       RestrictedFacet r;
       r.error = -1;
       for (const SurfaceHit& hit : hits) {
-        double e = norm(sub(hit.point, center));
+        double e = center ? norm(sub(hit.point, *center)) : std::numeric_limits<double>::infinity();
         if (e > r.error) r = {hit.point, e, features.face_patch[hit.face]};
       }
       found.push_back({candidates[i], r});

@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "common/progress.h"
+#include "mesh/circumcenter.h"
 #include "mesh/types.h"
 #include "tetmesh/domain.h"
 #include "tetmesh/sizing.h"
@@ -75,8 +76,11 @@ using CellHandle = Delaunay::Cell_handle;
 
 inline Point3 to_point(const CgalPoint& p) { return {p.x(), p.y(), p.z()}; }
 inline CgalPoint to_cgal(const Point3& p) { return {p[0], p[1], p[2]}; }
-inline Point3 triangle_circumcenter(const Point3& a, const Point3& b, const Point3& c) {
-  return to_point(CGAL::circumcenter(to_cgal(a), to_cgal(b), to_cgal(c)));
+// None for a (numerically) collinear triangle.
+inline std::optional<Point3> triangle_circumcenter(const Point3& a, const Point3& b, const Point3& c) {
+  const CgalPoint p = to_cgal(a), q = to_cgal(b), r = to_cgal(c);
+  if (!has_circumcenter(p, q, r)) return std::nullopt;
+  return to_point(CGAL::circumcenter(p, q, r));
 }
 
 // A facet (edge) by its vertices in insertion order.

@@ -505,6 +505,19 @@ TEST(Initialisation, PatchSamplesKeepHalfASizeFromCreases) {
 // segment ends and the next starts: the edge between them must still be
 // found, else the disk condition inserts crease points beside every such
 // vertex (cube-meshed, whose creases are polylines, got 33).
+// A collinear facet has no circumcentre: CGAL divides by zero there (and
+// asserts where its assertions are on; the tetmesh fuzzer hit it in an NODT
+// move that lined a surface vertex up with two of its neighbours).
+TEST(RestrictedDelaunay, ACollinearFacetHasNoCircumcentre) {
+  const std::optional<Point3> right = triangle_circumcenter({0, 0, 0}, {2, 0, 0}, {0, 2, 1});
+  ASSERT_TRUE(right.has_value());
+  for (const Point3& corner : {Point3{0, 0, 0}, Point3{2, 0, 0}, Point3{0, 2, 1}})
+    EXPECT_NEAR(norm(sub(*right, corner)), norm(sub(*right, Point3{0, 0, 0})), 1e-12);
+  EXPECT_NEAR(dot(sub(*right, Point3{0, 0, 0}), cross(Vector3{2, 0, 0}, Vector3{0, 2, 1})), 0, 1e-12);  // in the plane
+  EXPECT_FALSE(triangle_circumcenter({0, 0, 0}, {1, 1, 1}, {3, 3, 3}).has_value());
+  EXPECT_FALSE(triangle_circumcenter({0.5, 0.25, 1}, {0.5, 0.25, 1}, {2, 0, 0}).has_value());  // two corners at one point
+}
+
 TEST(RestrictedDelaunay, CreaseEdgeAcrossAnInputVertexOfTheCreaseIsFound) {
   std::vector<std::array<int, 3>> cells;
   for (int i = 0; i < 8; ++i) cells.push_back({i & 1, i >> 1 & 1, i >> 2 & 1});
