@@ -235,7 +235,11 @@ bool still_delaunay(const Delaunay& dt, VertexHandle v, const std::vector<CellHa
       // one of them only (the test is symmetric, CGAL's symbolic
       // perturbation included).
       if (i != opposite_v && n < c) continue;
-      if (dt.side_of_sphere(c, n->vertex(n->index(c))->point(), true) != CGAL::ON_UNBOUNDED_SIDE) return false;
+      // v moved onto that vertex: CGAL's symbolic perturbation has no answer
+      // for a point on a cell's vertex (it asserts, where assertions are on).
+      const CgalPoint& other = n->vertex(n->index(c))->point();
+      if (other == v->point()) return false;
+      if (dt.side_of_sphere(c, other, true) != CGAL::ON_UNBOUNDED_SIDE) return false;
     }
   }
   return true;
