@@ -964,7 +964,7 @@ constexpr int kOutsideTries = 100;
 // the move touched (boundary vertices stay on it), and no edge outgrows the
 // sizing. Returns the slivers broken.
 std::size_t break_slivers_from_outside(Delaunay& dt, const Domain& domain, const ResolvedCriteria& criteria,
-                                       double bound, std::mt19937_64& rng) {
+                                       double bound, std::mt19937_64& rng, const Progress& progress) {
   std::vector<CellHandle> sliver_cells;
   for (CellHandle c : dt.finite_cell_handles()) {
     classify(c, domain);
@@ -978,6 +978,7 @@ std::size_t break_slivers_from_outside(Delaunay& dt, const Domain& domain, const
   std::vector<CellHandle> changed;
   std::size_t broken = 0;
   for (const auto& corners : slivers) {
+    progress.check_cancelled();  // each sliver can take hundreds of moves
     CellHandle cell;
     int i0, i1, i2, i3;
     if (!dt.is_cell(corners[0], corners[1], corners[2], corners[3], cell, i0, i1, i2, i3)) continue;  // gone already
@@ -1081,7 +1082,8 @@ std::size_t count_slivers(const Delaunay& dt, const Domain& domain, double bound
 // smallest angle) under the checks below. `hold_facets`: also keep the
 // facets on the vertex's patch within ε.
 void perturbation_round(Delaunay& dt, const Domain& domain, const ResolvedCriteria& criteria, double bound_degrees,
-                               int tries, bool hold_facets, std::mt19937_64& rng, PerturbResult& result) {
+                               int tries, bool hold_facets, std::mt19937_64& rng, PerturbResult& result,
+                               const Progress& progress) {
   std::vector<CellHandle> changed;
   std::vector<VertexHandle> touched;
   std::normal_distribution<double> gauss(0, 1);
@@ -1096,6 +1098,7 @@ void perturbation_round(Delaunay& dt, const Domain& domain, const ResolvedCriter
             [](VertexHandle a, VertexHandle b) { return a->info().serial < b->info().serial; });
   candidates.erase(std::unique(candidates.begin(), candidates.end()), candidates.end());
   for (VertexHandle v : candidates) {
+    progress.check_cancelled();  // up to `tries` moves each
     LocalQuality before = local_quality(dt, v, domain, bound_degrees);
     if (before.slivers == 0) continue;
     // A move may not make an edge longer than the sizing allows.
@@ -1167,7 +1170,7 @@ PerturbResult perturb_slivers(Delaunay& dt, const Domain& domain, const Resolved
   // while they remove slivers.
   for (int round = 0; round < kHeldRounds && slivers > 0; ++round) {
     progress.check_cancelled();
-    perturbation_round(dt, domain, criteria, bound_degrees, round == 0 ? kFirstTries : kTries, true, rng, result);
+    perturbation_round(dt, domain, criteria, bound_degrees, round == 0 ? kFirstTries : kTries, true, rng, result, progress);
     const std::size_t left = count_slivers(dt, domain, bound_degrees);
     const bool stalled = left >= slivers && round > 0;
     slivers = left;
@@ -1180,11 +1183,11 @@ PerturbResult perturb_slivers(Delaunay& dt, const Domain& domain, const Resolved
   // cycle that broke some).
   for (int cycle = 0; cycle < kCycles && slivers > 0; ++cycle) {
     progress.check_cancelled();
-    perturbation_round(dt, domain, criteria, bound_degrees, kTries, false, rng, result);
+    perturbation_round(dt, domain, criteria, bound_degrees, kTries, false, rng, result, progress);
     slivers = count_slivers(dt, domain, bound_degrees);
     std::size_t broken = 0;
     for (int round = 0; round < 2 && slivers > 0; ++round) {
-      const std::size_t now_broken = break_slivers_from_outside(dt, domain, criteria, bound_degrees, rng);
+      const std::size_t now_broken = break_slivers_from_outside(dt, domain, criteria, bound_degrees, rng, progress);
       broken += now_broken;
       slivers = count_slivers(dt, domain, bound_degrees);
       if (now_broken == 0) break;
@@ -1200,7 +1203,7 @@ PerturbResult perturb_slivers(Delaunay& dt, const Domain& domain, const Resolved
   if (slivers > 0 && slivers <= kLastRoundSlivers) {
     progress.check_cancelled();
     const int tries = int(std::min<std::size_t>(kLastTries, kLastTriesInAll / (4 * slivers)));
-    perturbation_round(dt, domain, criteria, bound_degrees, std::max(tries, kTries), false, rng, result);
+    perturbation_round(dt, domain, criteria, bound_degrees, std::max(tries, kTries), false, rng, result, progress);
     slivers = count_slivers(dt, domain, bound_degrees);
   }
   result.slivers_after = slivers;

@@ -369,9 +369,26 @@ TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options
        ++attempt)
     if (refine_until_done(/*last_resort=*/true) == 0) break;
 
-  // 4. Sliver perturbation.
+  // The vertex cap stopped a refinement whose boundary does not close: the
+  // job is refused below whatever the perturbation does, and on such a mesh
+  // (full of slivers) the perturbation ran for many minutes.
+  auto refuse_at_vertex_cap = [&] {
+    char text[480];
+    std::snprintf(text, sizeof text,
+                  "the vertex limit of %zu stopped the refinement before the boundary was recovered (%zu elements "
+                  "still failed its criteria, and the boundary facets do not close up); raise max_vertices or the size",
+                  options.max_vertices, result.bad_left);
+    throw InputError("unrecoverable_boundary", text, at_field("params.max_vertices"));
+  };
+  if (result.hit_vertex_cap && !boundary_closes()) refuse_at_vertex_cap();
+
+  // 4. Sliver perturbation. Not after the vertex cap stopped refinement: the
+  // perturbation is for the few slivers a finished mesh keeps, and on a
+  // fuzzed double torus the cap left thousands, which it was still working
+  // on after 8 minutes. Such a mesh is returned as refinement left it
+  // (hit_vertex_limit says so).
   restricted = restrict_to_domain(dt, domain, &restricted);
-  if (options.perturb) {
+  if (options.perturb && !result.hit_vertex_cap) {
     auto perturb_start = std::chrono::steady_clock::now();
     ProgressRange perturb_progress(progress, 0.85, 0.95);
     PerturbResult p = perturb_slivers(dt, domain, criteria, options.sliver_degrees, rng, perturb_progress);
@@ -392,14 +409,8 @@ TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options
   // mesh of the input. Refused, not returned broken. (No tetrahedron at all
   // is the job's own, clearer error.)
   if (!result.mesh.tets.empty() && !boundary_is_closed(result.mesh, options.criteria.manifold)) {
+    if (result.hit_vertex_cap) refuse_at_vertex_cap();
     char text[480];
-    if (result.hit_vertex_cap) {
-      std::snprintf(text, sizeof text,
-                    "the vertex limit of %zu stopped the refinement before the boundary was recovered (%zu elements "
-                    "still failed its criteria, and the boundary facets do not close up); raise max_vertices or the size",
-                    options.max_vertices, result.bad_left);
-      throw InputError("unrecoverable_boundary", text, at_field("params.max_vertices"));
-    }
     // Without the manifold criterion nothing holds creases and corners to a
     // disk, and an edge between two crease vertices can join four facets
     // with every criterion met.

@@ -410,6 +410,24 @@ TEST(Tetmesh, BadSurfacesAndParametersAreRefusedWithPreciseErrors) {
 // condition; the boundary facets then did not form a manifold, and that
 // broken mesh was returned as a success. It is refused now, naming the
 // sharpest edge. The same ring at 8 x 6 meshes.
+// A vertex cap that stops refinement (here an ε of 0.2% of the radius) leaves
+// thousands of slivers: the perturbation, meant for the few a finished mesh
+// keeps, worked on them for more than 5 minutes. The mesh comes back as
+// refinement left it, and says so.
+TEST(Tetmesh, AVertexCapLeavesTheMeshAsRefinementLeftIt) {
+  NullProgress progress;
+  vt::TetmeshOptions options;
+  options.criteria.approximation = 0.002;
+  options.max_vertices = 3000;
+  const vt::TetmeshResult r = vt::tetmesh(triangulate(fixtures::uv_sphere(12, 24)), options, progress);
+  EXPECT_TRUE(r.hit_vertex_cap);
+  EXPECT_GT(r.bad_left, 0u);
+  EXPECT_GT(r.slivers_before_perturbation, 100u);
+  EXPECT_EQ(r.perturbed_vertices, 0u);
+  EXPECT_EQ(r.seconds.perturbation, 0.0);
+  EXPECT_FALSE(r.mesh.tets.empty());
+}
+
 TEST(Tetmesh, AnUnrecoverableBoundaryIsRefusedNotReturnedBroken) {
   NullProgress progress;
   vt::TetmeshOptions options;
