@@ -73,21 +73,9 @@ Row quality(const TetMesh& mesh, const TriangleMesh& input, double seconds) {
           {"max_edge", s.max_edge_length / bounding_box_diagonal(input.positions)}};
   TriangleMesh boundary = triangulate(boundary_surface(mesh));  // faces of one tetrahedron only
   row["boundary_vertices"] = double(boundary.positions.size());
-  // Each boundary facet's smallest angle, against the facet-angle bound.
-  double facet_min_angle = 180;
-  std::size_t below = 0;
-  for (const auto& t : boundary.triangles) {
-    double smallest = 180;
-    for (int i = 0; i < 3; ++i) {
-      const Point3& a = boundary.positions[t[i]];
-      const Vector3 u = sub(boundary.positions[t[(i + 1) % 3]], a), v = sub(boundary.positions[t[(i + 2) % 3]], a);
-      smallest = std::min(smallest, std::atan2(norm(cross(u, v)), dot(u, v)) * 180 / M_PI);
-    }
-    facet_min_angle = std::min(facet_min_angle, smallest);
-    below += smallest < g_facet_angle;
-  }
-  row["facet_min_angle"] = facet_min_angle;
-  row["facets_below_angle"] = boundary.triangles.empty() ? 0 : 100.0 * double(below) / double(boundary.triangles.size());
+  const AngleBoundReport facets = angles_against_bound(boundary, g_facet_angle);
+  row["facet_min_angle"] = facets.min_angle;
+  row["facets_below_angle"] = boundary.triangles.empty() ? 0 : 100.0 * double(facets.under_bound) / double(boundary.triangles.size());
   if (!boundary.triangles.empty())
     row["hausdorff"] = surface_distance(boundary, input, progress, 100'000).hausdorff() / bounding_box_diagonal(input.positions);
   return row;

@@ -8,7 +8,6 @@
 #include "jobs/statistics_json.h"
 #include "mesh/convert.h"
 #include "mesh/distance.h"
-#include "mesh/mesh_topology.h"
 #include "mesh/statistics.h"
 #include "mesh/validate.h"
 #include "mesh/vector_math.h"
@@ -131,23 +130,12 @@ JobKind tetmesh_kind() {
     // perturbation, and Steiner points refused next to a crease, can leave
     // facets under it.
     const double bound_degrees = std::asin(1 / (2 * options.criteria.facet_radius_edge)) * 180 / std::numbers::pi;
-    double smallest = 180;
-    std::size_t under_bound = 0, facets = 0;
-    const auto& corners = boundary_triangles.positions;
-    for (const auto& t : boundary_triangles.triangles) {
-      double facet_smallest = 180;
-      for (int i = 0; i < 3; ++i)
-        facet_smallest = std::min(facet_smallest, topology::angle_degrees(sub(corners[t[(i + 1) % 3]], corners[t[i]]),
-                                                                          sub(corners[t[(i + 2) % 3]], corners[t[i]])));
-      smallest = std::min(smallest, facet_smallest);
-      under_bound += facet_smallest < bound_degrees;
-      ++facets;
-    }
+    const AngleBoundReport facet_angles = angles_against_bound(boundary_triangles, bound_degrees);
     s["boundary"] = {{"manifold", report.non_manifold_edges == 0 && report.non_manifold_vertices == 0},
                      {"non_manifold_edges", report.non_manifold_edges},
                      {"non_manifold_vertices", report.non_manifold_vertices},
-                     {"min_angle", facets ? smallest : 0.0},
-                     {"facets_under_bound", under_bound},
+                     {"min_angle", boundary_triangles.triangles.empty() ? 0.0 : facet_angles.min_angle},
+                     {"facets_under_bound", facet_angles.under_bound},
                      {"facet_bound_degrees", bound_degrees}};
     Geometry volume;
     volume.volume = std::move(r.mesh);

@@ -259,4 +259,14 @@ SurfaceStatistics surface_statistics(const PolygonMesh& mesh, const StatisticsOp
   return s;
 }
 
+AngleBoundReport angles_against_bound(const TriangleMesh& mesh, double bound_degrees) {
+  AngleBoundReport report;
+  for (const auto& t : mesh.triangles) {
+    const double smallest = measure_triangle(mesh.positions[t[0]], mesh.positions[t[1]], mesh.positions[t[2]]).min_angle;
+    report.min_angle = std::min(report.min_angle, smallest);
+    report.under_bound += smallest < bound_degrees;
+  }
+  return report;
+}
+
 }  // namespace varimesh

@@ -44,6 +44,15 @@ struct SurfaceStatistics {
   Histogram aspect_ratio_histogram; // [1, 10] in 9 bins, the last also counts > 10
 };
 
+// Against a bound on triangles' smallest angle (a mesher's facet-angle
+// criterion): the smallest angle of any triangle, in degrees (180 for no
+// triangle), and how many triangles have an angle under the bound.
+struct AngleBoundReport {
+  double min_angle = 180;
+  std::size_t under_bound = 0;
+};
+AngleBoundReport angles_against_bound(const TriangleMesh& mesh, double bound_degrees);
+
 struct StatisticsOptions {
   bool self_intersections = true;
 };

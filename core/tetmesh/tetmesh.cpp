@@ -369,18 +369,16 @@ TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options
        ++attempt)
     if (refine_until_done(/*last_resort=*/true) == 0) break;
 
-  // The vertex cap stopped a refinement whose boundary does not close: the
-  // job is refused below whatever the perturbation does, and on such a mesh
-  // (full of slivers) the perturbation ran for many minutes.
-  auto refuse_at_vertex_cap = [&] {
+  // The vertex cap stopped a refinement whose boundary does not close:
+  // refused now, as nothing below changes the mesh of a capped run.
+  if (result.hit_vertex_cap && !boundary_closes()) {
     char text[480];
     std::snprintf(text, sizeof text,
                   "the vertex limit of %zu stopped the refinement before the boundary was recovered (%zu elements "
                   "still failed its criteria, and the boundary facets do not close up); raise max_vertices or the size",
                   options.max_vertices, result.bad_left);
     throw InputError("unrecoverable_boundary", text, at_field("params.max_vertices"));
-  };
-  if (result.hit_vertex_cap && !boundary_closes()) refuse_at_vertex_cap();
+  }
 
   // 4. Sliver perturbation. Not after the vertex cap stopped refinement: the
   // perturbation is for the few slivers a finished mesh keeps, and on a
@@ -404,12 +402,11 @@ TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options
   result.steiner_points = dt.number_of_vertices() - initial_vertices;
   result.mesh = extract_mesh(dt, domain, restricted);
   // Refinement can stall (no Steiner point left to insert) with boundary
-  // facets still failing the disk condition, or the vertex cap can stop it
-  // first; the boundary may then not close up, and the mesh is no volume
+  // facets still failing the disk condition (the vertex cap was handled
+  // above); the boundary may then not close up, and the mesh is no volume
   // mesh of the input. Refused, not returned broken. (No tetrahedron at all
   // is the job's own, clearer error.)
   if (!result.mesh.tets.empty() && !boundary_is_closed(result.mesh, options.criteria.manifold)) {
-    if (result.hit_vertex_cap) refuse_at_vertex_cap();
     char text[480];
     // Without the manifold criterion nothing holds creases and corners to a
     // disk, and an edge between two crease vertices can join four facets
