@@ -14,7 +14,7 @@
 // edge column shows the density each tool reached.
 //
 // usage: bench_tetmesh [--models a.off,b.off] [--tools ours,ours-radius,cgal,tetgen] [--topology on|off]
-//                      [--size-divisor D] [--max-vertices N] [--facet-angle A]
+//                      [--size-divisor D] [--max-vertices N] [--facet-angle A] [--crease-distance off|on]
 //        (size = diagonal / D, 15 by default; N caps our vertices, 1,000,000 by default:
 //        the million-vertex run is --models fandisk.off --tools ours --size-divisor 200 --max-vertices 5000000)
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
@@ -62,6 +62,11 @@ bool g_topology = true;  // --topology: facets keep their vertices on one patch 
 // shape bound for facets: CGAL's facet_angle, and ours as the radius-edge
 // bound of that angle, 1 / (2 sin angle). 25 is CGAL's usual value.
 double g_facet_angle = 25;
+// --crease-distance: whether our crease edges are bounded by ε too (the
+// reference's criteria, our default). CGAL 5.5's edge criteria bound the
+// length alone, so off, the bench's default, gives both tools the same
+// approximation criteria.
+bool g_crease_distance = false;
 
 Row quality(const TetMesh& mesh, const TriangleMesh& input, double seconds) {
   NullProgress progress;
@@ -86,6 +91,7 @@ Row run_ours(const TriangleMesh& input, tetmesh::SizeMeasure size_measure) {
   options.criteria.topology = g_topology;
   options.criteria.size_measure = size_measure;
   options.criteria.facet_radius_edge = 1 / (2 * std::sin(g_facet_angle * M_PI / 180));
+  if (!g_crease_distance) options.criteria.crease_approximation = 0;
   if (g_size_divisor_given) options.criteria.size = g_size_fraction * bounding_box_diagonal(input.positions);
   if (g_max_vertices > 0) options.max_vertices = g_max_vertices;
   NullProgress progress;
@@ -195,6 +201,7 @@ int main(int argc, char** argv) {
     if (arg == "--models") models = split_list(value());
     else if (arg == "--tools") tools = split_list(value());
     else if (arg == "--topology") g_topology = value() != "off";
+    else if (arg == "--crease-distance") g_crease_distance = value() == "on";
     else if (arg == "--facet-angle") {
       g_facet_angle = std::atof(value().c_str());
       if (!(g_facet_angle >= 1 && g_facet_angle <= 30)) {
@@ -267,9 +274,12 @@ int main(int argc, char** argv) {
   }
   std::printf("Criteria: size (longest edge) = diagonal / %g, distance = diagonal / 500, tetrahedra radius-edge 2, feature angle 60,\n"
               "facets' smallest angle %g degrees (CGAL: facet_angle; ours: facet radius-edge 1 / (2 sin %g) = %.3f),\n"
-              "topology %s (CGAL: facet_topology %s);\n",
+              "topology %s (CGAL: facet_topology %s);\n"
+              "crease edges: %s;\n",
               1 / g_size_fraction, g_facet_angle, g_facet_angle, 1 / (2 * std::sin(g_facet_angle * M_PI / 180)), g_topology ? "on" : "off",
-              g_topology ? "FACET_VERTICES_ON_SAME_SURFACE_PATCH" : "FACET_VERTICES_ON_SURFACE");
+              g_topology ? "FACET_VERTICES_ON_SAME_SURFACE_PATCH" : "FACET_VERTICES_ON_SURFACE",
+              g_crease_distance ? "ours bounded by size and distance, CGAL's by size alone (CGAL 5.5 has no edge distance)"
+                                : "bounded by size alone, both tools (ours: crease_approximation 0; CGAL 5.5 has no edge distance)");
   std::printf(
               "CGAL gets facet_size = size / sqrt 3 and cell_size = size sqrt 6 / 4 (radii of regular elements of edge size);\n"
               "varimesh, radii: ours with size_measure radius, those same radius bounds.\n"

@@ -31,6 +31,7 @@ vt::TetmeshOptions options_from(const json& params) {
   vt::TetmeshOptions o;
   o.criteria.size = params.value("size", 0.0);
   o.criteria.approximation = params.value("approximation", 0.0);
+  if (params.contains("crease_approximation")) o.criteria.crease_approximation = params["crease_approximation"].get<double>();
   const std::string size_measure = params.value("size_measure", "edge");
   if (size_measure != "edge" && size_measure != "radius")
     throw InputError("invalid_parameter", "size_measure must be \"edge\" or \"radius\", got \"" + size_measure + "\"",
@@ -99,6 +100,8 @@ JobKind tetmesh_kind() {
     json& s = outcome.statistics;
     s["features"] = {{"feature_vertices", r.feature_vertices}, {"creases", r.creases}, {"patches", r.patches}};
     s["criteria"] = {{"size", r.size}, {"size_measure", params.value("size_measure", "edge")}, {"approximation", r.approximation},
+                     // null: crease edges bounded by their length alone
+                     {"crease_approximation", std::isfinite(r.crease_approximation) ? json(r.crease_approximation) : json(nullptr)},
                      {"facet_radius_edge", options.criteria.facet_radius_edge}, {"cell_radius_edge", options.criteria.cell_radius_edge}};
     s["batches"] = r.batches;
     s["steiner_points"] = r.steiner_points;

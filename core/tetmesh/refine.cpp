@@ -623,7 +623,7 @@ BadElements find_bad_elements(Delaunay& dt, const Domain& domain, const Restrict
   const double min_crease_spacing = smallest_crease_spacing(criteria);
   for (const auto& [key, edge] : restricted.edges) {
     const std::array<Point3, 2> ends{to_point(key[0]->point()), to_point(key[1]->point())};
-    double badness = std::max(longest_edge_ratio(ends, criteria), edge.error / criteria.approximation);
+    double badness = std::max(longest_edge_ratio(ends, criteria), edge.error / criteria.crease_approximation);
     const bool wide = std::min(norm(sub(edge.crease_point, ends[0])), norm(sub(edge.crease_point, ends[1]))) >= min_crease_spacing;
     if (criteria.topology && wide && !(membership.on_crease(key[0]->info(), edge.crease) && membership.on_crease(key[1]->info(), edge.crease)))
       badness = std::max(badness, 2.0);

@@ -44,6 +44,9 @@ ResolvedCriteria resolve(const Criteria& c, double diagonal) {
   ResolvedCriteria r;
   r.size = c.size > 0 ? c.size : kDefaultSizeFraction * diagonal;
   r.approximation = c.approximation > 0 ? c.approximation : kDefaultApproximationFraction * diagonal;
+  r.crease_approximation = !c.crease_approximation ? r.approximation
+                           : *c.crease_approximation > 0 ? *c.crease_approximation
+                                                         : std::numeric_limits<double>::infinity();
   r.facet_radius_edge = c.facet_radius_edge;
   r.cell_radius_edge = c.cell_radius_edge;
   r.size_by_radius = c.size_measure == SizeMeasure::radius;
@@ -210,6 +213,17 @@ void check_surface(const TriangleMesh& surface, const TetmeshOptions& options, P
                   criteria.approximation, kSmallestApproximationFraction * diagonal);
     throw InputError("invalid_parameter", text, at_field("params.approximation"));
   }
+  if (const auto& crease = options.criteria.crease_approximation) {
+    if (!(std::isfinite(*crease) && *crease >= 0))
+      throw InputError("invalid_parameter", "crease_approximation must be a finite length, at least 0 (0: no bound)",
+                       at_field("params.crease_approximation"));
+    if (*crease > 0 && !(*crease >= kSmallestApproximationFraction * diagonal)) {
+      char text[112];
+      std::snprintf(text, sizeof text, "crease_approximation %g is below %g, 1e-9 of the bounding-box diagonal",
+                    *crease, kSmallestApproximationFraction * diagonal);
+      throw InputError("invalid_parameter", text, at_field("params.crease_approximation"));
+    }
+  }
   const SizingOptions& sizing = options.criteria.sizing;
   if (!(std::isfinite(sizing.feature_size) && sizing.feature_size >= 0))
     throw InputError("invalid_parameter", "sizing.feature_size must be a finite length, at least 0", at_field("params.sizing.feature_size"));
@@ -255,6 +269,7 @@ TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options
   domain.set_crease_tubes(acute_crease_tubes(domain, criteria));
   result.size = criteria.size;
   result.approximation = criteria.approximation;
+  result.crease_approximation = criteria.crease_approximation;
   std::mt19937_64 rng(options.seed);
   // CGAL's point location walks at random from a thread-wide generator: reset
   // it so that the same seed gives the same cell order, and the same mesh.
@@ -268,6 +283,7 @@ TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options
   loose.size *= 2;
   loose.sizing = nullptr;  // the constant bound is enough to seed
   loose.approximation *= 2;
+  loose.crease_approximation *= 2;
   loose.facet_radius_edge = loose.cell_radius_edge = std::numeric_limits<double>::infinity();  // shape comes later
   // Each call reuses what the last one found between cells that have not changed since.
   RestrictedDelaunay restricted = restrict_to_domain(dt, domain);

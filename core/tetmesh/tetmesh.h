@@ -11,6 +11,7 @@
 //   5. the restricted tetrahedra, with boundary facets tagged by patch and
 //      crease edges by crease.
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -36,6 +37,10 @@ struct Criteria {
   SizeMeasure size_measure = SizeMeasure::edge;
   SizingOptions sizing;         // smaller sizes near features or per input vertex
   double approximation = 0;     // surface and crease distance ε; default: diagonal / 500
+  // A separate distance bound for crease edges: unset, `approximation`; 0,
+  // none (crease edges bounded by their length alone, as CGAL 5.5's
+  // Mesh_edge_criteria_3).
+  std::optional<double> crease_approximation;
   double facet_radius_edge = 2; // σ_f: facet circumradius over shortest edge
   double cell_radius_edge = 2;  // σ_t: tetrahedron circumradius over shortest edge
   bool topology = true;         // restricted facets (edges) have their vertices on one patch (crease)
@@ -71,6 +76,7 @@ struct TetmeshResult {
   std::size_t slivers_broken_from_outside = 0;  // by a neighbour moved into their circumsphere
   std::size_t rolled_back_vertices = 0;  // moved back after final passes that broke a criterion (per round, each once)
   double size = 0, approximation = 0;  // the criteria used
+  double crease_approximation = 0;     // the crease edges' distance bound used (infinity: none)
   double crease_deviation = 0;         // farthest point of an output crease edge from its input crease
   std::size_t feature_vertices = 0, creases = 0, patches = 0;
   PhaseTimes seconds;

@@ -6,6 +6,7 @@
 #include <functional>
 #include <limits>
 #include <map>
+#include <numbers>
 #include <optional>
 #include <set>
 
@@ -584,6 +585,69 @@ TEST(Tetmesh, SizeByRadiusBoundsTheRadiiAndNeedsFewerVertices) {
   options.criteria.size_measure = vt::SizeMeasure::edge;
   vt::TetmeshResult by_edge = vt::tetmesh(cube(), options, progress);
   EXPECT_LT(double(by_radius.mesh.positions.size()), 0.9 * double(by_edge.mesh.positions.size()));
+}
+
+// A closed cylinder (a prism over a regular polygon): two cyclic creases
+// around its rims, curved at the scale of the size.
+TriangleMesh capped_cylinder(int sides, double radius, double height) {
+  PolygonMesh m;
+  for (double z : {0.0, height})
+    for (int i = 0; i < sides; ++i) {
+      const double a = 2 * std::numbers::pi * i / sides;
+      m.positions.push_back({radius * std::cos(a), radius * std::sin(a), z});
+    }
+  std::vector<Index> bottom, top;
+  for (int i = 0; i < sides; ++i) {
+    bottom.push_back(Index(sides - 1 - i));
+    top.push_back(Index(sides + i));
+    const Index quad[4] = {Index(i), Index((i + 1) % sides), Index(sides + (i + 1) % sides), Index(sides + i)};
+    m.add_face(quad, 4);
+  }
+  m.add_face(bottom.data(), bottom.size());
+  m.add_face(top.data(), top.size());
+  return triangulate(m);
+}
+
+std::size_t crease_vertex_count(const TetMesh& mesh) {
+  std::set<Index> vertices;
+  for (const auto& e : mesh.feature_edges) vertices.insert({e[0], e[1]});
+  return vertices.size();
+}
+
+TEST(Tetmesh, CreaseEdgesTakeTheirOwnDistanceBoundOrNone) {
+  const TriangleMesh cylinder = capped_cylinder(48, 1.0, 1.0);
+  vt::TetmeshOptions options;
+  options.criteria.size = 0.6;
+  options.criteria.approximation = 0.004;
+  NullProgress progress;
+  const vt::TetmeshResult bounded = vt::tetmesh(cylinder, options, progress);
+  EXPECT_EQ(bounded.creases, 2u);
+  EXPECT_EQ(bounded.crease_approximation, 0.004);  // unset: the surface's ε
+  options.criteria.crease_approximation = 0;      // none: as CGAL 5.5's edge criteria
+  const vt::TetmeshResult unbounded = vt::tetmesh(cylinder, options, progress);
+  EXPECT_TRUE(std::isinf(unbounded.crease_approximation));
+  options.criteria.crease_approximation = 0.02;
+  const vt::TetmeshResult separate = vt::tetmesh(cylinder, options, progress);
+  EXPECT_EQ(separate.crease_approximation, 0.02);
+  for (const vt::TetmeshResult* r : {&bounded, &unbounded, &separate}) {
+    EXPECT_EQ(r->bad_left, 0u);
+    expect_closed_oriented_boundary(r->mesh);
+  }
+  // The rims' chords decide where their vertices go: bounded by ε they need
+  // more than the length alone does, and stay closer to the rims.
+  const std::size_t on_bounded = crease_vertex_count(bounded.mesh), on_separate = crease_vertex_count(separate.mesh),
+                    on_unbounded = crease_vertex_count(unbounded.mesh);
+  EXPECT_GT(on_bounded, on_separate);
+  EXPECT_GT(on_separate, on_unbounded);
+  EXPECT_LT(bounded.crease_deviation, separate.crease_deviation);
+  EXPECT_LT(separate.crease_deviation, unbounded.crease_deviation);
+
+  vt::TetmeshOptions bad = options;
+  for (double value : {-1.0, std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::infinity(), 1e-300}) {
+    bad.criteria.crease_approximation = value;
+    EXPECT_EQ(code_of([&] { vt::check_surface(cylinder, bad, progress); }), "invalid_parameter @ params.crease_approximation")
+        << value;
+  }
 }
 
 TEST(Tetmesh, PerVertexSizesRefineWhereTheyAreSmall) {
