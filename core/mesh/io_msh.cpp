@@ -1,6 +1,7 @@
 // Gmsh MSH 4.1 ascii of a tetrahedral mesh. Each subdomain label becomes a
-// volume entity and each boundary patch tag a surface entity, both with a
-// physical group named "subdomain_<label>" / "patch_<tag>" (Gmsh tags must be
+// volume entity, each boundary patch tag a surface entity and each crease tag
+// of the feature edges a curve entity, each with a physical group named
+// "subdomain_<label>" / "patch_<tag>" / "crease_<tag>" (Gmsh tags must be
 // positive, so the original ids travel in the names). Write only.
 #include <map>
 
@@ -10,6 +11,7 @@
 namespace varimesh::io_detail {
 namespace {
 
+constexpr int kGmshLine = 1;
 constexpr int kGmshTriangle = 2;
 constexpr int kGmshTetrahedron = 4;
 
@@ -58,11 +60,13 @@ void line(std::string& out, std::initializer_list<std::int64_t> values) {
   out += '\n';
 }
 
-void append_physical_names(std::string& out, const std::vector<Entity>& surfaces,
+void append_physical_names(std::string& out, const std::vector<Entity>& curves, const std::vector<Entity>& surfaces,
                            const std::vector<Entity>& volumes) {
   out += "$PhysicalNames\n";
-  append_integer(out, std::int64_t(surfaces.size() + volumes.size()));
+  append_integer(out, std::int64_t(curves.size() + surfaces.size() + volumes.size()));
   out += '\n';
+  for (std::size_t i = 0; i < curves.size(); ++i)
+    out += "1 " + std::to_string(i + 1) + " \"crease_" + std::to_string(curves[i].id) + "\"\n";
   for (std::size_t i = 0; i < surfaces.size(); ++i)
     out += "2 " + std::to_string(i + 1) + " \"patch_" + std::to_string(surfaces[i].id) + "\"\n";
   for (std::size_t i = 0; i < volumes.size(); ++i)
@@ -70,7 +74,8 @@ void append_physical_names(std::string& out, const std::vector<Entity>& surfaces
   out += "$EndPhysicalNames\n";
 }
 
-// "tag minX minY minZ maxX maxY maxZ 1 physicalTag 0": one physical group, no bounding entities.
+// "tag minX minY minZ maxX maxY maxZ 1 physicalTag 0": one physical group, no
+// bounding entities (the same layout for curves, surfaces and volumes).
 void append_entity(std::string& out, std::size_t tag, const Entity& e) {
   append_integer(out, std::int64_t(tag));
   out += ' ';
@@ -80,10 +85,11 @@ void append_entity(std::string& out, std::size_t tag, const Entity& e) {
   out += " 1 " + std::to_string(tag) + " 0\n";
 }
 
-void append_entities(std::string& out, const std::vector<Entity>& surfaces,
+void append_entities(std::string& out, const std::vector<Entity>& curves, const std::vector<Entity>& surfaces,
                      const std::vector<Entity>& volumes) {
   out += "$Entities\n";
-  line(out, {0, 0, std::int64_t(surfaces.size()), std::int64_t(volumes.size())});
+  line(out, {0, std::int64_t(curves.size()), std::int64_t(surfaces.size()), std::int64_t(volumes.size())});
+  for (std::size_t i = 0; i < curves.size(); ++i) append_entity(out, i + 1, curves[i]);
   for (std::size_t i = 0; i < surfaces.size(); ++i) append_entity(out, i + 1, surfaces[i]);
   for (std::size_t i = 0; i < volumes.size(); ++i) append_entity(out, i + 1, volumes[i]);
   out += "$EndEntities\n";
@@ -126,16 +132,18 @@ std::string write_msh(const TetMesh& mesh) {
   const std::vector<std::array<Index, 3>>& triangles = boundary.facets;
   const std::vector<Entity> surfaces = group(triangles, boundary.tags, mesh.positions, false);
   const std::vector<Entity> volumes = group(mesh.tets, mesh.tet_labels, mesh.positions, true);
+  const std::vector<Entity> curves = group(mesh.feature_edges, mesh.edge_tags, mesh.positions, false);
   std::string out = "$MeshFormat\n4.1 0 8\n$EndMeshFormat\n";
   out.reserve(mesh.positions.size() * 64 + mesh.tets.size() * 48 + triangles.size() * 40);
-  append_physical_names(out, surfaces, volumes);
-  append_entities(out, surfaces, volumes);
+  append_physical_names(out, curves, surfaces, volumes);
+  append_entities(out, curves, surfaces, volumes);
   append_nodes(out, mesh.positions);
 
-  const auto elements = std::int64_t(triangles.size() + mesh.tets.size());
+  const auto elements = std::int64_t(mesh.feature_edges.size() + triangles.size() + mesh.tets.size());
   out += "$Elements\n";
-  line(out, {std::int64_t(surfaces.size() + volumes.size()), elements, elements > 0 ? 1 : 0, elements});
+  line(out, {std::int64_t(curves.size() + surfaces.size() + volumes.size()), elements, elements > 0 ? 1 : 0, elements});
   std::int64_t next_tag = 1;
+  append_element_blocks(out, 1, kGmshLine, curves, mesh.feature_edges, next_tag);
   append_element_blocks(out, 2, kGmshTriangle, surfaces, triangles, next_tag);
   append_element_blocks(out, 3, kGmshTetrahedron, volumes, mesh.tets, next_tag);
   out += "$EndElements\n";

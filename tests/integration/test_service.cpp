@@ -20,6 +20,7 @@
 #include "daemon.h"
 #include "fixtures/shapes.h"
 #include "mesh/io.h"
+#include "mesh/validate.h"
 
 namespace varimesh::testing {
 namespace {
@@ -305,20 +306,49 @@ TEST_F(Service, TetmeshJobGivesAVolumeMeshInEveryVolumeFormat) {
   EXPECT_EQ(s["output"]["inverted_tetrahedra"], 0);
   EXPECT_LT(s["boundary_distance"]["mean"].get<double>(), 0.005);
   EXPECT_LT(s["boundary_distance"]["hausdorff"].get<double>(), 0.25);  // about one element: see docs/tetmesh.md
-  auto vtu = c.request("GET", "/v1/jobs/" + job + "/result?format=vtu");  // written, not read, by varimesh
-  ASSERT_EQ(vtu.status, 200);
-  EXPECT_NE(vtu.body.find("NumberOfCells=\"" + std::to_string(s["output"]["tetrahedra"].get<std::size_t>()) + "\""), std::string::npos);
-  auto msh = c.request("GET", "/v1/jobs/" + job + "/result?format=msh");
-  ASSERT_EQ(msh.status, 200);
-  EXPECT_EQ(msh.body.rfind("$MeshFormat\n4", 0), 0u);
   auto medit = c.request("GET", "/v1/jobs/" + job + "/result?format=mesh");
   ASSERT_EQ(medit.status, 200);
   Geometry decoded = read_geometry(medit.body);
   ASSERT_TRUE(decoded.is_volume());
-  EXPECT_EQ(decoded.volume->tets.size(), s["output"]["tetrahedra"].get<std::size_t>());
+  const TetMesh& tets = *decoded.volume;
+  EXPECT_EQ(tets.tets.size(), s["output"]["tetrahedra"].get<std::size_t>());
+  ASSERT_EQ(tets.facet_tags.size(), tets.boundary_facets.size());
+  EXPECT_EQ(std::set<Index>(tets.facet_tags.begin(), tets.facet_tags.end()).size(), 6u);  // one patch a side
+  ASSERT_EQ(tets.edge_tags.size(), tets.feature_edges.size());
+  EXPECT_EQ(std::set<Index>(tets.edge_tags.begin(), tets.edge_tags.end()).size(), 12u);  // one crease an edge
+  // The other volume formats carry the same cells: tetrahedra, boundary
+  // facets by patch, crease edges by crease.
+  auto vtu = c.request("GET", "/v1/jobs/" + job + "/result?format=vtu");  // written, not read, by varimesh
+  ASSERT_EQ(vtu.status, 200);
+  const std::size_t cells = tets.tets.size() + tets.boundary_facets.size() + tets.feature_edges.size();
+  EXPECT_NE(vtu.body.find("NumberOfCells=\"" + std::to_string(cells) + "\""), std::string::npos);
+  EXPECT_NE(vtu.body.find("Name=\"dimension\""), std::string::npos);
+  auto msh = c.request("GET", "/v1/jobs/" + job + "/result?format=msh");
+  ASSERT_EQ(msh.status, 200);
+  EXPECT_EQ(msh.body.rfind("$MeshFormat\n4", 0), 0u);
+  auto count = [](const std::string& text, const std::string& what) {
+    std::size_t n = 0;
+    for (std::size_t at = text.find(what); at != std::string::npos; at = text.find(what, at + 1)) ++n;
+    return n;
+  };
+  EXPECT_EQ(count(msh.body, "\"crease_"), 12u);
+  EXPECT_EQ(count(msh.body, "\"patch_"), 6u);
   auto boundary = c.request("GET", "/v1/jobs/" + job + "/result?format=drc");
   ASSERT_EQ(boundary.status, 200);
+  const Geometry surface = read_geometry(boundary.body);
+  EXPECT_EQ(surface.surface.face_count(), tets.boundary_facets.size());
+  EXPECT_TRUE(is_closed_manifold(surface.surface));
   EXPECT_EQ(s["criteria"]["facet_radius_edge"], 2.0);  // the default: facets down to 14.5 degrees
+  EXPECT_EQ(s["criteria"]["crease_approximation"], s["criteria"]["approximation"]);  // the default: the surface's ε
+
+  // Crease edges bounded by their length alone (CGAL 5.5's edge criteria): null in the statistics.
+  std::string lengths_only = submit_ok(c, "tetmesh", input, {{"size", 0.4}, {"crease_approximation", 0}});
+  json lengths_done = wait_state(c, lengths_only, {"succeeded", "failed"});
+  ASSERT_EQ(lengths_done["state"], "succeeded") << lengths_done.dump();
+  EXPECT_TRUE(lengths_done["statistics"]["criteria"]["crease_approximation"].is_null()) << lengths_done.dump();
+  auto negative = submit(c, "tetmesh", input, {{"crease_approximation", -0.1}});
+  EXPECT_EQ(negative.status, 422);
+  EXPECT_EQ(problem_of(negative)["field"], "params.crease_approximation") << negative.body;
   EXPECT_NEAR(s["boundary"]["facet_bound_degrees"].get<double>(), 14.4775, 1e-3);
 
   // CGAL's facet_angle, as the radius-edge bound of that angle.

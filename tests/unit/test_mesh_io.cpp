@@ -294,10 +294,32 @@ TEST(RoundTrip, DracoDispatch) {
 TEST(TetWriters, VtuHasPointsCellsAndLabels) {
   const std::string vtu = write_geometry(volume_geometry(two_tets()), Format::Vtu);
   EXPECT_EQ(sniff_format(vtu), Format::Vtu);
-  for (const char* s : {"<VTKFile type=\"UnstructuredGrid\"", "NumberOfPoints=\"5\"", "NumberOfCells=\"2\"",
-                        "Name=\"connectivity\"", "0 1 2 3\n1 4 2 3\n", "Name=\"offsets\"", "4\n8\n",
-                        "Name=\"types\"", "10\n10\n", "Name=\"label\"", "1\n2\n", "</VTKFile>"})
+  // Two tetrahedra and their six (computed, untagged) boundary facets.
+  for (const char* s : {"<VTKFile type=\"UnstructuredGrid\"", "NumberOfPoints=\"5\"", "NumberOfCells=\"8\"",
+                        "Name=\"connectivity\"", "0 1 2 3\n1 4 2 3\n", "Name=\"offsets\"", "4\n8\n11\n14\n",
+                        "Name=\"types\"", "10\n10\n5\n5\n5\n5\n5\n5\n        </", "Name=\"dimension\"", "3\n3\n2\n",
+                        "Name=\"label\"", "1\n2\n0\n0\n0\n0\n0\n0\n        </", "</VTKFile>"})
     EXPECT_NE(vtu.find(s), std::string::npos) << s;
+}
+
+// tetmesh's output carries its boundary facets by patch and its crease edges
+// by crease: both volume formats with cells of their own keep them.
+TEST(TetWriters, VtuAndMshKeepPatchesAndCreases) {
+  TetMesh t = two_tets();
+  t.boundary_facets = {{0, 2, 1}, {0, 1, 3}};
+  t.facet_tags = {5, 6};
+  t.feature_edges = {{0, 1}, {1, 2}, {2, 0}};
+  t.edge_tags = {3, 3, 4};
+  const std::string vtu = write_geometry(volume_geometry(t), Format::Vtu);
+  for (const char* s : {"NumberOfCells=\"7\"", "0 1 2 3\n1 4 2 3\n0 2 1\n0 1 3\n0 1\n1 2\n2 0\n        </",
+                        "4\n8\n11\n14\n16\n18\n20\n        </", "10\n10\n5\n5\n3\n3\n3\n        </", "3\n3\n2\n2\n1\n1\n1\n        </",
+                        "1\n2\n5\n6\n3\n3\n4\n        </"})
+    EXPECT_NE(vtu.find(s), std::string::npos) << s << "\n" << vtu;
+  const std::string msh = write_geometry(volume_geometry(t), Format::Msh);
+  for (const char* s : {"1 1 \"crease_3\"\n1 2 \"crease_4\"\n2 1 \"patch_5\"", "$Entities\n0 2 2 2\n",
+                        // 3 edges (two curves), 2 facets, 2 tets in six blocks; the lines first, numbered from 1.
+                        "$Elements\n6 7 1 7\n1 1 1 2\n1 1 2\n2 2 3\n1 2 1 1\n3 3 1\n2 1 2 1\n4 1 3 2\n"})
+    EXPECT_NE(msh.find(s), std::string::npos) << s << "\n" << msh;
 }
 
 TEST(TetWriters, MshHasEntitiesNodesAndTaggedBoundary) {
