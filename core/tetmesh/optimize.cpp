@@ -1,3 +1,4 @@
+#include <cstdlib>
 // Sections 2.5.2.8 and 2.5.2.9: Natural-ODT optimisation and sliver perturbation.
 #include <algorithm>
 #include <bit>
@@ -1083,7 +1084,7 @@ std::size_t count_slivers(const Delaunay& dt, const Domain& domain, double bound
 // facets on the vertex's patch within ε.
 void perturbation_round(Delaunay& dt, const Domain& domain, const ResolvedCriteria& criteria, double bound_degrees,
                                int tries, bool hold_facets, std::mt19937_64& rng, PerturbResult& result,
-                               const Progress& progress) {
+                               const Progress& progress, bool flip_boundary = false) {
   std::vector<CellHandle> changed;
   std::vector<VertexHandle> touched;
   std::normal_distribution<double> gauss(0, 1);
@@ -1119,7 +1120,8 @@ void perturbation_round(Delaunay& dt, const Domain& domain, const ResolvedCriter
       LocalQuality after = local_quality(dt, v, domain, bound_degrees);
       const bool better = after.slivers < before.slivers ||
                           (after.slivers == before.slivers && after.min_dihedral > before.min_dihedral);
-      bool keep = better && after.boundary_facets == before.boundary_facets && boundary_stays_on_surface(dt, changed, domain) &&
+      bool keep = better && (flip_boundary || after.boundary_facets == before.boundary_facets) &&
+                  boundary_stays_on_surface(dt, changed, domain) &&
                   longest_incident_edge_ratio(dt, v, criteria) <= size_ratio_limit;
       // Nothing refines after the perturbation: the boundary must stay a disk
       // around every vertex the move touched (a move on the rotor pinched
@@ -1203,7 +1205,8 @@ PerturbResult perturb_slivers(Delaunay& dt, const Domain& domain, const Resolved
   if (slivers > 0 && slivers <= kLastRoundSlivers) {
     progress.check_cancelled();
     const int tries = int(std::min<std::size_t>(kLastTries, kLastTriesInAll / (4 * slivers)));
-    perturbation_round(dt, domain, criteria, bound_degrees, std::max(tries, kTries), false, rng, result, progress);
+    perturbation_round(dt, domain, criteria, bound_degrees, std::max(tries, kTries), false, rng, result, progress,
+                       true);
     slivers = count_slivers(dt, domain, bound_degrees);
   }
   result.slivers_after = slivers;

@@ -21,6 +21,7 @@
 #include "fixtures/shapes.h"
 #include "mesh/io.h"
 #include "mesh/validate.h"
+#include "mesh/vector_math.h"
 
 namespace varimesh::testing {
 namespace {
@@ -580,6 +581,7 @@ TEST_F(Service, ApproximateJobGivesADracoMeshWithPartitionLabels) {
   EXPECT_EQ(both.status, 422);
   EXPECT_EQ(problem_of(both)["field"], "params");
   auto too_many = submit(c, "approximate", input, {{"k", 100000}});
+  EXPECT_EQ(too_many.status, 422);
   EXPECT_EQ(problem_of(too_many)["field"], "params.k");
   Geometry fan;
   fan.surface = fixtures::non_manifold_fan();
@@ -603,6 +605,66 @@ TEST_F(Service, ApproximateJobGivesADracoMeshWithPartitionLabels) {
             s["output"]["vertices"].get<std::size_t>());
   EXPECT_TRUE(ls["output"]["closed"].get<bool>());
   EXPECT_TRUE(ls["output"]["manifold"].get<bool>());
+}
+
+// The other outputs of approximate, each downloaded in the formats a client
+// would ask for.
+TEST_F(Service, ApproximateGivesPolygonsProxiesAndLabels) {
+  start();
+  auto c = daemon->client();
+  std::string input = upload_torus(c);
+
+  std::string polygons_job = submit_ok(c, "approximate", input, {{"k", 40}, {"output", "polygons"}});
+  json polygons = wait_state(c, polygons_job, {"succeeded", "failed"});
+  ASSERT_EQ(polygons["state"], "succeeded") << polygons.dump();
+  const json& s = polygons["statistics"];
+  EXPECT_TRUE(s["output"]["closed"].get<bool>());
+  EXPECT_TRUE(s["output"]["manifold"].get<bool>());
+  for (const char* format : {"obj", "off", "ply"}) {
+    auto download = c.request("GET", "/v1/jobs/" + polygons_job + "/result?format=" + format);
+    ASSERT_EQ(download.status, 200) << format;
+    const Geometry g = read_geometry(download.body);
+    EXPECT_EQ(g.surface.face_count(), s["output"]["faces"].get<std::size_t>()) << format;
+    std::size_t polygons_over_three = 0;
+    for (std::size_t f = 0; f < g.surface.face_count(); ++f) polygons_over_three += g.surface.degree(f) > 3;
+    EXPECT_GT(polygons_over_three, 0u) << format << ": quads and larger convex polygons, not triangles";
+    EXPECT_TRUE(is_closed_manifold(g.surface)) << format;
+  }
+
+  std::string proxies_job = submit_ok(c, "approximate", input, {{"k", 40}, {"output", "proxies"}});
+  ASSERT_EQ(wait_state(c, proxies_job, {"succeeded", "failed"})["state"], "succeeded");
+  auto proxies = c.request("GET", "/v1/jobs/" + proxies_job + "/result?format=ply");
+  ASSERT_EQ(proxies.status, 200);
+  const Geometry oriented_points = read_geometry(proxies.body);
+  EXPECT_TRUE(oriented_points.is_point_set());
+  EXPECT_EQ(oriented_points.surface.positions.size(), 40u);
+  ASSERT_EQ(oriented_points.surface.vertex_normals.size(), 40u);
+  for (const Vector3& n : oriented_points.surface.vertex_normals) EXPECT_NEAR(norm(n), 1.0, 1e-6);
+
+  std::string labels_job = submit_ok(c, "approximate", input, {{"k", 40}, {"output", "labels"}});
+  ASSERT_EQ(wait_state(c, labels_job, {"succeeded", "failed"})["state"], "succeeded");
+  auto labels = c.request("GET", "/v1/jobs/" + labels_job + "/result?quantization=0");
+  ASSERT_EQ(labels.status, 200);
+  const Geometry labelled = read_geometry(labels.body);
+  ASSERT_EQ(labelled.surface.face_labels.size(), fixtures::torus(48, 24).face_count());
+  EXPECT_EQ(std::set<Index>(labelled.surface.face_labels.begin(), labelled.surface.face_labels.end()).size(), 40u);
+
+  // Two cubes apart: each component needs a proxy.
+  PolygonMesh pair = fixtures::unit_cube();
+  const PolygonMesh second = fixtures::unit_cube();
+  const auto offset = Index(pair.positions.size());
+  for (Point3 p : second.positions) pair.positions.push_back({p[0] + 3, p[1], p[2]});
+  for (std::size_t f = 0; f < second.face_count(); ++f) {
+    std::vector<Index> face(second.face(f), second.face(f) + second.degree(f));
+    for (Index& v : face) v += offset;
+    pair.add_face(face.data(), face.size());
+  }
+  Geometry cubes;
+  cubes.surface = pair;
+  auto one_proxy = submit(c, "approximate", upload(c, write_geometry(cubes, Format::Off)), {{"k", 1}});
+  EXPECT_EQ(one_proxy.status, 422);
+  EXPECT_EQ(problem_of(one_proxy)["field"], "params.k") << one_proxy.body;
+  EXPECT_NE(problem_of(one_proxy)["detail"].get<std::string>().find("2 connected components"), std::string::npos) << one_proxy.body;
 }
 
 TEST_F(Service, ProgressStreamsAsServerSentEvents) {

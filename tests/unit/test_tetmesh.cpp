@@ -326,6 +326,26 @@ TEST(Tetmesh, LastSliversGetALongerSearch) {
   EXPECT_GE(s.min_dihedral, 15.0);
 }
 
+// With edge sizing, crease edges bounded by their length alone and seed 1,
+// couplingdown kept one tetrahedron at 11.2 degrees whose four vertices are
+// on the surface: no move of one of them removes it without flipping an edge
+// of the boundary, which the perturbation's last round now allows (the
+// boundary still a disk at every vertex it touched). A regression on that
+// seed's path, like the test above.
+TEST(Tetmesh, ABoundarySliverGoesByAFlip) {
+  const std::optional<TriangleMesh> model = shared_model("couplingdown.off");
+  if (!model) GTEST_SKIP() << "no shared data at " << VARIMESH_SHARED_DATA;
+  vt::TetmeshOptions options;
+  options.criteria.facet_radius_edge = 1 / (2 * std::sin(25 * std::numbers::pi / 180));
+  options.criteria.crease_approximation = 0;
+  NullProgress progress;
+  const vt::TetmeshResult r = vt::tetmesh(*model, options, progress);
+  const TetStatistics s = statistics_of(r.mesh);
+  EXPECT_EQ(s.dihedral_below_15, 0u);
+  EXPECT_GE(s.min_dihedral, 15.0);
+  expect_closed_oriented_boundary(r.mesh);
+}
+
 // Nothing refines after the sliver perturbation: a move there pinched two
 // fans of the rotor's boundary together at one vertex (the facet count
 // unchanged), and that mesh was returned as a success. Each move must now
@@ -648,6 +668,47 @@ TEST(Tetmesh, CreaseEdgesTakeTheirOwnDistanceBoundOrNone) {
     EXPECT_EQ(code_of([&] { vt::check_surface(cylinder, bad, progress); }), "invalid_parameter @ params.crease_approximation")
         << value;
   }
+}
+
+// A tip on a smooth surface is a feature vertex: the mesh has a vertex
+// exactly there, which no optimisation moves.
+TEST(Tetmesh, ATipVertexIsAMeshVertex) {
+  const TriangleMesh ball = sphere();
+  const Index tip = 100;  // on the sphere, off its poles
+  vt::TetmeshOptions options;
+  options.criteria.size = 0.5;
+  NullProgress progress;
+  auto nearest = [&](const TetMesh& mesh) {
+    double d = std::numeric_limits<double>::infinity();
+    for (const Point3& p : mesh.positions) d = std::min(d, norm(sub(p, ball.positions[tip])));
+    return d;
+  };
+  const vt::TetmeshResult plain = vt::tetmesh(ball, options, progress);
+  EXPECT_GT(nearest(plain.mesh), 1e-6);
+  options.features.tip_vertices = {tip};
+  const vt::TetmeshResult tipped = vt::tetmesh(ball, options, progress);
+  EXPECT_EQ(tipped.feature_vertices, 1u);
+  EXPECT_EQ(nearest(tipped.mesh), 0.0);
+  expect_closed_oriented_boundary(tipped.mesh);
+}
+
+// Without the topology criterion a boundary facet may join vertices of two
+// patches (it is still held to ε); with it, each facet's vertices lie on one
+// patch unless the facet is within ε/10 of the surface. Either way the mesh
+// meets its criteria; the flag changes which facets refinement splits.
+TEST(Tetmesh, TheTopologyCriterionCanBeTurnedOff) {
+  vt::TetmeshOptions options;
+  options.criteria.size = 0.5;
+  NullProgress progress;
+  const vt::TetmeshResult with = vt::tetmesh(cube(), options, progress);
+  options.criteria.topology = false;
+  const vt::TetmeshResult without = vt::tetmesh(cube(), options, progress);
+  for (const vt::TetmeshResult* r : {&with, &without}) {
+    EXPECT_EQ(r->bad_left, 0u);
+    expect_closed_oriented_boundary(r->mesh);
+    EXPECT_NEAR(statistics_of(r->mesh).volume, 1.0, 2e-3);  // facets may cut a crease within ε
+  }
+  EXPECT_NE(without.mesh.positions, with.mesh.positions);
 }
 
 TEST(Tetmesh, PerVertexSizesRefineWhereTheyAreSmall) {
