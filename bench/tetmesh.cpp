@@ -200,8 +200,14 @@ int main(int argc, char** argv) {
     auto value = [&] { return i + 1 < argc ? std::string(argv[++i]) : std::string(); };
     if (arg == "--models") models = split_list(value());
     else if (arg == "--tools") tools = split_list(value());
-    else if (arg == "--topology") g_topology = value() != "off";
-    else if (arg == "--crease-distance") g_crease_distance = value() == "on";
+    else if (arg == "--topology" || arg == "--crease-distance") {
+      const std::string v = value();
+      if (v != "on" && v != "off") {
+        std::fprintf(stderr, "%s takes on or off, got \"%s\"\n", arg.c_str(), v.c_str());
+        return 2;
+      }
+      (arg == "--topology" ? g_topology : g_crease_distance) = v == "on";
+    }
     else if (arg == "--facet-angle") {
       g_facet_angle = std::atof(value().c_str());
       if (!(g_facet_angle >= 1 && g_facet_angle <= 30)) {

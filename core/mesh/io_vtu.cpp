@@ -83,7 +83,7 @@ void append_cells(std::string& out, const Cells& cells) {
 
 // Per cell its dimension (3, 2, 1: to threshold on in a viewer) and its label:
 // the subdomain of a tetrahedron, the patch of a boundary facet, the crease of
-// a feature edge (0 where the mesh has none).
+// a feature edge; -1 where the mesh has none (patch and crease ids start at 0).
 void append_cell_data(std::string& out, const Cells& cells) {
   const TetMesh& mesh = cells.mesh;
   out += "      <CellData Scalars=\"label\">\n";
@@ -95,7 +95,7 @@ void append_cell_data(std::string& out, const Cells& cells) {
   auto labels = [&](const std::vector<Index>& tags, std::size_t count) {
     const bool tagged = tags.size() == count;
     for (std::size_t c = 0; c < count; ++c) {
-      append_integer(out, tagged ? tags[c] : 0);
+      append_integer(out, tagged ? tags[c] : -1);
       out += '\n';
     }
   };

@@ -1,4 +1,3 @@
-#include <cstdlib>
 // Sections 2.5.2.8 and 2.5.2.9: Natural-ODT optimisation and sliver perturbation.
 #include <algorithm>
 #include <bit>
@@ -952,6 +951,69 @@ bool boundary_fan_is_disk(const Delaunay& dt, VertexHandle v, const Domain& doma
   return at == first;
 }
 
+// What a move that may retriangulate the boundary (an edge of it flips) must
+// keep: the boundary vertices around it on the boundary, and the edges along
+// a crease in the cells around it (a flip across a crease would cut it, and
+// the disk and surface tests do not see that).
+struct BoundaryGuard {
+  std::vector<VertexHandle> on_boundary;
+  std::vector<std::pair<VertexHandle, VertexHandle>> feature_edges;
+};
+
+// Whether an edge between these two vertices can lie along one crease: both
+// on it, or one on it and the other a corner ending it, or two corners that a
+// crease of no vertices between joins.
+bool on_one_crease(const VertexInfo& a, const VertexInfo& b, const Domain& domain) {
+  const auto& creases = domain.features().creases;
+  auto ends = [&](Index crease, Index corner) {
+    if (crease < 0 || std::size_t(crease) >= creases.size() || creases[crease].vertices.empty()) return false;
+    return creases[crease].vertices.front() == corner || creases[crease].vertices.back() == corner;
+  };
+  if (a.site == Site::crease && b.site == Site::crease) return a.feature == b.feature;
+  if (a.site == Site::crease && b.site == Site::feature) return ends(a.feature, b.feature);
+  if (a.site == Site::feature && b.site == Site::crease) return ends(b.feature, a.feature);
+  if (a.site == Site::feature && b.site == Site::feature && a.feature >= 0 && b.feature >= 0)
+    for (std::size_t k = 0; k < creases.size(); ++k)
+      if (ends(Index(k), a.feature) && ends(Index(k), b.feature)) return true;
+  return false;
+}
+
+BoundaryGuard guard_around(const Delaunay& dt, const std::vector<VertexHandle>& centres, const Domain& domain) {
+  auto by_serial = [](VertexHandle a, VertexHandle b) { return a->info().serial < b->info().serial; };
+  BoundaryGuard guard;
+  std::vector<VertexHandle> nearby = centres;
+  for (VertexHandle v : centres) {
+    dt.finite_adjacent_vertices(v, std::back_inserter(nearby));
+    for (CellHandle c : finite_incident_cells(dt, v))
+      for (int i = 0; i < 4; ++i)
+        for (int j = i + 1; j < 4; ++j) {
+          VertexHandle a = c->vertex(i), b = c->vertex(j);
+          if (!on_one_crease(a->info(), b->info(), domain)) continue;
+          if (by_serial(b, a)) std::swap(a, b);
+          guard.feature_edges.push_back({a, b});
+        }
+  }
+  std::sort(nearby.begin(), nearby.end(), by_serial);
+  nearby.erase(std::unique(nearby.begin(), nearby.end()), nearby.end());
+  for (VertexHandle v : nearby)
+    if (v->info().site != Site::box && on_boundary(dt, v, domain)) guard.on_boundary.push_back(v);
+  std::sort(guard.feature_edges.begin(), guard.feature_edges.end(), [&](const auto& x, const auto& y) {
+    return x.first->info().serial != y.first->info().serial ? by_serial(x.first, y.first) : by_serial(x.second, y.second);
+  });
+  guard.feature_edges.erase(std::unique(guard.feature_edges.begin(), guard.feature_edges.end()), guard.feature_edges.end());
+  return guard;
+}
+
+bool guard_holds(const Delaunay& dt, const BoundaryGuard& guard, const Domain& domain) {
+  for (VertexHandle v : guard.on_boundary)
+    if (!on_boundary(dt, v, domain)) return false;
+  CellHandle c;
+  int i = 0, j = 0;
+  for (const auto& [a, b] : guard.feature_edges)
+    if (!dt.is_edge(a, b, c, i, j)) return false;
+  return true;
+}
+
 // Tries per neighbour when breaking a sliver from outside.
 constexpr int kOutsideTries = 100;
 
@@ -962,7 +1024,8 @@ constexpr int kOutsideTries = 100;
 // no longer Delaunay and the cells that replace it have that vertex as apex.
 // A move is kept when the slivers at the five vertices get fewer and none
 // worse, the boundary stays on the surface and a manifold fan at every vertex
-// the move touched (boundary vertices stay on it), and no edge outgrows the
+// the move touched (boundary vertices stay on it, edges between crease and
+// corner vertices stay), and no edge outgrows the
 // sizing. Returns the slivers broken.
 std::size_t break_slivers_from_outside(Delaunay& dt, const Domain& domain, const ResolvedCriteria& criteria,
                                        double bound, std::mt19937_64& rng, const Progress& progress) {
@@ -1013,14 +1076,8 @@ std::size_t break_slivers_from_outside(Delaunay& dt, const Domain& domain, const
       if (done) break;
       const std::vector<VertexHandle> watched{w, corners[0], corners[1], corners[2], corners[3]};
       const SliverTally before = region_quality(dt, watched, {}, domain, bound);
-      // The vertices around that are on the boundary: they must stay on it.
-      std::vector<VertexHandle> nearby = watched;
-      for (VertexHandle v : watched) dt.finite_adjacent_vertices(v, std::back_inserter(nearby));
-      std::sort(nearby.begin(), nearby.end(), by_serial);
-      nearby.erase(std::unique(nearby.begin(), nearby.end()), nearby.end());
-      std::vector<VertexHandle> was_on_boundary;
-      for (VertexHandle v : nearby)
-        if (v->info().site != Site::box && on_boundary(dt, v, domain)) was_on_boundary.push_back(v);
+      // The vertices around that are on the boundary must stay on it, and the creases uncut.
+      const BoundaryGuard guard = guard_around(dt, watched, domain);
       const double size_ratio_limit = std::max(kPerturbedSizeRatio, longest_incident_edge_ratio(dt, w, criteria));
       const Point3 origin = to_point(w->point());
       const double centroid_error = farthest_boundary_centroid(dt, finite_incident_cells(dt, w), domain);
@@ -1051,8 +1108,7 @@ std::size_t break_slivers_from_outside(Delaunay& dt, const Domain& domain, const
           touched.erase(std::unique(touched.begin(), touched.end()), touched.end());
           for (VertexHandle v : touched)
             if (keep && !dt.is_infinite(v) && disk_required(v->info(), criteria.manifold)) keep = boundary_fan_is_disk(dt, v, domain);
-          for (VertexHandle v : was_on_boundary)
-            if (keep) keep = on_boundary(dt, v, domain);
+          keep = keep && guard_holds(dt, guard, domain);
         }
         if (keep) {
           done = true;
@@ -1077,14 +1133,24 @@ std::size_t count_slivers(const Delaunay& dt, const Domain& domain, double bound
   return slivers;
 }
 
+// What a perturbation round holds its moves to, beyond the checks every move passes.
+struct RoundRules {
+  bool hold_facets;    // the facets on the vertex's patch stay within ε
+  bool flip_boundary;  // the boundary may be retriangulated around the vertex (its facet count there may change)
+};
+constexpr RoundRules kHeldRound{.hold_facets = true, .flip_boundary = false};
+constexpr RoundRules kFreeRound{.hold_facets = false, .flip_boundary = true};
+
 // One round of perturbation: each vertex of a sliver, in serial order, tries
 // up to `tries` random moves, growing from a small step to 30% of its
 // shortest edge, and keeps those that remove incident slivers (or raise their
-// smallest angle) under the checks below. `hold_facets`: also keep the
-// facets on the vertex's patch within ε.
+// smallest angle) under the checks below and `rules`. A sliver whose four
+// vertices are on the surface, two of its faces on the boundary, goes only by
+// a move that flips an edge of the boundary: without `flip_boundary` the
+// boundary facets at the vertex must stay as many.
 void perturbation_round(Delaunay& dt, const Domain& domain, const ResolvedCriteria& criteria, double bound_degrees,
-                               int tries, bool hold_facets, std::mt19937_64& rng, PerturbResult& result,
-                               const Progress& progress, bool flip_boundary = false) {
+                        int tries, RoundRules rules, std::mt19937_64& rng, PerturbResult& result, const Progress& progress) {
+  const bool hold_facets = rules.hold_facets, flip_boundary = rules.flip_boundary;
   std::vector<CellHandle> changed;
   std::vector<VertexHandle> touched;
   std::normal_distribution<double> gauss(0, 1);
@@ -1107,6 +1173,7 @@ void perturbation_round(Delaunay& dt, const Domain& domain, const ResolvedCriter
     const Point3 origin = to_point(v->point());
     double facet_error = hold_facets ? facet_error_at(dt, v, domain) : 0;
     double centroid_error = farthest_boundary_centroid(dt, finite_incident_cells(dt, v), domain);
+    BoundaryGuard guard = flip_boundary ? guard_around(dt, {v}, domain) : BoundaryGuard{};
     const double reach = shortest_incident_edge(dt, v);
     bool improved = false;
     for (int t = 0; t < tries && before.slivers > 0; ++t) {
@@ -1134,6 +1201,7 @@ void perturbation_round(Delaunay& dt, const Domain& domain, const ResolvedCriter
         touched.erase(std::unique(touched.begin(), touched.end()), touched.end());
         for (VertexHandle w : touched)
           if (keep && !dt.is_infinite(w) && disk_required(w->info(), criteria.manifold)) keep = boundary_fan_is_disk(dt, w, domain);
+        keep = keep && (!flip_boundary || guard_holds(dt, guard, domain));
       }
       const double facet_error_after = keep && hold_facets ? facet_error_at(dt, v, domain) : 0;
       const double centroid_error_after = keep ? farthest_boundary_centroid(dt, changed, domain) : 0;
@@ -1142,6 +1210,7 @@ void perturbation_round(Delaunay& dt, const Domain& domain, const ResolvedCriter
         before = after;
         facet_error = facet_error_after;
         centroid_error = farthest_boundary_centroid(dt, finite_incident_cells(dt, v), domain);
+        if (flip_boundary) guard = guard_around(dt, {v}, domain);
         improved = true;
       } else {
         move_vertex(dt, v, previous, &changed);
@@ -1172,20 +1241,20 @@ PerturbResult perturb_slivers(Delaunay& dt, const Domain& domain, const Resolved
   // while they remove slivers.
   for (int round = 0; round < kHeldRounds && slivers > 0; ++round) {
     progress.check_cancelled();
-    perturbation_round(dt, domain, criteria, bound_degrees, round == 0 ? kFirstTries : kTries, true, rng, result, progress);
+    perturbation_round(dt, domain, criteria, bound_degrees, round == 0 ? kFirstTries : kTries, kHeldRound, rng, result, progress);
     const std::size_t left = count_slivers(dt, domain, bound_degrees);
     const bool stalled = left >= slivers && round > 0;
     slivers = left;
     if (stalled) break;
   }
   // Then the angle bound comes first: a round that may move a facet of the
-  // vertex's patch past ε (its circumcentre; centroids still stay within ε),
-  // and slivers broken from outside (breaking one can make a neighbour
+  // vertex's patch past ε (its circumcentre; centroids still stay within ε)
+  // and flip edges of the boundary, and slivers broken from outside (breaking one can make a neighbour
   // breakable, or movable by its own vertices: another cycle follows a
   // cycle that broke some).
   for (int cycle = 0; cycle < kCycles && slivers > 0; ++cycle) {
     progress.check_cancelled();
-    perturbation_round(dt, domain, criteria, bound_degrees, kTries, false, rng, result, progress);
+    perturbation_round(dt, domain, criteria, bound_degrees, kTries, kFreeRound, rng, result, progress);
     slivers = count_slivers(dt, domain, bound_degrees);
     std::size_t broken = 0;
     for (int round = 0; round < 2 && slivers > 0; ++round) {
@@ -1205,8 +1274,7 @@ PerturbResult perturb_slivers(Delaunay& dt, const Domain& domain, const Resolved
   if (slivers > 0 && slivers <= kLastRoundSlivers) {
     progress.check_cancelled();
     const int tries = int(std::min<std::size_t>(kLastTries, kLastTriesInAll / (4 * slivers)));
-    perturbation_round(dt, domain, criteria, bound_degrees, std::max(tries, kTries), false, rng, result, progress,
-                       true);
+    perturbation_round(dt, domain, criteria, bound_degrees, std::max(tries, kTries), kFreeRound, rng, result, progress);
     slivers = count_slivers(dt, domain, bound_degrees);
   }
   result.slivers_after = slivers;

@@ -36,7 +36,7 @@ struct Criteria {
   double size = 0;              // longest edge allowed; default: diagonal / 15
   SizeMeasure size_measure = SizeMeasure::edge;
   SizingOptions sizing;         // smaller sizes near features or per input vertex
-  double approximation = 0;     // surface and crease distance ε; default: diagonal / 500
+  double approximation = 0;     // surface (and crease, unless crease_approximation) distance ε; default: diagonal / 500
   // A separate distance bound for crease edges: unset, `approximation`; 0,
   // none (crease edges bounded by their length alone, as CGAL 5.5's
   // Mesh_edge_criteria_3).

@@ -8,6 +8,7 @@
 #include <CGAL/Triangulation_vertex_base_with_info_3.h>
 
 #include <array>
+#include <limits>
 #include <map>
 #include <optional>
 #include <random>
@@ -148,7 +149,8 @@ std::array<double, 2> dihedral_range(CellHandle cell);
 // The criteria with defaults resolved, in input units.
 struct ResolvedCriteria {
   double size = 0, approximation = 0, facet_radius_edge = 2, cell_radius_edge = 2;
-  double crease_approximation = 0;  // infinity: crease edges are not bounded by their distance
+  // Infinity (also for criteria set by hand): crease edges are not bounded by their distance.
+  double crease_approximation = std::numeric_limits<double>::infinity();
   bool size_by_radius = false;  // Criteria::size_measure == radius
   bool topology = true, manifold = true;
   const SizingField* sizing = nullptr;  // null: `size` everywhere

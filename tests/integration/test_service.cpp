@@ -347,9 +347,12 @@ TEST_F(Service, TetmeshJobGivesAVolumeMeshInEveryVolumeFormat) {
   json lengths_done = wait_state(c, lengths_only, {"succeeded", "failed"});
   ASSERT_EQ(lengths_done["state"], "succeeded") << lengths_done.dump();
   EXPECT_TRUE(lengths_done["statistics"]["criteria"]["crease_approximation"].is_null()) << lengths_done.dump();
-  auto negative = submit(c, "tetmesh", input, {{"crease_approximation", -0.1}});
+  auto negative = submit(c, "tetmesh", input, {{"crease_approximation", -0.1}});  // the schema's range
   EXPECT_EQ(negative.status, 422);
   EXPECT_EQ(problem_of(negative)["field"], "params.crease_approximation") << negative.body;
+  auto below_rounding = submit(c, "tetmesh", input, {{"crease_approximation", 1e-15}});  // the job's own check
+  EXPECT_EQ(below_rounding.status, 422);
+  EXPECT_EQ(problem_of(below_rounding)["field"], "params.crease_approximation") << below_rounding.body;
   EXPECT_NEAR(s["boundary"]["facet_bound_degrees"].get<double>(), 14.4775, 1e-3);
 
   // CGAL's facet_angle, as the radius-edge bound of that angle.

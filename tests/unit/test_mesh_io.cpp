@@ -298,7 +298,7 @@ TEST(TetWriters, VtuHasPointsCellsAndLabels) {
   for (const char* s : {"<VTKFile type=\"UnstructuredGrid\"", "NumberOfPoints=\"5\"", "NumberOfCells=\"8\"",
                         "Name=\"connectivity\"", "0 1 2 3\n1 4 2 3\n", "Name=\"offsets\"", "4\n8\n11\n14\n",
                         "Name=\"types\"", "10\n10\n5\n5\n5\n5\n5\n5\n        </", "Name=\"dimension\"", "3\n3\n2\n",
-                        "Name=\"label\"", "1\n2\n0\n0\n0\n0\n0\n0\n        </", "</VTKFile>"})
+                        "Name=\"label\"", "1\n2\n-1\n-1\n-1\n-1\n-1\n-1\n        </", "</VTKFile>"})
     EXPECT_NE(vtu.find(s), std::string::npos) << s;
 }
 

@@ -329,9 +329,10 @@ TEST(Tetmesh, LastSliversGetALongerSearch) {
 // With edge sizing, crease edges bounded by their length alone and seed 1,
 // couplingdown kept one tetrahedron at 11.2 degrees whose four vertices are
 // on the surface: no move of one of them removes it without flipping an edge
-// of the boundary, which the perturbation's last round now allows (the
-// boundary still a disk at every vertex it touched). A regression on that
-// seed's path, like the test above.
+// of the boundary, which the perturbation's rounds after the held ones now
+// allow (the boundary still a disk at every vertex a move touched, its
+// vertices on it, its creases uncut). A regression on that seed's path, like
+// the test above.
 TEST(Tetmesh, ABoundarySliverGoesByAFlip) {
   const std::optional<TriangleMesh> model = shared_model("couplingdown.off");
   if (!model) GTEST_SKIP() << "no shared data at " << VARIMESH_SHARED_DATA;
@@ -638,29 +639,33 @@ TEST(Tetmesh, CreaseEdgesTakeTheirOwnDistanceBoundOrNone) {
   const TriangleMesh cylinder = capped_cylinder(48, 1.0, 1.0);
   vt::TetmeshOptions options;
   options.criteria.size = 0.6;
-  options.criteria.approximation = 0.004;
+  // Loose for the facets, so that the rims' own bound (or the size) decides
+  // their chords: a chord of a unit circle strays by about length² / 8.
+  options.criteria.approximation = 0.1;
   NullProgress progress;
-  const vt::TetmeshResult bounded = vt::tetmesh(cylinder, options, progress);
-  EXPECT_EQ(bounded.creases, 2u);
-  EXPECT_EQ(bounded.crease_approximation, 0.004);  // unset: the surface's ε
-  options.criteria.crease_approximation = 0;      // none: as CGAL 5.5's edge criteria
-  const vt::TetmeshResult unbounded = vt::tetmesh(cylinder, options, progress);
-  EXPECT_TRUE(std::isinf(unbounded.crease_approximation));
-  options.criteria.crease_approximation = 0.02;
-  const vt::TetmeshResult separate = vt::tetmesh(cylinder, options, progress);
-  EXPECT_EQ(separate.crease_approximation, 0.02);
-  for (const vt::TetmeshResult* r : {&bounded, &unbounded, &separate}) {
-    EXPECT_EQ(r->bad_left, 0u);
+  EXPECT_EQ(vt::tetmesh(cylinder, options, progress).crease_approximation, 0.1);  // unset: the surface's ε
+  options.criteria.crease_approximation = 0.004;
+  const vt::TetmeshResult tight = vt::tetmesh(cylinder, options, progress);
+  EXPECT_EQ(tight.creases, 2u);
+  EXPECT_EQ(tight.crease_approximation, 0.004);
+  options.criteria.crease_approximation = 0.015;
+  const vt::TetmeshResult looser = vt::tetmesh(cylinder, options, progress);
+  options.criteria.crease_approximation = 0;  // none: as CGAL 5.5's edge criteria
+  const vt::TetmeshResult lengths_only = vt::tetmesh(cylinder, options, progress);
+  EXPECT_TRUE(std::isinf(lengths_only.crease_approximation));
+  for (const vt::TetmeshResult* r : {&tight, &looser, &lengths_only}) {
+    EXPECT_EQ(r->bad_left, 0u) << r->crease_approximation;
     expect_closed_oriented_boundary(r->mesh);
   }
-  // The rims' chords decide where their vertices go: bounded by ε they need
-  // more than the length alone does, and stay closer to the rims.
-  const std::size_t on_bounded = crease_vertex_count(bounded.mesh), on_separate = crease_vertex_count(separate.mesh),
-                    on_unbounded = crease_vertex_count(unbounded.mesh);
-  EXPECT_GT(on_bounded, on_separate);
-  EXPECT_GT(on_separate, on_unbounded);
-  EXPECT_LT(bounded.crease_deviation, separate.crease_deviation);
-  EXPECT_LT(separate.crease_deviation, unbounded.crease_deviation);
+  // Chords of at most about 0.18, 0.35 and 0.6 (the size); the facets' shape
+  // and the disk condition ask for more than the last (45 crease vertices in
+  // all, against 53 and 123).
+  const std::size_t on_tight = crease_vertex_count(tight.mesh), on_looser = crease_vertex_count(looser.mesh),
+                    on_lengths_only = crease_vertex_count(lengths_only.mesh);
+  EXPECT_GT(double(on_tight), 1.3 * double(on_looser)) << on_tight << " " << on_looser;
+  EXPECT_GT(on_looser, on_lengths_only);
+  EXPECT_LT(tight.crease_deviation, looser.crease_deviation);
+  EXPECT_LT(looser.crease_deviation, lengths_only.crease_deviation);
 
   vt::TetmeshOptions bad = options;
   for (double value : {-1.0, std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::infinity(), 1e-300}) {

@@ -366,6 +366,7 @@ TEST(Initialisation, InteriorStartsOnABodyCentredCubicLattice) {
     ResolvedCriteria criteria;
     criteria.size = 0.15;
     criteria.approximation = 0.01;
+    criteria.crease_approximation = 0.01;
     criteria.size_by_radius = by_radius;
     Delaunay dt;
     insert_initial_vertices(dt, domain, criteria);
@@ -426,6 +427,7 @@ TEST(Initialisation, InteriorStartsOnABodyCentredCubicLattice) {
   ResolvedCriteria criteria;
   criteria.size = 0.2;
   criteria.approximation = 0.01;
+  criteria.crease_approximation = 0.01;
   Delaunay untubed, tubed, sized;
   insert_initial_vertices(untubed, wedge_domain, criteria);
   EXPECT_GT(interior_vertices(untubed), 0u);
@@ -482,6 +484,7 @@ TEST(Initialisation, PatchSamplesKeepHalfASizeFromCreases) {
   ResolvedCriteria criteria;
   criteria.size = 0.05;
   criteria.approximation = 0.01;
+  criteria.crease_approximation = 0.01;
   const TriangleMesh cube = triangulate(fixtures::unit_cube());
   const Features cube_features = detect_features(cube, build_adjacency(cube), FeatureOptions{});
   const Domain cube_domain(cube, cube_features);  // keeps references to both
@@ -605,6 +608,7 @@ TEST(Rollback, UndoesTheMovesThatBrokeACriterionAndKeepsTheOthers) {
   ResolvedCriteria criteria;
   criteria.size = 0.25;
   criteria.approximation = 0.01;
+  criteria.crease_approximation = 0.01;
   Delaunay dt;
   insert_initial_vertices(dt, domain, criteria);
   RestrictedDelaunay restricted = restrict_to_domain(dt, domain);
