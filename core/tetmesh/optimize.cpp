@@ -957,7 +957,7 @@ bool boundary_fan_is_disk(const Delaunay& dt, VertexHandle v, const Domain& doma
 // the disk and surface tests do not see that).
 struct BoundaryGuard {
   std::vector<VertexHandle> on_boundary;
-  std::vector<std::pair<VertexHandle, VertexHandle>> feature_edges;
+  std::vector<std::pair<VertexHandle, VertexHandle>> crease_edges;
 };
 
 // Whether an edge between these two vertices can lie along one crease: both
@@ -990,17 +990,17 @@ BoundaryGuard guard_around(const Delaunay& dt, const std::vector<VertexHandle>& 
           VertexHandle a = c->vertex(i), b = c->vertex(j);
           if (!on_one_crease(a->info(), b->info(), domain)) continue;
           if (by_serial(b, a)) std::swap(a, b);
-          guard.feature_edges.push_back({a, b});
+          guard.crease_edges.push_back({a, b});
         }
   }
   std::sort(nearby.begin(), nearby.end(), by_serial);
   nearby.erase(std::unique(nearby.begin(), nearby.end()), nearby.end());
   for (VertexHandle v : nearby)
     if (v->info().site != Site::box && on_boundary(dt, v, domain)) guard.on_boundary.push_back(v);
-  std::sort(guard.feature_edges.begin(), guard.feature_edges.end(), [&](const auto& x, const auto& y) {
+  std::sort(guard.crease_edges.begin(), guard.crease_edges.end(), [&](const auto& x, const auto& y) {
     return x.first->info().serial != y.first->info().serial ? by_serial(x.first, y.first) : by_serial(x.second, y.second);
   });
-  guard.feature_edges.erase(std::unique(guard.feature_edges.begin(), guard.feature_edges.end()), guard.feature_edges.end());
+  guard.crease_edges.erase(std::unique(guard.crease_edges.begin(), guard.crease_edges.end()), guard.crease_edges.end());
   return guard;
 }
 
@@ -1009,7 +1009,7 @@ bool guard_holds(const Delaunay& dt, const BoundaryGuard& guard, const Domain& d
     if (!on_boundary(dt, v, domain)) return false;
   CellHandle c;
   int i = 0, j = 0;
-  for (const auto& [a, b] : guard.feature_edges)
+  for (const auto& [a, b] : guard.crease_edges)
     if (!dt.is_edge(a, b, c, i, j)) return false;
   return true;
 }
@@ -1024,9 +1024,9 @@ constexpr int kOutsideTries = 100;
 // no longer Delaunay and the cells that replace it have that vertex as apex.
 // A move is kept when the slivers at the five vertices get fewer and none
 // worse, the boundary stays on the surface and a manifold fan at every vertex
-// the move touched (boundary vertices stay on it, edges between crease and
-// corner vertices stay), and no edge outgrows the
-// sizing. Returns the slivers broken.
+// the move touched (boundary vertices stay on it, and the edges along a
+// crease stay: BoundaryGuard), and no edge outgrows the sizing. Returns the
+// slivers broken.
 std::size_t break_slivers_from_outside(Delaunay& dt, const Domain& domain, const ResolvedCriteria& criteria,
                                        double bound, std::mt19937_64& rng, const Progress& progress) {
   std::vector<CellHandle> sliver_cells;
@@ -1249,9 +1249,9 @@ PerturbResult perturb_slivers(Delaunay& dt, const Domain& domain, const Resolved
   }
   // Then the angle bound comes first: a round that may move a facet of the
   // vertex's patch past ε (its circumcentre; centroids still stay within ε)
-  // and flip edges of the boundary, and slivers broken from outside (breaking one can make a neighbour
-  // breakable, or movable by its own vertices: another cycle follows a
-  // cycle that broke some).
+  // and flip edges of the boundary, and slivers broken from outside
+  // (breaking one can make a neighbour breakable, or movable by its own
+  // vertices: another cycle follows a cycle that broke some).
   for (int cycle = 0; cycle < kCycles && slivers > 0; ++cycle) {
     progress.check_cancelled();
     perturbation_round(dt, domain, criteria, bound_degrees, kTries, kFreeRound, rng, result, progress);
