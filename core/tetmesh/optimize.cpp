@@ -978,12 +978,15 @@ bool on_one_crease(const VertexInfo& a, const VertexInfo& b, const Domain& domai
   return false;
 }
 
-BoundaryGuard guard_around(const Delaunay& dt, const std::vector<VertexHandle>& centres, const Domain& domain) {
+// `keep_creases`: also record the edges along a crease.
+BoundaryGuard guard_around(const Delaunay& dt, const std::vector<VertexHandle>& centres, const Domain& domain,
+                           bool keep_creases) {
   auto by_serial = [](VertexHandle a, VertexHandle b) { return a->info().serial < b->info().serial; };
   BoundaryGuard guard;
   std::vector<VertexHandle> nearby = centres;
   for (VertexHandle v : centres) {
     dt.finite_adjacent_vertices(v, std::back_inserter(nearby));
+    if (!keep_creases) continue;
     for (CellHandle c : finite_incident_cells(dt, v))
       for (int i = 0; i < 4; ++i)
         for (int j = i + 1; j < 4; ++j) {
@@ -1024,9 +1027,8 @@ constexpr int kOutsideTries = 100;
 // no longer Delaunay and the cells that replace it have that vertex as apex.
 // A move is kept when the slivers at the five vertices get fewer and none
 // worse, the boundary stays on the surface and a manifold fan at every vertex
-// the move touched (boundary vertices stay on it, and the edges along a
-// crease stay: BoundaryGuard), and no edge outgrows the sizing. Returns the
-// slivers broken.
+// the move touched (boundary vertices stay on it), and no edge outgrows the
+// sizing. Returns the slivers broken.
 std::size_t break_slivers_from_outside(Delaunay& dt, const Domain& domain, const ResolvedCriteria& criteria,
                                        double bound, std::mt19937_64& rng, const Progress& progress) {
   std::vector<CellHandle> sliver_cells;
@@ -1076,8 +1078,12 @@ std::size_t break_slivers_from_outside(Delaunay& dt, const Domain& domain, const
       if (done) break;
       const std::vector<VertexHandle> watched{w, corners[0], corners[1], corners[2], corners[3]};
       const SliverTally before = region_quality(dt, watched, {}, domain, bound);
-      // The vertices around that are on the boundary must stay on it, and the creases uncut.
-      const BoundaryGuard guard = guard_around(dt, watched, domain);
+      // The vertices around that are on the boundary must stay on it. (Not
+      // the edges along creases: a sliver of four vertices on one crease
+      // goes only by losing one of its edges, and with them kept a
+      // 119-vertex sphere the fuzzer moved about, left with hundreds of
+      // slivers, went from 110 s to more than 5 minutes.)
+      const BoundaryGuard guard = guard_around(dt, watched, domain, false);
       const double size_ratio_limit = std::max(kPerturbedSizeRatio, longest_incident_edge_ratio(dt, w, criteria));
       const Point3 origin = to_point(w->point());
       const double centroid_error = farthest_boundary_centroid(dt, finite_incident_cells(dt, w), domain);
@@ -1173,7 +1179,7 @@ void perturbation_round(Delaunay& dt, const Domain& domain, const ResolvedCriter
     const Point3 origin = to_point(v->point());
     double facet_error = hold_facets ? facet_error_at(dt, v, domain) : 0;
     double centroid_error = farthest_boundary_centroid(dt, finite_incident_cells(dt, v), domain);
-    BoundaryGuard guard = flip_boundary ? guard_around(dt, {v}, domain) : BoundaryGuard{};
+    BoundaryGuard guard = flip_boundary ? guard_around(dt, {v}, domain, true) : BoundaryGuard{};
     const double reach = shortest_incident_edge(dt, v);
     bool improved = false;
     for (int t = 0; t < tries && before.slivers > 0; ++t) {
@@ -1210,7 +1216,7 @@ void perturbation_round(Delaunay& dt, const Domain& domain, const ResolvedCriter
         before = after;
         facet_error = facet_error_after;
         centroid_error = farthest_boundary_centroid(dt, finite_incident_cells(dt, v), domain);
-        if (flip_boundary) guard = guard_around(dt, {v}, domain);
+        if (flip_boundary) guard = guard_around(dt, {v}, domain, true);
         improved = true;
       } else {
         move_vertex(dt, v, previous, &changed);
@@ -1254,7 +1260,10 @@ PerturbResult perturb_slivers(Delaunay& dt, const Domain& domain, const Resolved
   // vertices: another cycle follows a cycle that broke some).
   for (int cycle = 0; cycle < kCycles && slivers > 0; ++cycle) {
     progress.check_cancelled();
-    perturbation_round(dt, domain, criteria, bound_degrees, kTries, kFreeRound, rng, result, progress);
+    // Flips only for a few slivers, as in the last round: they are for the
+    // stubborn ones, and cost a guard each try.
+    const RoundRules rules{.hold_facets = false, .flip_boundary = slivers <= kLastRoundSlivers};
+    perturbation_round(dt, domain, criteria, bound_degrees, kTries, rules, rng, result, progress);
     slivers = count_slivers(dt, domain, bound_degrees);
     std::size_t broken = 0;
     for (int round = 0; round < 2 && slivers > 0; ++round) {
