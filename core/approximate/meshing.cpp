@@ -975,17 +975,18 @@ std::vector<std::vector<Index>> add_interior_anchors(const Context& c, const std
     // The distance from q to the triangles around colours[from..], once it
     // is known to exceed `bar` (else some value at most the bar).
     auto distance_above = [&](const Point3& q, const std::vector<Index>& colours, double bar, std::size_t from = 0) {
-      double d = INFINITY;
+      const double squared_bar = bar * bar;
+      double squared = INFINITY;
       for (std::size_t i = from; i < colours.size(); ++i) {
         const Index a = colours[i];
         auto it = std::lower_bound(around.begin(), around.end(), std::pair<Index, Index>{a, Index(-1)});
         for (; it != around.end() && it->first == a; ++it) {
           const auto& t = triangles[it->second];
-          d = std::min(d, distance_to_triangle(q, p[t[0]], p[t[1]], p[t[2]]));
-          if (d <= bar) return d;
+          squared = std::min(squared, squared_distance_to_triangle(q, p[t[0]], p[t[1]], p[t[2]]));
+          if (squared <= squared_bar) return std::min(bar, std::sqrt(squared));  // at most the bar, whatever the rounding
         }
       }
-      return d;
+      return std::sqrt(squared);
     };
     auto offer = [&](Index v, double d) {
       auto& best = farthest_in(color[v]);

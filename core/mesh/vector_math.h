@@ -42,18 +42,47 @@ inline double distance_to_segment(const Point3& p, const Point3& a, const Point3
   return norm(d);
 }
 
-// Distance from p to the triangle (a, b, c): the nearest of its interior
-// projection and its three edges.
-inline double distance_to_triangle(const Point3& p, const Point3& a, const Point3& b, const Point3& c) {
-  Vector3 ab = sub(b, a), ac = sub(c, a), ap = sub(p, a);
-  Vector3 n = cross(ab, ac);
-  double nn = dot(n, n);
-  if (nn > 0) {
-    // Barycentric coordinates of p's projection onto the triangle's plane.
-    double v = dot(cross(ap, ac), n) / nn, w = dot(cross(ab, ap), n) / nn;
-    if (v >= 0 && w >= 0 && v + w <= 1) return std::abs(dot(ap, n)) / std::sqrt(nn);
+// Squared distance from p to the triangle (a, b, c), by the Voronoi region of
+// the triangle (corner, edge or face) that holds p: the common case, a
+// point beside the triangle, costs a few dot products and no square root.
+// (A zero-length edge skips its case: the sum below is then 0 as well.)
+inline double squared_distance_to_triangle(const Point3& p, const Point3& a, const Point3& b, const Point3& c) {
+  const Vector3 ab = sub(b, a), ac = sub(c, a), ap = sub(p, a);
+  auto squared_distance_to = [&](const Vector3& offset) {  // p - (a + offset)
+    const Vector3 d = sub(ap, offset);
+    return dot(d, d);
+  };
+  const double d1 = dot(ab, ap), d2 = dot(ac, ap);
+  if (d1 <= 0 && d2 <= 0) return dot(ap, ap);  // corner a
+  const Vector3 bp = sub(p, b);
+  const double d3 = dot(ab, bp), d4 = dot(ac, bp);
+  if (d3 >= 0 && d4 <= d3) return dot(bp, bp);  // corner b
+  const double vc = d1 * d4 - d3 * d2;
+  if (vc <= 0 && d1 >= 0 && d3 <= 0 && d1 > d3) return squared_distance_to(scale(ab, d1 / (d1 - d3)));  // edge ab
+  const Vector3 cp = sub(p, c);
+  const double d5 = dot(ab, cp), d6 = dot(ac, cp);
+  if (d6 >= 0 && d5 <= d6) return dot(cp, cp);  // corner c
+  const double vb = d5 * d2 - d1 * d6;
+  if (vb <= 0 && d2 >= 0 && d6 <= 0 && d2 > d6) return squared_distance_to(scale(ac, d2 / (d2 - d6)));  // edge ac
+  const double va = d3 * d6 - d5 * d4;
+  if (va <= 0 && d4 - d3 >= 0 && d5 - d6 >= 0 && (d4 - d3) + (d5 - d6) > 0) {  // edge bc
+    const double t = (d4 - d3) / ((d4 - d3) + (d5 - d6));
+    return squared_distance_to(add(ab, scale(sub(c, b), t)));
   }
-  return std::min({distance_to_segment(p, a, b), distance_to_segment(p, b, c), distance_to_segment(p, c, a)});
+  // va + vb + vc = |ab x ac|^2: against |ab|^2 |ac|^2 it is sin^2 of the
+  // angle at a. Below 1e-10 (1e-5 radians) rounding blurs the regions, so
+  // a (nearly) collinear triangle takes its nearest edge.
+  const double sum = va + vb + vc;
+  if (!(sum > 1e-10 * dot(ab, ab) * dot(ac, ac))) {
+    auto squared = [](double d) { return d * d; };
+    return std::min({squared(distance_to_segment(p, a, b)), squared(distance_to_segment(p, b, c)),
+                     squared(distance_to_segment(p, c, a))});
+  }
+  return squared_distance_to(add(scale(ab, vb / sum), scale(ac, vc / sum)));  // the face
+}
+
+inline double distance_to_triangle(const Point3& p, const Point3& a, const Point3& b, const Point3& c) {
+  return std::sqrt(squared_distance_to_triangle(p, a, b, c));
 }
 
 }  // namespace varimesh

@@ -15,6 +15,7 @@
 #include "mesh/io.h"
 #include "mesh/statistics.h"
 #include "mesh/validate.h"
+#include "mesh/vector_math.h"
 
 namespace varimesh {
 namespace {
@@ -520,6 +521,48 @@ TEST(TetStatistics, DihedralRangeMatchesTheFullMeasurement) {
     EXPECT_NEAR(lo, s.min_dihedral, 1e-9) << trial;
     EXPECT_NEAR(hi, s.max_dihedral, 1e-9) << trial;
   }
+}
+
+
+// The distance to a triangle against the nearest of dense samples of it
+// (a grid in barycentric coordinates, edges and corners included): from above
+// by at most the grid's spacing, and never below the true distance. Triangles
+// of every shape, with points in every corner, edge and face region, and
+// degenerate ones (a repeated corner, three collinear corners).
+TEST(VectorMath, DistanceToTriangleMatchesDenseSamples) {
+  std::mt19937 rng(7);
+  std::normal_distribution<double> gauss(0, 1);
+  auto random_point = [&] { return Point3{gauss(rng), gauss(rng), gauss(rng)}; };
+  constexpr int kSteps = 200;
+  for (int trial = 0; trial < 300; ++trial) {
+    const Point3 a = random_point(), p = random_point();
+    Point3 b = random_point(), c = random_point();
+    if (trial % 5 == 1) b = a;
+    if (trial % 5 == 2) c = add(a, scale(sub(b, a), 0.3));
+    if (trial % 5 == 3) c = add(a, scale(sub(b, a), 1e-9));  // a needle
+    double nearest = INFINITY;
+    for (int i = 0; i <= kSteps; ++i)
+      for (int j = 0; i + j <= kSteps; ++j) {
+        const double u = double(i) / kSteps, v = double(j) / kSteps;
+        const Point3 q = add(a, add(scale(sub(b, a), u), scale(sub(c, a), v)));
+        nearest = std::min(nearest, norm(sub(p, q)));
+      }
+    const double longest = std::max({norm(sub(b, a)), norm(sub(c, b)), norm(sub(a, c))});
+    const double d = distance_to_triangle(p, a, b, c);
+    EXPECT_LE(d, nearest + 1e-12) << "trial " << trial;
+    EXPECT_GE(d, nearest - longest / kSteps) << "trial " << trial;
+    EXPECT_NEAR(squared_distance_to_triangle(p, a, b, c), d * d, 1e-12 * (1 + d * d)) << "trial " << trial;
+  }
+  // Collinear corners, where rounding leaves the face a sliver of area: the
+  // distance is that to the nearest of the three segments.
+  int wrong = 0;
+  for (int trial = 0; trial < 20000; ++trial) {
+    const Point3 a = random_point(), b = random_point(), p = random_point();
+    const Point3 c = add(a, scale(sub(b, a), std::uniform_real_distribution<double>(-2, 2)(rng)));
+    const double nearest = std::min({distance_to_segment(p, a, b), distance_to_segment(p, b, c), distance_to_segment(p, c, a)});
+    if (!(std::abs(distance_to_triangle(p, a, b, c) - nearest) <= 1e-9 * (1 + nearest))) ++wrong;
+  }
+  EXPECT_EQ(wrong, 0);
 }
 
 }  // namespace
