@@ -8,6 +8,7 @@
 #include <queue>
 
 #include "mesh/vector_math.h"
+#include "tetmesh/tetmesh.h"
 #include "tetmesh/triangulation.h"
 
 namespace varimesh::tetmesh {
@@ -1020,6 +1021,30 @@ bool guard_holds(const Delaunay& dt, const BoundaryGuard& guard, const Domain& d
 // Tries per neighbour when breaking a sliver from outside.
 constexpr int kOutsideTries = 100;
 
+// The trial moves a perturbation may still make, shared by all its rounds,
+// with a report to `progress` every few hundred.
+class MoveBudget {
+ public:
+  MoveBudget(std::size_t moves, Progress& progress) : total_(moves), progress_(progress) {}
+  // Takes one move; false once none is left.
+  bool take() {
+    if (tried_ == total_) return false;
+    if (++tried_ % kReportEvery == 0) {
+      progress_.check_cancelled();
+      progress_.report("perturbation", double(tried_) / double(total_), {{"moves", double(tried_)}, {"slivers", double(slivers_)}});
+    }
+    return true;
+  }
+  bool exhausted() const { return tried_ == total_; }
+  std::size_t tried() const { return tried_; }
+  void set_slivers(std::size_t slivers) { slivers_ = slivers; }
+
+ private:
+  static constexpr std::size_t kReportEvery = 256;
+  std::size_t total_, tried_ = 0, slivers_ = 0;
+  Progress& progress_;
+};
+
 // A sliver whose own vertices' moves could not remove it (typically all four
 // on creases or on the surface, which only move along them) is broken from
 // outside: a neighbouring vertex moved over the sliver's middle, about half
@@ -1030,7 +1055,7 @@ constexpr int kOutsideTries = 100;
 // the move touched (boundary vertices stay on it), and no edge outgrows the
 // sizing. Returns the slivers broken.
 std::size_t break_slivers_from_outside(Delaunay& dt, const Domain& domain, const ResolvedCriteria& criteria,
-                                       double bound, std::mt19937_64& rng, const Progress& progress) {
+                                       double bound, std::mt19937_64& rng, const Progress& progress, MoveBudget& budget) {
   std::vector<CellHandle> sliver_cells;
   for (CellHandle c : dt.finite_cell_handles()) {
     classify(c, domain);
@@ -1092,6 +1117,7 @@ std::size_t break_slivers_from_outside(Delaunay& dt, const Domain& domain, const
       // facets, and are well shaped when w is that far from them.
       const Vector3 side = scale(plane_normal, dot(sub(origin, middle), plane_normal) < 0 ? -1.0 : 1.0);
       for (int t = 0; t < kOutsideTries && !done; ++t) {
+        if (!budget.take()) return broken;
         const double spread = double(t) / kOutsideTries;
         const Vector3 jitter = {gauss(rng), gauss(rng), gauss(rng)};
         Point3 p = add(middle, scale(side, radius * (0.5 + 0.4 * (gauss(rng) * spread))));
@@ -1155,7 +1181,8 @@ constexpr RoundRules kFreeRound{.hold_facets = false, .flip_boundary = true};
 // a move that flips an edge of the boundary: without `flip_boundary` the
 // boundary facets at the vertex must stay as many.
 void perturbation_round(Delaunay& dt, const Domain& domain, const ResolvedCriteria& criteria, double bound_degrees,
-                        int tries, RoundRules rules, std::mt19937_64& rng, PerturbResult& result, const Progress& progress) {
+                        int tries, RoundRules rules, std::mt19937_64& rng, PerturbResult& result, const Progress& progress,
+                        MoveBudget& budget) {
   const bool hold_facets = rules.hold_facets, flip_boundary = rules.flip_boundary;
   std::vector<CellHandle> changed;
   std::vector<VertexHandle> touched;
@@ -1172,6 +1199,7 @@ void perturbation_round(Delaunay& dt, const Domain& domain, const ResolvedCriter
   candidates.erase(std::unique(candidates.begin(), candidates.end()), candidates.end());
   for (VertexHandle v : candidates) {
     progress.check_cancelled();  // up to `tries` moves each
+    if (budget.exhausted()) break;
     LocalQuality before = local_quality(dt, v, domain, bound_degrees);
     if (before.slivers == 0) continue;
     // A move may not make an edge longer than the sizing allows.
@@ -1183,6 +1211,7 @@ void perturbation_round(Delaunay& dt, const Domain& domain, const ResolvedCriter
     const double reach = shortest_incident_edge(dt, v);
     bool improved = false;
     for (int t = 0; t < tries && before.slivers > 0; ++t) {
+      if (!budget.take()) break;
       Vector3 direction = normalized({gauss(rng), gauss(rng), gauss(rng)}, {1, 0, 0});
       const double step = reach * 0.3 * double(t + 1) / tries;  // small first, then wider
       Point3 p = onto_site(v->info(), add(to_point(v->point()), scale(direction, step)), domain);
@@ -1229,8 +1258,12 @@ void perturbation_round(Delaunay& dt, const Domain& domain, const ResolvedCriter
 
 }  // namespace
 
+std::size_t perturbation_move_budget(std::size_t vertices) {
+  return std::max(kPerturbationMovesAtLeast, kPerturbationMovesPerVertex * vertices);
+}
+
 PerturbResult perturb_slivers(Delaunay& dt, const Domain& domain, const ResolvedCriteria& criteria, double bound_degrees,
-                              std::mt19937_64& rng, Progress& progress) {
+                              std::mt19937_64& rng, Progress& progress, std::optional<std::size_t> move_budget) {
   // Tries per vertex: 30 in the first round, then 300. Most slivers go
   // within a few dozen tries, while a stubborn one used all 300 of a first
   // round (61% of the elephant's tries, 1.6 of its 3.8 s); now only the few
@@ -1243,14 +1276,18 @@ PerturbResult perturb_slivers(Delaunay& dt, const Domain& domain, const Resolved
   PerturbResult result;
   std::size_t slivers = count_slivers(dt, domain, bound_degrees);
   result.slivers_before = slivers;
+  MoveBudget budget(move_budget.value_or(perturbation_move_budget(dt.number_of_vertices())), progress);
+  budget.set_slivers(slivers);
+  progress.report("perturbation", 0, {{"moves", 0.0}, {"slivers", double(slivers)}});
   // Rounds that keep the facets within ε: the first (short) one, then more
   // while they remove slivers.
   for (int round = 0; round < kHeldRounds && slivers > 0; ++round) {
     progress.check_cancelled();
-    perturbation_round(dt, domain, criteria, bound_degrees, round == 0 ? kFirstTries : kTries, kHeldRound, rng, result, progress);
+    perturbation_round(dt, domain, criteria, bound_degrees, round == 0 ? kFirstTries : kTries, kHeldRound, rng, result, progress, budget);
     const std::size_t left = count_slivers(dt, domain, bound_degrees);
     const bool stalled = left >= slivers && round > 0;
     slivers = left;
+    budget.set_slivers(slivers);
     if (stalled) break;
   }
   // Then the angle bound comes first: a round that may move a facet of the
@@ -1263,13 +1300,15 @@ PerturbResult perturb_slivers(Delaunay& dt, const Domain& domain, const Resolved
     // Flips only for a few slivers, as in the last round: they are for the
     // stubborn ones, and cost a guard each try.
     const RoundRules rules{.hold_facets = false, .flip_boundary = slivers <= kLastRoundSlivers};
-    perturbation_round(dt, domain, criteria, bound_degrees, kTries, rules, rng, result, progress);
+    perturbation_round(dt, domain, criteria, bound_degrees, kTries, rules, rng, result, progress, budget);
     slivers = count_slivers(dt, domain, bound_degrees);
+    budget.set_slivers(slivers);
     std::size_t broken = 0;
     for (int round = 0; round < 2 && slivers > 0; ++round) {
-      const std::size_t now_broken = break_slivers_from_outside(dt, domain, criteria, bound_degrees, rng, progress);
+      const std::size_t now_broken = break_slivers_from_outside(dt, domain, criteria, bound_degrees, rng, progress, budget);
       broken += now_broken;
       slivers = count_slivers(dt, domain, bound_degrees);
+      budget.set_slivers(slivers);
       if (now_broken == 0) break;
     }
     result.broken_from_outside += broken;
@@ -1283,10 +1322,12 @@ PerturbResult perturb_slivers(Delaunay& dt, const Domain& domain, const Resolved
   if (slivers > 0 && slivers <= kLastRoundSlivers) {
     progress.check_cancelled();
     const int tries = int(std::min<std::size_t>(kLastTries, kLastTriesInAll / (4 * slivers)));
-    perturbation_round(dt, domain, criteria, bound_degrees, std::max(tries, kTries), kFreeRound, rng, result, progress);
+    perturbation_round(dt, domain, criteria, bound_degrees, std::max(tries, kTries), kFreeRound, rng, result, progress, budget);
     slivers = count_slivers(dt, domain, bound_degrees);
   }
   result.slivers_after = slivers;
+  result.moves_tried = budget.tried();
+  result.out_of_moves = budget.exhausted() && slivers > 0;
   return result;
 }
 

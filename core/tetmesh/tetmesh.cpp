@@ -396,6 +396,22 @@ TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options
     throw InputError("unrecoverable_boundary", text, at_field("params.max_vertices"));
   }
 
+  // Around an acute crease's tube (refine.cpp) a closed boundary is not
+  // enough: a 45-degree wedge stalled with 15 facets left across it and came
+  // out closed but 1.2% of the diagonal off the input. Such a mesh is refused
+  // unless refinement met every criterion. Checked before the perturbation,
+  // which would only spend its moves on a mesh that is refused anyway (a
+  // stalled 119-vertex sphere: 94 s of them).
+  if (result.bad_left > 0 && !result.hit_vertex_cap && domain.has_crease_tubes()) {
+    const auto [dihedral, edge] = sharpest_edge(surface);
+    char text[480];
+    std::snprintf(text, sizeof text,
+                  "the boundary could not be recovered: refinement stopped with %zu elements still failing its criteria "
+                  "next to a sharp wedge; the input's sharpest dihedral angle is %.1f degrees, at edge (%d, %d)",
+                  result.bad_left, dihedral, int(edge[0]), int(edge[1]));
+    throw InputError("unrecoverable_boundary", text, at_field("input"));
+  }
+
   // 4. Sliver perturbation. Not after the vertex cap stopped refinement: the
   // perturbation is for the few slivers a finished mesh keeps, and on a
   // fuzzed double torus the cap left thousands, which it was still working
@@ -409,6 +425,8 @@ TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options
     result.slivers_before_perturbation = p.slivers_before;
     result.perturbed_vertices = p.vertices_moved;
     result.slivers_broken_from_outside = p.broken_from_outside;
+    result.perturbation_moves = p.moves_tried;
+    result.perturbation_out_of_moves = p.out_of_moves;
     result.seconds.perturbation = seconds_since(perturb_start);
     restricted = restrict_to_domain(dt, domain, &restricted);
   } else {
@@ -442,19 +460,6 @@ TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options
                   "and the boundary facets do not form a closed%s surface; the input's sharpest dihedral angle is %.1f "
                   "degrees, at edge (%d, %d)",
                   result.bad_left, options.criteria.manifold ? " manifold" : "", dihedral, int(edge[0]), int(edge[1]));
-    throw InputError("unrecoverable_boundary", text, at_field("input"));
-  }
-  // Around an acute crease's tube (refine.cpp) a closed boundary is not
-  // enough: a 45-degree wedge stalled with 15 facets left across it and came
-  // out closed but 1.2% of the diagonal off the input. Such a mesh is refused
-  // unless refinement met every criterion.
-  if (result.bad_left > 0 && !result.hit_vertex_cap && domain.has_crease_tubes()) {
-    const auto [dihedral, edge] = sharpest_edge(surface);
-    char text[480];
-    std::snprintf(text, sizeof text,
-                  "the boundary could not be recovered: refinement stopped with %zu elements still failing its criteria "
-                  "next to a sharp wedge; the input's sharpest dihedral angle is %.1f degrees, at edge (%d, %d)",
-                  result.bad_left, dihedral, int(edge[0]), int(edge[1]));
     throw InputError("unrecoverable_boundary", text, at_field("input"));
   }
   // Crease deviation: how far the output's crease edges stray from their creases.

@@ -152,6 +152,39 @@ TEST(Tetmesh, ShortCreasesEndingInDartsAreDroppedAndThoseBetweenCornersStay) {
   EXPECT_EQ(cube_features.feature_vertices.size(), 8u);
 }
 
+// Keeps the perturbation's reports (its moves so far, in order).
+class PerturbationReports final : public Progress {
+ public:
+  void report(std::string_view stage, double, const Figures& figures) override {
+    if (stage != "perturbation") return;
+    const auto moves = figures.find("moves");
+    moves_.push_back(moves == figures.end() ? -1 : moves->second);
+  }
+  bool cancel_requested() const override { return false; }
+  const std::vector<double>& moves() const { return moves_; }
+
+ private:
+  std::vector<double> moves_;
+};
+
+// The perturbation reports its moves as it goes and keeps within its budget,
+// which a finished mesh's few slivers leave mostly unspent.
+TEST(Tetmesh, TheSliverPerturbationReportsItsMovesAndKeepsToItsBudget) {
+  vt::TetmeshOptions options;
+  options.criteria.size = 0.3;
+  PerturbationReports progress;
+  const vt::TetmeshResult r = vt::tetmesh(sphere(), options, progress);
+  ASSERT_GE(r.perturbation_moves, 256u);  // reports come every 256 moves
+  ASSERT_GE(progress.moves().size(), 2u);
+  EXPECT_EQ(progress.moves().front(), 0);  // the stage begins
+  EXPECT_TRUE(std::is_sorted(progress.moves().begin(), progress.moves().end()));
+  EXPECT_GT(progress.moves()[1], 0);
+  EXPECT_LE(progress.moves().back(), double(r.perturbation_moves));
+  EXPECT_LT(r.perturbation_moves, vt::perturbation_move_budget(r.mesh.vertex_count()));
+  EXPECT_FALSE(r.perturbation_out_of_moves);
+  EXPECT_GE(statistics_of(r.mesh).min_dihedral, 15.0);
+}
+
 TEST(Tetmesh, SphereMeshHasNoAngleBelow15AndTheSpheresVolume) {
   vt::TetmeshOptions options;
   options.criteria.size = 0.3;
@@ -501,13 +534,17 @@ TEST(Tetmesh, AcuteWedgesMeshWithTheirBoundaryOnTheInput) {
     EXPECT_GE(s.min_dihedral, 15.0);
     EXPECT_LE(s.max_dihedral, 165.0);
   }
+  // Refused before the sliver perturbation, which would only spend its moves
+  // on it (a stalled sphere beside a 37-degree wedge took 94 s of them).
+  PerturbationReports reports;
   try {
-    vt::tetmesh(triangulate(fixtures::triangular_prism(45, 0.5)), options, progress);
+    vt::tetmesh(triangulate(fixtures::triangular_prism(45, 0.5)), options, reports);
     ADD_FAILURE() << "the 45-degree wedge must be refused";
   } catch (const InputError& e) {
     EXPECT_EQ(e.code() + " @ " + e.where().field, "unrecoverable_boundary @ input");
     EXPECT_NE(std::string(e.what()).find("sharpest dihedral angle is 45.0 degrees"), std::string::npos) << e.what();
   }
+  EXPECT_TRUE(reports.moves().empty());
 }
 
 // Nothing refines after the sliver perturbation, and a move beside the

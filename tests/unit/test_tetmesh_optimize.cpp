@@ -179,21 +179,27 @@ TEST(Nodt, CreaseVertexDoesNotStretchACreaseEdgePastTheSize) {
   EXPECT_NEAR(to_point(other_feature.moving->point())[0], moved[0], 1e-12);
 }
 
-// Section 2.5.2.9: a sliver whose four vertices cannot move (here: features)
-// is broken by a neighbour moved into its circumsphere.
-TEST(SliverPerturbation, ASliverOfFixedVerticesIsBrokenByAMovedNeighbour) {
-  BigBox box;
-  Delaunay dt;
-  // A flat tetrahedron: two crossing edges 0.1 apart.
+// A flat tetrahedron (two crossing edges 0.1 apart) of feature vertices, in
+// a ring of eight feature vertices in its plane and two feature apexes, with
+// one free vertex above it, outside its circumsphere (radius 1). Returns its
+// corners.
+std::array<VertexHandle, 4> add_sliver_of_fixed_vertices(Delaunay& dt) {
   VertexHandle a = add(dt, {-1, 0, 0}, Site::feature), b = add(dt, {1, 0, 0}, Site::feature);
   VertexHandle c = add(dt, {0, -1, 0.1}, Site::feature), d = add(dt, {0, 1, 0.1}, Site::feature);
-  // Around it, fixed: a ring of eight in its plane and two apexes; free: one
-  // vertex above it, outside its circumsphere (radius 1).
   for (int r = 0; r < 8; ++r)
     add(dt, {2 * std::cos(r * M_PI / 4 + 0.2), 2 * std::sin(r * M_PI / 4 + 0.2), 0.05}, Site::feature);
   add(dt, {0.02, -0.03, 2.2}, Site::feature);
   add(dt, {-0.03, 0.02, -2.1}, Site::feature);
   add(dt, {0.05, 0.03, 1.25}, Site::interior);
+  return {a, b, c, d};
+}
+
+// Section 2.5.2.9: a sliver whose four vertices cannot move (here: features)
+// is broken by a neighbour moved into its circumsphere.
+TEST(SliverPerturbation, ASliverOfFixedVerticesIsBrokenByAMovedNeighbour) {
+  BigBox box;
+  Delaunay dt;
+  const auto [a, b, c, d] = add_sliver_of_fixed_vertices(dt);
   CellHandle sliver;
   int i, j, k, l;
   ASSERT_TRUE(dt.is_cell(a, b, c, d, sliver, i, j, k, l));
@@ -224,6 +230,27 @@ TEST(SliverPerturbation, ASliverOfFixedVerticesIsBrokenByAMovedNeighbour) {
   EXPECT_GE(worst_around(), worst_before);
   EXPECT_LE(r.slivers_after, r.slivers_before);
   EXPECT_EQ(r.slivers_after, restricted_quality(dt, 15).slivers);
+  EXPECT_GT(r.moves_tried, 0u);
+  EXPECT_FALSE(r.out_of_moves);
+}
+
+// The moves are budgeted: with none to spend the sliver stays, and the
+// result says why.
+TEST(SliverPerturbation, StopsWhenItsMovesRunOut) {
+  BigBox box;
+  Delaunay dt;
+  const auto [a, b, c, d] = add_sliver_of_fixed_vertices(dt);
+  ResolvedCriteria criteria;
+  criteria.size = 10;
+  NullProgress progress;
+  std::mt19937_64 perturbation_rng(1);
+  const PerturbResult r = perturb_slivers(dt, *box.domain, criteria, 15, perturbation_rng, progress, 0);
+  EXPECT_EQ(r.moves_tried, 0u);
+  EXPECT_TRUE(r.out_of_moves);
+  EXPECT_EQ(r.slivers_after, r.slivers_before);
+  CellHandle sliver;
+  int i, j, k, l;
+  EXPECT_TRUE(dt.is_cell(a, b, c, d, sliver, i, j, k, l));
 }
 
 // Section 2.5.2.8, variable sizing: each vertex gets the mean length of its
