@@ -6,6 +6,7 @@
 
 #include <Eigen/Dense>
 #include <algorithm>
+#include <cassert>
 #include <cmath>
 #include <cstdint>
 #include <functional>
@@ -975,6 +976,7 @@ std::vector<std::vector<Index>> add_interior_anchors(const Context& c, const std
     // The distance from q to the triangles around colours[from..], once it
     // is known to exceed `bar` (else some value at most the bar).
     auto distance_above = [&](const Point3& q, const std::vector<Index>& colours, double bar, std::size_t from = 0) {
+      assert(bar >= 0);  // compared squared
       const double squared_bar = bar * bar;
       double squared = INFINITY;
       for (std::size_t i = from; i < colours.size(); ++i) {

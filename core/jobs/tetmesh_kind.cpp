@@ -111,7 +111,7 @@ JobKind tetmesh_kind() {
     s["perturbation"] = {{"slivers_before", r.slivers_before_perturbation},
                          {"vertices_moved", r.perturbed_vertices},
                          {"broken_from_outside", r.slivers_broken_from_outside},
-                         {"moves_tried", r.perturbation_moves},
+                         {"moves_tried", r.perturbation_moves_tried},
                          {"out_of_moves", r.perturbation_out_of_moves}};
     s["seconds"] = {{"initialisation", r.seconds.initialisation}, {"refinement", r.seconds.refinement},
                     {"optimisation", r.seconds.optimisation}, {"perturbation", r.seconds.perturbation}};

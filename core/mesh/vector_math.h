@@ -35,11 +35,14 @@ inline double bounding_box_diagonal(const std::vector<Point3>& points) {
   return norm(sub(hi, lo));
 }
 
-inline double distance_to_segment(const Point3& p, const Point3& a, const Point3& b) {
+inline double squared_distance_to_segment(const Point3& p, const Point3& a, const Point3& b) {
   Vector3 ab = sub(b, a), ap = sub(p, a);
   double t = dot(ab, ab) > 0 ? std::clamp(dot(ap, ab) / dot(ab, ab), 0.0, 1.0) : 0.0;
   Vector3 d = {ap[0] - t * ab[0], ap[1] - t * ab[1], ap[2] - t * ab[2]};
-  return norm(d);
+  return dot(d, d);
+}
+inline double distance_to_segment(const Point3& p, const Point3& a, const Point3& b) {
+  return std::sqrt(squared_distance_to_segment(p, a, b));
 }
 
 // Squared distance from p to the triangle (a, b, c), by the Voronoi region of
@@ -73,11 +76,9 @@ inline double squared_distance_to_triangle(const Point3& p, const Point3& a, con
   // angle at a. Below 1e-10 (1e-5 radians) rounding blurs the regions, so
   // a (nearly) collinear triangle takes its nearest edge.
   const double sum = va + vb + vc;
-  if (!(sum > 1e-10 * dot(ab, ab) * dot(ac, ac))) {
-    auto squared = [](double d) { return d * d; };
-    return std::min({squared(distance_to_segment(p, a, b)), squared(distance_to_segment(p, b, c)),
-                     squared(distance_to_segment(p, c, a))});
-  }
+  if (!(sum > 1e-10 * dot(ab, ab) * dot(ac, ac)))
+    return std::min({squared_distance_to_segment(p, a, b), squared_distance_to_segment(p, b, c),
+                     squared_distance_to_segment(p, c, a)});
   return squared_distance_to(add(scale(ab, vb / sum), scale(ac, vc / sum)));  // the face
 }
 

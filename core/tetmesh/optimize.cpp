@@ -1022,7 +1022,8 @@ bool guard_holds(const Delaunay& dt, const BoundaryGuard& guard, const Domain& d
 constexpr int kOutsideTries = 100;
 
 // The trial moves a perturbation may still make, shared by all its rounds,
-// with a report to `progress` every few hundred.
+// with a report to `progress` every few hundred (the slivers left as of the
+// last round's count).
 class MoveBudget {
  public:
   MoveBudget(std::size_t moves, Progress& progress) : total_(moves), progress_(progress) {}
@@ -1070,6 +1071,7 @@ std::size_t break_slivers_from_outside(Delaunay& dt, const Domain& domain, const
   std::size_t broken = 0;
   for (const auto& corners : slivers) {
     progress.check_cancelled();  // each sliver can take hundreds of moves
+    if (budget.exhausted()) break;
     CellHandle cell;
     int i0, i1, i2, i3;
     if (!dt.is_cell(corners[0], corners[1], corners[2], corners[3], cell, i0, i1, i2, i3)) continue;  // gone already
@@ -1281,7 +1283,7 @@ PerturbResult perturb_slivers(Delaunay& dt, const Domain& domain, const Resolved
   progress.report("perturbation", 0, {{"moves", 0.0}, {"slivers", double(slivers)}});
   // Rounds that keep the facets within ε: the first (short) one, then more
   // while they remove slivers.
-  for (int round = 0; round < kHeldRounds && slivers > 0; ++round) {
+  for (int round = 0; round < kHeldRounds && slivers > 0 && !budget.exhausted(); ++round) {
     progress.check_cancelled();
     perturbation_round(dt, domain, criteria, bound_degrees, round == 0 ? kFirstTries : kTries, kHeldRound, rng, result, progress, budget);
     const std::size_t left = count_slivers(dt, domain, bound_degrees);
@@ -1295,7 +1297,7 @@ PerturbResult perturb_slivers(Delaunay& dt, const Domain& domain, const Resolved
   // and flip edges of the boundary, and slivers broken from outside
   // (breaking one can make a neighbour breakable, or movable by its own
   // vertices: another cycle follows a cycle that broke some).
-  for (int cycle = 0; cycle < kCycles && slivers > 0; ++cycle) {
+  for (int cycle = 0; cycle < kCycles && slivers > 0 && !budget.exhausted(); ++cycle) {
     progress.check_cancelled();
     // Flips only for a few slivers, as in the last round: they are for the
     // stubborn ones, and cost a guard each try.
@@ -1304,7 +1306,7 @@ PerturbResult perturb_slivers(Delaunay& dt, const Domain& domain, const Resolved
     slivers = count_slivers(dt, domain, bound_degrees);
     budget.set_slivers(slivers);
     std::size_t broken = 0;
-    for (int round = 0; round < 2 && slivers > 0; ++round) {
+    for (int round = 0; round < 2 && slivers > 0 && !budget.exhausted(); ++round) {
       const std::size_t now_broken = break_slivers_from_outside(dt, domain, criteria, bound_degrees, rng, progress, budget);
       broken += now_broken;
       slivers = count_slivers(dt, domain, bound_degrees);
@@ -1319,7 +1321,7 @@ PerturbResult perturb_slivers(Delaunay& dt, const Domain& domain, const Resolved
   // after them, and 3,000 tries moved it past 15 in no measurable time. Only
   // a few, and the tries shared out (at most kLastTriesInAll): on a mesh left
   // with many, this would be the slow part.
-  if (slivers > 0 && slivers <= kLastRoundSlivers) {
+  if (slivers > 0 && slivers <= kLastRoundSlivers && !budget.exhausted()) {
     progress.check_cancelled();
     const int tries = int(std::min<std::size_t>(kLastTries, kLastTriesInAll / (4 * slivers)));
     perturbation_round(dt, domain, criteria, bound_degrees, std::max(tries, kTries), kFreeRound, rng, result, progress, budget);

@@ -380,6 +380,17 @@ TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options
     const TetMesh mesh = extract_mesh(dt, domain, restricted);
     return mesh.tets.empty() || boundary_is_closed(mesh, options.criteria.manifold);
   };
+  // A stalled refinement whose boundary does not close up: no volume mesh of the input.
+  auto refuse_open_boundary = [&] {
+    const auto [dihedral, edge] = sharpest_edge(surface);
+    char text[480];
+    std::snprintf(text, sizeof text,
+                  "the boundary could not be recovered: refinement stopped with %zu elements still failing its criteria "
+                  "and the boundary facets do not form a closed%s surface; the input's sharpest dihedral angle is %.1f "
+                  "degrees, at edge (%d, %d)",
+                  result.bad_left, options.criteria.manifold ? " manifold" : "", dihedral, int(edge[0]), int(edge[1]));
+    throw InputError("unrecoverable_boundary", text, at_field("input"));
+  };
   for (int attempt = 0; attempt < 3 && disk_failures_left > 0 && !result.hit_vertex_cap && batch + 1 < options.max_batches &&
                         !boundary_closes();
        ++attempt)
@@ -403,6 +414,7 @@ TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options
   // which would only spend its moves on a mesh that is refused anyway (a
   // stalled 119-vertex sphere: 94 s of them).
   if (result.bad_left > 0 && !result.hit_vertex_cap && domain.has_crease_tubes()) {
+    if (!boundary_closes()) refuse_open_boundary();  // the message it had after the perturbation
     const auto [dihedral, edge] = sharpest_edge(surface);
     char text[480];
     std::snprintf(text, sizeof text,
@@ -425,7 +437,7 @@ TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options
     result.slivers_before_perturbation = p.slivers_before;
     result.perturbed_vertices = p.vertices_moved;
     result.slivers_broken_from_outside = p.broken_from_outside;
-    result.perturbation_moves = p.moves_tried;
+    result.perturbation_moves_tried = p.moves_tried;
     result.perturbation_out_of_moves = p.out_of_moves;
     result.seconds.perturbation = seconds_since(perturb_start);
     restricted = restrict_to_domain(dt, domain, &restricted);
@@ -441,7 +453,6 @@ TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options
   // mesh of the input. Refused, not returned broken. (No tetrahedron at all
   // is the job's own, clearer error.)
   if (!result.mesh.tets.empty() && !boundary_is_closed(result.mesh, options.criteria.manifold)) {
-    char text[480];
     // Without the manifold criterion nothing holds creases and corners to a
     // disk, and an edge between two crease vertices can join four facets
     // with every criterion met.
@@ -454,13 +465,7 @@ TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options
     // closed manifold by construction: a broken one is this code's fault.
     if (result.bad_left == 0)
       throw std::runtime_error("the boundary facets do not close up although every refinement criterion holds");
-    const auto [dihedral, edge] = sharpest_edge(surface);
-    std::snprintf(text, sizeof text,
-                  "the boundary could not be recovered: refinement stopped with %zu elements still failing its criteria "
-                  "and the boundary facets do not form a closed%s surface; the input's sharpest dihedral angle is %.1f "
-                  "degrees, at edge (%d, %d)",
-                  result.bad_left, options.criteria.manifold ? " manifold" : "", dihedral, int(edge[0]), int(edge[1]));
-    throw InputError("unrecoverable_boundary", text, at_field("input"));
+    refuse_open_boundary();
   }
   // Crease deviation: how far the output's crease edges stray from their creases.
   for (std::size_t e = 0; e < result.mesh.feature_edges.size(); ++e) {

@@ -74,7 +74,7 @@ struct TetmeshResult {
   bool hit_vertex_cap = false;
   std::size_t perturbed_vertices = 0, slivers_before_perturbation = 0;
   std::size_t slivers_broken_from_outside = 0;  // by a neighbour moved into their circumsphere
-  std::size_t perturbation_moves = 0;           // trial moves the perturbation made, kept or undone
+  std::size_t perturbation_moves_tried = 0;     // trial positions the perturbation drew
   bool perturbation_out_of_moves = false;       // its move budget ran out with slivers left
   std::size_t rolled_back_vertices = 0;  // moved back after final passes that broke a criterion (per round, each once)
   double size = 0, approximation = 0;  // the criteria used
@@ -91,10 +91,12 @@ void check_surface(const TriangleMesh& surface, const TetmeshOptions& options, P
 
 TetmeshResult tetmesh(const TriangleMesh& surface, const TetmeshOptions& options, Progress& progress);
 
-// The trial moves the sliver perturbation may make on a mesh of this many
-// vertices: 40 a vertex and at least 50,000. The bench models use up to 11 a
-// vertex (the elephant); a mesh whose refinement stalled kept hundreds of
-// slivers, and 300 tries a vertex each took minutes.
+// The trial moves the sliver perturbation may make on a triangulation of this
+// many vertices (the bounding box's included): 40 a vertex and at least
+// 50,000. The bench models use up to 11 a vertex (the elephant). A backstop
+// for meshes whose refinement stalled (returned with bad_left > 0), which
+// can keep hundreds of slivers: at 300 tries a vertex, fuzzed ones took
+// minutes.
 constexpr std::size_t kPerturbationMovesPerVertex = 40, kPerturbationMovesAtLeast = 50000;
 std::size_t perturbation_move_budget(std::size_t vertices);
 

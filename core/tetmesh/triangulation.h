@@ -255,14 +255,13 @@ std::size_t roll_back_failures(Delaunay& dt, const Domain& domain, RestrictedDel
 struct PerturbResult {
   std::size_t slivers_before = 0, slivers_after = 0, vertices_moved = 0;
   std::size_t broken_from_outside = 0;  // slivers removed by moving a neighbour into their circumsphere
-  std::size_t moves_tried = 0;          // trial moves, kept or undone
+  std::size_t moves_tried = 0;          // trial positions drawn (each kept, undone, or refused before the move)
   bool out_of_moves = false;            // stopped by the move budget (perturb_slivers) with slivers left
 };
 // Trial moves in all: `move_budget`, by default perturbation_move_budget of
 // the mesh's vertex count (tetmesh.h). Reports its moves to `progress` as it goes.
 PerturbResult perturb_slivers(Delaunay& dt, const Domain& domain, const ResolvedCriteria& criteria, double bound_degrees,
                               std::mt19937_64& rng, Progress& progress, std::optional<std::size_t> move_budget = {});
-
 
 // Statistics of the restricted tetrahedra (cells must be classified).
 struct QualitySummary {

@@ -341,6 +341,9 @@ TEST_F(Service, TetmeshJobGivesAVolumeMeshInEveryVolumeFormat) {
   EXPECT_TRUE(is_closed_manifold(surface.surface));
   EXPECT_EQ(s["criteria"]["facet_radius_edge"], 2.0);  // the default: facets down to 14.5 degrees
   EXPECT_EQ(s["criteria"]["crease_approximation"], s["criteria"]["approximation"]);  // the default: the surface's ε
+  // The perturbation's moves against its budget (a finished cube spends few).
+  ASSERT_TRUE(s["perturbation"]["moves_tried"].is_number_unsigned()) << s.dump();
+  EXPECT_FALSE(s["perturbation"]["out_of_moves"].get<bool>());
 
   // Crease edges bounded by their length alone (CGAL 5.5's edge criteria): null in the statistics.
   std::string lengths_only = submit_ok(c, "tetmesh", input, {{"size", 0.4}, {"crease_approximation", 0}});

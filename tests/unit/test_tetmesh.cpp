@@ -167,20 +167,20 @@ class PerturbationReports final : public Progress {
   std::vector<double> moves_;
 };
 
-// The perturbation reports its moves as it goes and keeps within its budget,
-// which a finished mesh's few slivers leave mostly unspent.
-TEST(Tetmesh, TheSliverPerturbationReportsItsMovesAndKeepsToItsBudget) {
+// The perturbation reports its moves as it goes; a finished mesh's few
+// slivers leave its budget mostly unspent.
+TEST(Tetmesh, TheSliverPerturbationReportsItsMoves) {
   vt::TetmeshOptions options;
   options.criteria.size = 0.3;
   PerturbationReports progress;
   const vt::TetmeshResult r = vt::tetmesh(sphere(), options, progress);
-  ASSERT_GE(r.perturbation_moves, 256u);  // reports come every 256 moves
+  ASSERT_GE(r.perturbation_moves_tried, 256u);  // reports come every 256 moves
   ASSERT_GE(progress.moves().size(), 2u);
   EXPECT_EQ(progress.moves().front(), 0);  // the stage begins
   EXPECT_TRUE(std::is_sorted(progress.moves().begin(), progress.moves().end()));
   EXPECT_GT(progress.moves()[1], 0);
-  EXPECT_LE(progress.moves().back(), double(r.perturbation_moves));
-  EXPECT_LT(r.perturbation_moves, vt::perturbation_move_budget(r.mesh.vertex_count()));
+  EXPECT_LE(progress.moves().back(), double(r.perturbation_moves_tried));
+  EXPECT_LT(r.perturbation_moves_tried, vt::perturbation_move_budget(r.mesh.vertex_count()));
   EXPECT_FALSE(r.perturbation_out_of_moves);
   EXPECT_GE(statistics_of(r.mesh).min_dihedral, 15.0);
 }

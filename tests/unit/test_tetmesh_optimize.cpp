@@ -235,22 +235,29 @@ TEST(SliverPerturbation, ASliverOfFixedVerticesIsBrokenByAMovedNeighbour) {
 }
 
 // The moves are budgeted: with none to spend the sliver stays, and the
-// result says why.
+// result says why; with one, one is tried (the breaking from outside, whose
+// first try may or may not remove the sliver).
 TEST(SliverPerturbation, StopsWhenItsMovesRunOut) {
-  BigBox box;
-  Delaunay dt;
-  const auto [a, b, c, d] = add_sliver_of_fixed_vertices(dt);
   ResolvedCriteria criteria;
   criteria.size = 10;
   NullProgress progress;
-  std::mt19937_64 perturbation_rng(1);
-  const PerturbResult r = perturb_slivers(dt, *box.domain, criteria, 15, perturbation_rng, progress, 0);
-  EXPECT_EQ(r.moves_tried, 0u);
-  EXPECT_TRUE(r.out_of_moves);
-  EXPECT_EQ(r.slivers_after, r.slivers_before);
-  CellHandle sliver;
-  int i, j, k, l;
-  EXPECT_TRUE(dt.is_cell(a, b, c, d, sliver, i, j, k, l));
+  for (std::size_t budget : {0, 1}) {
+    SCOPED_TRACE(budget);
+    BigBox box;
+    Delaunay dt;
+    const auto [a, b, c, d] = add_sliver_of_fixed_vertices(dt);
+    std::mt19937_64 perturbation_rng(1);
+    const PerturbResult r = perturb_slivers(dt, *box.domain, criteria, 15, perturbation_rng, progress, budget);
+    EXPECT_EQ(r.moves_tried, budget);
+    EXPECT_EQ(r.out_of_moves, r.slivers_after > 0);
+    EXPECT_EQ(r.slivers_after, restricted_quality(dt, 15).slivers);
+    if (budget == 0) {
+      EXPECT_EQ(r.slivers_after, r.slivers_before);
+      CellHandle sliver;
+      int i, j, k, l;
+      EXPECT_TRUE(dt.is_cell(a, b, c, d, sliver, i, j, k, l));
+    }
+  }
 }
 
 // Section 2.5.2.8, variable sizing: each vertex gets the mean length of its
