@@ -514,9 +514,15 @@ void insert_initial_vertices(Delaunay& dt, const Domain& domain, const ResolvedC
     insert_vertex(dt, p, Site::box, -1);
   }
   for (Index v : features.feature_vertices) insert_vertex(dt, mesh.positions[v], Site::feature, v);
-  // Creases: at least two interior samples (three on a cycle), and one per size.
+  // Creases: one sample per size, and at least one inside an open crease
+  // (two where it ends where it began, three on a cycle), so that no two
+  // crease edges join the same two vertices. (Two on every open crease left
+  // short creases between corners sampled at a third of their length:
+  // fandisk, radius criteria at 25°, seeds 1 to 4, 1,155 -> 1,088 vertices
+  // with one; the elephant 2,680 -> 2,648, anchor 1,606 -> 1,568.)
   for (std::size_t c = 0; c < features.creases.size(); ++c) {
     const Crease& crease = features.creases[c];
+    const int fewest = crease.cyclic ? 3 : crease.vertices.front() == crease.vertices.back() ? 2 : 1;
     std::vector<Point3> polyline;
     for (Index v : crease.vertices) polyline.push_back(mesh.positions[v]);
     if (crease.cyclic) polyline.push_back(polyline.front());
@@ -526,7 +532,7 @@ void insert_initial_vertices(Delaunay& dt, const Domain& domain, const ResolvedC
     // Not below half the size: a small feature size in a sizing field
     // would otherwise sample the whole crease at its smallest.
     const double spacing = tube > 0 ? std::min(criteria.size, std::max(tube, 0.5 * criteria.size)) : criteria.size;
-    const int samples = std::max(crease.cyclic ? 3 : 2, int(std::ceil(length / spacing)) - 1);
+    const int samples = std::max(fewest, int(std::ceil(length / spacing)) - 1);
     std::vector<double> fractions;
     for (int i = 0; i < samples; ++i) fractions.push_back((i + (crease.cyclic ? 0.0 : 1.0)) / (samples + (crease.cyclic ? 0.0 : 1.0)));
     for (const Point3& p : along(polyline, fractions)) insert_vertex(dt, p, Site::crease, Index(c));
