@@ -1032,9 +1032,13 @@ class MoveBudget {
     if (tried_ == total_) return false;
     if (++tried_ % kReportEvery == 0) {
       progress_.check_cancelled();
-      progress_.report("perturbation", double(tried_) / double(total_), {{"moves", double(tried_)}, {"slivers", double(slivers_)}});
+      report();
     }
     return true;
+  }
+  void report() const {
+    progress_.report("perturbation", total_ > 0 ? double(tried_) / double(total_) : 0.0,
+                     {{"moves", double(tried_)}, {"slivers", double(slivers_)}});
   }
   bool exhausted() const { return tried_ == total_; }
   std::size_t tried() const { return tried_; }
@@ -1280,17 +1284,19 @@ PerturbResult perturb_slivers(Delaunay& dt, const Domain& domain, const Resolved
   result.slivers_before = slivers;
   MoveBudget budget(move_budget.value_or(perturbation_move_budget(dt.number_of_vertices())), progress);
   budget.set_slivers(slivers);
-  progress.report("perturbation", 0, {{"moves", 0.0}, {"slivers", double(slivers)}});
+  budget.report();  // the stage begins
+  auto recount = [&] {
+    slivers = count_slivers(dt, domain, bound_degrees);
+    budget.set_slivers(slivers);
+  };
   // Rounds that keep the facets within ε: the first (short) one, then more
   // while they remove slivers.
   for (int round = 0; round < kHeldRounds && slivers > 0 && !budget.exhausted(); ++round) {
     progress.check_cancelled();
     perturbation_round(dt, domain, criteria, bound_degrees, round == 0 ? kFirstTries : kTries, kHeldRound, rng, result, progress, budget);
-    const std::size_t left = count_slivers(dt, domain, bound_degrees);
-    const bool stalled = left >= slivers && round > 0;
-    slivers = left;
-    budget.set_slivers(slivers);
-    if (stalled) break;
+    const std::size_t before = slivers;
+    recount();
+    if (slivers >= before && round > 0) break;  // stalled
   }
   // Then the angle bound comes first: a round that may move a facet of the
   // vertex's patch past ε (its circumcentre; centroids still stay within ε)
@@ -1303,14 +1309,12 @@ PerturbResult perturb_slivers(Delaunay& dt, const Domain& domain, const Resolved
     // stubborn ones, and cost a guard each try.
     const RoundRules rules{.hold_facets = false, .flip_boundary = slivers <= kLastRoundSlivers};
     perturbation_round(dt, domain, criteria, bound_degrees, kTries, rules, rng, result, progress, budget);
-    slivers = count_slivers(dt, domain, bound_degrees);
-    budget.set_slivers(slivers);
+    recount();
     std::size_t broken = 0;
     for (int round = 0; round < 2 && slivers > 0 && !budget.exhausted(); ++round) {
       const std::size_t now_broken = break_slivers_from_outside(dt, domain, criteria, bound_degrees, rng, progress, budget);
       broken += now_broken;
-      slivers = count_slivers(dt, domain, bound_degrees);
-      budget.set_slivers(slivers);
+      recount();
       if (now_broken == 0) break;
     }
     result.broken_from_outside += broken;
@@ -1325,7 +1329,7 @@ PerturbResult perturb_slivers(Delaunay& dt, const Domain& domain, const Resolved
     progress.check_cancelled();
     const int tries = int(std::min<std::size_t>(kLastTries, kLastTriesInAll / (4 * slivers)));
     perturbation_round(dt, domain, criteria, bound_degrees, std::max(tries, kTries), kFreeRound, rng, result, progress, budget);
-    slivers = count_slivers(dt, domain, bound_degrees);
+    recount();
   }
   result.slivers_after = slivers;
   result.moves_tried = budget.tried();
