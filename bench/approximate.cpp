@@ -3,8 +3,9 @@
 // iteration count) and against Garland-Heckbert edge collapse to the same
 // vertex count. Each measurement runs in its own child process so its peak
 // memory is its own; energies and distances are measured by the same code.
-// A second table runs ours again with the economy stage (meshing.economy)
-// and compares it with QEM at its own vertex count.
+// A second table runs ours again with the economy stage (meshing.economy),
+// then with the economy and the vertex fitting (meshing.fit_vertices, the
+// same vertex count), and compares both with QEM at that vertex count.
 //
 // usage: bench_approximate [--iterations N] [--subdivide LEVELS] [--repeat N] [--k K ...] model.off ...
 //        (no models: bunny, fandisk, elephant and armadillo from ../shared/data/meshes,
@@ -70,9 +71,10 @@ double best_seconds(int repeat, Tool&& tool) {
 }
 
 Row run_ours(const TriangleMesh& mesh, std::size_t k, int iterations, double diagonal, double tolerance, int repeat,
-             bool economy = false) {
+             bool economy = false, bool fit_vertices = false) {
   va::ApproximateOptions o;
   o.meshing.economy = economy;
+  o.meshing.fit_vertices = fit_vertices;
   if (tolerance > 0) o.meshing.chord_tolerance = tolerance;
   o.partition.proxies = k;
   o.partition.max_iterations = iterations;
@@ -191,11 +193,15 @@ int main(int argc, char** argv) {
                        cell(ours, "vertices", 0), cell(qem, "vertices", 0), cell(qem, "hausdorff", 4),
                        ratio(ours, qem, "hausdorff"), flags(ours), flags(cgal)});
       Row lean = in_child([&] { return run_ours(mesh, k, iterations, diagonal, tolerance, repeat, true); });
+      Row fitted = in_child([&] { return run_ours(mesh, k, iterations, diagonal, tolerance, repeat, true, true); });
       Row lean_qem = in_child([&] { return run_qem(mesh, lean["vertices"], diagonal); });
       economy_table.push_back({name, std::to_string(mesh.triangles.size()), std::to_string(k), cell(ours, "vertices", 0),
                                cell(ours, "hausdorff", 4), cell(lean, "vertices", 0), cell(lean, "hausdorff", 4),
                                cell(lean, "seconds", 3), ratio(lean, ours, "seconds"), cell(lean_qem, "hausdorff", 4),
-                               ratio(lean, lean_qem, "hausdorff"), flags(lean)});
+                               ratio(lean, lean_qem, "hausdorff"), flags(lean), cell(fitted, "hausdorff", 5),
+                               ratio(fitted, lean_qem, "hausdorff"), significant(lean, "mean_distance"),
+                               significant(fitted, "mean_distance"), cell(fitted, "seconds", 3),
+                               ratio(fitted, lean, "seconds"), flags(fitted)});
       std::fprintf(stderr, "done %s k=%zu\n", name.c_str(), k);
     }
   }
@@ -207,8 +213,11 @@ int main(int argc, char** argv) {
                "E ours/CGAL", "ours H", "CGAL H", "H ours/CGAL", "ours V", "QEM V", "QEM H", "H ours/QEM",
                "ours", "CGAL"},
               table);
-  std::printf("\nWith economy (vertices the chord tolerance does not need removed after meshing), against QEM at its vertex count:\n\n");
-  print_table({"model", "faces", "k", "ours V", "ours H", "econ V", "econ H", "econ s", "econ s/ours s", "QEM H", "H econ/QEM", "econ"},
+  std::printf("\nWith economy (vertices the chord tolerance does not need removed after meshing), and with economy and\n"
+              "vertex fitting (fit: the same vertices moved along their normals), against QEM at the economy's vertex count.\n"
+              "mean: the mean symmetric distance, relative to the diagonal:\n\n");
+  print_table({"model", "faces", "k", "ours V", "ours H", "econ V", "econ H", "econ s", "econ s/ours s", "QEM H", "H econ/QEM", "econ",
+               "fit H", "H fit/QEM", "econ mean", "fit mean", "fit s", "fit s/econ s", "fit"},
               economy_table);
   return 0;
 }

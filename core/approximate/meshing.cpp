@@ -1,6 +1,8 @@
 #include "approximate/meshing.h"
 
 #include "approximate/economy.h"
+#include "approximate/fitting.h"
+#include "common/error.h"
 #include "common/parallel.h"
 #include "mesh/vector_math.h"
 
@@ -1334,8 +1336,17 @@ std::size_t flip_degenerate_triangles(PolygonMesh& triangles, double diagonal) {
 
 }  // namespace
 
+void check_meshing_options(const MeshingOptions& options) {
+  if (options.fit_vertices && options.polygons)
+    throw InputError("fit_vertices_with_polygons",
+                     "vertex fitting moves vertices off their regions' planes, so it applies to triangle output only; "
+                     "ask for output triangles or leave fit_vertices off",
+                     at_field("params.fit_vertices"));
+}
+
 Meshing mesh_proxies(const TriangleMesh& mesh, const TriangleAdjacency& adjacency, const FaceGeometry& faces,
                      const Partition& partition, const MeshingOptions& options, Progress& progress) {
+  check_meshing_options(options);
   CancelPoller poller(progress);
   Context c{mesh, adjacency, partition.face_label};
   progress.report("anchors", 0.0);
@@ -1382,6 +1393,12 @@ Meshing mesh_proxies(const TriangleMesh& mesh, const TriangleAdjacency& adjacenc
   if (options.economy) {
     progress.report("economy", 0.85, {{"vertices", double(triangles.positions.size())}});
     result.vertices_removed = remove_redundant_vertices(triangles, result.anchor_vertex, mesh, tolerance, progress);
+  }
+  if (options.fit_vertices) {
+    const VertexFitting fitting = fit_vertices(triangles, mesh, progress);
+    result.fitting_rounds = fitting.rounds;
+    result.fitting_distance_before = fitting.distance_before / diagonal;
+    result.fitting_distance_after = fitting.distance_after / diagonal;
   }
   progress.report("polygons", 0.9);
   result.mesh = options.polygons ? merge_into_convex_polygons(merge_into_quads(triangles), partition) : std::move(triangles);

@@ -32,6 +32,11 @@ struct MeshingOptions {
   // Then remove the vertices the tolerance does not need (economy.h): fewer
   // vertices at about the same distance, for more time.
   bool economy = false;
+  // Then move the vertices off the input along their normals, so that the
+  // input lies on both sides of the output (fitting.h): a smaller distance
+  // at the same vertices, for more time. Triangle output only (a polygon's
+  // vertices would leave its plane).
+  bool fit_vertices = false;
 };
 
 struct Meshing {
@@ -43,7 +48,14 @@ struct Meshing {
   std::size_t regions_fallback = 0;     // regions the flooding still could not triangulate, ear-clipped instead
   std::size_t degenerate_flips = 0;     // zero-area triangles (collinear anchors) mended by an edge flip
   std::size_t vertices_removed = 0;     // by the economy stage
+  int fitting_rounds = 0;               // kept by the fitting stage
+  // The fitting's own measure (the farthest of its samples, both ways, as a
+  // fraction of the diagonal) before and after it; 0 without it.
+  double fitting_distance_before = 0, fitting_distance_after = 0;
 };
+
+// InputError for options that contradict each other (fit_vertices with polygons).
+void check_meshing_options(const MeshingOptions& options);
 
 Meshing mesh_proxies(const TriangleMesh& mesh, const TriangleAdjacency& adjacency, const FaceGeometry& faces,
                      const Partition& partition, const MeshingOptions& options, Progress& progress);

@@ -47,6 +47,7 @@ va::ApproximateOptions options_from(const json& params, const TriangleMesh& mesh
   o.partition.teleport_interval = params.value("teleport_interval", 5);
   if (params.contains("chord_tolerance")) o.meshing.chord_tolerance = params["chord_tolerance"].get<double>();
   o.meshing.economy = params.value("economy", false);
+  o.meshing.fit_vertices = params.value("fit_vertices", false);
   std::string output = params.value("output", "triangles");
   o.meshing.polygons = output == "polygons";
   o.build_mesh = output == "triangles" || output == "polygons";
@@ -61,7 +62,9 @@ JobKind approximate_kind() {
   kind.summary = "Variational Shape Approximation: k planar proxies (L2 or L2,1), meshed into a concise triangle or polygon mesh";
   kind.admit = [](const Input& input, const json& params) {
     TriangleMesh mesh = read_surface(input);
-    va::check_input(mesh, options_from(params, mesh).partition);
+    const va::ApproximateOptions options = options_from(params, mesh);
+    if (options.build_mesh) va::check_meshing_options(options.meshing);
+    va::check_input(mesh, options.partition);
   };
   kind.run = [](const Input& input, const json& params, Progress& progress) {
     progress.report("read", 0.0);
@@ -102,6 +105,10 @@ JobKind approximate_kind() {
       s["chord_tolerance"] = result.meshing->tolerance;
       s["interior_anchors"] = result.meshing->interior_anchors;
       s["vertices_removed"] = result.meshing->vertices_removed;
+      if (options.meshing.fit_vertices)
+        s["vertex_fitting"] = {{"rounds", result.meshing->fitting_rounds},
+                               {"sampled_distance_before", result.meshing->fitting_distance_before},
+                               {"sampled_distance_after", result.meshing->fitting_distance_after}};
       ProgressRange statistics_progress(progress, 0.85, 0.9);
       s["output"] = to_json(surface_statistics(output, {}, statistics_progress));
       if (params.value("distances", true)) {

@@ -611,6 +611,23 @@ TEST_F(Service, ApproximateJobGivesADracoMeshWithPartitionLabels) {
             s["output"]["vertices"].get<std::size_t>());
   EXPECT_TRUE(ls["output"]["closed"].get<bool>());
   EXPECT_TRUE(ls["output"]["manifold"].get<bool>());
+  EXPECT_FALSE(ls.contains("vertex_fitting"));
+
+  // Vertex fitting: the same vertices, nearer the input; not with polygons
+  // (refused at submission, naming the parameter).
+  std::string fitted_job = submit_ok(c, "approximate", input, {{"k", 40}, {"fit_vertices", true}});
+  json fitted = wait_state(c, fitted_job, {"succeeded", "failed"});
+  ASSERT_EQ(fitted["state"], "succeeded") << fitted.dump();
+  const json& fs = fitted["statistics"];
+  EXPECT_GE(fs["vertex_fitting"]["rounds"].get<int>(), 1);
+  EXPECT_LT(fs["vertex_fitting"]["sampled_distance_after"].get<double>(), fs["vertex_fitting"]["sampled_distance_before"].get<double>());
+  EXPECT_EQ(fs["output"]["vertices"], s["output"]["vertices"]);
+  EXPECT_LT(fs["distance"]["hausdorff"].get<double>(), s["distance"]["hausdorff"].get<double>());
+  EXPECT_TRUE(fs["output"]["closed"].get<bool>());
+  auto fitted_polygons = submit(c, "approximate", input, {{"k", 40}, {"fit_vertices", true}, {"output", "polygons"}});
+  EXPECT_EQ(fitted_polygons.status, 422);
+  EXPECT_EQ(problem_of(fitted_polygons)["code"], "fit_vertices_with_polygons");
+  EXPECT_EQ(problem_of(fitted_polygons)["field"], "params.fit_vertices");
 }
 
 // The other outputs of approximate, each downloaded in the formats a client

@@ -714,6 +714,66 @@ TEST(Approximate, EconomyRemovesVerticesTheToleranceDoesNotNeed) {
   EXPECT_TRUE(validate(exact.meshing->mesh).ok());
 }
 
+// Vertex fitting moves the vertices off a curved input so that it lies on
+// both sides of the output: a sphere's chords, all inside it, end nearer
+// (about half as far), with the same faces, regions and topology. On a flat
+// input nothing moves. Polygon output is refused: its faces would bend.
+TEST(Approximate, VertexFittingBringsTheOutputNearerACurvedInput) {
+  TriangleMesh sphere = triangulate(fixtures::uv_sphere(40, 80));
+  const double diagonal = bounding_box_diagonal(sphere.positions);
+  NullProgress progress;
+  for (bool economy : {false, true}) {
+    ApproximateOptions o;
+    o.partition.proxies = 30;
+    o.meshing.economy = economy;
+    const Approximation plain = approximate(sphere, o, progress);
+    o.meshing.fit_vertices = true;
+    const Approximation fitted = approximate(sphere, o, progress);
+    ASSERT_EQ(plain.partition.face_label, fitted.partition.face_label);
+    const PolygonMesh &before = plain.meshing->mesh, &after = fitted.meshing->mesh;
+    ASSERT_EQ(before.face_vertices, after.face_vertices) << economy;
+    EXPECT_EQ(before.face_labels, after.face_labels);
+    EXPECT_EQ(plain.meshing->fitting_rounds, 0);
+    EXPECT_GE(fitted.meshing->fitting_rounds, 1) << economy;
+    EXPECT_LT(fitted.meshing->fitting_distance_after, fitted.meshing->fitting_distance_before);
+
+    // The plain output's vertices are on the sphere (its own vertices or
+    // points on its proxies' planes near them) and its chords inside; the
+    // fitted ones are moved outwards.
+    std::size_t outside = 0;
+    for (std::size_t v = 0; v < after.positions.size(); ++v)
+      outside += norm(after.positions[v]) > norm(before.positions[v]) + 1e-9;
+    EXPECT_GT(outside, after.positions.size() / 2) << economy;
+
+    const double plain_distance = surface_distance(triangulate(before), sphere, progress, 50'000).hausdorff() / diagonal;
+    const double fitted_distance = surface_distance(triangulate(after), sphere, progress, 50'000).hausdorff() / diagonal;
+    EXPECT_LT(fitted_distance, 0.8 * plain_distance) << economy;
+    SurfaceStatistics s = surface_statistics(after, {}, progress);
+    EXPECT_TRUE(s.closed && s.manifold);
+    EXPECT_EQ(*s.self_intersections, 0u);
+    EXPECT_TRUE(validate(after).ok());
+  }
+
+  ApproximateOptions o;
+  o.partition.proxies = 6;
+  const TriangleMesh cube = cube_3x3();
+  const Approximation plain_cube = approximate(cube, o, progress);
+  o.meshing.fit_vertices = true;
+  const Approximation fitted_cube = approximate(cube, o, progress);
+  ASSERT_EQ(fitted_cube.meshing->mesh.vertex_count(), 8u);
+  for (std::size_t v = 0; v < 8; ++v)
+    EXPECT_LT(norm(sub(fitted_cube.meshing->mesh.positions[v], plain_cube.meshing->mesh.positions[v])), 1e-12);
+
+  o.meshing.polygons = true;
+  try {
+    approximate(cube, o, progress);
+    ADD_FAILURE() << "fit_vertices with polygons was accepted";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.code(), "fit_vertices_with_polygons");
+    EXPECT_EQ(e.where().field, "params.fit_vertices");
+  }
+}
+
 // Above the parallel threshold the regions are flooded and checked in
 // parallel: the result must still be valid and identical from run to run.
 TEST(Approximate, ParallelMeshingIsValidAndReproducible) {

@@ -1,0 +1,27 @@
+#pragma once
+// After meshing (optional): vertex fitting. The anchors lie on the input (or
+// on the planes of its proxies), so over a curved part the output's triangles
+// are chords and the input lies on one side of them, up to their sagitta.
+// This stage moves each vertex along its normal to the middle of the signed
+// distances between input and output around it, so the input lies on both
+// sides, about half as far. A round is kept only while the farthest of the
+// samples (both ways) gets nearer. Topology and face labels do not change;
+// the vertices leave the input surface, and flat regions stay flat only
+// where the input is (so it is for triangle output only).
+#include <cstddef>
+
+#include "common/progress.h"
+#include "mesh/types.h"
+
+namespace varimesh::approximate {
+
+struct VertexFitting {
+  int rounds = 0;                // rounds kept
+  double distance_before = 0;    // the farthest sample, both ways, before the first round (absolute)
+  double distance_after = 0;     // and after the last kept one
+};
+
+// `triangles`: the meshing's output, every face a triangle.
+VertexFitting fit_vertices(PolygonMesh& triangles, const TriangleMesh& input, Progress& progress);
+
+}  // namespace varimesh::approximate
