@@ -1,13 +1,16 @@
 #pragma once
 // After meshing (optional): vertex fitting. The anchors lie on the input (or
 // on the planes of its proxies), so over a curved part the output's triangles
-// are chords and the input lies on one side of them, up to their sagitta.
-// This stage moves each vertex along its normal to the middle of the signed
-// distances between input and output around it, so the input lies on both
-// sides, about half as far. A round is kept only while the farthest of the
-// samples (both ways) gets nearer. Topology and face labels do not change;
-// the vertices leave the input surface, and flat regions stay flat only
-// where the input is (so it is for triangle output only).
+// are chords and the input lies on one side of them, up to their sagitta;
+// and an anchor beside an input crease stays beside it. Two kinds of rounds,
+// each kept only while the farthest of the samples (both ways) gets nearer:
+// first every vertex goes to the point nearest the planes of the input faces
+// around it (Garland-Heckbert's placement, which can slide it onto a
+// crease), then every vertex moves along its normal to the middle of the
+// signed distances between input and output around it, so the input lies on
+// both sides, about half as far. Topology and face labels do not change; the
+// vertices leave the input surface, and flat regions stay flat only where
+// the input is (so it is for triangle output only).
 #include <cstddef>
 
 #include "common/progress.h"
@@ -16,7 +19,8 @@
 namespace varimesh::approximate {
 
 struct VertexFitting {
-  int rounds = 0;                // rounds kept
+  int quadric_rounds = 0;        // quadric placement rounds kept
+  int rounds = 0;                // rounds of moves along the normals kept
   double distance_before = 0;    // the farthest sample, both ways, before the first round (absolute)
   double distance_after = 0;     // and after the last kept one
 };

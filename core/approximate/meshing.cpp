@@ -1396,6 +1396,7 @@ Meshing mesh_proxies(const TriangleMesh& mesh, const TriangleAdjacency& adjacenc
   }
   if (options.fit_vertices) {
     const VertexFitting fitting = fit_vertices(triangles, mesh, progress);
+    result.fitting_quadric_rounds = fitting.quadric_rounds;
     result.fitting_rounds = fitting.rounds;
     result.fitting_distance_before = fitting.distance_before / diagonal;
     result.fitting_distance_after = fitting.distance_after / diagonal;

@@ -48,7 +48,8 @@ struct Meshing {
   std::size_t regions_fallback = 0;     // regions the flooding still could not triangulate, ear-clipped instead
   std::size_t degenerate_flips = 0;     // zero-area triangles (collinear anchors) mended by an edge flip
   std::size_t vertices_removed = 0;     // by the economy stage
-  int fitting_rounds = 0;               // kept by the fitting stage
+  int fitting_quadric_rounds = 0;       // kept by the fitting stage: quadric placements,
+  int fitting_rounds = 0;               // and moves along the normals
   // The fitting's own measure (the farthest of its samples, both ways, as a
   // fraction of the diagonal) before and after it; 0 without it.
   double fitting_distance_before = 0, fitting_distance_after = 0;

@@ -106,7 +106,8 @@ JobKind approximate_kind() {
       s["interior_anchors"] = result.meshing->interior_anchors;
       s["vertices_removed"] = result.meshing->vertices_removed;
       if (options.meshing.fit_vertices)
-        s["vertex_fitting"] = {{"rounds", result.meshing->fitting_rounds},
+        s["vertex_fitting"] = {{"quadric_rounds", result.meshing->fitting_quadric_rounds},
+                               {"rounds", result.meshing->fitting_rounds},
                                {"sampled_distance_before", result.meshing->fitting_distance_before},
                                {"sampled_distance_after", result.meshing->fitting_distance_after}};
       ProgressRange statistics_progress(progress, 0.85, 0.9);

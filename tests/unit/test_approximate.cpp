@@ -715,9 +715,9 @@ TEST(Approximate, EconomyRemovesVerticesTheToleranceDoesNotNeed) {
 }
 
 // Vertex fitting moves the vertices off a curved input so that it lies on
-// both sides of the output: a sphere's chords, all inside it, end nearer
-// (about half as far), with the same faces, regions and topology. On a flat
-// input nothing moves. Polygon output is refused: its faces would bend.
+// both sides of the output: a sphere's chords, all inside it, end nearer,
+// with the same faces, regions and topology. On a flat input nothing moves.
+// Polygon output is refused: its faces would bend.
 TEST(Approximate, VertexFittingBringsTheOutputNearerACurvedInput) {
   TriangleMesh sphere = triangulate(fixtures::uv_sphere(40, 80));
   const double diagonal = bounding_box_diagonal(sphere.positions);
@@ -733,8 +733,8 @@ TEST(Approximate, VertexFittingBringsTheOutputNearerACurvedInput) {
     const PolygonMesh &before = plain.meshing->mesh, &after = fitted.meshing->mesh;
     ASSERT_EQ(before.face_vertices, after.face_vertices) << economy;
     EXPECT_EQ(before.face_labels, after.face_labels);
-    EXPECT_EQ(plain.meshing->fitting_rounds, 0);
-    EXPECT_GE(fitted.meshing->fitting_rounds, 1) << economy;
+    EXPECT_EQ(plain.meshing->fitting_quadric_rounds + plain.meshing->fitting_rounds, 0);
+    EXPECT_GE(fitted.meshing->fitting_quadric_rounds + fitted.meshing->fitting_rounds, 1) << economy;
     EXPECT_LT(fitted.meshing->fitting_distance_after, fitted.meshing->fitting_distance_before);
 
     // The plain output's vertices are on the sphere (its own vertices or
