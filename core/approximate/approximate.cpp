@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "approximate/fitting.h"
 #include "common/error.h"
 #include "mesh/convert.h"
 #include "mesh/validate.h"
@@ -174,7 +175,8 @@ Approximation approximate(const TriangleMesh& mesh, const ApproximateOptions& op
                                     partition_progress);
   if (options.build_mesh) {
     require_two_regions_per_closed_component(adjacency, component, result.components, result.partition, options.partition);
-    ProgressRange meshing_progress(progress, 0.8, 1.0);
+    const double meshing_end = options.meshing.fit_vertices ? 0.95 : 1.0;
+    ProgressRange meshing_progress(progress, 0.8, meshing_end);
     result.meshing = mesh_proxies(mesh, adjacency, faces, result.partition, options.meshing, meshing_progress);
     // A coarse chord tolerance (a good part of the diagonal) can leave two
     // regions on the same few anchors (a pillow, which the meshing drops) and
@@ -187,7 +189,7 @@ Approximation approximate(const TriangleMesh& mesh, const ApproximateOptions& op
          ++retry) {
       MeshingOptions tighter = options.meshing;
       tighter.chord_tolerance = result.meshing->tolerance / 16;
-      ProgressRange retry_progress(progress, 1.0, 1.0);  // the meshing's range is spent: no going back
+      ProgressRange retry_progress(progress, meshing_end, meshing_end);  // the meshing's range is spent: no going back
       result.meshing = mesh_proxies(mesh, adjacency, faces, result.partition, tighter, retry_progress);
       closed = is_closed_manifold(result.meshing->mesh);
     }
@@ -201,6 +203,14 @@ Approximation approximate(const TriangleMesh& mesh, const ApproximateOptions& op
                            " regions do not mesh into a closed manifold surface (a region wraps around a handle "
                            "or meets itself): give " + (options.partition.proxies ? "a larger k" : "a smaller tolerance"),
                        at_field(options.partition.proxies ? "params.k" : "params.tolerance"));
+    if (options.meshing.fit_vertices) {
+      ProgressRange fitting_progress(progress, meshing_end, 1.0);
+      const VertexFitting fitting = fit_vertices(result.meshing->mesh, mesh, adjacency, fitting_progress);
+      result.meshing->fitting_quadric_rounds = fitting.quadric_rounds;
+      result.meshing->fitting_normal_rounds = fitting.normal_rounds;
+      result.meshing->fitting_distance_before = fitting.distance_before / diagonal;
+      result.meshing->fitting_distance_after = fitting.distance_after / diagonal;
+    }
   }
   for (auto& p : result.partition.proxies)
     for (int k = 0; k < 3; ++k) p.point[k] += faces.origin[k];

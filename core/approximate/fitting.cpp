@@ -4,10 +4,10 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
-#include <initializer_list>
 #include <limits>
 
-#include "common/parallel.h"
+#include <tbb/parallel_for.h>
+
 #include "mesh/distance.h"
 #include "mesh/vector_math.h"
 
@@ -17,7 +17,7 @@ namespace {
 // Rounds of each kind: first the quadric placement, then the moves along
 // the normals; each kept only while the farthest sample gets nearer.
 constexpr int kMaxQuadricRounds = 3;
-constexpr int kMaxRounds = 3;
+constexpr int kMaxNormalRounds = 3;
 // The quadric placement's pull towards the vertex's position, as a fraction
 // of the quadric's trace: keeps it well posed on flat parts (one plane) and
 // along creases (two).
@@ -25,80 +25,83 @@ constexpr double kQuadricPull = 0.05;
 // Each output face is sampled on a barycentric grid of this many divisions
 // (15 points): where the output strays from the input.
 constexpr int kOutputDivisions = 4;
+constexpr int kGridPoints = (kOutputDivisions + 1) * (kOutputDivisions + 2) / 2;
 // A sample counts for the corners of its face whose barycentric weight is at
 // least this: the vertex that moves it most, or one of two or three.
 constexpr double kMinWeight = 0.25;
-// A move is at most this fraction of the vertex's shortest edge, and the
-// corners of a face the moves would turn by more than 60 degrees stay.
+// A move is at most this fraction of the vertex's shortest edge. The corners
+// of a face the moves would turn by more than 60 degrees, or squeeze to a
+// height under kMinShape of its longest edge (as in the economy), stay.
 constexpr double kMaxMoveOfEdge = 0.25;
 constexpr double kMinNormalCosine = 0.5;
-constexpr std::size_t kParallelSamples = 2000;
+constexpr double kMinShape = 1e-4;
+// Closest-point queries run in parallel in blocks of this many, with a
+// cancellation check between blocks.
+constexpr std::size_t kQueryBlock = 1 << 14;
 
 constexpr double kInfinity = std::numeric_limits<double>::infinity();
 
-// The input's vertices, face centroids and edge middles, each with the input
-// faces it lies on (CSR: faces[start[s] .. start[s + 1])). Against one output
-// face the signed distance is linear over an input face, so the corners
-// would do; the others catch where the nearest output face changes.
+// The input's vertices (those a face uses), face centroids and edge middles,
+// each with the input faces it lies on (faces[start[s] .. start[s + 1])).
+// Against one output face the signed distance is linear over an input face,
+// so the corners would do; the others catch where the nearest output face
+// changes.
 struct InputSamples {
   std::vector<Point3> points;
   std::vector<std::size_t> start{0};
   std::vector<Index> faces;
 };
 
-InputSamples input_samples(const TriangleMesh& input) {
+InputSamples input_samples(const TriangleMesh& input, const TriangleAdjacency& adjacency) {
   InputSamples out;
-  const std::size_t n = input.positions.size();
-  // Vertices first, with their fans.
-  std::vector<std::size_t> fan_start(n + 1, 0);
-  for (const auto& t : input.triangles)
-    for (Index v : t) ++fan_start[std::size_t(v) + 1];
-  for (std::size_t v = 0; v < n; ++v) fan_start[v + 1] += fan_start[v];
-  std::vector<Index> fan(fan_start[n]);
-  std::vector<std::size_t> fill(fan_start.begin(), fan_start.end() - 1);
-  for (std::size_t f = 0; f < input.triangles.size(); ++f)
-    for (Index v : input.triangles[f]) fan[fill[v]++] = Index(f);
-  out.points = input.positions;
-  out.start = std::move(fan_start);
-  out.faces = std::move(fan);
-  auto add_sample = [&](const Point3& p, std::initializer_list<Index> faces) {
+  auto add_sample = [&](const Point3& p, const Index* first, const Index* last) {
     out.points.push_back(p);
-    out.faces.insert(out.faces.end(), faces);
+    out.faces.insert(out.faces.end(), first, last);
     out.start.push_back(out.faces.size());
   };
+  for (std::size_t v = 0; v < input.positions.size(); ++v) {
+    const Index* fan = adjacency.vertex_faces.data();
+    if (adjacency.vertex_start[v] < adjacency.vertex_start[v + 1])
+      add_sample(input.positions[v], fan + adjacency.vertex_start[v], fan + adjacency.vertex_start[v + 1]);
+  }
   for (std::size_t f = 0; f < input.triangles.size(); ++f) {
     const auto& t = input.triangles[f];
-    add_sample(scale(add(add(input.positions[t[0]], input.positions[t[1]]), input.positions[t[2]]), 1.0 / 3), {Index(f)});
+    const Index face = Index(f);
+    add_sample(scale(add(add(input.positions[t[0]], input.positions[t[1]]), input.positions[t[2]]), 1.0 / 3), &face, &face + 1);
   }
-  // Each edge once, with the faces on both sides (one on a border).
-  std::vector<std::pair<std::pair<Index, Index>, Index>> edges;
-  for (std::size_t f = 0; f < input.triangles.size(); ++f)
-    for (int i = 0; i < 3; ++i) edges.push_back({std::minmax(input.triangles[f][i], input.triangles[f][(i + 1) % 3]), Index(f)});
-  std::sort(edges.begin(), edges.end());
-  for (std::size_t i = 0; i < edges.size();) {
-    std::size_t j = i + 1;
-    while (j < edges.size() && edges[j].first == edges[i].first) ++j;
-    const auto [a, b] = edges[i].first;
-    const Point3 middle = scale(add(input.positions[a], input.positions[b]), 0.5);
-    if (j - i == 2) add_sample(middle, {edges[i].second, edges[i + 1].second});
-    else add_sample(middle, {edges[i].second});  // a border (or a non-manifold edge, which the checks refuse)
-    i = j;
+  for (std::size_t f = 0; f < input.triangles.size(); ++f) {
+    const auto& t = input.triangles[f];
+    for (int i = 0; i < 3; ++i) {
+      const Index across = adjacency.neighbor[f][i];
+      if (across >= 0 && across < Index(f)) continue;  // listed from the other side
+      const Index sides[2] = {Index(f), across};
+      add_sample(scale(add(input.positions[t[i]], input.positions[t[(i + 1) % 3]]), 0.5), sides, sides + (across >= 0 ? 2 : 1));
+    }
   }
   return out;
 }
 
-// Per output vertex, the most positive and most negative signed distance
-// (along the output face's normal: positive where the input lies outside)
-// of the samples it counts; and the farthest sample of all.
+// Where a sample lies against the surface it was matched to.
 struct SampleHit {
-  Index face = -1;                  // the nearest output face
-  std::array<double, 3> weight{};   // of its corners at the nearest point
-  double distance = 0;              // signed, along that face's normal
+  Index face = -1;                 // the nearest output face
+  std::array<double, 3> weight{};  // of its corners at the nearest point
+  double offset = 0;               // signed, along that face's normal: positive where the input lies outside
+  double distance = 0;             // to the nearest point (at an edge or corner, more than |offset|)
 };
+
+// Per output vertex, the most positive and most negative offset of the
+// samples it counts; the farthest distance of all samples; and the input
+// samples' hits.
 struct Deviations {
   std::vector<double> above, below;
   double farthest = 0;
-  std::vector<SampleHit> input_hits;  // per input sample
+  std::vector<SampleHit> input_hits;
+};
+
+// Per sample, the face it came nearest to in the last measurement: a
+// starting point for the next (the faces stay, their corners move a little).
+struct NearestFaces {
+  std::vector<Index> of_input_sample, of_output_point;
 };
 
 std::array<double, 3> barycentric(const Point3& p, const Point3& a, const Point3& b, const Point3& c) {
@@ -110,13 +113,83 @@ std::array<double, 3> barycentric(const Point3& p, const Point3& a, const Point3
   return {1 - v - w, v, w};
 }
 
-std::vector<Vector3> unit_face_normals(const TriangleMesh& m) {
-  std::vector<Vector3> normals(m.triangles.size());
-  for (std::size_t f = 0; f < m.triangles.size(); ++f) {
-    const auto& t = m.triangles[f];
-    normals[f] = normalized(cross(sub(m.positions[t[1]], m.positions[t[0]]), sub(m.positions[t[2]], m.positions[t[0]])), {0, 0, 0});
+Vector3 face_normal(const TriangleMesh& m, const std::array<Index, 3>& t) {
+  return cross(sub(m.positions[t[1]], m.positions[t[0]]), sub(m.positions[t[2]], m.positions[t[0]]));
+}
+
+std::array<double, 3> grid_weight(int i, int j) {
+  return {1 - double(i + j) / kOutputDivisions, double(i) / kOutputDivisions, double(j) / kOutputDivisions};
+}
+
+// Runs body(i) for i in [0, n) in parallel blocks, checking for cancellation
+// between them.
+template <typename Body>
+void blocked_parallel_for(std::size_t n, const Progress& progress, Body&& body) {
+  for (std::size_t begin = 0; begin < n; begin += kQueryBlock) {
+    progress.check_cancelled();
+    tbb::parallel_for(begin, std::min(n, begin + kQueryBlock), body);
   }
-  return normals;
+}
+
+// The input samples against the output (nearest output point) and a grid
+// on every output face against the input (nearest input point).
+Deviations measure(const TriangleMesh& output, const InputSamples& samples, const ClosestPoints& input_surface,
+                   NearestFaces& near, const Progress& progress) {
+  std::vector<Vector3> normal(output.triangles.size());
+  for (std::size_t f = 0; f < output.triangles.size(); ++f) normal[f] = normalized(face_normal(output, output.triangles[f]), {0, 0, 0});
+  const ClosestPoints output_surface(output);
+  const std::vector<Point3>& points = samples.points;
+  std::vector<SampleHit> from_input(points.size());
+  near.of_input_sample.resize(points.size(), -1);
+  blocked_parallel_for(points.size(), progress, [&](std::size_t s) {
+    Index& hint = near.of_input_sample[s];
+    const ClosestPoints::Hit h = hint >= 0 ? output_surface(points[s], hint) : output_surface(points[s]);
+    hint = h.face;
+    if (h.face < 0) return;
+    const auto& t = output.triangles[h.face];
+    const Vector3 gap = sub(points[s], h.point);
+    from_input[s] = {h.face, barycentric(h.point, output.positions[t[0]], output.positions[t[1]], output.positions[t[2]]),
+                     dot(gap, normal[h.face]), norm(gap)};
+  });
+  std::vector<std::array<SampleHit, kGridPoints>> from_output(output.triangles.size());
+  near.of_output_point.resize(output.triangles.size() * kGridPoints, -1);
+  blocked_parallel_for(output.triangles.size(), progress, [&](std::size_t f) {
+    const auto& t = output.triangles[f];
+    const Point3& a = output.positions[t[0]];
+    const Vector3 ab = sub(output.positions[t[1]], a), ac = sub(output.positions[t[2]], a);
+    int k = 0;
+    for (int i = 0; i <= kOutputDivisions; ++i)
+      for (int j = 0; i + j <= kOutputDivisions; ++j, ++k) {
+        const Point3 q = add(a, add(scale(ab, double(i) / kOutputDivisions), scale(ac, double(j) / kOutputDivisions)));
+        Index& hint = near.of_output_point[f * kGridPoints + std::size_t(k)];
+        const ClosestPoints::Hit h = hint >= 0 ? input_surface(q, hint) : input_surface(q);
+        hint = h.face;
+        const Vector3 gap = sub(h.point, q);
+        from_output[f][k] = {Index(f), grid_weight(i, j), dot(gap, normal[f]), norm(gap)};
+      }
+  });
+
+  // Serial, in a fixed order: the same result on any thread count. A face
+  // without a normal (zero area) says nothing about which way to move.
+  Deviations d;
+  d.above.assign(output.positions.size(), -kInfinity);
+  d.below.assign(output.positions.size(), kInfinity);
+  auto count = [&](const SampleHit& h) {
+    d.farthest = std::max(d.farthest, h.distance);
+    if (normal[h.face] == Vector3{0, 0, 0}) return;
+    const auto& t = output.triangles[h.face];
+    for (int i = 0; i < 3; ++i)
+      if (h.weight[i] >= kMinWeight) {
+        d.above[t[i]] = std::max(d.above[t[i]], h.offset);
+        d.below[t[i]] = std::min(d.below[t[i]], h.offset);
+      }
+  };
+  for (const SampleHit& h : from_input)
+    if (h.face >= 0) count(h);
+  for (const auto& grid : from_output)
+    for (const SampleHit& h : grid) count(h);
+  d.input_hits = std::move(from_input);
+  return d;
 }
 
 // Per vertex, the length of its shortest edge.
@@ -131,76 +204,6 @@ std::vector<double> shortest_edges(const TriangleMesh& m) {
   return shortest;
 }
 
-// The signed distances of the input samples from the output (nearest output
-// point) and of the output's grid points from the input (nearest input point).
-// `near`: per sample the face it came nearest to in the last call, a starting
-// point for the next (the faces stay, their corners move a little); empty
-// at first.
-struct NearestFaces {
-  std::vector<Index> of_input_sample, of_output_point;
-};
-
-Deviations measure(const TriangleMesh& output, const std::vector<Point3>& samples, const ClosestPoints& input_surface,
-                   NearestFaces& near) {
-  // (samples: the points of InputSamples)
-  const std::vector<Vector3> normal = unit_face_normals(output);
-  using Hit = SampleHit;
-  const ClosestPoints output_surface(output);
-  std::vector<Hit> from_input(samples.size());
-  near.of_input_sample.resize(samples.size(), -1);
-  parallel_for_if(samples.size() >= kParallelSamples, samples.size(), [&](std::size_t s) {
-    Index& hint = near.of_input_sample[s];
-    const ClosestPoints::Hit h = hint >= 0 ? output_surface(samples[s], hint) : output_surface(samples[s]);
-    hint = h.face;
-    if (h.face < 0) return;
-    const auto& t = output.triangles[h.face];
-    from_input[s] = {h.face, barycentric(h.point, output.positions[t[0]], output.positions[t[1]], output.positions[t[2]]),
-                     dot(sub(samples[s], h.point), normal[h.face])};
-  });
-  constexpr int kGridPoints = (kOutputDivisions + 1) * (kOutputDivisions + 2) / 2;
-  std::vector<std::array<double, kGridPoints>> from_output(output.triangles.size());
-  near.of_output_point.resize(output.triangles.size() * kGridPoints, -1);
-  parallel_for_if(output.triangles.size() * kGridPoints >= kParallelSamples, output.triangles.size(), [&](std::size_t f) {
-    const auto& t = output.triangles[f];
-    int k = 0;
-    for (int i = 0; i <= kOutputDivisions; ++i)
-      for (int j = 0; i + j <= kOutputDivisions; ++j, ++k) {
-        const double u = double(i) / kOutputDivisions, v = double(j) / kOutputDivisions;
-        const Point3& a = output.positions[t[0]];
-        const Point3 q = add(a, add(scale(sub(output.positions[t[1]], a), u), scale(sub(output.positions[t[2]], a), v)));
-        Index& hint = near.of_output_point[f * kGridPoints + std::size_t(k)];
-        const ClosestPoints::Hit h = hint >= 0 ? input_surface(q, hint) : input_surface(q);
-        hint = h.face;
-        from_output[f][k] = dot(sub(h.point, q), normal[f]);
-      }
-  });
-
-  // Serial, in a fixed order: the same result on any thread count.
-  Deviations d;
-  d.above.assign(output.positions.size(), -kInfinity);
-  d.below.assign(output.positions.size(), kInfinity);
-  auto count = [&](Index f, const std::array<double, 3>& weight, double distance) {
-    const auto& t = output.triangles[f];
-    for (int i = 0; i < 3; ++i)
-      if (weight[i] >= kMinWeight) {
-        d.above[t[i]] = std::max(d.above[t[i]], distance);
-        d.below[t[i]] = std::min(d.below[t[i]], distance);
-      }
-    d.farthest = std::max(d.farthest, std::abs(distance));
-  };
-  for (const Hit& h : from_input)
-    if (h.face >= 0) count(h.face, h.weight, h.distance);
-  d.input_hits = std::move(from_input);
-  for (std::size_t f = 0; f < output.triangles.size(); ++f) {
-    int k = 0;
-    for (int i = 0; i <= kOutputDivisions; ++i)
-      for (int j = 0; i + j <= kOutputDivisions; ++j, ++k)
-        count(Index(f), {1 - double(i + j) / kOutputDivisions, double(i) / kOutputDivisions, double(j) / kOutputDivisions},
-              from_output[f][k]);
-  }
-  return d;
-}
-
 // Each vertex moved to the point nearest the planes of the input faces its
 // samples lie on (each face weighted by its area, spread over seven samples:
 // corners, edge middles and centroid), pulled towards where it is by
@@ -212,13 +215,12 @@ std::vector<Point3> quadric_positions(const TriangleMesh& output, const Triangle
   const std::size_t n = output.positions.size();
   std::vector<Eigen::Matrix3d> quadric(n, Eigen::Matrix3d::Zero());
   std::vector<Eigen::Vector3d> pull(n, Eigen::Vector3d::Zero());  // Σ w n (n · (p - x)): towards the planes
-  std::vector<Vector3> face_normal(input.triangles.size());
-  std::vector<double> face_weight(input.triangles.size());
+  std::vector<Vector3> plane_normal(input.triangles.size());
+  std::vector<double> plane_weight(input.triangles.size());
   for (std::size_t f = 0; f < input.triangles.size(); ++f) {
-    const auto& t = input.triangles[f];
-    const Vector3 c = cross(sub(input.positions[t[1]], input.positions[t[0]]), sub(input.positions[t[2]], input.positions[t[0]]));
-    face_normal[f] = normalized(c, {0, 0, 0});
-    face_weight[f] = 0.5 * norm(c) / 7;
+    const Vector3 c = face_normal(input, input.triangles[f]);
+    plane_normal[f] = normalized(c, {0, 0, 0});
+    plane_weight[f] = 0.5 * norm(c) / 7;
   }
   for (std::size_t s = 0; s < d.input_hits.size(); ++s) {
     const SampleHit& h = d.input_hits[s];
@@ -228,11 +230,11 @@ std::vector<Point3> quadric_positions(const TriangleMesh& output, const Triangle
       const Index v = output.triangles[h.face][k];
       for (std::size_t i = samples.start[s]; i < samples.start[s + 1]; ++i) {
         const Index f = samples.faces[i];
-        const Vector3& m = face_normal[f];
+        const Vector3& m = plane_normal[f];
         const Eigen::Vector3d normal(m[0], m[1], m[2]);
         const double offset = dot(m, sub(input.positions[input.triangles[f][0]], output.positions[v]));
-        quadric[v] += face_weight[f] * normal * normal.transpose();
-        pull[v] += face_weight[f] * offset * normal;
+        quadric[v] += plane_weight[f] * normal * normal.transpose();
+        pull[v] += plane_weight[f] * offset * normal;
       }
     }
   }
@@ -251,11 +253,11 @@ std::vector<Point3> quadric_positions(const TriangleMesh& output, const Triangle
 }
 
 // Each vertex moved along its (area-weighted) normal to the middle of its
-// samples' signed distances, by at most kMaxMoveOfEdge of its shortest edge.
-std::vector<Point3> moved_positions(const TriangleMesh& output, const Deviations& d) {
+// samples' offsets, by at most kMaxMoveOfEdge of its shortest edge.
+std::vector<Point3> normal_positions(const TriangleMesh& output, const Deviations& d) {
   std::vector<Vector3> normal(output.positions.size(), Vector3{0, 0, 0});
   for (const auto& t : output.triangles) {
-    const Vector3 n = cross(sub(output.positions[t[1]], output.positions[t[0]]), sub(output.positions[t[2]], output.positions[t[0]]));
+    const Vector3 n = face_normal(output, t);
     for (int i = 0; i < 3; ++i) normal[t[i]] = add(normal[t[i]], n);
   }
   const std::vector<double> shortest = shortest_edges(output);
@@ -270,66 +272,83 @@ std::vector<Point3> moved_positions(const TriangleMesh& output, const Deviations
   return moved;
 }
 
-// Puts back the vertices of every face that the moves turn by more than 60
-// degrees (or flatten), until none does: a sliver's corners can move by as
-// much as its height.
-void keep_faces_turning_little(const TriangleMesh& before, std::vector<Point3>& after) {
-  auto turns = [&](const std::array<Index, 3>& t) {
-    const Vector3 n0 = cross(sub(before.positions[t[1]], before.positions[t[0]]), sub(before.positions[t[2]], before.positions[t[0]]));
+// Puts back the corners of every face the moves turn by more than 60
+// degrees or squeeze into a needle, until none is: a sliver's corners can
+// move by as much as its height. Each restore can only break the faces
+// around the restored corners, so those are checked again.
+void keep_faces_in_shape(const TriangleMesh& before, std::vector<Point3>& after, const Progress& progress) {
+  std::vector<std::vector<Index>> faces_of(before.positions.size());
+  for (std::size_t f = 0; f < before.triangles.size(); ++f)
+    for (Index v : before.triangles[f]) faces_of[v].push_back(Index(f));
+  auto broken = [&](const std::array<Index, 3>& t) {
+    const Vector3 n0 = face_normal(before, t);
     const Vector3 n1 = cross(sub(after[t[1]], after[t[0]]), sub(after[t[2]], after[t[0]]));
     const double l0 = norm(n0), l1 = norm(n1);
-    if (l0 == 0) return false;  // a degenerate face has no way to keep
-    return l1 == 0 || !(dot(n0, n1) >= kMinNormalCosine * l0 * l1);
+    if (l0 == 0) return false;  // a degenerate face has no shape to keep
+    const double longest = std::max({norm(sub(after[t[1]], after[t[0]])), norm(sub(after[t[2]], after[t[1]])), norm(sub(after[t[0]], after[t[2]]))});
+    const double longest_before = std::max({norm(sub(before.positions[t[1]], before.positions[t[0]])),
+                                            norm(sub(before.positions[t[2]], before.positions[t[1]])),
+                                            norm(sub(before.positions[t[0]], before.positions[t[2]]))});
+    const bool was_in_shape = l0 > kMinShape * longest_before * longest_before;
+    return !(dot(n0, n1) >= kMinNormalCosine * l0 * l1) || l1 == 0 || (was_in_shape && !(l1 > kMinShape * longest * longest));
   };
-  for (bool restored = true; restored;) {
-    restored = false;
-    for (const auto& t : before.triangles)
-      if (turns(t)) {
-        for (Index v : t) after[v] = before.positions[v];
-        restored = true;
-      }
+  std::vector<Index> pending(before.triangles.size());
+  for (std::size_t f = 0; f < pending.size(); ++f) pending[f] = Index(f);
+  std::size_t checks = 0;
+  while (!pending.empty()) {
+    const Index f = pending.back();
+    pending.pop_back();
+    if (++checks % kQueryBlock == 0) progress.check_cancelled();
+    const auto& t = before.triangles[f];
+    if (!broken(t)) continue;
+    for (Index v : t) {
+      if (after[v] == before.positions[v]) continue;
+      after[v] = before.positions[v];
+      for (Index g : faces_of[v]) pending.push_back(g);
+    }
   }
 }
 
 }  // namespace
 
-VertexFitting fit_vertices(PolygonMesh& triangles, const TriangleMesh& input, Progress& progress) {
+VertexFitting fit_vertices(PolygonMesh& triangles, const TriangleMesh& input, const TriangleAdjacency& adjacency,
+                           Progress& progress) {
   VertexFitting result;
   if (triangles.face_count() == 0 || input.triangles.empty()) return result;
   TriangleMesh output;
   output.positions = triangles.positions;
   for (std::size_t f = 0; f < triangles.face_count(); ++f)
     output.triangles.push_back({triangles.face(f)[0], triangles.face(f)[1], triangles.face(f)[2]});
-  const InputSamples samples = input_samples(input);
+  const InputSamples samples = input_samples(input, adjacency);
   const ClosestPoints input_surface(input);
   NearestFaces near;
-  Deviations current = measure(output, samples.points, input_surface, near);
+  Deviations current = measure(output, samples, input_surface, near, progress);
   result.distance_before = current.farthest;
   // One round of `move`: kept when the farthest sample gets nearer.
   auto try_round = [&](auto&& move) {
-    progress.check_cancelled();
     std::vector<Point3> moved = move();
-    keep_faces_turning_little(output, moved);
+    keep_faces_in_shape(output, moved, progress);
     TriangleMesh candidate;
     candidate.positions = std::move(moved);
     candidate.triangles = output.triangles;
     NearestFaces near_candidate = near;
-    Deviations next = measure(candidate, samples.points, input_surface, near_candidate);
+    Deviations next = measure(candidate, samples, input_surface, near_candidate, progress);
     if (!(next.farthest < current.farthest)) return false;
     output.positions = std::move(candidate.positions);
     current = std::move(next);
     near = std::move(near_candidate);
     return true;
   };
+  const double rounds = kMaxQuadricRounds + kMaxNormalRounds;
   for (int round = 0; round < kMaxQuadricRounds; ++round) {
-    progress.report("fitting", 0.88, {{"quadric_round", double(round + 1)}, {"distance", current.farthest}});
+    progress.report("fitting", round / rounds, {{"quadric_round", double(round + 1)}, {"distance", current.farthest}});
     if (!try_round([&] { return quadric_positions(output, input, samples, current); })) break;
     ++result.quadric_rounds;
   }
-  for (int round = 0; round < kMaxRounds; ++round) {
-    progress.report("fitting", 0.89, {{"round", double(round + 1)}, {"distance", current.farthest}});
-    if (!try_round([&] { return moved_positions(output, current); })) break;
-    ++result.rounds;
+  for (int round = 0; round < kMaxNormalRounds; ++round) {
+    progress.report("fitting", (kMaxQuadricRounds + round) / rounds, {{"normal_round", double(round + 1)}, {"distance", current.farthest}});
+    if (!try_round([&] { return normal_positions(output, current); })) break;
+    ++result.normal_rounds;
   }
   result.distance_after = current.farthest;
   triangles.positions = std::move(output.positions);

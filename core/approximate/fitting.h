@@ -14,18 +14,24 @@
 #include <cstddef>
 
 #include "common/progress.h"
+#include "mesh/adjacency.h"
 #include "mesh/types.h"
 
 namespace varimesh::approximate {
 
 struct VertexFitting {
   int quadric_rounds = 0;        // quadric placement rounds kept
-  int rounds = 0;                // rounds of moves along the normals kept
-  double distance_before = 0;    // the farthest sample, both ways, before the first round (absolute)
-  double distance_after = 0;     // and after the last kept one
+  int normal_rounds = 0;         // rounds of moves along the normals kept
+  // The farthest sample, both ways (input vertices, face centroids and edge
+  // middles to the output; a 15-point grid on each output face to the
+  // input), before the first round and after the last kept one (absolute).
+  double distance_before = 0;
+  double distance_after = 0;
 };
 
-// `triangles`: the meshing's output, every face a triangle.
-VertexFitting fit_vertices(PolygonMesh& triangles, const TriangleMesh& input, Progress& progress);
+// `triangles`: the meshing's output, every face a triangle; `adjacency`: the
+// input's. Cancellable through `progress`.
+VertexFitting fit_vertices(PolygonMesh& triangles, const TriangleMesh& input, const TriangleAdjacency& adjacency,
+                           Progress& progress);
 
 }  // namespace varimesh::approximate

@@ -1,7 +1,6 @@
 #include "approximate/meshing.h"
 
 #include "approximate/economy.h"
-#include "approximate/fitting.h"
 #include "common/error.h"
 #include "common/parallel.h"
 #include "mesh/vector_math.h"
@@ -1393,13 +1392,6 @@ Meshing mesh_proxies(const TriangleMesh& mesh, const TriangleAdjacency& adjacenc
   if (options.economy) {
     progress.report("economy", 0.85, {{"vertices", double(triangles.positions.size())}});
     result.vertices_removed = remove_redundant_vertices(triangles, result.anchor_vertex, mesh, tolerance, progress);
-  }
-  if (options.fit_vertices) {
-    const VertexFitting fitting = fit_vertices(triangles, mesh, progress);
-    result.fitting_quadric_rounds = fitting.quadric_rounds;
-    result.fitting_rounds = fitting.rounds;
-    result.fitting_distance_before = fitting.distance_before / diagonal;
-    result.fitting_distance_after = fitting.distance_after / diagonal;
   }
   progress.report("polygons", 0.9);
   result.mesh = options.polygons ? merge_into_convex_polygons(merge_into_quads(triangles), partition) : std::move(triangles);

@@ -32,10 +32,11 @@ struct MeshingOptions {
   // Then remove the vertices the tolerance does not need (economy.h): fewer
   // vertices at about the same distance, for more time.
   bool economy = false;
-  // Then move the vertices off the input along their normals, so that the
-  // input lies on both sides of the output (fitting.h): a smaller distance
-  // at the same vertices, for more time. Triangle output only (a polygon's
-  // vertices would leave its plane).
+  // Then move the vertices off the input so that it lies on both sides of
+  // the output (fitting.h; run by approximate() once the output is known to
+  // be closed, not by mesh_proxies): a smaller distance at the same
+  // vertices, for more time. Triangle output only (a polygon's vertices
+  // would leave its plane).
   bool fit_vertices = false;
 };
 
@@ -49,7 +50,7 @@ struct Meshing {
   std::size_t degenerate_flips = 0;     // zero-area triangles (collinear anchors) mended by an edge flip
   std::size_t vertices_removed = 0;     // by the economy stage
   int fitting_quadric_rounds = 0;       // kept by the fitting stage: quadric placements,
-  int fitting_rounds = 0;               // and moves along the normals
+  int fitting_normal_rounds = 0;        // and moves along the normals
   // The fitting's own measure (the farthest of its samples, both ways, as a
   // fraction of the diagonal) before and after it; 0 without it.
   double fitting_distance_before = 0, fitting_distance_after = 0;

@@ -107,7 +107,7 @@ JobKind approximate_kind() {
       s["vertices_removed"] = result.meshing->vertices_removed;
       if (options.meshing.fit_vertices)
         s["vertex_fitting"] = {{"quadric_rounds", result.meshing->fitting_quadric_rounds},
-                               {"rounds", result.meshing->fitting_rounds},
+                               {"normal_rounds", result.meshing->fitting_normal_rounds},
                                {"sampled_distance_before", result.meshing->fitting_distance_before},
                                {"sampled_distance_after", result.meshing->fitting_distance_after}};
       ProgressRange statistics_progress(progress, 0.85, 0.9);

@@ -619,7 +619,7 @@ TEST_F(Service, ApproximateJobGivesADracoMeshWithPartitionLabels) {
   json fitted = wait_state(c, fitted_job, {"succeeded", "failed"});
   ASSERT_EQ(fitted["state"], "succeeded") << fitted.dump();
   const json& fs = fitted["statistics"];
-  EXPECT_GE(fs["vertex_fitting"]["quadric_rounds"].get<int>() + fs["vertex_fitting"]["rounds"].get<int>(), 1);
+  EXPECT_GE(fs["vertex_fitting"]["quadric_rounds"].get<int>() + fs["vertex_fitting"]["normal_rounds"].get<int>(), 1);
   EXPECT_LT(fs["vertex_fitting"]["sampled_distance_after"].get<double>(), fs["vertex_fitting"]["sampled_distance_before"].get<double>());
   EXPECT_EQ(fs["output"]["vertices"], s["output"]["vertices"]);
   EXPECT_LT(fs["distance"]["hausdorff"].get<double>(), s["distance"]["hausdorff"].get<double>());

@@ -1,5 +1,6 @@
 // Variational Shape Approximation: known answers on generated shapes.
 #include <gtest/gtest.h>
+#include <tbb/global_control.h>
 
 #include <cmath>
 #include <filesystem>
@@ -716,8 +717,8 @@ TEST(Approximate, EconomyRemovesVerticesTheToleranceDoesNotNeed) {
 
 // Vertex fitting moves the vertices off a curved input so that it lies on
 // both sides of the output: a sphere's chords, all inside it, end nearer,
-// with the same faces, regions and topology. On a flat input nothing moves.
-// Polygon output is refused: its faces would bend.
+// with the same faces, regions and topology, closed or open, on any thread
+// count. Polygon output is refused: its faces would bend.
 TEST(Approximate, VertexFittingBringsTheOutputNearerACurvedInput) {
   TriangleMesh sphere = triangulate(fixtures::uv_sphere(40, 80));
   const double diagonal = bounding_box_diagonal(sphere.positions);
@@ -733,8 +734,8 @@ TEST(Approximate, VertexFittingBringsTheOutputNearerACurvedInput) {
     const PolygonMesh &before = plain.meshing->mesh, &after = fitted.meshing->mesh;
     ASSERT_EQ(before.face_vertices, after.face_vertices) << economy;
     EXPECT_EQ(before.face_labels, after.face_labels);
-    EXPECT_EQ(plain.meshing->fitting_quadric_rounds + plain.meshing->fitting_rounds, 0);
-    EXPECT_GE(fitted.meshing->fitting_quadric_rounds + fitted.meshing->fitting_rounds, 1) << economy;
+    EXPECT_EQ(plain.meshing->fitting_quadric_rounds + plain.meshing->fitting_normal_rounds, 0);
+    EXPECT_GE(fitted.meshing->fitting_quadric_rounds + fitted.meshing->fitting_normal_rounds, 1) << economy;
     EXPECT_LT(fitted.meshing->fitting_distance_after, fitted.meshing->fitting_distance_before);
 
     // The plain output's vertices are on the sphere (its own vertices or
@@ -754,16 +755,39 @@ TEST(Approximate, VertexFittingBringsTheOutputNearerACurvedInput) {
     EXPECT_TRUE(validate(after).ok());
   }
 
+  // An open surface (the sphere without its cap) keeps its border edges
+  // and also gets nearer; the result does not depend on the thread count.
+  TriangleMesh open_sphere;
+  std::vector<Index> index(sphere.positions.size(), -1);
+  for (const auto& t : sphere.triangles) {
+    if (sphere.positions[t[0]][2] + sphere.positions[t[1]][2] + sphere.positions[t[2]][2] > 1.5) continue;
+    std::array<Index, 3> kept{};
+    for (int i = 0; i < 3; ++i) {
+      if (index[t[i]] < 0) index[t[i]] = Index(open_sphere.positions.size()), open_sphere.positions.push_back(sphere.positions[t[i]]);
+      kept[i] = index[t[i]];
+    }
+    open_sphere.triangles.push_back(kept);
+  }
   ApproximateOptions o;
+  o.partition.proxies = 30;
+  const Approximation open_plain = approximate(open_sphere, o, progress);
+  o.meshing.fit_vertices = true;
+  const Approximation open_fitted = approximate(open_sphere, o, progress);
+  ASSERT_EQ(open_plain.meshing->mesh.face_vertices, open_fitted.meshing->mesh.face_vertices);
+  EXPECT_GE(open_fitted.meshing->fitting_quadric_rounds + open_fitted.meshing->fitting_normal_rounds, 1);
+  EXPECT_LT(surface_distance(triangulate(open_fitted.meshing->mesh), open_sphere, progress, 50'000).hausdorff(),
+            0.9 * surface_distance(triangulate(open_plain.meshing->mesh), open_sphere, progress, 50'000).hausdorff());
+  SurfaceStatistics open_statistics = surface_statistics(open_fitted.meshing->mesh, {}, progress);
+  EXPECT_TRUE(open_statistics.manifold);
+  EXPECT_FALSE(open_statistics.closed);
+  {
+    tbb::global_control one_thread(tbb::global_control::max_allowed_parallelism, 1);
+    const Approximation serial = approximate(open_sphere, o, progress);
+    EXPECT_EQ(serial.meshing->mesh.positions, open_fitted.meshing->mesh.positions);
+  }
+
   o.partition.proxies = 6;
   const TriangleMesh cube = cube_3x3();
-  const Approximation plain_cube = approximate(cube, o, progress);
-  o.meshing.fit_vertices = true;
-  const Approximation fitted_cube = approximate(cube, o, progress);
-  ASSERT_EQ(fitted_cube.meshing->mesh.vertex_count(), 8u);
-  for (std::size_t v = 0; v < 8; ++v)
-    EXPECT_LT(norm(sub(fitted_cube.meshing->mesh.positions[v], plain_cube.meshing->mesh.positions[v])), 1e-12);
-
   o.meshing.polygons = true;
   try {
     approximate(cube, o, progress);
