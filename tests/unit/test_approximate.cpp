@@ -602,6 +602,23 @@ bool regions_are_connected(const PolygonMesh& mesh) {
   return true;
 }
 
+// A unit sphere without its cap above z = 0.5 (the faces whose centroid is
+// above it): an open surface with one border loop.
+TriangleMesh without_cap(const TriangleMesh& sphere) {
+  TriangleMesh open;
+  std::vector<Index> index(sphere.positions.size(), -1);
+  for (const auto& t : sphere.triangles) {
+    if (sphere.positions[t[0]][2] + sphere.positions[t[1]][2] + sphere.positions[t[2]][2] > 1.5) continue;
+    std::array<Index, 3> kept{};
+    for (int i = 0; i < 3; ++i) {
+      if (index[t[i]] < 0) index[t[i]] = Index(open.positions.size()), open.positions.push_back(sphere.positions[t[i]]);
+      kept[i] = index[t[i]];
+    }
+    open.triangles.push_back(kept);
+  }
+  return open;
+}
+
 // The economy stage drops vertices the chord tolerance does not need: the
 // same partition and meshing less those vertices, as close to the input as
 // the tolerance, with every region corner kept and every region one piece.
@@ -660,19 +677,7 @@ TEST(Approximate, EconomyRemovesVerticesTheToleranceDoesNotNeed) {
   }
   // An open surface keeps its border: its vertices are never collapsed.
   {
-    // The sphere without its cap above z = 0.5.
-    TriangleMesh sphere_cut;
-    std::vector<Index> index(sphere.positions.size(), -1);
-    for (const auto& t : sphere.triangles) {
-      if (sphere.positions[t[0]][2] + sphere.positions[t[1]][2] + sphere.positions[t[2]][2] > 1.5) continue;
-      std::array<Index, 3> kept{};
-      for (int i = 0; i < 3; ++i) {
-        if (index[t[i]] < 0) index[t[i]] = Index(sphere_cut.positions.size()), sphere_cut.positions.push_back(sphere.positions[t[i]]);
-        kept[i] = index[t[i]];
-      }
-      sphere_cut.triangles.push_back(kept);
-    }
-    const TriangleMesh& tube = sphere_cut;
+    const TriangleMesh tube = without_cap(sphere);
     ApproximateOptions o;
     o.partition.proxies = 30;
     o.meshing.chord_tolerance = tolerance;
@@ -757,17 +762,7 @@ TEST(Approximate, VertexFittingBringsTheOutputNearerACurvedInput) {
 
   // An open surface (the sphere without its cap) keeps its border edges
   // and also gets nearer; the result does not depend on the thread count.
-  TriangleMesh open_sphere;
-  std::vector<Index> index(sphere.positions.size(), -1);
-  for (const auto& t : sphere.triangles) {
-    if (sphere.positions[t[0]][2] + sphere.positions[t[1]][2] + sphere.positions[t[2]][2] > 1.5) continue;
-    std::array<Index, 3> kept{};
-    for (int i = 0; i < 3; ++i) {
-      if (index[t[i]] < 0) index[t[i]] = Index(open_sphere.positions.size()), open_sphere.positions.push_back(sphere.positions[t[i]]);
-      kept[i] = index[t[i]];
-    }
-    open_sphere.triangles.push_back(kept);
-  }
+  const TriangleMesh open_sphere = without_cap(sphere);
   ApproximateOptions o;
   o.partition.proxies = 30;
   const Approximation open_plain = approximate(open_sphere, o, progress);
