@@ -214,7 +214,8 @@ int main(int argc, char** argv) {
                "ours", "CGAL"},
               table);
   std::printf("\nWith economy (vertices the chord tolerance does not need removed after meshing), and with economy and\n"
-              "vertex fitting (fit: the same vertices moved along their normals), against QEM at the economy's vertex count.\n"
+              "vertex fitting (fit: the same vertices moved off the surface, core/approximate/fitting.h), against QEM at the\n"
+              "economy's vertex count.\n"
               "mean: the mean symmetric distance, relative to the diagonal:\n\n");
   print_table({"model", "faces", "k", "ours V", "ours H", "econ V", "econ H", "econ s", "econ s/ours s", "QEM H", "H econ/QEM", "econ",
                "fit H", "H fit/QEM", "econ mean", "fit mean", "fit s", "fit s/econ s", "fit"},
