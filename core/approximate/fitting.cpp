@@ -35,6 +35,11 @@ constexpr double kMinWeight = 0.25;
 constexpr double kMaxMoveOfEdge = 0.25;
 constexpr double kMinNormalCosine = 0.5;
 constexpr double kMinShape = 1e-4;
+// An input with this many times the output's faces (about four input edges
+// to an output edge) is sampled by its vertices alone: the centroids and
+// edge middles would triple the queries (the bunny subdivided to 1.1M faces,
+// k = 2000: the stage 22 s → 8.4 s) where the vertices are already dense.
+constexpr double kDenseInput = 16;
 // Closest-point queries run in parallel in blocks of this many, with a
 // cancellation check between blocks.
 constexpr std::size_t kQueryBlock = 1 << 14;
@@ -45,14 +50,14 @@ constexpr double kInfinity = std::numeric_limits<double>::infinity();
 // each with the input faces it lies on (faces[start[s] .. start[s + 1])).
 // Against one output face the signed distance is linear over an input face,
 // so the corners would do; the others catch where the nearest output face
-// changes.
+// changes. `vertices_only`: the vertices alone (see kDenseInput).
 struct InputSamples {
   std::vector<Point3> points;
   std::vector<std::size_t> start{0};
   std::vector<Index> faces;
 };
 
-InputSamples input_samples(const TriangleMesh& input, const TriangleAdjacency& adjacency) {
+InputSamples input_samples(const TriangleMesh& input, const TriangleAdjacency& adjacency, bool vertices_only) {
   InputSamples out;
   auto add_sample = [&](const Point3& p, const Index* first, const Index* last) {
     out.points.push_back(p);
@@ -64,6 +69,7 @@ InputSamples input_samples(const TriangleMesh& input, const TriangleAdjacency& a
     if (adjacency.vertex_start[v] < adjacency.vertex_start[v + 1])
       add_sample(input.positions[v], fan + adjacency.vertex_start[v], fan + adjacency.vertex_start[v + 1]);
   }
+  if (vertices_only) return out;
   for (std::size_t f = 0; f < input.triangles.size(); ++f) {
     const auto& t = input.triangles[f];
     const Index face = Index(f);
@@ -319,7 +325,8 @@ VertexFitting fit_vertices(PolygonMesh& triangles, const TriangleMesh& input, co
   output.positions = triangles.positions;
   for (std::size_t f = 0; f < triangles.face_count(); ++f)
     output.triangles.push_back({triangles.face(f)[0], triangles.face(f)[1], triangles.face(f)[2]});
-  const InputSamples samples = input_samples(input, adjacency);
+  const bool dense = double(input.triangles.size()) > kDenseInput * double(output.triangles.size());
+  const InputSamples samples = input_samples(input, adjacency, dense);
   const ClosestPoints input_surface(input);
   NearestFaces near;
   Deviations current = measure(output, samples, input_surface, near, progress);
