@@ -38,7 +38,7 @@ constexpr double kMinShape = 1e-4;
 // An input with this many times the output's faces (about four input edges
 // to an output edge) is sampled by its vertices alone: the centroids and
 // edge middles would triple the queries (the bunny subdivided to 1.1M faces,
-// k = 2000: the stage 22 s → 8.4 s) where the vertices are already dense.
+// k = 2000: the stage 22 s → 8.3 s) where the vertices are already dense.
 constexpr double kDenseInput = 16;
 // Closest-point queries run in parallel in blocks of this many, with a
 // cancellation check between blocks.
@@ -346,14 +346,18 @@ VertexFitting fit_vertices(PolygonMesh& triangles, const TriangleMesh& input, co
     near = std::move(near_candidate);
     return true;
   };
+  // Progress figures give the distance as a fraction of the diagonal, as the
+  // job's statistics do.
+  const double diagonal = std::max(bounding_box_diagonal(input.positions), std::numeric_limits<double>::min());
   const double rounds = kMaxQuadricRounds + kMaxNormalRounds;
   for (int round = 0; round < kMaxQuadricRounds; ++round) {
-    progress.report("fitting", round / rounds, {{"quadric_round", double(round + 1)}, {"distance", current.farthest}});
+    progress.report("fitting", round / rounds, {{"quadric_round", double(round + 1)}, {"distance", current.farthest / diagonal}});
     if (!try_round([&] { return quadric_positions(output, input, samples, current); })) break;
     ++result.quadric_rounds;
   }
   for (int round = 0; round < kMaxNormalRounds; ++round) {
-    progress.report("fitting", (kMaxQuadricRounds + round) / rounds, {{"normal_round", double(round + 1)}, {"distance", current.farthest}});
+    progress.report("fitting", (kMaxQuadricRounds + round) / rounds,
+                    {{"normal_round", double(round + 1)}, {"distance", current.farthest / diagonal}});
     if (!try_round([&] { return normal_positions(output, current); })) break;
     ++result.normal_rounds;
   }
