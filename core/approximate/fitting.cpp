@@ -119,8 +119,14 @@ std::array<double, 3> barycentric(const Point3& p, const Point3& a, const Point3
   return {1 - v - w, v, w};
 }
 
-Vector3 face_normal(const TriangleMesh& m, const std::array<Index, 3>& t) {
-  return cross(sub(m.positions[t[1]], m.positions[t[0]]), sub(m.positions[t[2]], m.positions[t[0]]));
+// Twice the area, along the normal, of triangle t with corners `at`.
+Vector3 face_normal(const std::vector<Point3>& at, const std::array<Index, 3>& t) {
+  return cross(sub(at[t[1]], at[t[0]]), sub(at[t[2]], at[t[0]]));
+}
+Vector3 face_normal(const TriangleMesh& m, const std::array<Index, 3>& t) { return face_normal(m.positions, t); }
+
+double longest_edge(const std::vector<Point3>& at, const std::array<Index, 3>& t) {
+  return std::max({norm(sub(at[t[1]], at[t[0]])), norm(sub(at[t[2]], at[t[1]])), norm(sub(at[t[0]], at[t[2]]))});
 }
 
 std::array<double, 3> grid_weight(int i, int j) {
@@ -281,20 +287,14 @@ std::vector<Point3> normal_positions(const TriangleMesh& output, const Deviation
 // Puts back the corners of every face the moves turn by more than 60
 // degrees or squeeze into a needle, until none is: a sliver's corners can
 // move by as much as its height. Each restore can only break the faces
-// around the restored corners, so those are checked again.
-void keep_faces_in_shape(const TriangleMesh& before, std::vector<Point3>& after, const Progress& progress) {
-  std::vector<std::vector<Index>> faces_of(before.positions.size());
-  for (std::size_t f = 0; f < before.triangles.size(); ++f)
-    for (Index v : before.triangles[f]) faces_of[v].push_back(Index(f));
+// around the restored corners (`faces_of`), so those are checked again.
+void keep_faces_in_shape(const TriangleMesh& before, const std::vector<std::vector<Index>>& faces_of, std::vector<Point3>& after,
+                         const Progress& progress) {
   auto broken = [&](const std::array<Index, 3>& t) {
-    const Vector3 n0 = face_normal(before, t);
-    const Vector3 n1 = cross(sub(after[t[1]], after[t[0]]), sub(after[t[2]], after[t[0]]));
+    const Vector3 n0 = face_normal(before, t), n1 = face_normal(after, t);
     const double l0 = norm(n0), l1 = norm(n1);
     if (l0 == 0) return false;  // a degenerate face has no shape to keep
-    const double longest = std::max({norm(sub(after[t[1]], after[t[0]])), norm(sub(after[t[2]], after[t[1]])), norm(sub(after[t[0]], after[t[2]]))});
-    const double longest_before = std::max({norm(sub(before.positions[t[1]], before.positions[t[0]])),
-                                            norm(sub(before.positions[t[2]], before.positions[t[1]])),
-                                            norm(sub(before.positions[t[0]], before.positions[t[2]]))});
+    const double longest_before = longest_edge(before.positions, t), longest = longest_edge(after, t);
     const bool was_in_shape = l0 > kMinShape * longest_before * longest_before;
     return !(dot(n0, n1) >= kMinNormalCosine * l0 * l1) || l1 == 0 || (was_in_shape && !(l1 > kMinShape * longest * longest));
   };
@@ -328,13 +328,16 @@ VertexFitting fit_vertices(PolygonMesh& triangles, const TriangleMesh& input, co
   const bool dense = double(input.triangles.size()) > kDenseInput * double(output.triangles.size());
   const InputSamples samples = input_samples(input, adjacency, dense);
   const ClosestPoints input_surface(input);
+  std::vector<std::vector<Index>> faces_of(output.positions.size());
+  for (std::size_t f = 0; f < output.triangles.size(); ++f)
+    for (Index v : output.triangles[f]) faces_of[v].push_back(Index(f));
   NearestFaces near;
   Deviations current = measure(output, samples, input_surface, near, progress);
   result.distance_before = current.farthest;
   // One round of `move`: kept when the farthest sample gets nearer.
   auto try_round = [&](auto&& move) {
     std::vector<Point3> moved = move();
-    keep_faces_in_shape(output, moved, progress);
+    keep_faces_in_shape(output, faces_of, moved, progress);
     TriangleMesh candidate;
     candidate.positions = std::move(moved);
     candidate.triangles = output.triangles;
