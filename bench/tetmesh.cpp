@@ -29,16 +29,19 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <optional>
 #include <sstream>
 
 #include "bench_common.h"
 #include "cgal_convert.h"
+#include "mesh/adjacency.h"
 #include "mesh/convert.h"
 #include "mesh/distance.h"
 #include "mesh/io.h"
 #include "mesh/statistics.h"
 #include "mesh/vector_math.h"
+#include "tetmesh/features.h"
 #include "tetmesh/tetmesh.h"
 
 using namespace varimesh;
@@ -68,6 +71,38 @@ double g_facet_angle = 25;
 // approximation criteria.
 bool g_crease_distance = false;
 
+// Where a tool's boundary vertices are, by geometry alone (so every tool is
+// counted the same way): on the input's sharp edges (the feature angle, 60°,
+// chains of any length), or off them and nearer one than 0.4 × size. Thin
+// boundary facets between a crease and a vertex far from it are refined in
+// rows towards the crease, so the second count is where a mesher spends
+// surface vertices on creases (docs/tetmesh.md, Not done yet: Vertices).
+struct CreaseCensus {
+  std::size_t on_creases = 0, near_creases = 0;
+};
+CreaseCensus crease_census(const TriangleMesh& boundary, const TriangleMesh& input) {
+  tetmesh::FeatureOptions options;
+  options.min_crease_length = 0;
+  const tetmesh::Features features = tetmesh::detect_features(input, build_adjacency(input), options);
+  const double diagonal = bounding_box_diagonal(input.positions);
+  const double near = 0.4 * g_size_fraction * diagonal, on = 1e-9 * diagonal;
+  auto distance_to_segment = [](const Point3& p, const Point3& a, const Point3& b) {
+    const Vector3 ab = sub(b, a);
+    const double length2 = dot(ab, ab);
+    const double t = length2 > 0 ? std::clamp(dot(sub(p, a), ab) / length2, 0.0, 1.0) : 0.0;
+    return norm(sub(p, add(a, scale(ab, t))));
+  };
+  CreaseCensus census;
+  for (const Point3& p : boundary.positions) {
+    double nearest = std::numeric_limits<double>::infinity();
+    for (const auto& [a, b] : features.sharp_edges)
+      nearest = std::min(nearest, distance_to_segment(p, input.positions[a], input.positions[b]));
+    if (nearest <= on) ++census.on_creases;
+    else if (nearest < near) ++census.near_creases;
+  }
+  return census;
+}
+
 Row quality(const TetMesh& mesh, const TriangleMesh& input, double seconds) {
   NullProgress progress;
   TetStatistics s = tet_statistics(mesh, progress);
@@ -78,6 +113,9 @@ Row quality(const TetMesh& mesh, const TriangleMesh& input, double seconds) {
           {"max_edge", s.max_edge_length / bounding_box_diagonal(input.positions)}};
   TriangleMesh boundary = triangulate(boundary_surface(mesh));  // faces of one tetrahedron only
   row["boundary_vertices"] = double(boundary.positions.size());
+  const CreaseCensus census = crease_census(boundary, input);
+  row["on_creases"] = double(census.on_creases);
+  row["near_creases"] = double(census.near_creases);
   const AngleBoundReport facets = angles_against_bound(boundary, g_facet_angle);
   row["facet_min_angle"] = facets.min_angle;
   row["facets_below_angle"] = boundary.triangles.empty() ? 0 : 100.0 * double(facets.under_bound) / double(boundary.triangles.size());
@@ -261,7 +299,7 @@ int main(int argc, char** argv) {
                                : tool == "cgal matched" ? "CGAL, radii x" + fixed(r.count("radius_scale") ? r.at("radius_scale") : 1, 2)
                                                         : "TetGen -pq1.414a";
       if (r.count("failed")) {
-        table.push_back({model, name, "failed", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-"});
+        table.push_back({model, name, "failed", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-"});
         continue;
       }
       auto ratio = [&](const char* key) {
@@ -272,6 +310,7 @@ int main(int argc, char** argv) {
       };
       auto count = [&](const char* key) { return fixed(r.at(key), 0); };
       table.push_back({model, name, fixed(r.at("seconds"), 2), ratio("seconds"), fixed(r.at("peak_mib"), 0), count("vertices"), ratio("vertices"), count("boundary_vertices"),
+                       count("on_creases"), count("near_creases"),
                        count("tets"), fixed(r.at("min_dihedral"), 2), fixed(r.at("max_dihedral"), 2), count("below5"),
                        count("below10"), count("below15"), fixed(r.at("mean_edge") * 1000, 1), fixed(r.at("max_edge") * 1000, 1),
                        r.count("hausdorff") ? fixed(r.at("hausdorff") * 1000, 3) : std::string("-"), ratio("hausdorff"),
@@ -297,9 +336,11 @@ int main(int argc, char** argv) {
               "mean and max edge: over the six edges of every tetrahedron (size is %.1f); Hausdorff: boundary to input\n"
               "(H/ours \"=\": both below 1e-9 of the diagonal, rounding);\n"
               "all three per mille of the diagonal.\n"
-              "facet min°: the smallest angle of a boundary facet; %% < bound: the boundary facets with one under the facet angle.\n\n",
+              "facet min°: the smallest angle of a boundary facet; %% < bound: the boundary facets with one under the facet angle.\n"
+              "on creases: boundary vertices on the input's sharp edges (normals more than 60° apart); near creases: the other\n"
+              "boundary vertices nearer a sharp edge than 0.4 x size.\n\n",
               1000 * g_size_fraction);
-  print_table({"model", "tool", "s", "s/ours", "MiB", "vertices", "v/ours", "on boundary", "tets", "min dih", "max dih", "<5", "<10", "<15",
+  print_table({"model", "tool", "s", "s/ours", "MiB", "vertices", "v/ours", "on boundary", "on creases", "near creases", "tets", "min dih", "max dih", "<5", "<10", "<15",
                "mean edge ‰", "max edge ‰", "Hausdorff ‰", "H/ours", "facet min°", "% < bound"},
               table);
   return 0;
