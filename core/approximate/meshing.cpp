@@ -1355,7 +1355,7 @@ Meshing mesh_proxies(const TriangleMesh& mesh, const TriangleAdjacency& adjacenc
   const double diagonal = bounding_box_diagonal(mesh.positions);
   const double relative_tolerance =
       options.chord_tolerance ? *options.chord_tolerance
-                              : std::clamp(0.5 * rms_distance_to_proxies(faces, partition) / diagonal, 1e-5, 0.01);
+                              : std::clamp(0.5 * rms_distance_to_proxies(faces, partition) / diagonal, 1e-6, 0.01);
   const double tolerance = relative_tolerance * diagonal;
   subdivide_chords(c, split_into_arcs(c, loops, anchor), tolerance, anchor);
   progress.check_cancelled();

@@ -19,7 +19,7 @@ struct MeshingOptions {
   // farther from their triangles. A target, not a bound: the output's edges
   // can cut below curved parts by more (docs/approximate.md). Unset: half
   // the partition's RMS distance to its proxy planes (so the meshing is
-  // about as faithful as the proxies are), within [1e-5, 0.01].
+  // about as faithful as the proxies are), within [1e-6, 0.01].
   std::optional<double> chord_tolerance;
   bool polygons = false;  // merge triangles into quads, then convex polygons
   // Anchor positions: the point nearest the incident proxy planes (sharp CAD

@@ -545,6 +545,25 @@ TEST(Approximate, CurvedRegionsGetInteriorAnchorsUntilCloseToTheSurface) {
   }
 }
 
+// The default chord tolerance is half the partition's RMS distance to its
+// proxies, floored at 1e-6 of the diagonal. A bump of 5e-6 on a flat square
+// (one proxy, whose RMS distance is far below the bump) must get interior
+// anchors; with the floor at 1e-5, as it was, the output skipped the bump.
+TEST(Approximate, DefaultChordToleranceFollowsANearlyExactPartition) {
+  TriangleMesh square = flat_grid(10);
+  const double diagonal = std::sqrt(2.0);
+  square.positions[5 * 11 + 5][2] = 5e-6 * diagonal;  // the middle vertex
+  ApproximateOptions o;
+  o.partition.proxies = 1;
+  NullProgress progress;
+  Approximation a = approximate(square, o, progress);
+  ASSERT_TRUE(a.meshing);
+  EXPECT_LT(a.meshing->tolerance, 5e-6);
+  EXPECT_GT(a.meshing->interior_anchors, 0u);
+  const double hausdorff = surface_distance(triangulate(a.meshing->mesh), square, progress).hausdorff() / diagonal;
+  EXPECT_LT(hausdorff, 3e-6);
+}
+
 // A twisted band has every vertex on its boundary: no region has interior
 // vertices, and its boundary arcs can be close to their chords while the band
 // between them twists away from the output triangles. The faces themselves
