@@ -205,11 +205,7 @@ Approximation approximate(const TriangleMesh& mesh, const ApproximateOptions& op
                        at_field(options.partition.proxies ? "params.k" : "params.tolerance"));
     if (options.meshing.fit_vertices) {
       ProgressRange fitting_progress(progress, meshing_end, 1.0);
-      const VertexFitting fitting = fit_vertices(result.meshing->mesh, mesh, adjacency, fitting_progress);
-      result.meshing->fitting_quadric_rounds = fitting.quadric_rounds;
-      result.meshing->fitting_normal_rounds = fitting.normal_rounds;
-      result.meshing->fitting_distance_before = fitting.distance_before / diagonal;
-      result.meshing->fitting_distance_after = fitting.distance_after / diagonal;
+      result.meshing->fitting = fit_vertices(result.meshing->mesh, mesh, adjacency, fitting_progress);
     }
   }
   for (auto& p : result.partition.proxies)

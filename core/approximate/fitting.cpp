@@ -216,24 +216,36 @@ std::vector<double> shortest_edges(const TriangleMesh& m) {
   return shortest;
 }
 
+// The input faces' unit normals, and their weights in the quadrics: each
+// face's area, spread over its seven samples (corners, edge middles and
+// centroid).
+struct InputPlanes {
+  std::vector<Vector3> normal;
+  std::vector<double> weight;
+};
+
+InputPlanes input_planes(const TriangleMesh& input) {
+  InputPlanes planes;
+  planes.normal.resize(input.triangles.size());
+  planes.weight.resize(input.triangles.size());
+  for (std::size_t f = 0; f < input.triangles.size(); ++f) {
+    const Vector3 c = face_normal(input, input.triangles[f]);
+    planes.normal[f] = normalized(c, {0, 0, 0});
+    planes.weight[f] = 0.5 * norm(c) / 7;
+  }
+  return planes;
+}
+
 // Each vertex moved to the point nearest the planes of the input faces its
-// samples lie on (each face weighted by its area, spread over seven samples:
-// corners, edge middles and centroid), pulled towards where it is by
+// samples lie on (weighted as InputPlanes says), pulled towards where it is by
 // kQuadricPull of the quadric's trace: the placement of Garland-Heckbert
 // simplification, with the input's planes. It can slide a vertex along the
 // surface onto an input crease, which the moves along the normal cannot.
 std::vector<Point3> quadric_positions(const TriangleMesh& output, const TriangleMesh& input, const InputSamples& samples,
-                                      const Deviations& d) {
+                                      const InputPlanes& planes, const Deviations& d) {
   const std::size_t n = output.positions.size();
   std::vector<Eigen::Matrix3d> quadric(n, Eigen::Matrix3d::Zero());
   std::vector<Eigen::Vector3d> pull(n, Eigen::Vector3d::Zero());  // Σ w n (n · (p - x)): towards the planes
-  std::vector<Vector3> plane_normal(input.triangles.size());
-  std::vector<double> plane_weight(input.triangles.size());
-  for (std::size_t f = 0; f < input.triangles.size(); ++f) {
-    const Vector3 c = face_normal(input, input.triangles[f]);
-    plane_normal[f] = normalized(c, {0, 0, 0});
-    plane_weight[f] = 0.5 * norm(c) / 7;
-  }
   for (std::size_t s = 0; s < d.input_hits.size(); ++s) {
     const SampleHit& h = d.input_hits[s];
     if (h.face < 0) continue;
@@ -242,11 +254,11 @@ std::vector<Point3> quadric_positions(const TriangleMesh& output, const Triangle
       const Index v = output.triangles[h.face][k];
       for (std::size_t i = samples.start[s]; i < samples.start[s + 1]; ++i) {
         const Index f = samples.faces[i];
-        const Vector3& m = plane_normal[f];
+        const Vector3& m = planes.normal[f];
         const Eigen::Vector3d normal(m[0], m[1], m[2]);
         const double offset = dot(m, sub(input.positions[input.triangles[f][0]], output.positions[v]));
-        quadric[v] += plane_weight[f] * normal * normal.transpose();
-        pull[v] += plane_weight[f] * offset * normal;
+        quadric[v] += planes.weight[f] * normal * normal.transpose();
+        pull[v] += planes.weight[f] * offset * normal;
       }
     }
   }
@@ -328,12 +340,16 @@ VertexFitting fit_vertices(PolygonMesh& triangles, const TriangleMesh& input, co
   const bool dense = double(input.triangles.size()) > kDenseInput * double(output.triangles.size());
   const InputSamples samples = input_samples(input, adjacency, dense);
   const ClosestPoints input_surface(input);
+  const InputPlanes planes = input_planes(input);
   std::vector<std::vector<Index>> faces_of(output.positions.size());
   for (std::size_t f = 0; f < output.triangles.size(); ++f)
     for (Index v : output.triangles[f]) faces_of[v].push_back(Index(f));
+  // Distances are reported as fractions of the diagonal, as the job's
+  // statistics give them.
+  const double diagonal = std::max(bounding_box_diagonal(input.positions), std::numeric_limits<double>::min());
   NearestFaces near;
   Deviations current = measure(output, samples, input_surface, near, progress);
-  result.distance_before = current.farthest;
+  result.distance_before = current.farthest / diagonal;
   // One round of `move`: kept when the farthest sample gets nearer.
   auto try_round = [&](auto&& move) {
     std::vector<Point3> moved = move();
@@ -349,13 +365,10 @@ VertexFitting fit_vertices(PolygonMesh& triangles, const TriangleMesh& input, co
     near = std::move(near_candidate);
     return true;
   };
-  // Progress figures give the distance as a fraction of the diagonal, as the
-  // job's statistics do.
-  const double diagonal = std::max(bounding_box_diagonal(input.positions), std::numeric_limits<double>::min());
   const double rounds = kMaxQuadricRounds + kMaxNormalRounds;
   for (int round = 0; round < kMaxQuadricRounds; ++round) {
     progress.report("fitting", round / rounds, {{"quadric_round", double(round + 1)}, {"distance", current.farthest / diagonal}});
-    if (!try_round([&] { return quadric_positions(output, input, samples, current); })) break;
+    if (!try_round([&] { return quadric_positions(output, input, samples, planes, current); })) break;
     ++result.quadric_rounds;
   }
   for (int round = 0; round < kMaxNormalRounds; ++round) {
@@ -364,7 +377,7 @@ VertexFitting fit_vertices(PolygonMesh& triangles, const TriangleMesh& input, co
     if (!try_round([&] { return normal_positions(output, current); })) break;
     ++result.normal_rounds;
   }
-  result.distance_after = current.farthest;
+  result.distance_after = current.farthest / diagonal;
   triangles.positions = std::move(output.positions);
   return result;
 }

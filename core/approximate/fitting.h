@@ -24,7 +24,8 @@ struct VertexFitting {
   int normal_rounds = 0;         // rounds of moves along the normals kept
   // The farthest sample, both ways (input vertices, face centroids and edge
   // middles to the output; a 15-point grid on each output face to the
-  // input), before the first round and after the last kept one (absolute).
+  // input), before the first round and after the last kept one, as a
+  // fraction of the input's bounding-box diagonal. 0 without the stage.
   double distance_before = 0;
   double distance_after = 0;
 };

@@ -6,6 +6,7 @@
 #include <optional>
 #include <vector>
 
+#include "approximate/fitting.h"
 #include "approximate/partition.h"
 #include "common/progress.h"
 #include "mesh/types.h"
@@ -49,11 +50,7 @@ struct Meshing {
   std::size_t regions_fallback = 0;     // regions the flooding still could not triangulate, ear-clipped instead
   std::size_t degenerate_flips = 0;     // zero-area triangles (collinear anchors) mended by an edge flip
   std::size_t vertices_removed = 0;     // by the economy stage
-  int fitting_quadric_rounds = 0;       // kept by the fitting stage: quadric placements,
-  int fitting_normal_rounds = 0;        // and moves along the normals
-  // The fitting's own measure (the farthest of its samples, both ways, as a
-  // fraction of the diagonal) before and after it; 0 without it.
-  double fitting_distance_before = 0, fitting_distance_after = 0;
+  VertexFitting fitting;                // the fitting stage's rounds and distances (set by approximate())
 };
 
 // InputError for options that contradict each other (fit_vertices with polygons).

@@ -105,11 +105,13 @@ JobKind approximate_kind() {
       s["chord_tolerance"] = result.meshing->tolerance;
       s["interior_anchors"] = result.meshing->interior_anchors;
       s["vertices_removed"] = result.meshing->vertices_removed;
-      if (options.meshing.fit_vertices)
-        s["vertex_fitting"] = {{"quadric_rounds", result.meshing->fitting_quadric_rounds},
-                               {"normal_rounds", result.meshing->fitting_normal_rounds},
-                               {"sampled_distance_before", result.meshing->fitting_distance_before},
-                               {"sampled_distance_after", result.meshing->fitting_distance_after}};
+      if (options.meshing.fit_vertices) {
+        const va::VertexFitting& fitting = result.meshing->fitting;
+        s["vertex_fitting"] = {{"quadric_rounds", fitting.quadric_rounds},
+                               {"normal_rounds", fitting.normal_rounds},
+                               {"sampled_distance_before", fitting.distance_before},
+                               {"sampled_distance_after", fitting.distance_after}};
+      }
       ProgressRange statistics_progress(progress, 0.85, 0.9);
       s["output"] = to_json(surface_statistics(output, {}, statistics_progress));
       if (params.value("distances", true)) {

@@ -758,9 +758,9 @@ TEST(Approximate, VertexFittingBringsTheOutputNearerACurvedInput) {
     const PolygonMesh &before = plain.meshing->mesh, &after = fitted.meshing->mesh;
     ASSERT_EQ(before.face_vertices, after.face_vertices) << economy;
     EXPECT_EQ(before.face_labels, after.face_labels);
-    EXPECT_EQ(plain.meshing->fitting_quadric_rounds + plain.meshing->fitting_normal_rounds, 0);
-    EXPECT_GE(fitted.meshing->fitting_quadric_rounds + fitted.meshing->fitting_normal_rounds, 1) << economy;
-    EXPECT_LT(fitted.meshing->fitting_distance_after, fitted.meshing->fitting_distance_before);
+    EXPECT_EQ(plain.meshing->fitting.quadric_rounds + plain.meshing->fitting.normal_rounds, 0);
+    EXPECT_GE(fitted.meshing->fitting.quadric_rounds + fitted.meshing->fitting.normal_rounds, 1) << economy;
+    EXPECT_LT(fitted.meshing->fitting.distance_after, fitted.meshing->fitting.distance_before);
 
     // The plain output's vertices are on the sphere (its own vertices or
     // points on its proxies' planes near them) and its chords inside; the
@@ -788,7 +788,7 @@ TEST(Approximate, VertexFittingBringsTheOutputNearerACurvedInput) {
   o.meshing.fit_vertices = true;
   const Approximation open_fitted = approximate(open_sphere, o, progress);
   ASSERT_EQ(open_plain.meshing->mesh.face_vertices, open_fitted.meshing->mesh.face_vertices);
-  EXPECT_GE(open_fitted.meshing->fitting_quadric_rounds + open_fitted.meshing->fitting_normal_rounds, 1);
+  EXPECT_GE(open_fitted.meshing->fitting.quadric_rounds + open_fitted.meshing->fitting.normal_rounds, 1);
   EXPECT_LT(surface_distance(triangulate(open_fitted.meshing->mesh), open_sphere, progress, 50'000).hausdorff(),
             0.9 * surface_distance(triangulate(open_plain.meshing->mesh), open_sphere, progress, 50'000).hausdorff());
   SurfaceStatistics open_statistics = surface_statistics(open_fitted.meshing->mesh, {}, progress);
